@@ -89,8 +89,9 @@ def recording_figure(rec: Recording, segments: Iterable[Segment] | None = None, 
     seen: set[str] = set()
     for s in segs:
         b = behaviour(s.behaviour)
-        fig.add_vrect(x0=s.start_s - t0, x1=s.end_s - t0, fillcolor=b.colour, opacity=0.18,
-                      line_width=0, layer="below", row="all", col=1)
+        # one band per segment across all rows (the x axes are shared)
+        fig.add_shape(type="rect", xref="x", yref="paper", x0=s.start_s - t0, x1=s.end_s - t0,
+                      y0=0, y1=1, fillcolor=b.colour, opacity=0.18, line_width=0, layer="below")
         if b.name not in seen:  # one legend entry per behaviour
             seen.add(b.name)
             fig.add_trace(go.Scatter(x=[None], y=[None], mode="markers", name=b.label,

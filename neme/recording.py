@@ -214,10 +214,10 @@ class Recording:
 
     @property
     def rate_hz(self) -> float:
-        """The median frame rate."""
+        """The median frame rate, rounded to 1 mHz (absolute epoch times carry ~1e-7 s of float noise)."""
         if len(self) < 2:
             return float("nan")
-        return float(np.round(1.0 / np.median(np.diff(self.timestamps)), 6))
+        return float(np.round(1.0 / np.median(np.diff(self.timestamps)), 3))
 
     def features(self, names: Iterable[str]) -> np.ndarray:
         """Columns by qualified name ``channel.column`` or action name (e.g. ``walking_forward``).
