@@ -1,0 +1,1 @@
+"""NeME's own ergoCub description: a generated URDF (``ergoCub.urdf``) and its generator."""
