@@ -1,0 +1,313 @@
+"""Versioned behaviour labels in a sidecar file beside the recording (never inside it).
+
+Example:
+    >>> import tempfile, os
+    >>> from neme.recording import Segment
+    >>> from neme.io.labels import LabelStore
+    >>> rec = os.path.join(tempfile.mkdtemp(), "s01.mcap"); _ = open(rec, "wb").write(b"x")
+    >>> store = LabelStore(rec)
+    >>> store.load().version
+    0
+    >>> st = store.save([Segment(0.0, 2.0, "wave")], author="ana", expected_version=0)
+    >>> st.version, os.path.basename(store.path)
+    (1, 's01.mcap.labels.json')
+    >>> st = store.save([], author="ana", expected_version=1, message="oops")
+    >>> store.restore(1, author="ana", expected_version=2).segments[0].behaviour
+    'wave'
+
+The sidecar of ``<recording file>`` is ``<recording file>.labels.json`` (see ``data/README.md``).
+It holds the current state (``version``, ``segments``) and every earlier state in ``history``,
+so any state can be restored; a restore is itself a new version. Saves are atomic (temp file in
+the same folder, fsync, rename, fsync of the folder) and optimistic: ``save`` takes the version
+the editor started from and raises :class:`LabelConflictError` if someone saved in between.
+A sidecar that does not parse is never overwritten: :class:`CorruptLabelsError` until the user
+moves it aside.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import hashlib
+import io
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Sequence
+
+from neme.io import NemeIOError
+from neme.recording import Segment, now_iso
+
+SUFFIX = ".labels.json"
+FORMAT = "neme.labels"
+FORMAT_VERSION = 1
+_FINGERPRINT_BYTES = 1 << 20
+
+try:  # POSIX advisory lock around read-check-write; other platforms rely on the version check
+    import fcntl
+except ImportError:  # pragma: no cover
+    fcntl = None
+
+
+class LabelError(NemeIOError):
+    """Base class of label sidecar errors."""
+
+
+class LabelConflictError(LabelError):
+    """Someone saved the labels since you loaded them (``expected_version`` is stale)."""
+
+    def __init__(self, message: str, *, current_version: int, expected_version: int) -> None:
+        super().__init__(message)
+        self.current_version = current_version
+        self.expected_version = expected_version
+
+
+class OverlapError(LabelError, ValueError):
+    """Two segments of a state overlap in time."""
+
+
+class CorruptLabelsError(LabelError):
+    """A sidecar that is not valid labels JSON; it is kept untouched."""
+
+
+class LabelMismatchError(LabelError):
+    """The sidecar was made for another recording file (fingerprint differs)."""
+
+
+def sidecar_path(recording_path: str | os.PathLike) -> Path:
+    """``<recording file>.labels.json``, beside the recording."""
+    p = Path(recording_path)
+    return p.with_name(p.name + SUFFIX)
+
+
+def fingerprint(recording_path: str | os.PathLike) -> dict:
+    """Identity of a recording file: its size and a SHA-256 of its first and last MiB."""
+    p = Path(recording_path)
+    size = p.stat().st_size
+    h = hashlib.sha256()
+    with open(p, "rb") as f:
+        h.update(f.read(_FINGERPRINT_BYTES))
+        if size > _FINGERPRINT_BYTES:
+            f.seek(max(size - _FINGERPRINT_BYTES, _FINGERPRINT_BYTES))
+            h.update(f.read())
+    return {"file": p.name, "size": size, "sha256_head_tail": h.hexdigest()}
+
+
+@dataclass(frozen=True)
+class LabelState:
+    """One saved state of a recording's labels (version 0 = nothing saved yet)."""
+
+    version: int = 0
+    segments: tuple[Segment, ...] = ()
+    saved_at: str = ""
+    author: str = ""
+    message: str = ""
+
+    def to_dict(self) -> dict:
+        return {"version": self.version, "saved_at": self.saved_at, "author": self.author,
+                "message": self.message, "segments": [s.to_dict() for s in self.segments]}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "LabelState":
+        return cls(int(d["version"]), tuple(Segment.from_dict(s) for s in d.get("segments", [])),
+                   d.get("saved_at", ""), d.get("author", ""), d.get("message", ""))
+
+
+def check_overlaps(segments: Iterable[Segment]) -> list[Segment]:
+    """The segments sorted by start; raises :class:`OverlapError` naming two that overlap."""
+    segs = sorted(segments, key=lambda s: (s.start_s, s.end_s))
+    for a, b in zip(segs, segs[1:]):
+        if b.start_s < a.end_s - 1e-9:
+            raise OverlapError(
+                f"segments overlap: {a.behaviour} [{a.start_s:.3f}, {a.end_s:.3f}) s and "
+                f"{b.behaviour} [{b.start_s:.3f}, {b.end_s:.3f}) s share "
+                f"[{b.start_s:.3f}, {min(a.end_s, b.end_s):.3f}) s; shorten or remove one")
+    return segs
+
+
+class LabelStore:
+    """The labels of one recording file, kept in its sidecar.
+
+    Args:
+        recording_path: the recording (any format); it is only read, to fingerprint it.
+        recording_id: stored in the sidecar (default: the recording file's stem).
+        verify: raise :class:`LabelMismatchError` on load when the sidecar's fingerprint does
+            not match the recording file (e.g. the recording was replaced).
+    """
+
+    def __init__(self, recording_path: str | os.PathLike, *, recording_id: str | None = None,
+                 verify: bool = True) -> None:
+        self.recording_path = Path(recording_path)
+        self.path = sidecar_path(self.recording_path)
+        self.recording_id = recording_id if recording_id is not None else self.recording_path.stem
+        self.verify = verify
+
+    # reading -------------------------------------------------------------------------------
+    def _read(self) -> dict | None:
+        try:
+            text = self.path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            return None
+        try:
+            doc = json.loads(text)
+            if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+                raise ValueError("not a neme.labels document")
+            if int(doc.get("format_version", 0)) > FORMAT_VERSION:
+                raise ValueError(f"format_version {doc['format_version']} is newer than this "
+                                 f"NeME understands ({FORMAT_VERSION})")
+            LabelState.from_dict(doc)
+            for h in doc.get("history", []):
+                LabelState.from_dict(h)
+        except (ValueError, KeyError, TypeError) as e:
+            raise CorruptLabelsError(
+                f"label sidecar {self.path} is corrupted ({e}); it was left untouched and no "
+                "label can be saved until you repair it or move it aside") from e
+        return doc
+
+    def _check_fingerprint(self, doc: dict) -> None:
+        if not self.verify or not self.recording_path.exists():
+            return
+        want = doc.get("recording", {})
+        if not want.get("sha256_head_tail"):
+            return
+        got = fingerprint(self.recording_path)
+        if (want.get("size"), want.get("sha256_head_tail")) != (got["size"], got["sha256_head_tail"]):
+            raise LabelMismatchError(
+                f"label sidecar {self.path} was made for a different file than "
+                f"{self.recording_path} (size {want.get('size')} vs {got['size']}, or contents "
+                "differ); move the sidecar aside, or use LabelStore(..., verify=False)")
+
+    def load(self) -> LabelState:
+        """The current state (version 0 with no segments when there is no sidecar)."""
+        doc = self._read()
+        if doc is None:
+            return LabelState()
+        self._check_fingerprint(doc)
+        return LabelState.from_dict(doc)
+
+    def history(self) -> list[LabelState]:
+        """Every saved state, oldest first, the current one last."""
+        doc = self._read()
+        if doc is None:
+            return []
+        return [LabelState.from_dict(h) for h in doc.get("history", [])] + [LabelState.from_dict(doc)]
+
+    # writing -------------------------------------------------------------------------------
+    def save(self, segments: Iterable[Segment], *, author: str, expected_version: int,
+             message: str = "") -> LabelState:
+        """Save ``segments`` as the next version, atomically.
+
+        Args:
+            segments: the complete new state (not a diff).
+            author: who saves.
+            expected_version: the version the edit started from (0 for a first save).
+            message: a note kept in the history.
+
+        Raises:
+            LabelConflictError: the sidecar's version is not ``expected_version``.
+            OverlapError: two segments overlap.
+            CorruptLabelsError: the existing sidecar does not parse (it is kept).
+        """
+        segs = tuple(check_overlaps(segments))
+        with self._lock():
+            doc = self._read()
+            current = LabelState.from_dict(doc) if doc is not None else LabelState()
+            if current.version != expected_version:
+                raise LabelConflictError(
+                    f"labels of {self.recording_path.name} were saved as version "
+                    f"{current.version} by {current.author or 'someone'} at "
+                    f"{current.saved_at or '?'} since you loaded version {expected_version}; "
+                    "reload, merge your edits, and save again (nothing was written)",
+                    current_version=current.version, expected_version=expected_version)
+            hist = list(doc.get("history", [])) if doc is not None else []
+            if doc is not None:
+                hist.append(current.to_dict())
+            new = LabelState(current.version + 1, segs, now_iso(), author, message)
+            rec = fingerprint(self.recording_path) if self.recording_path.exists() else \
+                {"file": self.recording_path.name}
+            out = {"format": FORMAT, "format_version": FORMAT_VERSION,
+                   "recording_id": self.recording_id, "recording": rec,
+                   **new.to_dict(), "history": hist}
+            _atomic_write(self.path, json.dumps(out, indent=1, ensure_ascii=False) + "\n")
+        return new
+
+    def restore(self, version: int, *, author: str, expected_version: int) -> LabelState:
+        """Make the state of ``version`` current again, as a new version."""
+        states = {s.version: s for s in self.history()}
+        if version not in states:
+            raise LabelError(f"{self.path}: no saved version {version}; versions: {sorted(states)}")
+        return self.save(states[version].segments, author=author, expected_version=expected_version,
+                         message=f"restore version {version}")
+
+    @contextlib.contextmanager
+    def _lock(self):
+        if fcntl is None:
+            yield
+            return
+        lock = self.path.with_name(self.path.name + ".lock")
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+            yield
+        finally:
+            fcntl.flock(fd, fcntl.LOCK_UN)
+            os.close(fd)
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically: temp file in the same folder, fsync, rename."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+    try:
+        dfd = os.open(path.parent, os.O_RDONLY)
+    except OSError:  # pragma: no cover (platforms without directory fds)
+        return
+    try:
+        os.fsync(dfd)
+    except OSError:  # pragma: no cover
+        pass
+    finally:
+        os.close(dfd)
+
+
+# export ------------------------------------------------------------------------------------
+_CSV_FIELDS = ("start_s", "end_s", "behaviour", "source", "author", "created", "confidence")
+
+
+def _segments_of(labels: LabelState | Sequence[Segment]) -> list[Segment]:
+    return list(labels.segments if isinstance(labels, LabelState) else labels)
+
+
+def labels_to_json(labels: LabelState | Sequence[Segment], path: str | os.PathLike | None = None) -> str:
+    """The segments as a JSON list of segment dicts (written to ``path`` if given)."""
+    text = json.dumps([s.to_dict() for s in _segments_of(labels)], indent=1) + "\n"
+    if path is not None:
+        _atomic_write(Path(path), text)
+    return text
+
+
+def labels_to_csv(labels: LabelState | Sequence[Segment], path: str | os.PathLike | None = None) -> str:
+    """The segments as CSV with columns start_s,end_s,behaviour,source,author,created,confidence."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=_CSV_FIELDS, lineterminator="\n")
+    w.writeheader()
+    for s in _segments_of(labels):
+        d = s.to_dict()
+        d["start_s"], d["end_s"] = repr(float(s.start_s)), repr(float(s.end_s))
+        d["confidence"] = "" if s.confidence is None else repr(float(s.confidence))
+        w.writerow({k: d[k] for k in _CSV_FIELDS})
+    text = buf.getvalue()
+    if path is not None:
+        _atomic_write(Path(path), text)
+    return text
