@@ -49,21 +49,21 @@ def _recording_summary(path: Path) -> str:
 
     info = recording_info(path)
     rec = read_recording(path)
-    native = info.get("rate_hz")
+    joint_msgs = info["topics"].get(info.get("joint_topic") or "", {}).get("messages", 0)
+    native = joint_msgs / info["duration_s"] if info.get("duration_s") else float("nan")
     lines = [f"{path.name}: id {rec.meta.id!r}, robot {rec.meta.robot}, subject {rec.meta.subject or '-'}, "
-             f"source {rec.meta.source or '-'}",
-             f"  duration {rec.duration_s:.1f} s; recorded at {native:g} Hz, read at {rec.rate_hz:g} Hz "
-             f"({len(rec)} frames)" if native else
-             f"  duration {rec.duration_s:.1f} s; read at {rec.rate_hz:g} Hz ({len(rec)} frames)",
+             f"source {rec.meta.source or '-'}, {info['size_bytes'] / 1e6:.1f} MB",
+             f"  duration {rec.duration_s:.1f} s; recorded at {native:.3g} Hz, read at {rec.rate_hz:g} Hz "
+             f"({len(rec)} frames)",
              "  channels:"]
     for name, ch in rec.channels.items():
         lines.append(f"    {name:<16} {ch.data.shape[1]:>3} columns  [{ch.unit}]")
     lines.append("  joints: " + ", ".join(rec.channels["joints"].names))
     lines.append("  topics:")
-    for topic in info.get("topics", []):
-        lines.append(f"    {topic['topic']:<26} {topic['schema']:<32} {topic['messages']:>8} messages")
+    for topic, t in info["topics"].items():
+        lines.append(f"    {topic:<26} {t['schema']:<32} {t['messages']:>8} messages")
     lines.append(f"  segments ({len(rec.segments)}):")
-    lines += _segments_table(rec.segments, rec.duration_s)
+    lines += _segments_table(rec.segments, len(rec) / rec.rate_hz)
     return "\n".join(lines)
 
 
@@ -151,9 +151,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
                         format="%(levelname)s %(name)s: %(message)s")
+    from neme.io import NemeIOError
+    from robot_model import RobotModelError
+
     try:
         return int(args.func(args) or 0)
-    except (FileNotFoundError, ValueError) as exc:
+    except (NemeIOError, RobotModelError, OSError, ValueError) as exc:
         # Library errors carry messages meant for users: show them without a traceback.
         print(f"neme {args.command}: error: {exc}", file=sys.stderr)
         return 2
