@@ -13,6 +13,8 @@ modules raise on purpose is a :class:`NemeIOError`.
 
 from __future__ import annotations
 
+from neme.io.atomic import TargetExistsError
+
 
 class NemeIOError(Exception):
     """Base class of the errors raised when a file cannot be read or written as asked."""
@@ -30,7 +32,7 @@ class MissingTopicError(McapFormatError):
     """A required topic (currents, walking command) is absent; see ``fill_missing``."""
 
 
-class RecordingExistsError(NemeIOError, FileExistsError):
+class RecordingExistsError(NemeIOError, TargetExistsError):
     """Refused to overwrite an existing recording (source recordings are never rewritten)."""
 
 

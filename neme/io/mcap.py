@@ -39,7 +39,6 @@ import json
 import logging
 import os
 import struct
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Mapping
@@ -52,6 +51,7 @@ from mcap.writer import CompressionType, Writer
 from neme.io import (McapFormatError, MissingJointsError, MissingTopicError, NemeIOError,
                      RecordingExistsError)
 from neme.io import cdr
+from neme.io.atomic import TargetExistsError, atomic_file
 from neme.recording import (CANONICAL_RATE_HZ, CURRENT_NAMES, JOINT_NAMES, LEG_JOINT_NAMES,
                             WALKING_NAMES, Channel, Recording, RecordingError, RecordingMeta,
                             Segment)
@@ -292,10 +292,8 @@ def write_recording(path: str | os.PathLike, recording: Recording, *,
     seq = np.concatenate([np.arange(len(t.log_ns)) for t in topics]).tolist()
     t_list = t_all.tolist()
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
-        with os.fdopen(fd, "wb") as f:
+        with atomic_file(path, "wb", overwrite=overwrite) as f:
             w = Writer(f, chunk_size=chunk_size, compression=_COMPRESSION[compression])
             w.start(profile="ros2", library="neme")
             schema_ids: dict[str, int] = {}
@@ -312,40 +310,10 @@ def write_recording(path: str | os.PathLike, recording: Recording, *,
                 add(chan[j], tj, datas[j], tj, seq[j])
             w.add_metadata(METADATA_NAME, _metadata(recording))
             w.finish()
-            f.flush()
-            os.fsync(f.fileno())
-        if overwrite:
-            os.replace(tmp, path)
-        else:
-            try:  # link fails if the name appeared meanwhile: never clobber
-                os.link(tmp, path)
-                os.unlink(tmp)
-            except FileExistsError:
-                raise RecordingExistsError(f"{path} appeared while writing; not overwritten") from None
-            except OSError:
-                if path.exists():
-                    raise RecordingExistsError(f"{path} appeared while writing; not overwritten") from None
-                os.replace(tmp, path)
-        _fsync_dir(path.parent)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    except TargetExistsError as e:
+        raise RecordingExistsError(f"{e} (pass overwrite=True to replace it)") from None
     log.info("wrote %s: %d frames, %d messages", path, len(recording), len(order))
     return path
-
-
-def _fsync_dir(d: Path) -> None:
-    try:
-        fd = os.open(d, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
 
 
 # ======================================================================================

@@ -35,6 +35,24 @@ from neme.synth.trajectory import Keyframes, smooth_noise, soft_limit
 AUTHOR = "synthetic ground truth"
 
 
+#: Sensor resolutions the samples are rounded to, as a real logger's would be: joint encoders
+#: (2^-17 rad, about 7.6 urad), current sensing (2^-10 A, about 1 mA), the skeleton from the
+#: depth camera (2^-10 m, about 1 mm). Powers of two keep the rounded values exact in float64,
+#: which also lets the MCAP chunks compress about twice as well as unrounded noise.
+ENCODER_RESOLUTION_RAD = 2.0 ** -17
+CURRENT_RESOLUTION_A = 2.0 ** -10
+DEPTH_RESOLUTION_M = 2.0 ** -10
+
+
+def quantise(x: np.ndarray, step: float) -> np.ndarray:
+    """``x`` rounded to a multiple of ``step`` (a sensor's resolution).
+
+    >>> quantise(np.array([0.1, -0.26]), 0.25)
+    array([ 0.  , -0.25])
+    """
+    return np.round(x / step) * step
+
+
 def session_id(subject: Subject, session: int) -> str:
     return f"{subject.id}_session{session}"
 
@@ -168,11 +186,11 @@ def generate_session(subject: Subject, *, minutes: float, seed: int,
 
     segs = tuple(Segment(at(a), at(b), name, "human", AUTHOR, created) for name, a, b in segments)
     chans = {
-        "joints": Channel("joints", JOINT_NAMES, q, "rad"),
+        "joints": Channel("joints", JOINT_NAMES, quantise(q, ENCODER_RESOLUTION_RAD), "rad"),
         "walking": Channel("walking", WALKING_NAMES, walking, "m/s, m/s, rad/s"),
-        "currents": Channel("currents", CURRENT_NAMES, currents, "A"),
-        "legs": Channel("legs", LEG_JOINT_NAMES, legs, "rad"),
-        "human": Channel("human", tuple(column_names()), human, "m"),
+        "currents": Channel("currents", CURRENT_NAMES, quantise(currents, CURRENT_RESOLUTION_A), "A"),
+        "legs": Channel("legs", LEG_JOINT_NAMES, quantise(legs, ENCODER_RESOLUTION_RAD), "rad"),
+        "human": Channel("human", tuple(column_names()), quantise(human, DEPTH_RESOLUTION_M), "m"),
     }
     extra = {"seed": int(seed), "difficulty": float(config.difficulty), "session": int(session),
              "rate_hz": float(rate), "generator": "neme.synth"}
