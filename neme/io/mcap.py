@@ -312,7 +312,7 @@ def write_recording(path: str | os.PathLike, recording: Recording, *,
             w.finish()
     except TargetExistsError as e:
         raise RecordingExistsError(f"{e} (pass overwrite=True to replace it)") from None
-    log.info("wrote %s: %d frames, %d messages", path, len(recording), len(order))
+    log.debug("wrote %s: %d frames, %d messages", path, len(recording), len(order))
     return path
 
 

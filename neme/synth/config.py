@@ -46,7 +46,7 @@ EPOCH_ISO = "2026-01-01T00:00:00Z"
 #: the human takes back; ``pick_chain`` is pick -> pick_walk -> pick_still (each chain is also
 #: one pick event); ``aborted`` cues are labelled still and scale with difficulty.
 DEFAULT_EVENTS_PER_HOUR: Mapping[str, float] = {
-    "wave": 20.0, "shake": 20.0, "pick": 13.0, "pick_chain": 7.0, "walk": 12.0, "aborted": 12.0,
+    "wave": 45.0, "shake": 45.0, "pick": 28.0, "pick_chain": 15.0, "walk": 30.0, "aborted": 20.0,
 }
 
 

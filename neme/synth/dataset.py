@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from neme.behaviours import NAMES
+from neme.io.atomic import atomic_file
 from neme.synth.config import EPOCH_ISO, MAX_JOINT_ACCELERATION, MAX_JOINT_VELOCITY, SynthConfig
 from neme.synth.session import generate_session, session_id
 from neme.synth.subjects import Subject, draw_subjects, split_subjects
@@ -50,9 +51,7 @@ def _job(args: tuple) -> dict:
                            split=split)
     path = Path(out) / "recordings" / f"{rec.meta.id}.mcap"
     from neme.io.mcap import write_recording
-    tmp = path.with_suffix(".mcap.tmp")
-    write_recording(tmp, rec)
-    os.replace(tmp, path)
+    write_recording(path, rec)  # atomic; refuses to replace an existing recording
     behaviours = {}
     for name in NAMES:
         mine = [s for s in rec.segments if s.behaviour == name]
@@ -77,6 +76,9 @@ def generate_dataset(out_dir: str | os.PathLike, *, minutes: float = 64, subject
         raise ValueError(f"generate_dataset needs at least 3 subjects (train/validation/test), got {subjects}")
     if minutes <= 0:
         raise ValueError(f"minutes must be positive, got {minutes}")
+    if (out / MANIFEST).exists() or any((out / "recordings").glob("*.mcap")):
+        raise DatasetError(f"{out} already holds a dataset: recordings are never overwritten; "
+                           f"choose another folder or remove this one first")
     (out / "recordings").mkdir(parents=True, exist_ok=True)
     people = draw_subjects(subjects, seed=seed, config=config)
     splits = split_subjects(people, seed=seed, fractions=config.split)
@@ -114,9 +116,8 @@ def generate_dataset(out_dir: str | os.PathLike, *, minutes: float = 64, subject
         "splits": splits,
         "recordings": results,
     }
-    tmp = out / (MANIFEST + ".tmp")
-    tmp.write_text(json.dumps(manifest, indent=2, sort_keys=False) + "\n")
-    os.replace(tmp, out / MANIFEST)
+    with atomic_file(out / MANIFEST, "w") as f:
+        f.write(json.dumps(manifest, indent=2, sort_keys=False) + "\n")
     return out
 
 
