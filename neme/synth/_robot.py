@@ -1,9 +1,10 @@
 """The robot model as the synthetic world needs it: joint limits and arm gravity torques.
 
 Private: the synthetic world talks to ``robot_model`` only through :func:`robot`, which loads
-``robot_model.load_ergocub()`` (a real ergoCub description if one is installed, else the
-project's embedded one) and its batched ``Kinematics.gravity_torques`` (RNEA-equivalent
-closed form; the payload split over the two palms).
+the project's embedded ergoCub description (always that one, even where a real description is
+installed, so that a seed gives the same bytes on every machine) and its batched
+``Kinematics.gravity_torques`` (RNEA-equivalent closed form; the payload split over the two
+palms).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ class RobotAdapter:
     def __init__(self) -> None:
         from robot_model import Kinematics, load_ergocub
 
-        robot = load_ergocub()
+        robot = load_ergocub(prefer_real=False, visuals=False)
         self.source = f"{robot.name} ({robot.source})"
         self.model = robot.model
         self._kin = Kinematics(robot, joint_names=JOINT_NAMES)
