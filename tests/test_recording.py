@@ -100,3 +100,12 @@ def test_slice_clips_segments():
     assert part.segments[0].start_s == pytest.approx(part.timestamps[0])
     assert part.segments[0].end_s == pytest.approx(1_700_000_005.0)
     assert JOINT_NAMES == part.channels["joints"].names
+
+
+def test_channel_names_agree_with_the_robot_model():
+    from robot_model import ARM_TORQUE_JOINTS, CONTROLLED_JOINTS
+
+    from neme.recording import CURRENT_NAMES
+
+    assert JOINT_NAMES == CONTROLLED_JOINTS  # NeME's joints channel is what the kinematics take
+    assert CURRENT_NAMES == ARM_TORQUE_JOINTS
