@@ -512,13 +512,16 @@ def _decode_uniform(raw: _Raw, schema_name: str):
     except (cdr.CdrError, KeyError):
         return None
     parts: list[dict[str, np.ndarray]] = []
-    cols = np.arange(lay.size, dtype=np.int64)
     for buf, st, ln, lt in raw.pieces:
         if len(st) == 0:
             continue
         if np.any(ln != lay.size):
             return None
-        rows = buf[st[:, None] + cols]
+        # gather the equal-length messages into an (n, size) array: joining slices of one
+        # memoryview is several times faster than fancy indexing with an (n, size) index
+        view, size = memoryview(buf), lay.size
+        rows = np.frombuffer(b"".join([view[a:a + size] for a in st.tolist()]),
+                             np.uint8).reshape(len(st), size)
         if not cdr.rows_match(lay, rows):
             return None
         parts.append(cdr.decode_batch(lay, rows))
