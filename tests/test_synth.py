@@ -46,7 +46,7 @@ def test_channels_rate_and_meta(rec10):
     assert human.data.shape == (60000, 45) and human.names[:3] == ("head.x", "head.y", "head.z")
     m = rec10.meta
     assert (m.id, m.subject, m.source, m.robot) == ("s01_session1", "s01", "synthetic", "ergoCubSN001")
-    assert m.extra["seed"] == 11 and m.extra["difficulty"] == 0.5
+    assert m.extra["seed"] == 11 and m.extra["difficulty"] == SynthConfig().difficulty
     assert rec10.timestamps[0] == pytest.approx(1767225600.0)
     for ch in rec10.channels.values():
         assert np.all(np.isfinite(ch.data))
@@ -98,7 +98,9 @@ def test_currents_in_session_rise_while_holding(rec10):
     assert (spec[f > 10] ** 2).sum() < 0.01 * (spec[f < 3] ** 2).sum()
 
 
-def test_walking_command_only_in_walks(rec10):
+@pytest.mark.parametrize("fixture", ["rec10", "rec_hard"])
+def test_walking_command_only_in_walks(fixture, request):
+    rec10 = request.getfixturevalue(fixture)
     lab = _labels(rec10)
     moving = np.any(np.abs(rec10.walking) > 0, axis=1)
     assert moving.any()
@@ -130,7 +132,8 @@ def test_all_behaviours_present_with_plausible_proportions(rec10):
     share = {b: sum(s.duration_s for s in rec10.segments if s.behaviour == b) / dur for b in NAMES}
     count = {b: sum(s.behaviour == b for s in rec10.segments) for b in NAMES}
     assert all(count[b] >= 1 for b in NAMES), count
-    assert share["still"] == max(share.values()) and 0.55 < share["still"] < 0.92
+    # still is the majority; annotated onsets at the human's cue lengthen the events at high difficulty
+    assert share["still"] == max(share.values()) and 0.45 < share["still"] < 0.92
     for b in ("wave", "shake", "pick"):
         assert 0.01 < share[b] < 0.15
         durs = [s.duration_s for s in rec10.segments if s.behaviour == b]
@@ -163,10 +166,13 @@ def test_returns_to_rest_between_behaviours(rec10):
     q = rec10.joints
     arm = [JOINT_NAMES.index(f"{s}_{j}") for s in "lr" for j in ("shoulder_pitch", "shoulder_roll", "elbow")]
     rest = np.median(q[_labels(rec10) == "still"][:, arm], axis=0)
+    # the annotated end is a human's boundary (bias and jitter of a few hundred ms): the robot
+    # is back at rest within 1.5 s of it
     for a, b in zip(rec10.segments, rec10.segments[1:]):
         if a.behaviour != "still" and b.behaviour == "still":
             k = int(np.searchsorted(rec10.timestamps, a.end_s))
-            assert np.abs(q[k, arm] - rest).max() < 0.25, (a, q[k, arm] - rest)
+            dev = np.abs(q[k:k + 150, arm] - rest).max(axis=1)
+            assert dev.min() < 0.25, (a, q[k, arm] - rest)
 
 
 def test_same_seed_same_arrays_different_seed_different():
@@ -251,10 +257,67 @@ def test_dataset_written_deterministically(tmp_path):
     assert set(sp["train"]).isdisjoint(sp["test"]) and set(sp["validation"]).isdisjoint(sp["test"])
     assert {s["id"] for s in man["subjects"]} == {"s01", "s02", "s03"}
     text = (a / "dataset.json").read_text()
-    assert "2026-01-01T00:00:00Z" in text and json.loads(text)["config"]["difficulty"] == 0.5
+    assert "2026-01-01T00:00:00Z" in text and json.loads(text)["config"]["difficulty"] == SynthConfig().difficulty
     from neme.io.mcap import read_recording
     rec = read_recording(a / man["recordings"][0]["path"], resample=False)
     assert rec.meta.subject == "s01" and len(rec) == man["recordings"][0]["frames"]
     assert [x.behaviour for x in rec.segments] == [
         x.behaviour for x in generate_session(draw_subject(1, seed=1), minutes=0.5,
                                               seed=man["recordings"][0]["seed"]).segments]
+
+
+def test_annotated_boundaries_move_like_a_humans():
+    from neme.synth.session import _annotate
+    segs = [("still", 0, 800), ("wave", 800, 1500), ("still", 1500, 2600), ("pick", 2600, 3100),
+            ("pick_walk", 3100, 4000), ("pick_still", 4000, 4600), ("still", 4600, 5600),
+            ("walk", 5600, 6500), ("still", 6500, 8000)]
+    for d in (0.0, 1.0, 1.5):
+        for seed in range(20):
+            out = _annotate(segs, 100.0, np.random.default_rng(seed), SynthConfig(difficulty=d))
+            assert [x[0] for x in out] == [x[0] for x in segs]                # same sequence
+            assert out[0][1] == 0 and out[-1][2] == 8000                       # still tiling
+            assert all(a[2] == b[1] for a, b in zip(out, out[1:]))
+            moved = [abs(a[1] - b[1]) for a, b in zip(out, segs)]
+            assert max(moved) <= (150 if d > 0 else 20)                       # <= 1.5 s
+            for (name, a, b), (_, a0, b0) in zip(out, segs):
+                if name in ("walk", "pick_walk"):                             # walks only grow
+                    assert a <= a0 and b >= b0
+                assert b - a >= min(b0 - a0, 300) or b - a >= 0.75 * (b0 - a0)
+    shifts = [abs(a[1] - b[1]) for seed in range(20)
+              for a, b in zip(_annotate(segs, 100.0, np.random.default_rng(seed), SynthConfig(difficulty=1.0)), segs)]
+    assert np.mean(shifts) > 20                                                # a few hundred ms
+
+
+def test_idle_fidgets_grow_with_difficulty():
+    def still_arm_speed(d):
+        cfg = SynthConfig(difficulty=d)
+        out = []
+        for sid in (1, 2, 3):
+            rec = generate_session(draw_subject(sid, seed=0, config=cfg), minutes=3, seed=9, config=cfg)
+            arm = [JOINT_NAMES.index(f"{s}_{j}") for s in "lr" for j in ("shoulder_pitch", "elbow")]
+            v = np.abs(np.diff(rec.joints[:, arm], axis=0)).sum(1) * rec.rate_hz
+            out.append(v[_labels(rec)[1:] == "still"].mean())
+        return float(np.mean(out))
+    assert still_arm_speed(1.0) > 1.5 * still_arm_speed(0.1)
+
+
+def test_confusable_pairs_closer_with_difficulty():
+    import dataclasses
+    from neme.synth.robot_motion import realise_event
+    from neme.synth.scenario import Cue
+    s = dataclasses.replace(draw_subject(1, seed=0), hold_close=1.0, rest_arm=0.8, wave_axis=1.0,
+                            wave_both_arms=0.0)
+    rest = rest_pose(s, np.random.default_rng(0), 0.0)
+    arm = [JOINT_NAMES.index(f"{x}_{j}") for x in "lr" for j in ("shoulder_pitch", "elbow")]
+    far = _hold_pose(s, rest, np.random.default_rng(1), 0.0)
+    near = _hold_pose(s, rest, np.random.default_rng(1), 1.0)
+    assert np.abs(near[arm] - rest[arm]).sum() < 0.7 * np.abs(far[arm] - rest[arm]).sum()
+    # operators differ in their rest posture: arms hanging vs forearms forward
+    hanging = rest_pose(dataclasses.replace(s, rest_arm=0.0), np.random.default_rng(0), 0.0)
+    assert rest[JOINT_NAMES.index("r_elbow")] - hanging[JOINT_NAMES.index("r_elbow")] > 0.3
+    # a fore-aft one-arm wave (shoulder pitch oscillating, like a handshake) at high difficulty
+    ev = realise_event(Cue("wave", 0.8, 3), s, rest, SynthConfig(difficulty=1.0))
+    pitch = JOINT_NAMES.index(f"{s.handedness}_shoulder_pitch")
+    assert ev.params["axis"] > 0.5 and pitch in ev.oscillations[0].columns
+    easy = realise_event(Cue("wave", 0.8, 3), s, rest, SynthConfig(difficulty=0.0))
+    assert easy.params["axis"] == 0.0

@@ -3,26 +3,37 @@
 Example:
     >>> from neme.synth import SynthConfig
     >>> SynthConfig().difficulty
-    0.5
+    1.0
     >>> SynthConfig(difficulty=0.9).scaled(0.2, 0.4)   # a quantity that grows with difficulty
     0.38
 
-The one knob is ``difficulty`` (0 = easy, 1 = hard; values up to 1.5 are accepted). It scales,
-together and monotonically:
+The one knob is ``difficulty`` (0 = easy, 1 = the paper's regime and the default; values up to
+1.5 are accepted). It scales, together and monotonically:
 
-- **subject variability**: how far each subject's style is drawn from the population mean
-  (spread ``0.4 + 1.2 * difficulty``);
-- **confusable behaviours**: the probability that the operator keeps the arms half-raised in a
-  "ready" pose while the robot is still or walks (still vs pick_still, walk vs pick_walk), how
-  low the payload is held (pick_still closer to rest), how much a one-arm wave looks like a
-  handshake (lower, more forward arm; a larger handshake oscillation);
-- **ambiguous partial transitions**: aborted cues (the human starts a gesture, the robot starts
-  to respond and gives up: labelled ``still``), ``aborted_per_hour * difficulty / 0.5`` of them;
+- **subject / operator variability**: how far each subject's style is drawn from the population
+  mean (spread ``0.4 + 1.2 * difficulty``): rest posture (arms hanging .. forearms forward),
+  gesture heights and amplitudes, speeds, one vs two arms, the wave's axis, how the payload is
+  held, arm swing or not while walking; plus a per-session deviation of the rest pose;
+- **confusable behaviours**: still vs pick_still (the payload held low and close to the body,
+  lowered towards the operator's idle "ready" arms in pick_still; arms half-raised while idle),
+  walk vs pick_walk (arms held, not swinging, or half-raised in some walks; the payload carried
+  lower in some pick_walks), shake vs one-arm wave (fore-aft waves with the shoulder pitch and
+  elbow oscillating like a handshake, handshakes with a higher, bent, wave-like arm; partial,
+  smaller waves and shakes);
+- **idle motion**: the operator's fidgets while still (:meth:`fidgets_per_min`: adjusting an
+  arm, half-started gestures, a hand moving while talking, forearms briefly forward) and
+  aborted cues (the robot starts to respond and gives up: labelled ``still``),
+  ``aborted_per_hour * difficulty / 0.5`` of them;
+- **ambiguous transitions**: label boundaries as a human annotator puts them
+  (:meth:`annotation_s`: onsets marked at the human's cue, before the robot moves, a bias per
+  session and a jitter per boundary of a few hundred ms; walk labels only grow, so the walking
+  command stays inside them);
 - **noise**: skeleton keypoint noise, the operator's tremor in the joints, current noise.
 
-The default (0.5) keeps every behaviour recognisable from the robot's trajectory while making
-the pairs named in the paper (still/pick_still, walk/pick_walk) and shake/one-arm wave overlap
-in part; raise it (0.8-1.2) to bring a classifier on unseen subjects down towards 65-85 %.
+The default (1.0) is calibrated with ``scripts/probe_difficulty.py``: a small LSTM at L = 32
+on the 24-dim action, trained on the train subjects, scores about 70-80 % accuracy on the unseen
+test subjects (the paper's LSTM: 72 %), with the confusions where the paper has them; 0.5 is
+about 85-90 %, 0 close to separable. See ``data/README.md`` for the measured table.
 """
 
 from __future__ import annotations
@@ -60,7 +71,7 @@ class SynthConfig:
     fractions (train, validation, test), at least one subject in validation and test.
     """
 
-    difficulty: float = 0.5
+    difficulty: float = 1.0
     rate_hz: float = 100.0
     events_per_hour: Mapping[str, float] = field(default_factory=lambda: dict(DEFAULT_EVENTS_PER_HOUR))
     sessions_per_subject: int = 1
@@ -88,6 +99,16 @@ class SynthConfig:
     def spread(self) -> float:
         """Subject variability: the scale of style deviations from the population mean."""
         return 0.4 + 1.2 * self.difficulty
+
+    def annotation_s(self) -> tuple[float, float, float]:
+        """Label boundary noise [s]: the mean lead of the annotated onsets (annotators mark the
+        human's cue, before the robot moves), the std of an annotator's per-session bias, and
+        the std per boundary."""
+        return self.scaled(0.0, 0.8), self.scaled(0.0, 0.6), self.scaled(0.05, 0.45)
+
+    def fidgets_per_min(self) -> float:
+        """The operator's idle fidgets per minute of still (times ``Subject.fidget``)."""
+        return self.scaled(0.3, 5.0)
 
     def rate(self, kind: str) -> float:
         """Events per hour of a scenario kind (aborted cues scale with difficulty)."""

@@ -57,16 +57,24 @@ def set_arm(pose: np.ndarray, side: str, **values: float) -> np.ndarray:
     return out
 
 
-def rest_pose(subject: Subject, rng: np.random.Generator) -> np.ndarray:
-    """The operator's rest pose for a session (21 joints; neck zero, it is added later)."""
+def rest_pose(subject: Subject, rng: np.random.Generator, difficulty: float = 1.0) -> np.ndarray:
+    """The operator's rest pose for a session (21 joints; neck zero, it is added later).
+
+    The operator's own posture in the suit (``subject.rest_arm``: arms hanging .. forearms
+    forward) plus a per-session deviation that grows with ``difficulty`` (how the suit was
+    calibrated that day).
+    """
+    ra = subject.rest_arm
+    k = 0.6 + 1.2 * min(difficulty, 1.2)
     q = np.zeros(len(JOINT_NAMES))
-    q[J["torso_pitch"]] = 0.04 + 0.02 * rng.standard_normal()
+    q[J["torso_pitch"]] = 0.04 + 0.02 * k * rng.standard_normal()
     for side in ("l", "r"):
-        q = set_arm(q, side, shoulder_pitch=-0.12 + 0.04 * rng.standard_normal(),
-                    shoulder_roll=0.14 + 0.03 * rng.standard_normal(),
-                    shoulder_yaw=0.02 * rng.standard_normal(),
-                    elbow=0.32 + 0.06 * rng.standard_normal(),
-                    wrist_pitch=0.02 * rng.standard_normal())
+        q = set_arm(q, side, shoulder_pitch=-0.08 - 0.2 * ra + 0.04 * k * rng.standard_normal(),
+                    shoulder_roll=0.14 + 0.03 * k * rng.standard_normal(),
+                    shoulder_yaw=0.02 * k * rng.standard_normal(),
+                    elbow=0.25 + 0.5 * ra + 0.06 * k * rng.standard_normal(),
+                    wrist_yaw=0.35 * ra + 0.05 * k * rng.standard_normal(),
+                    wrist_pitch=0.02 * k * rng.standard_normal())
     return q
 
 
@@ -169,7 +177,13 @@ def _wave(cue, s, rest, cfg, rng) -> EventMotion:
     sides = ("l", "r") if both else (s.handedness,)
     # one-arm waves drift towards a handshake-like forward arm as difficulty grows
     conf = 0.0 if both else float(np.clip(cfg.difficulty * rng.uniform(0.0, 1.1), 0.0, 0.75))
-    h, a = s.wave_height, s.amplitude
+    # the operator's own wave: side-to-side (shoulder yaw) or fore-aft (shoulder pitch and elbow,
+    # like a handshake's), and partial, smaller waves, both growing with difficulty
+    axis = 0.0 if both else float(np.clip(s.wave_axis * min(1.0, 1.4 * cfg.difficulty)
+                                          + 0.15 * rng.standard_normal(), 0.0, 1.0))
+    axis = axis if cfg.difficulty > 0 else 0.0
+    partial = float(np.clip(1.0 - min(cfg.difficulty, 1.0) * rng.uniform(0.0, 0.7), 0.35, 1.0))
+    h, a = s.wave_height, s.amplitude * partial
     b = _Builder(rest, s)
     pose = rest.copy()
     for side in sides:
@@ -181,38 +195,46 @@ def _wave(cue, s, rest, cfg, rng) -> EventMotion:
         pose = set_arm(pose, side, **{k: (1 - conf) * wave[k] + conf * shakeish[k] for k in wave})
     t_up = b.move(0.0, pose, at_least=0.9)
     freq = s.wave_freq_hz * _u(rng, 0.9, 1.1)
-    cycles = _u(rng, 2.5, 6.0)
+    cycles = _u(rng, 2.5 - 1.0 * min(cfg.difficulty, 1.0), 6.0)
     t_osc = t_up + cycles / freq * s.timing
     amps, phases = {}, {}
     for k, side in enumerate(sides):
         ph = np.pi * k * (rng.random() < 0.5)
-        amps[_col(side, "shoulder_yaw")] = 0.32 * a * (1 - 0.5 * conf)
+        amps[_col(side, "shoulder_yaw")] = 0.32 * a * (1 - 0.5 * conf) * (1 - 0.75 * axis)
+        amps[_col(side, "shoulder_pitch")] = 0.12 * a * axis
         amps[_col(side, "elbow")] = 0.18 * a
         amps[_col(side, "wrist_pitch")] = 0.15 * a
         phases[_col(side, "shoulder_yaw")] = ph
-        phases[_col(side, "elbow")] = ph + 0.6
+        phases[_col(side, "shoulder_pitch")] = ph
+        phases[_col(side, "elbow")] = ph + 0.6 + (np.pi - 0.6) * axis
         phases[_col(side, "wrist_pitch")] = ph + 1.2
     osc = [_osc(t_up - 0.1, t_osc, freq, amps, phases)]
     t_down = b.move(t_osc + 0.05, rest, at_least=1.0)
     end = t_down + _u(rng, 0.1, 0.4)
     return EventMotion("wave", cue, [("wave", 0.0, end)], b.keys, osc,
                        phases={"cue": -cue.delay_s, "raised": t_up, "waved": t_osc, "lowered": t_down},
-                       side="both" if both else s.handedness, params={"freq": freq, "confusion": conf})
+                       side="both" if both else s.handedness,
+                       params={"freq": freq, "confusion": conf, "axis": axis, "partial": partial})
 
 
 def _shake(cue, s, rest, cfg, rng) -> EventMotion:
     side = s.handedness
     b = _Builder(rest, s)
-    pose = set_arm(rest, side, shoulder_pitch=-0.72 - 0.15 * s.amplitude, shoulder_roll=0.22,
-                   shoulder_yaw=0.05, elbow=0.75 + 0.1 * rng.standard_normal(), wrist_roll=0.0,
-                   wrist_pitch=0.0, wrist_yaw=0.3)
+    # the more confusable, the higher and more bent the offered arm (towards a one-arm wave)
+    conf = float(np.clip(cfg.difficulty * rng.uniform(0.0, 1.1), 0.0, 0.75))
+    up = float(np.clip(0.4 * conf + s.shake_height * min(1.0, 1.4 * cfg.difficulty)
+                       + 0.1 * rng.standard_normal(), 0.0, 1.0))
+    pose = set_arm(rest, side, shoulder_pitch=-0.72 - 0.15 * s.amplitude - 0.1 * up,
+                   shoulder_roll=0.22 + 0.5 * up, shoulder_yaw=0.05 + 0.15 * up,
+                   elbow=0.75 + 0.1 * rng.standard_normal() + 0.6 * up, wrist_roll=0.0,
+                   wrist_pitch=0.0, wrist_yaw=0.3 * (1 - up))
     pose[J["torso_pitch"]] += 0.06
     t_out = b.move(0.0, pose, at_least=0.9)
     t_contact = t_out + _u(rng, 0.3, 0.9) * s.timing
     freq = s.shake_freq_hz * _u(rng, 0.9, 1.1)
     t_shaken = t_contact + _u(rng, 1.5, 3.5) * s.timing
-    conf = float(np.clip(cfg.difficulty * rng.uniform(0.0, 1.1), 0.0, 0.75))
-    amp = s.shake_amp_rad * (1 + 0.6 * conf)
+    partial = float(np.clip(1.0 - min(cfg.difficulty, 1.0) * rng.uniform(0.0, 0.6), 0.4, 1.0))
+    amp = s.shake_amp_rad * (1 + 0.6 * conf) * partial
     amps = {_col(side, "shoulder_pitch"): amp, _col(side, "elbow"): 0.8 * amp,
             _col(side, "shoulder_yaw"): 0.1 * conf, _col(side, "wrist_pitch"): 0.08 * conf}
     phases = {_col(side, "elbow"): np.pi, _col(side, "wrist_pitch"): 0.5}
@@ -225,15 +247,21 @@ def _shake(cue, s, rest, cfg, rng) -> EventMotion:
                        side=side, params={"freq": freq, "confusion": conf})
 
 
-def _hold_pose(s: Subject, rest: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+def _hold_pose(s: Subject, rest: np.ndarray, rng: np.random.Generator,
+               difficulty: float = 0.0) -> np.ndarray:
+    """Both arms forward, palms up, holding the payload; held low and close to the body as
+    ``subject.hold_close`` and ``difficulty`` grow (a light payload against the belly)."""
     hh = s.hold_height
+    close = float(np.clip(s.hold_close * min(1.0, 1.4 * difficulty) + 0.1 * rng.standard_normal(),
+                          0.0, 1.0)) if difficulty > 0 else 0.0 * rng.standard_normal()
     pose = rest.copy()
-    sp = -0.55 - 0.3 * hh + 0.04 * rng.standard_normal()
-    el = 1.25 - 0.2 * hh + 0.05 * rng.standard_normal()
+    sp = (-0.55 - 0.3 * hh) * (1 - close) + (-0.25 - 0.1 * hh) * close + 0.04 * rng.standard_normal()
+    el = (1.25 - 0.2 * hh) * (1 - close) + 1.2 * close + 0.05 * rng.standard_normal()
     for side in ("l", "r"):
-        pose = set_arm(pose, side, shoulder_pitch=sp, shoulder_roll=0.2, shoulder_yaw=0.05,
-                       elbow=el, wrist_roll=0.0, wrist_pitch=-0.1, wrist_yaw=1.0)
-    pose[J["torso_pitch"]] += 0.05
+        pose = set_arm(pose, side, shoulder_pitch=sp, shoulder_roll=0.2 - 0.04 * close,
+                       shoulder_yaw=0.05, elbow=el, wrist_roll=0.0, wrist_pitch=-0.1,
+                       wrist_yaw=1.0 - 0.3 * close)
+    pose[J["torso_pitch"]] += 0.05 * (1 - close)
     return pose
 
 
@@ -258,7 +286,7 @@ def _walk_plan(t0: float, s: Subject, rng: np.random.Generator, swing: float,
 
 def _pick(cue, s, rest, cfg, rng, chain: bool) -> EventMotion:
     b = _Builder(rest, s)
-    hold = _hold_pose(s, rest, rng)
+    hold = _hold_pose(s, rest, rng, cfg.difficulty)
     mass = _u(rng, 0.5, 2.5)
     t_out = b.move(0.0, hold, at_least=1.0)
     t_on = t_out + _u(rng, 0.4, 1.2) * s.timing
@@ -273,12 +301,19 @@ def _pick(cue, s, rest, cfg, rng, chain: bool) -> EventMotion:
         labels.append(("pick", 0.0, t_walk))
         w = _walk_plan(t_walk, s, rng, swing=0.0, max_total=13.0)
         walks.append(w)
+        # a light payload is sometimes carried lower while walking (as in some plain walks the
+        # operator keeps the arms half-raised)
+        low_w = float(np.clip(cfg.difficulty * rng.uniform(-0.3, 1.0), 0.0, 0.6))
+        if low_w > 0:
+            carry = _sagged(hold, mass) * (1 - low_w) + ready_pose(rest, 0.7) * low_w
+            b.move(w.t_up, carry, at_least=1.0)
         t_still = w.t1 + 0.3
         labels.append(("pick_walk", t_walk, t_still))
-        # pick_still: held in front until the human takes it; held lower as difficulty grows
-        low = float(np.clip(cfg.difficulty * rng.uniform(0.0, 1.2), 0.0, 0.8))
-        lowered = _sagged(hold, mass) * (1 - low) + ready_pose(rest, 0.8) * low
-        b.keys.move(t_still + _u(rng, 0.3, 1.0), 1.2 * s.timing, lowered)
+        # pick_still: held until the human takes it, lowered close to the body (rather like
+        # the operator's idle "ready" arms) as difficulty grows
+        low = float(np.clip(cfg.difficulty * rng.uniform(0.2, 1.8), 0.0, 0.95))
+        lowered = _sagged(hold, mass) * (1 - low) + ready_pose(rest, _u(rng, 0.25, 0.6)) * low
+        b.move(t_still + _u(rng, 0.3, 1.0), lowered, at_least=1.2)
         t_off = t_still + _u(rng, 2.5, 5.5) * s.timing
         phases.update({"walk": t_walk, "walked": w.t1, "still": t_still})
     t_back = b.move(t_off + _u(rng, 0.3, 0.7), rest, at_least=1.1)
@@ -296,9 +331,12 @@ def _pick(cue, s, rest, cfg, rng, chain: bool) -> EventMotion:
 def _walk(cue, s, rest, cfg, rng) -> EventMotion:
     b = _Builder(rest, s)
     # the operator sometimes keeps the arms half-raised while walking (confusable with pick_walk)
-    ready = rng.random() < float(np.clip(cfg.difficulty * s.ready_habit * 1.2, 0.0, 0.9))
-    amount = _u(rng, 0.3, 0.5 + 0.5 * min(cfg.difficulty, 1.0)) if ready else 0.0
-    w = _walk_plan(0.0, s, rng, swing=s.arm_swing_rad * (1.0 - 0.8 * amount))
+    ready = rng.random() < float(np.clip(cfg.difficulty * s.ready_habit * 1.6, 0.0, 0.9))
+    amount = _u(rng, 0.35, min(1.0, 0.55 + 0.5 * cfg.difficulty)) if ready else 0.0
+    # and sometimes does not swing the arms at all (they are the operator's, not a gait's)
+    held = rng.random() < float(np.clip(cfg.difficulty * (1.0 - s.swing_habit) * 1.6, 0.0, 0.9))
+    swing = 0.0 if held else s.arm_swing_rad * (1.0 - 0.8 * amount)
+    w = _walk_plan(0.0, s, rng, swing=swing)
     if ready:
         b.keys.move(0.0, w.t_up - w.t0 + 0.2, ready_pose(rest, amount))
         b.keys.move(w.t_down, w.t1 - w.t_down + 0.3, rest)
@@ -306,15 +344,15 @@ def _walk(cue, s, rest, cfg, rng) -> EventMotion:
     return EventMotion("walk", cue, [("walk", 0.0, end)], b.keys, [], [w],
                        phases={"cue": -cue.delay_s, "cruise": w.t_up, "stop": w.t_down,
                                "stopped": w.t1},
-                       side="both", params={"ready": amount})
+                       side="both", params={"ready": amount, "held": float(held)})
 
 
 def _aborted(cue, s, rest, cfg, rng) -> EventMotion:
     kind = str(rng.choice(["wave", "shake", "pick"]))
-    frac = _u(rng, 0.12, 0.35)
+    frac = _u(rng, 0.12, 0.35 + 0.3 * min(cfg.difficulty, 1.0))
     target = {"wave": lambda: _wave(cue, s, rest, cfg, rng).keys.poses[1],
               "shake": lambda: _shake(cue, s, rest, cfg, rng).keys.poses[1],
-              "pick": lambda: _hold_pose(s, rest, rng)}[kind]()
+              "pick": lambda: _hold_pose(s, rest, rng, cfg.difficulty)}[kind]()
     b = _Builder(rest, s)
     t = b.move(0.0, rest + frac * (target - rest), at_least=0.6)
     t = b.move(t + _u(rng, 0.2, 0.6), rest, at_least=0.6)

@@ -90,7 +90,7 @@ def generate_session(subject: Subject, *, minutes: float, seed: int,
     total = n / rate
     r = robot()
 
-    rest = rm.rest_pose(subject, rng)
+    rest = rm.rest_pose(subject, rng, config.difficulty)
     leg_rest = rm.leg_rest_pose(rng)
     cues = plan_cues(subject, minutes=minutes, rng=rng, config=config)
     events = [rm.realise_event(c, subject, rest, config) for c in cues]
@@ -104,9 +104,9 @@ def generate_session(subject: Subject, *, minutes: float, seed: int,
     osc, walks, payloads = [], [], []
     segments: list[tuple[str, int, int]] = []
     cursor = 0
-    p_ready = float(np.clip(config.difficulty * subject.ready_habit * 0.8, 0.0, 0.8))
+    p_ready = float(np.clip(config.difficulty * subject.ready_habit * 1.4, 0.0, 0.85))
     for (T0, ev), f0 in zip(placed, onsets):
-        _idle(keys, rest, cursor / rate, T0 - 0.5, p_ready, rng, config.difficulty)
+        _idle(keys, osc, rest, cursor / rate, T0 - 0.5, p_ready, subject, rng, config)
         if f0 > cursor:
             segments.append(("still", cursor, f0))
         keys.extend(ev.keys.shifted(T0))
@@ -122,13 +122,13 @@ def generate_session(subject: Subject, *, minutes: float, seed: int,
                 segments.append((name, fa, fb))
             end = fb
         cursor = end
-    _idle(keys, rest, cursor / rate, total, p_ready, rng, config.difficulty)
+    _idle(keys, osc, rest, cursor / rate, total, p_ready, subject, rng, config)
     if cursor < n:
         if segments and segments[-1][0] == "still":
             segments[-1] = ("still", segments[-1][1], n)
         else:
             segments.append(("still", cursor, n))
-    segments = _merge_still(segments)
+    segments = _annotate(_merge_still(segments), rate, rng, config)
 
     q = keys.evaluate(t)
     for o in osc:
@@ -213,13 +213,114 @@ def _merge_still(segments: list[tuple[str, int, int]]) -> list[tuple[str, int, i
     return out
 
 
-def _idle(keys: Keyframes, rest: np.ndarray, t_from: float, t_until: float, p_ready: float,
-          rng: np.random.Generator, difficulty: float) -> None:
-    """During a long still period, sometimes hold the arms half-raised for a while."""
-    if t_until - t_from < 12.0 or rng.random() >= p_ready:
+#: Shortest still period in which the operator holds the arms half-raised for a while [s].
+READY_MIN_GAP_S = 8.0
+_WALKING = ("walk", "pick_walk")
+
+
+def _annotate(segments: list[tuple[str, int, int]], rate: float, rng: np.random.Generator,
+              config: SynthConfig) -> list[tuple[str, int, int]]:
+    """Move the label boundaries as a human annotator would put them.
+
+    Each session has its annotator's convention (onsets marked late or early, offsets marked
+    when the arm starts to come down or once it has settled: a bias per session) plus a jitter
+    per boundary, both with a std growing with difficulty (:meth:`SynthConfig.annotation_s`).
+    A walk (or pick_walk) label only ever grows, so that the walking command stays inside it;
+    a boundary shift that would leave a segment shorter than 75 % of itself (or 3 s) is
+    dropped. The segments still tile the session.
+    """
+    lead, bias_sd, jitter_sd = config.annotation_s()
+    if lead <= 0 and bias_sd <= 0 and jitter_sd <= 0 or len(segments) < 2:
+        return segments
+    bias_on, bias_off = bias_sd * rng.standard_normal(2)
+    bias_on -= lead * rng.uniform(0.0, 2.0)
+    bounds = [a for _, a, _ in segments] + [segments[-1][2]]
+    shifts = np.zeros(len(bounds))
+    for i in range(1, len(segments)):
+        left, right = segments[i - 1][0], segments[i][0]
+        d = jitter_sd * rng.standard_normal()
+        if left == "still":
+            d += bias_on
+        elif right == "still":
+            d += bias_off
+        d = float(np.clip(d, -1.5, 1.5))
+        if right in _WALKING:
+            d = -abs(d)
+        elif left in _WALKING:
+            d = abs(d)
+        shifts[i] = d
+    new = [b + int(round(sh * rate)) for b, sh in zip(bounds, shifts)]
+    for i, (name, a, b) in enumerate(segments):
+        floor = min(b - a, max(int(0.75 * (b - a)), int(3.0 * rate)))
+        if new[i + 1] - new[i] < floor:
+            for k in (i, i + 1):
+                if 0 < k < len(segments):
+                    new[k] = bounds[k]
+    out = []
+    for i, (name, _a, _b) in enumerate(segments):
+        if new[i + 1] > new[i]:
+            out.append((name, new[i], new[i + 1]))
+    return _merge_still(out)
+
+
+def _idle(keys: Keyframes, osc: list, rest: np.ndarray, t_from: float, t_until: float,
+          p_ready: float, subject: Subject, rng: np.random.Generator, config: SynthConfig) -> None:
+    """The operator's arms while nothing is cued: fidgets, and sometimes arms half-raised.
+
+    Fidgets (:meth:`SynthConfig.fidgets_per_min` times ``subject.fidget`` per minute) are what a
+    person in a teleoperation suit does while waiting: adjusting an arm, a half-started gesture,
+    a hand moving while talking (a small oscillation of the forearm), both forearms briefly
+    forward. In a still period of at least :data:`READY_MIN_GAP_S`, with probability
+    ``p_ready``, the arms are also held half-raised for a while (the "ready" habit). Every move
+    is sized within the velocity and acceleration budgets and ends back at rest before
+    ``t_until``.
+    """
+    d = config.difficulty
+    s = subject
+    if t_until - t_from >= READY_MIN_GAP_S and rng.random() < p_ready:
+        ready = rm.ready_pose(rest, float(rng.uniform(0.3, min(1.0, 0.5 + 0.5 * d))))
+        dur = rm.min_jerk_duration(ready - rest, 1.0 * s.speed, 8.0, at_least=1.4)
+        room = t_until - t_from - 1.5 - 2 * dur
+        if room >= 2.0:
+            hold = float(rng.uniform(2.0, min(10.0, room)))
+            start = float(rng.uniform(t_from + 0.5, t_from + 0.5 + room - hold))
+            keys.move(start, dur, ready)
+            keys.move(start + dur + hold, dur, rest)
+    rate = config.fidgets_per_min() * s.fidget / 60.0
+    if rate <= 0:
         return
-    amount = float(rng.uniform(0.3, 0.5 + 0.5 * min(difficulty, 1.0)))
-    hold = float(rng.uniform(3.0, min(10.0, t_until - t_from - 7.0)))
-    start = float(rng.uniform(t_from + 1.0, t_until - hold - 5.0))
-    t1 = keys.move(start, 1.4, rm.ready_pose(rest, amount))
-    keys.move(t1 + hold, 1.4, rest)
+    t = max(t_from, keys.end) + float(rng.exponential(1.0 / rate))
+    while True:
+        kind = int(rng.choice(4, p=[0.35, 0.25, 0.25, 0.15]))
+        side = s.handedness if rng.random() < 0.7 else ("l" if s.handedness == "r" else "r")
+        if kind == 0:      # adjust one arm
+            pose = rm.set_arm(rest, side,
+                              shoulder_pitch=rest[rm._col(side, "shoulder_pitch")] - rng.uniform(0.1, 0.45),
+                              shoulder_roll=rest[rm._col(side, "shoulder_roll")] + rng.uniform(0.0, 0.3),
+                              elbow=rest[rm._col(side, "elbow")] + rng.uniform(0.1, 0.7))
+            hold, wiggle = rng.uniform(0.3, 1.5), 0.0
+        elif kind == 1:    # a half-started gesture: forearm up (wave-like) or forward (shake-like)
+            frac = rng.uniform(0.2, 0.35 + 0.45 * min(d, 1.0))
+            target = rm.set_arm(rest, side, shoulder_pitch=-0.75, shoulder_roll=0.3 + 0.6 * rng.random(),
+                                shoulder_yaw=0.15, elbow=1.0 + 0.5 * rng.random(), wrist_yaw=0.3)
+            pose = rest + frac * (target - rest)
+            hold, wiggle = rng.uniform(0.2, 1.0), 0.0
+        elif kind == 2:    # talking with one hand: forearm forward, small oscillation
+            pose = rm.set_arm(rest, side,
+                              shoulder_pitch=rest[rm._col(side, "shoulder_pitch")] - rng.uniform(0.1, 0.4),
+                              elbow=max(rest[rm._col(side, "elbow")], 0.6) + rng.uniform(0.1, 0.5),
+                              wrist_yaw=rng.uniform(0.0, 0.6))
+            hold, wiggle = rng.uniform(1.0, 3.0), rng.uniform(0.03, 0.04 + 0.08 * min(d, 1.0))
+        else:              # both forearms briefly forward
+            pose = rm.ready_pose(rest, float(rng.uniform(0.2, 0.6)))
+            hold, wiggle = rng.uniform(0.5, 2.5), 0.0
+        dur_in = rm.min_jerk_duration(pose - rest, 1.0 * s.speed, 8.0, at_least=0.6 * s.timing)
+        if t + 2 * dur_in + hold > t_until - 0.6:
+            break
+        t1 = keys.move(t, dur_in, pose)
+        if wiggle > 0:
+            f = float(rng.uniform(1.0, 2.2))
+            cols = {rm._col(side, "elbow"): wiggle, rm._col(side, "wrist_pitch"): 0.8 * wiggle,
+                    rm._col(side, "shoulder_pitch"): 0.5 * wiggle}
+            osc.append(rm._osc(t1, t1 + hold, f, cols, {rm._col(side, "elbow"): np.pi}, ramp=0.3))
+        t = keys.move(t1 + hold, dur_in, rest) + float(rng.exponential(1.0 / rate))

@@ -56,6 +56,12 @@ class Subject:
     timing: float               # duration factor of gestures and holds (>1 slower)
     head_lag_s: float           # time constant of the head following the human
     ready_habit: float          # propensity to keep the arms half-raised when idle
+    rest_arm: float             # 0 arms hanging .. 1 forearms forward: the operator's rest posture
+    fidget: float               # how much the operator fidgets while idle (1 = mean)
+    wave_axis: float            # 0 side-to-side (shoulder yaw) .. 1 fore-aft (pitch/elbow) wave
+    hold_close: float           # 0 payload held out in front .. 1 held low, close to the body
+    swing_habit: float          # probability that the arms swing while walking (else held)
+    shake_height: float         # 0 low, straight arm .. 1 high, bent forearm (wave-like) handshake
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -69,17 +75,17 @@ class Subject:
 # field: (mean, deviation at spread 1, lower, upper)
 _STYLE: dict[str, tuple[float, float, float, float]] = {
     "height_m": (1.74, 0.09, 1.52, 1.98),
-    "speed": (1.0, 0.18, 0.65, 1.4),
-    "amplitude": (1.0, 0.16, 0.7, 1.3),
+    "speed": (1.0, 0.22, 0.6, 1.45),
+    "amplitude": (1.0, 0.22, 0.55, 1.45),
     "reaction_delay_s": (0.8, 0.3, 0.3, 1.5),
     "delay_jitter_s": (0.12, 0.05, 0.03, 0.3),
     "wave_both_arms": (0.5, 0.35, 0.0, 1.0),
     "wave_freq_hz": (1.3, 0.22, 1.0, 1.9),
-    "wave_height": (0.6, 0.25, 0.0, 1.0),
+    "wave_height": (0.55, 0.35, 0.0, 1.0),
     "human_wave_freq_hz": (1.9, 0.3, 1.3, 2.6),
     "shake_freq_hz": (1.8, 0.3, 1.2, 2.5),
     "shake_amp_rad": (0.07, 0.025, 0.03, 0.13),
-    "hold_height": (0.5, 0.28, 0.0, 1.0),
+    "hold_height": (0.5, 0.35, 0.0, 1.0),
     "hold_time_s": (4.0, 1.0, 2.5, 6.0),
     "walk_speed": (0.22, 0.06, 0.1, 0.35),
     "walk_duration_s": (6.0, 2.0, 3.0, 10.0),
@@ -88,9 +94,15 @@ _STYLE: dict[str, tuple[float, float, float, float]] = {
     "distance_m": (1.35, 0.18, 1.0, 1.7),
     "lateral_range_m": (0.6, 0.25, 0.25, 1.0),
     "gesture_scale": (1.0, 0.15, 0.7, 1.3),
-    "timing": (1.0, 0.15, 0.7, 1.35),
+    "timing": (1.0, 0.18, 0.65, 1.45),
     "head_lag_s": (0.4, 0.12, 0.2, 0.7),
     "ready_habit": (0.5, 0.3, 0.0, 1.0),
+    "rest_arm": (0.35, 0.35, 0.0, 1.0),
+    "fidget": (1.0, 0.45, 0.2, 2.2),
+    "wave_axis": (0.3, 0.3, 0.0, 1.0),
+    "hold_close": (0.45, 0.3, 0.0, 1.0),
+    "swing_habit": (0.6, 0.3, 0.0, 1.0),
+    "shake_height": (0.3, 0.3, 0.0, 1.0),
 }
 
 
