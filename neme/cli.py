@@ -4,6 +4,10 @@ Example:
     $ neme synth --out data/demo --minutes 64 --subjects 8 --seed 0
     $ neme info data/demo/recordings/s01_session1.mcap
     $ neme plot data/demo/recordings/s01_session1.mcap --out s01.html
+    $ neme train --dataset data/demo --out runs/lstm_L32 --arch lstm --window 32
+    $ neme sweep --dataset data/demo --out runs/sweep --grid reduced --results results
+    $ neme evaluate runs/lstm_L32 --dataset data/demo --split test
+    $ neme predict runs/lstm_L32 data/demo/recordings/s02_session1.mcap
 """
 
 from __future__ import annotations
@@ -118,6 +122,68 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_train(args: argparse.Namespace) -> int:
+    from neme.models import ModelConfig
+    from neme.train import TrainConfig, train
+
+    config = TrainConfig(ModelConfig(args.arch, hidden=args.hidden, layers=args.layers,
+                                     dropout=args.dropout, window=args.window),
+                         lr=args.lr, epochs=args.epochs, patience=args.patience,
+                         batch_size=args.batch_size, sigma=args.sigma, window=args.window,
+                         stride=args.stride, eval_stride=args.eval_stride,
+                         boundary=args.boundary, seed=args.seed,
+                         weight_decay=args.weight_decay)
+    result = train(config, Path(args.dataset), Path(args.out), progress=not args.quiet,
+                   threads=args.threads)
+    for split in ("validation", "test"):
+        m = result.metrics[split]
+        print(f"{split:<10} accuracy {m['accuracy']:.3f}  macro-F1 {m['macro_f1']:.3f}  "
+              f"({m['n']} windows)")
+    print(f"best epoch {result.best_epoch} of {result.epochs_run}; checkpoint {result.checkpoint} "
+          f"({result.seconds:.1f} s)")
+    return 0
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from neme.sweep import run_sweep
+
+    result = run_sweep(Path(args.dataset), Path(args.out), grid=args.grid, seeds=args.seeds,
+                       workers=args.workers, progress=not args.quiet,
+                       architectures=args.arch, windows=args.windows,
+                       results_dir=Path(args.results) if args.results else None)
+    print(result.table_markdown)
+    print(f"{len(result.rows)} finished runs ({result.trained} trained now) in "
+          f"{result.seconds:.0f} s; wrote " + ", ".join(str(p) for p in result.files.values()))
+    return 0
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from neme.evaluate import EvaluationError, dataset_split_paths, evaluate_checkpoint
+
+    paths = [Path(p) for p in args.recordings]
+    if args.dataset:
+        paths += dataset_split_paths(Path(args.dataset), args.split)
+    if not paths:
+        raise EvaluationError("give recordings, or --dataset DIR [--split test]")
+    result = evaluate_checkpoint(Path(args.checkpoint), paths,
+                                 labels="sidecar" if args.labels else "ground_truth",
+                                 stride=args.stride)
+    print(json.dumps(result.to_dict(), indent=2) if args.json else result.format())
+    return 0
+
+
+def _cmd_predict(args: argparse.Namespace) -> int:
+    from neme.predict import predict_file
+
+    t0 = time.perf_counter()
+    preds, path = predict_file(Path(args.checkpoint), Path(args.recording),
+                               Path(args.out) if args.out else None, precision=args.precision)
+    counts = {c: int((preds.predicted == i).sum()) for i, c in enumerate(preds.classes)}
+    print(f"wrote {path}: {len(preds.timestamps)} frames in {time.perf_counter() - t0:.1f} s; "
+          "frames per predicted behaviour: " + ", ".join(f"{c} {n}" for c, n in counts.items()))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="neme", description="NeME workbench: recordings, training, "
                                 "meta-evaluation of humanoid policies.")
@@ -144,6 +210,61 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--labels", action="store_true", help="draw the sidecar labels instead of the ground truth")
     s.add_argument("--max-points", type=int, default=4000, help="points per trace (min/max decimation)")
     s.set_defaults(func=_cmd_plot)
+
+    s = sub.add_parser("train", help="train one NeME classifier on a dataset folder (checkpoint folder out)")
+    s.add_argument("--dataset", required=True, help="dataset folder (dataset.json + recordings/)")
+    s.add_argument("--out", required=True, help="checkpoint folder to write")
+    s.add_argument("--arch", default="lstm", help="lstm, transformer, xlstm, mamba, mamba2")
+    s.add_argument("--layers", type=int, default=1)
+    s.add_argument("--hidden", type=int, default=64)
+    s.add_argument("--dropout", type=float, default=0.0)
+    s.add_argument("--window", type=int, default=32, help="window length L in frames at 10 Hz")
+    s.add_argument("--stride", type=int, default=1, help="frames between training windows")
+    s.add_argument("--eval-stride", type=int, default=1, help="frames between validation/test windows")
+    s.add_argument("--boundary", default="keep", choices=("keep", "drop", "pure"),
+                   help="windows across a label boundary: keep (default), drop, pure")
+    s.add_argument("--lr", type=float, default=1e-3)
+    s.add_argument("--weight-decay", type=float, default=1e-2)
+    s.add_argument("--sigma", type=float, default=0.0, help="Gaussian input noise (normalised units)")
+    s.add_argument("--epochs", type=int, default=30)
+    s.add_argument("--patience", type=int, default=5)
+    s.add_argument("--batch-size", type=int, default=256)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--threads", type=int, default=2, help="torch threads (fixed, for determinism)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(func=_cmd_train)
+
+    s = sub.add_parser("sweep", help="the table-1 grid: parallel, resumable runs, selection, table")
+    s.add_argument("--dataset", required=True)
+    s.add_argument("--out", required=True, help="sweep folder (runs/<slug>/, runs.csv)")
+    s.add_argument("--grid", default="reduced", choices=("reduced", "paper"))
+    s.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2],
+                   help="the first selects the grid point, all are averaged")
+    s.add_argument("--workers", type=int, default=2, help="parallel processes (1 thread each)")
+    s.add_argument("--arch", nargs="+", default=None, help="subset of architectures")
+    s.add_argument("--windows", type=int, nargs="+", default=None, help="subset of window lengths")
+    s.add_argument("--results", default=None, help="folder for table1.md/.csv (default: --out)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(func=_cmd_sweep)
+
+    s = sub.add_parser("evaluate", help="accuracy, macro-F1, per-class F1, confusion of a checkpoint")
+    s.add_argument("checkpoint")
+    s.add_argument("recordings", nargs="*", help="labelled recordings (.mcap)")
+    s.add_argument("--dataset", help="evaluate the recordings of one split of this dataset")
+    s.add_argument("--split", default="test", choices=("train", "validation", "test"))
+    s.add_argument("--labels", action="store_true", help="use the sidecar labels, not the ground truth")
+    s.add_argument("--stride", type=int, default=1, help="frames between evaluated windows")
+    s.add_argument("--json", action="store_true", help="JSON output")
+    s.set_defaults(func=_cmd_evaluate)
+
+    s = sub.add_parser("predict", help="per-frame behaviour probabilities of a recording (CSV the app overlays)")
+    s.add_argument("checkpoint")
+    s.add_argument("recording")
+    s.add_argument("--out", help="output file (default: <recording>.<checkpoint>.predictions.csv beside it)")
+    s.add_argument("--precision", default="auto", choices=("auto", "float32", "bfloat16"),
+                   help="auto (default): bfloat16 where the CPU has it natively (3-4x faster, "
+                        "probabilities within ~1e-2 of float32), else float32")
+    s.set_defaults(func=_cmd_predict)
     return p
 
 
