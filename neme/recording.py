@@ -252,6 +252,19 @@ class Recording:
         return Recording(t, chans, self.meta, tuple(segs))
 
 
+def first_overlap(segments: Iterable[Segment]) -> tuple[Segment, Segment] | None:
+    """The first two segments (by start) that overlap, or None; touching ends do not overlap.
+
+    >>> first_overlap([Segment(0, 2, "wave"), Segment(1, 3, "shake")])[1].behaviour
+    'shake'
+    """
+    segs = sorted(segments, key=lambda s: (s.start_s, s.end_s))
+    for a, b in zip(segs, segs[1:]):
+        if b.start_s < a.end_s - 1e-9:
+            return a, b
+    return None
+
+
 def frame_labels(timestamps: np.ndarray, segments: Iterable[Segment]) -> np.ndarray:
     """Class id per timestamp (``start_s <= t < end_s``), -1 where no segment covers it."""
     t = np.asarray(timestamps, float)

@@ -42,7 +42,7 @@ def test_info_on_a_recording_lists_channels_rate_joints_and_segments(small_datas
 def test_info_on_a_dataset_summarises_splits(small_dataset, capsys):
     assert main(["info", str(small_dataset)]) == 0
     out = capsys.readouterr().out
-    assert "3 recordings" in out or "recordings" in out
+    assert "3 recordings" in out
     for split in ("train", "validation", "test"):
         assert f"\n  {split}" in out
 

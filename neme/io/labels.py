@@ -38,7 +38,7 @@ from typing import Iterable, Sequence
 
 from neme.io import NemeIOError
 from neme.io.atomic import atomic_file
-from neme.recording import Segment, now_iso
+from neme.recording import Segment, first_overlap, now_iso
 
 SUFFIX = ".labels.json"
 FORMAT = "neme.labels"
@@ -118,12 +118,13 @@ class LabelState:
 def check_overlaps(segments: Iterable[Segment]) -> list[Segment]:
     """The segments sorted by start; raises :class:`OverlapError` naming two that overlap."""
     segs = sorted(segments, key=lambda s: (s.start_s, s.end_s))
-    for a, b in zip(segs, segs[1:]):
-        if b.start_s < a.end_s - 1e-9:
-            raise OverlapError(
-                f"segments overlap: {a.behaviour} [{a.start_s:.3f}, {a.end_s:.3f}) s and "
-                f"{b.behaviour} [{b.start_s:.3f}, {b.end_s:.3f}) s share "
-                f"[{b.start_s:.3f}, {min(a.end_s, b.end_s):.3f}) s; shorten or remove one")
+    pair = first_overlap(segs)
+    if pair is not None:
+        a, b = pair
+        raise OverlapError(
+            f"segments overlap: {a.behaviour} [{a.start_s:.3f}, {a.end_s:.3f}) s and "
+            f"{b.behaviour} [{b.start_s:.3f}, {b.end_s:.3f}) s share "
+            f"[{b.start_s:.3f}, {min(a.end_s, b.end_s):.3f}) s; shorten or remove one")
     return segs
 
 

@@ -54,7 +54,7 @@ from neme.io import cdr
 from neme.io.atomic import TargetExistsError, atomic_file
 from neme.recording import (CANONICAL_RATE_HZ, CURRENT_NAMES, JOINT_NAMES, LEG_JOINT_NAMES,
                             WALKING_NAMES, Channel, Recording, RecordingError, RecordingMeta,
-                            Segment)
+                            Segment, first_overlap)
 from neme.recording import resample as _resample
 
 log = logging.getLogger(__name__)
@@ -210,12 +210,13 @@ def _topics_for(rec: Recording) -> list[_TopicOut]:
     # ground truth at each segment boundary
     events: list[tuple[float, str]] = []
     segs = sorted(rec.segments, key=lambda s: s.start_s)
-    for a, b in zip(segs, segs[1:]):
-        if b.start_s < a.end_s - 1e-9:
-            raise McapWriteError(
-                f"recording {rec.meta.id!r}: ground-truth segments overlap: {a.behaviour} "
-                f"[{a.start_s:.3f}, {a.end_s:.3f}) and {b.behaviour} [{b.start_s:.3f}, "
-                f"{b.end_s:.3f}); fix the segments before writing")
+    pair = first_overlap(segs)
+    if pair is not None:
+        a, b = pair
+        raise McapWriteError(
+            f"recording {rec.meta.id!r}: ground-truth segments overlap: {a.behaviour} "
+            f"[{a.start_s:.3f}, {a.end_s:.3f}) and {b.behaviour} [{b.start_s:.3f}, "
+            f"{b.end_s:.3f}); fix the segments before writing")
     prev_end = None
     for s in segs:
         if prev_end is not None and s.start_s - prev_end > 1e-9:
