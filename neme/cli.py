@@ -8,6 +8,10 @@ Example:
     $ neme sweep --dataset data/demo --out runs/sweep --grid reduced --results results
     $ neme evaluate runs/lstm_L32 --dataset data/demo --split test
     $ neme predict runs/lstm_L32 data/demo/recordings/s02_session1.mcap
+    $ neme policy train --dataset data/demo            # baseline policies xbg, xbg_rgb + rollouts
+    $ neme score --data data/demo                       # mA, mF1, DTW of every checkpoint
+    $ neme select --data data/demo --policy xbg --trials trials.csv
+    $ neme report --data data/demo --out results/policies
 """
 
 from __future__ import annotations
@@ -184,6 +188,170 @@ def _cmd_predict(args: argparse.Namespace) -> int:
     return 0
 
 
+DEFAULT_NEME = Path("neme") / "lstm_L32"
+
+
+def _neme_checkpoint(args: argparse.Namespace) -> Path:
+    from neme.evaluate import EvaluationError
+
+    path = Path(args.neme) if args.neme else Path(args.data) / DEFAULT_NEME
+    if not (path / "config.json").is_file():
+        raise EvaluationError(
+            f"no NeME checkpoint at {path}; train one with `neme train --dataset {args.data} "
+            f"--out {Path(args.data) / DEFAULT_NEME} --arch lstm --window 32` or pass --neme DIR")
+    return path
+
+
+def _policies(args: argparse.Namespace):
+    from neme.io.rollouts import PolicyError, list_policies
+
+    found = list_policies(Path(args.data))
+    if not found:
+        raise PolicyError(f"no policies in {Path(args.data) / 'policies'}; make the baselines "
+                          f"with `neme policy train --dataset {args.data}` or add a policy folder "
+                          "(see data/README.md)")
+    wanted = getattr(args, "policy", None) or []
+    if isinstance(wanted, str):
+        wanted = [wanted]
+    if wanted:
+        by_name = {p.name: p for p in found}
+        missing = [w for w in wanted if w not in by_name]
+        if missing:
+            raise PolicyError(f"no policy {', '.join(missing)} in {Path(args.data) / 'policies'}; "
+                              f"policies: {', '.join(by_name)}")
+        found = [by_name[w] for w in wanted]
+    return found
+
+
+def _scores(args: argparse.Namespace, policies):
+    from neme.scoring import load_split_recordings, score_policies
+
+    recordings = load_split_recordings(Path(args.data), args.split)
+    return score_policies(policies, recordings, _neme_checkpoint(args), stride=args.stride,
+                          cache=not args.no_cache, progress=not args.quiet)
+
+
+def _trials(args: argparse.Namespace, policies):
+    """Every trial log that applies: --trials files, each policy's trials.csv, <data>/trials.csv."""
+    import pandas as pd
+
+    from neme.success import read_trials, success_rates
+
+    paths = [Path(p) for p in (args.trials or [])]
+    paths += [p for p in (pol.trials_path() for pol in policies) if p is not None]
+    root_log = Path(args.data) / "trials.csv"
+    if root_log.is_file():
+        paths.append(root_log)
+    frames = [read_trials(p) for p in dict.fromkeys(paths)]
+    if not frames:
+        return None
+    return success_rates(pd.concat(frames, ignore_index=True))
+
+
+def _cmd_policy_train(args: argparse.Namespace) -> int:
+    from neme.policies import build_baselines
+
+    t0 = time.perf_counter()
+    out = build_baselines(Path(args.dataset), Path(args.out or args.dataset),
+                          progress=not args.quiet, epochs=args.epochs, seed=args.seed,
+                          names=tuple(args.names), overwrite=args.overwrite)
+    print("baseline policies: " + ", ".join(f"{n} ({p})" for n, p in out.items())
+          + f" in {time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+def _cmd_policy_list(args: argparse.Namespace) -> int:
+    for p in _policies(args):
+        cks = p.checkpoints
+        rolled = sum(1 for c in cks if p.rollout_paths(c.name))
+        print(f"{p.name:<16} {len(cks):>3} checkpoints ({cks[0].name if cks else '-'} .. "
+              f"{cks[-1].name if cks else '-'}), rollouts for {rolled}; "
+              f"trial log: {p.trials_path() or 'none'}")
+    return 0
+
+
+def _format_scores(scores) -> str:
+    cols = [c for c in ("checkpoint", "val_loss", "mA", "mF1", "dtw") if c in scores.rows.columns]
+    table = scores.per_checkpoint()[cols]
+    lines = [f"{scores.policy}: {len(table)} checkpoints on {len(scores.recordings)} recordings "
+             "(table-2 average of wave, shake, pick, still; mA, mF1 in %, DTW in "
+             f"{scores.dtw_conventions.get('unit', '')})"]
+    lines += ["  " + line for line in table.to_string(index=False, float_format=lambda v: f"{v:.3f}").splitlines()]
+    t = scores.timing
+    lines.append(f"  scored {t['scored']}, from cache {t['cached']}; time: read {t['read_s']:.1f} s, "
+                 f"NeME {t['neme_s']:.1f} s, FK {t['fk_s']:.1f} s, DTW {t['dtw_s']:.1f} s")
+    return "\n".join(lines)
+
+
+def _cmd_score(args: argparse.Namespace) -> int:
+    t0 = time.perf_counter()
+    all_scores = _scores(args, _policies(args))
+    if args.json:
+        print(json.dumps([{"policy": s.policy, "neme": s.neme, "dtw": s.dtw_conventions,
+                           "timing": s.timing, "rows": json.loads(s.rows.to_json(orient="records"))}
+                          for s in all_scores], indent=1))
+        return 0
+    for s in all_scores:
+        print(_format_scores(s))
+    print(f"total {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def _cmd_select(args: argparse.Namespace) -> int:
+    import pandas as pd
+
+    from neme.report import selection_table
+    from neme.selection import rank_policies, select
+
+    if args.table:
+        table = pd.read_csv(args.table)
+        table.columns = [{"mf1": "mF1", "ma": "mA"}.get(c.lower(), c) for c in table.columns]
+        if "checkpoint" not in table.columns and "epoch" in table.columns:
+            table["checkpoint"] = table["epoch"].astype(str)
+        print(select(table).format())
+        return 0
+    if not args.data:
+        raise ValueError("give --data DIR (policies scored by NeME) or --table CSV")
+    policies = _policies(args)
+    all_scores = _scores(args, policies)
+    success = _trials(args, policies)
+    rows = []
+    for s in all_scores:
+        table = selection_table(s, success)
+        print(f"## {s.policy}")
+        print(select(table).format())
+        rows.append(table.assign(policy=s.policy))
+    if len(rows) > 1:
+        print("## policies ranked by mF1 at their mF1-selected checkpoint")
+        print(rank_policies(pd.concat(rows, ignore_index=True), by="mF1").to_string(index=False))
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from neme.report import markdown_table, write_report
+
+    policies = _policies(args)
+    all_scores = _scores(args, policies)
+    result = write_report(Path(args.out), all_scores, _trials(args, policies),
+                          checkpoint=args.checkpoint)
+    print(markdown_table(result.table2))
+    for n in result.notes:
+        print(n)
+    print("wrote " + ", ".join(str(p) for p in result.files.values()))
+    return 0
+
+
+def _scoring_args(s: argparse.ArgumentParser, data_required: bool = True) -> None:
+    s.add_argument("--data", required=data_required,
+                   help="data root: dataset.json, recordings/, policies/, neme/")
+    s.add_argument("--policy", nargs="+", help="policies to use (default: all)")
+    s.add_argument("--neme", help=f"NeME checkpoint (default: <data>/{DEFAULT_NEME})")
+    s.add_argument("--split", default="test", choices=("train", "validation", "test"))
+    s.add_argument("--stride", type=int, default=1, help="frames between scored windows")
+    s.add_argument("--no-cache", action="store_true", help="score again, ignoring <policy>/scores/")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="neme", description="NeME workbench: recordings, training, "
                                 "meta-evaluation of humanoid policies.")
@@ -265,6 +433,44 @@ def build_parser() -> argparse.ArgumentParser:
                    help="auto (default): bfloat16 where the CPU has it natively (3-4x faster, "
                         "probabilities within ~1e-2 of float32), else float32")
     s.set_defaults(func=_cmd_predict)
+
+    s = sub.add_parser("policy", help="baseline policies (XBG-like behaviour cloning) and policy folders")
+    psub = s.add_subparsers(dest="policy_command", required=True)
+    t = psub.add_parser("train", help="train xbg (full observation) and xbg_rgb (2D image keypoints), "
+                        "a checkpoint per epoch, and roll them out on the test split")
+    t.add_argument("--dataset", required=True, help="dataset folder (dataset.json + recordings/)")
+    t.add_argument("--out", help="data root that receives policies/ (default: the dataset folder)")
+    t.add_argument("--names", nargs="+", default=["xbg", "xbg_rgb"], choices=("xbg", "xbg_rgb"),
+                   help="xbg: full observation (3D keypoints); xbg_rgb: 2D image keypoints only")
+    t.add_argument("--overwrite", action="store_true", help="retrain policies that exist")
+    t.add_argument("--epochs", type=int, default=12)
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--quiet", action="store_true", help="no progress bar")
+    t.set_defaults(func=_cmd_policy_train)
+    t = psub.add_parser("list", help="the policies of a data root, their checkpoints and rollouts")
+    t.add_argument("--data", required=True)
+    t.set_defaults(func=_cmd_policy_list)
+
+    s = sub.add_parser("score", help="NeME mA/mF1 and per-class DTW of every checkpoint of the policies")
+    _scoring_args(s)
+    s.add_argument("--json", action="store_true", help="JSON output")
+    s.set_defaults(func=_cmd_score)
+
+    s = sub.add_parser("select", help="checkpoint picked by each criterion, regret@1, Spearman, "
+                       "Kendall, Pearson, MMRV against success rate; policy ranking")
+    _scoring_args(s, data_required=False)
+    s.add_argument("--trials", nargs="+", help="trial logs (CSV); each policy's trials.csv is read too")
+    s.add_argument("--table", help="a per-checkpoint CSV (checkpoint or epoch, sr, val_loss, dtw, "
+                   "mA, mF1) instead of scoring policies")
+    s.set_defaults(func=_cmd_select)
+
+    s = sub.add_parser("report", help="table 2 (md, csv, html), figure 1 per policy, selection")
+    _scoring_args(s)
+    s.add_argument("--out", required=True, help="folder for the report files")
+    s.add_argument("--trials", nargs="+", help="trial logs (CSV); each policy's trials.csv is read too")
+    s.add_argument("--checkpoint", default="mF1",
+                   help="checkpoint shown per policy: a criterion (mF1, mA, dtw, val_loss), last, or a name")
+    s.set_defaults(func=_cmd_report)
     return p
 
 

@@ -10,7 +10,16 @@ Example:
 The items scored are the windows training uses (:mod:`neme.windows`): full windows of the
 checkpoint's length L (no padding), every ``stride`` frames, with the checkpoint's label rule
 (behaviour at the last frame) and boundary mode; windows whose last frame is unlabelled are
-skipped. Labels are the recording's ground truth, or its sidecar labels
+skipped.
+
+**Meta-evaluation** (:func:`meta_evaluate`, paper section 3) scores a *policy* with NeME: the
+same windows, but NeME reads the policy's predicted actions (a rollout aligned to the
+recording, :mod:`neme.io.rollouts`) instead of the teleoperated ones, and its predictions are
+compared with the recording's ground truth. Per class: meta-accuracy mA = the recall of the
+class (the fraction of its windows NeME recognises in the policy's trajectory) and meta-F1 mF1
+= its F1. Averages: over the four classes of the paper's table 2 (:data:`TABLE2_CLASSES`:
+handwave, handshake, payload reception, standstill; the paper's "Average" columns) and over
+all seven (mean recall over the classes with windows; macro-F1 as :mod:`neme.metrics`). Labels are the recording's ground truth, or its sidecar labels
 (``labels="sidecar"``, :class:`neme.io.labels.LabelStore`). The prediction of a window is the
 argmax of :meth:`neme.predict.Predictor.predict_proba` at its last frame (so evaluation and
 the predictions file agree). Metrics: :mod:`neme.metrics`.
@@ -31,6 +40,8 @@ from neme.recording import Recording
 from neme.windows import window_ends
 
 LABEL_SOURCES = ("ground_truth", "sidecar")
+#: The classes of the paper's table 2 (handwave, handshake, payload reception, standstill).
+TABLE2_CLASSES: tuple[str, ...] = ("wave", "shake", "pick", "still")
 
 
 class EvaluationError(ValueError):
@@ -89,6 +100,71 @@ def evaluate_recordings(predictor: Predictor, recordings: Sequence[Recording],
                               f"{len(recordings)} recording(s) (labels: {labels})")
     return EvaluationResult(classification_report(t, p, predictor.classes), per,
                             predictor.identity, labels)
+
+
+@dataclass
+class MetaEvaluation:
+    """NeME's reading of one policy checkpoint's rollouts: per-class mA (recall) and mF1.
+
+    ``mA`` and ``mF1`` map each behaviour to a fraction in [0, 1] (None where the class has no
+    window, or for F1 when it is neither true nor predicted); ``averages`` holds
+    ``mA_table2``/``mF1_table2`` (the four classes of table 2), ``mA_all``/``mF1_all`` (all
+    seven) and ``accuracy`` (pooled over windows).
+    """
+
+    report: dict
+    per_recording: dict[str, dict] = field(default_factory=dict)
+    neme: dict = field(default_factory=dict)
+
+    @property
+    def mA(self) -> dict[str, float | None]:
+        return dict(self.report["per_class_recall"])
+
+    @property
+    def mF1(self) -> dict[str, float | None]:
+        return dict(self.report["per_class_f1"])
+
+    @property
+    def averages(self) -> dict[str, float | None]:
+        return class_averages(self.report)
+
+    def to_dict(self) -> dict:
+        return {"neme": self.neme, "mA": self.mA, "mF1": self.mF1, "averages": self.averages,
+                "overall": self.report, "recordings": self.per_recording}
+
+
+def _mean(values) -> float | None:
+    v = [x for x in values if x is not None]
+    return float(np.mean(v)) if v else None
+
+
+def class_averages(report: dict, classes: Sequence[str] = TABLE2_CLASSES) -> dict:
+    """Mean mA and mF1 over ``classes`` (table 2) and over all classes of a report."""
+    recall, f1 = report["per_class_recall"], report["per_class_f1"]
+    return {"mA_table2": _mean(recall.get(c) for c in classes),
+            "mF1_table2": _mean(f1.get(c) for c in classes),
+            "mA_all": _mean(recall.values()), "mF1_all": report["macro_f1"],
+            "accuracy": report["accuracy"]}
+
+
+def meta_evaluate(predictor: Predictor, rollouts: Sequence, recordings: Sequence[Recording],
+                  stride: int = 1) -> MetaEvaluation:
+    """NeME on each rollout vs its recording's ground truth (see the module docstring).
+
+    Example:
+        >>> # m = meta_evaluate(Predictor.from_checkpoint("data/demo/neme/lstm_L32"),
+        >>> #                   [policy.load_rollout("epoch_08", r.meta.id) for r in recs], recs)
+        >>> # m.mF1["wave"], m.averages["mF1_table2"]
+
+    ``rollouts[i]`` (a :class:`neme.io.rollouts.Rollout`) must be aligned to ``recordings[i]``
+    (every frame, same timestamps); a misaligned one raises
+    :class:`neme.io.rollouts.RolloutAlignmentError` naming the recording and the frames.
+    """
+    if len(rollouts) != len(recordings):
+        raise EvaluationError(f"{len(rollouts)} rollouts for {len(recordings)} recordings")
+    driven = [ro.to_recording(rec) for ro, rec in zip(rollouts, recordings)]
+    result = evaluate_recordings(predictor, driven, None, stride, "ground_truth")
+    return MetaEvaluation(result.report, result.per_recording, result.checkpoint)
 
 
 def evaluate_checkpoint(checkpoint: str | os.PathLike, recordings: Sequence[str | os.PathLike],

@@ -7,12 +7,16 @@ Example:
     (0.75, 0.7778)
     >>> r["per_class_f1"]["walk"] is None                 # absent from y_true and y_pred
     True
+    >>> r["per_class_recall"]["wave"]                      # one of the two wave items found
+    0.5
 
 Definitions (the same as scikit-learn's ``f1_score(average="macro")`` with its default
 ``labels=None``): F1 of class c is ``2 TP / (2 TP + FP + FN)``, 0 when c is predicted or true
 but never both; **macro-F1 averages over the classes present in y_true or y_pred**; classes
 in neither have no F1 (``None`` in reports, NaN in arrays) and do not count. The confusion
-matrix has true classes as rows and predictions as columns.
+matrix has true classes as rows and predictions as columns. The recall of class c is
+``TP / (TP + FN)``, the fraction of its items classified as c (None when c has no item); it is
+the per-class (meta-)accuracy of the paper's table 2.
 """
 
 from __future__ import annotations
@@ -63,6 +67,14 @@ def per_class_f1(y_true, y_pred, num_classes: int | None = None) -> np.ndarray:
         return np.where(denom > 0, 2 * tp / np.where(denom > 0, denom, 1), np.nan)
 
 
+def per_class_recall(y_true, y_pred, num_classes: int | None = None) -> np.ndarray:
+    """Recall of each class (C,): the fraction of its items predicted as it; NaN with no item."""
+    cm = confusion_matrix(y_true, y_pred, num_classes)
+    support = cm.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(support > 0, np.diag(cm) / np.where(support > 0, support, 1), np.nan)
+
+
 def macro_f1(y_true, y_pred, num_classes: int | None = None) -> float:
     """Mean F1 over the classes present in y_true or y_pred (sklearn's default)."""
     f1 = per_class_f1(y_true, y_pred, num_classes)
@@ -76,12 +88,14 @@ def classification_report(y_true, y_pred, class_names: Sequence[str]) -> dict:
     t, p, _ = _arrays(y_true, y_pred, c)
     cm = confusion_matrix(t, p, c)
     f1 = per_class_f1(t, p, c)
+    recall = per_class_recall(t, p, c)
     nan_to_none = lambda v: None if np.isnan(v) else float(v)  # noqa: E731
     return {
         "n": int(len(t)),
         "accuracy": nan_to_none(accuracy(t, p)) if len(t) else None,
         "macro_f1": nan_to_none(macro_f1(t, p, c)),
         "per_class_f1": {name: nan_to_none(v) for name, v in zip(class_names, f1)},
+        "per_class_recall": {name: nan_to_none(v) for name, v in zip(class_names, recall)},
         "support": {name: int(v) for name, v in zip(class_names, cm.sum(axis=1))},
         "classes": list(class_names),
         "confusion": cm.tolist(),

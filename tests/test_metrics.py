@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from neme.metrics import (MetricsError, accuracy, classification_report, confusion_matrix,
-                          format_report, macro_f1, per_class_f1)
+                          format_report, macro_f1, per_class_f1, per_class_recall)
 
 
 def test_hand_computed_case():
@@ -39,6 +39,10 @@ def test_against_sklearn(seed):
                                sk.f1_score(t, p, average=None, labels=labels))
     np.testing.assert_array_equal(confusion_matrix(t, p, 7),
                                   sk.confusion_matrix(t, p, labels=range(7)))
+    true_labels = np.unique(t)
+    np.testing.assert_allclose(per_class_recall(t, p, 7)[true_labels],
+                               sk.recall_score(t, p, average=None, labels=true_labels))
+    assert np.isnan(per_class_recall(t, p, 7)[4])      # class 4 has no true item
 
 
 def test_report_is_json_ready_and_readable():

@@ -1,0 +1,290 @@
+"""Tables and figures of policy evaluation: the paper's table 2 and figure 1.
+
+Example:
+    >>> from neme.report import table2, figure1, write_report
+    >>> t = table2(scores, success)               # one row per policy          # doctest: +SKIP
+    >>> print(markdown_table(t))                                              # doctest: +SKIP
+    >>> figure1(scores[0], success).write_html("figure1_xbg.html")            # doctest: +SKIP
+    >>> write_report("results/policies", scores, success)                     # doctest: +SKIP
+
+**Table 2** has one row per policy and, for each of the paper's four classes (handwave,
+handshake, payload reception, standstill) and their average, the columns mA, mF1 (percent),
+D (DTW, cm) and S (success rate, percent). Each policy is shown at one checkpoint: by default
+the one its table-2-average mF1 picks (``checkpoint="mF1"``; any criterion of
+:data:`neme.selection.CRITERIA`, ``"last"``, or a checkpoint name). S comes from the policy's
+trial log (:mod:`neme.success`) at that checkpoint; without one the cells are empty and the
+report says that no trial log exists. **No success rate is ever estimated or invented.**
+
+**Figure 1** plots, for one policy, every criterion over its checkpoints (validation loss,
+DTW, mA and mF1) and, where a trial log exists, the success rate with a band of one standard
+deviation over subjects (as the paper's figure), with the checkpoint each criterion picks
+marked.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import pandas as pd
+
+from neme.behaviours import behaviour
+from neme.evaluate import TABLE2_CLASSES
+from neme.io.atomic import atomic_file
+from neme.scoring import AVERAGE, PolicyScores
+
+NO_TRIALS = "no trial log: success rates were not measured for this policy"
+_MEASURES = ("mA", "mF1", "D", "S")
+
+
+class ReportError(ValueError):
+    """A report that cannot be made (unknown checkpoint or criterion)."""
+
+
+def _sr_lookup(success: pd.DataFrame | None, policy: str, checkpoint: str) -> dict[str, dict]:
+    """behaviour -> row of the success-rate table, for one policy checkpoint."""
+    if success is None or success.empty:
+        return {}
+    df = success[(success["policy"] == policy) & (success["checkpoint"].astype(str) == checkpoint)]
+    return {r["behaviour"]: r for r in df.to_dict("records")}
+
+
+def has_trials(success: pd.DataFrame | None, policy: str) -> bool:
+    """Whether the success-rate table has any trial of ``policy``."""
+    return success is not None and not success.empty and bool((success["policy"] == policy).any())
+
+
+def sr_per_checkpoint(success: pd.DataFrame | None, policy: str, checkpoints: Sequence[str],
+                      behaviour_name: str = "overall") -> pd.DataFrame:
+    """SR, its subject band and Wilson interval per checkpoint (NaN where none was measured)."""
+    cols = ("sr", "subject_std", "wilson_lo", "wilson_hi", "trials")
+    out = {c: [] for c in cols}
+    for ck in checkpoints:
+        row = _sr_lookup(success, policy, ck).get(behaviour_name)
+        for c in cols:
+            out[c].append(np.nan if row is None else float(row.get(c, np.nan)))
+    return pd.DataFrame({"checkpoint": list(checkpoints), **out})
+
+
+def selection_table(scores: PolicyScores, success: pd.DataFrame | None = None) -> pd.DataFrame:
+    """One row per checkpoint: val_loss (if known), dtw, mA, mF1 (table-2 averages) and sr."""
+    per = scores.per_checkpoint(AVERAGE)
+    sr = sr_per_checkpoint(success, scores.policy, list(per["checkpoint"]))
+    keep = [c for c in ("checkpoint", "epoch", "val_loss", "dtw", "mA", "mF1") if c in per.columns]
+    table = per[keep].copy()
+    table["sr"] = sr["sr"].to_numpy()
+    table["sr_std"] = sr["subject_std"].to_numpy()
+    return table
+
+
+def chosen_checkpoint(scores: PolicyScores, success: pd.DataFrame | None = None,
+                      checkpoint: str = "mF1") -> str:
+    """The checkpoint a report shows for a policy: picked by a criterion, ``last``, or named."""
+    from neme.selection import CRITERIA, pick
+
+    table = selection_table(scores, success)
+    names = list(table["checkpoint"])
+    if checkpoint == "last":
+        return names[-1]
+    if checkpoint in CRITERIA:
+        if checkpoint not in table.columns or table[checkpoint].isna().all():
+            raise ReportError(f"policy {scores.policy!r} has no {checkpoint!r} values to pick a "
+                              f"checkpoint with; choose another criterion or a checkpoint name")
+        return names[pick(table[checkpoint].to_numpy(float), CRITERIA[checkpoint])]
+    if checkpoint in names:
+        return checkpoint
+    raise ReportError(f"unknown checkpoint or criterion {checkpoint!r} for policy "
+                      f"{scores.policy!r}; criteria: {', '.join(CRITERIA)}, 'last', or one of "
+                      f"{', '.join(names)}")
+
+
+def table2(scores: Sequence[PolicyScores], success: pd.DataFrame | None = None,
+           checkpoint: str = "mF1") -> pd.DataFrame:
+    """The paper's table 2: rows = policies, columns = (class, measure); see the module doc."""
+    rows, index = [], []
+    for s in scores:
+        ck = chosen_checkpoint(s, success, checkpoint)
+        at = s.at(ck)
+        sr = _sr_lookup(success, s.policy, ck)
+        row = {}
+        for cls in (*TABLE2_CLASSES, AVERAGE):
+            label = "Average" if cls == AVERAGE else behaviour(cls).label
+            r = at.loc[cls]
+            row[(label, "mA")] = r["mA"]
+            row[(label, "mF1")] = r["mF1"]
+            row[(label, "D")] = r["dtw"]
+            if cls != AVERAGE:
+                row[(label, "S")] = sr[cls]["sr"] if cls in sr else np.nan
+        measured = [row[(behaviour(c).label, "S")] for c in TABLE2_CLASSES]
+        # the average S is over the four classes, like the other averages (only if all have it)
+        row[("Average", "S")] = np.nan if np.isnan(measured).any() else float(np.mean(measured))
+        rows.append(row)
+        index.append((s.policy, ck))
+    df = pd.DataFrame(rows, index=pd.MultiIndex.from_tuples(index, names=["policy", "checkpoint"]))
+    df.columns = pd.MultiIndex.from_tuples(df.columns, names=["class", "measure"])
+    return df.astype(float)
+
+
+def _fmt(v, digits: int) -> str:
+    return "–" if v is None or (isinstance(v, float) and np.isnan(v)) else f"{v:.{digits}f}"
+
+
+_DIGITS = {"mA": 1, "mF1": 1, "D": 2, "S": 1}
+
+
+def markdown_table(t2: pd.DataFrame) -> str:
+    """Table 2 as Markdown (one header row of ``class measure``)."""
+    heads = ["policy", "checkpoint"] + [f"{c} {m}" for c, m in t2.columns]
+    lines = ["| " + " | ".join(heads) + " |", "|" + "|".join(["---"] * 2 + ["---:"] * len(t2.columns)) + "|"]
+    for (policy, ck), row in t2.iterrows():
+        cells = [policy, ck] + [_fmt(row[col], _DIGITS[col[1]]) for col in t2.columns]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def html_table(t2: pd.DataFrame, notes: Sequence[str] = ()) -> str:
+    """Table 2 as a standalone HTML page with a two-level header."""
+    classes = list(dict.fromkeys(c for c, _ in t2.columns))
+    head1 = "".join(f'<th colspan="4">{html.escape(c)}</th>' for c in classes)
+    head2 = "".join(f"<th>{m}</th>" for _ in classes for m in _MEASURES)
+    body = []
+    for (policy, ck), row in t2.iterrows():
+        cells = "".join(f"<td>{_fmt(row[col], _DIGITS[col[1]])}</td>" for col in t2.columns)
+        body.append(f"<tr><th>{html.escape(policy)}</th><td>{html.escape(ck)}</td>{cells}</tr>")
+    foot = "".join(f"<p>{html.escape(n)}</p>" for n in notes)
+    return ("<!doctype html><html><head><meta charset='utf-8'><title>Table 2</title><style>"
+            "table{border-collapse:collapse;font-family:sans-serif}td,th{border:1px solid #ccc;"
+            "padding:3px 7px;text-align:right}</style></head><body><table><thead>"
+            f"<tr><th rowspan='2'>policy</th><th rowspan='2'>checkpoint</th>{head1}</tr>"
+            f"<tr>{head2}</tr></thead><tbody>{''.join(body)}</tbody></table>"
+            "<p>mA: meta-accuracy (recall of the class, %), mF1: meta-F1 (%), D: DTW on the 21 "
+            "body points (cm per keypoint and time step), S: success rate (%).</p>"
+            f"{foot}</body></html>")
+
+
+def csv_table(t2: pd.DataFrame) -> str:
+    """Table 2 as flat CSV (columns ``<class>_<measure>``)."""
+    flat = t2.copy()
+    flat.columns = [f"{c}_{m}" for c, m in t2.columns]
+    return flat.reset_index().to_csv(index=False, lineterminator="\n", float_format="%.4g")
+
+
+def figure1(scores: PolicyScores, success: pd.DataFrame | None = None):
+    """Every criterion of one policy over its checkpoints, SR with its subject band if logged."""
+    import plotly.graph_objects as go
+
+    from neme.selection import CRITERIA, pick
+
+    table = selection_table(scores, success)
+    x = table["epoch"].to_numpy() if table["epoch"].notna().all() else np.arange(1, len(table) + 1)
+    names = list(table["checkpoint"])
+    fig = go.Figure()
+    axes = {"mF1": "y", "mA": "y", "sr": "y", "val_loss": "y2", "dtw": "y3"}
+    styles = {"mF1": ("mF1 (%)", "#1f77b4"), "mA": ("mA (%)", "#17becf"),
+              "val_loss": ("validation loss", "#7f7f7f"), "dtw": ("DTW (cm)", "#2ca02c"),
+              "sr": ("success rate (%)", "#d62728")}
+    if table["sr"].notna().any():
+        lo = table["sr"] - table["sr_std"].fillna(0)
+        hi = table["sr"] + table["sr_std"].fillna(0)
+        fig.add_trace(go.Scatter(x=np.r_[x, x[::-1]], y=np.r_[hi, lo[::-1]], fill="toself",
+                                 fillcolor="rgba(214,39,40,0.15)", line={"width": 0},
+                                 hoverinfo="skip", name="SR ± std over subjects", yaxis="y"))
+    for key in ("mF1", "mA", "sr", "val_loss", "dtw"):
+        if key not in table.columns or table[key].isna().all():
+            continue
+        label, colour = styles[key]
+        fig.add_trace(go.Scatter(x=x, y=table[key], mode="lines+markers", name=label,
+                                 yaxis=axes[key], line={"color": colour},
+                                 text=names, hovertemplate="%{text}: %{y:.3g}<extra>" + label + "</extra>"))
+        if key in CRITERIA:
+            i = pick(table[key].to_numpy(float), CRITERIA[key])
+            fig.add_trace(go.Scatter(x=[x[i]], y=[table[key].iloc[i]], mode="markers",
+                                     marker={"symbol": "star", "size": 14, "color": colour},
+                                     yaxis=axes[key], showlegend=False,
+                                     hovertemplate=f"{label} picks {names[i]}<extra></extra>"))
+    title = f"{scores.policy}: criteria over checkpoints"
+    if not has_trials(success, scores.policy):
+        title += f" ({NO_TRIALS.split(':')[0]})"
+    fig.update_layout(
+        title=title, xaxis={"title": "epoch", "domain": [0, 0.86], "dtick": 1},
+        yaxis={"title": "mF1, mA, SR (%)"},
+        yaxis2={"title": "validation loss", "overlaying": "y", "side": "right"},
+        yaxis3={"title": "DTW (cm)", "overlaying": "y", "side": "right", "anchor": "free",
+                "position": 0.95},
+        legend={"orientation": "h", "y": -0.2}, template="plotly_white", height=480)
+    return fig
+
+
+@dataclass
+class ReportFiles:
+    """What :func:`write_report` wrote."""
+
+    files: dict[str, Path]
+    notes: list[str]
+    table2: pd.DataFrame
+
+
+def _write(path: Path, text: str) -> Path:
+    with atomic_file(path, "w") as f:
+        f.write(text)
+    return path
+
+
+def write_report(out_dir: str | os.PathLike, scores: Sequence[PolicyScores],
+                 success: pd.DataFrame | None = None, checkpoint: str = "mF1",
+                 figures: bool = True) -> ReportFiles:
+    """Table 2 (md, csv, html), selection per policy (md, csv), figure 1 per policy (html),
+    all scores (csv) and ``report.json`` (NeME identity, DTW conventions, checkpoints shown)."""
+    from neme.selection import select
+
+    for s in scores[1:]:
+        for what, a, b in (("DTW conventions", s.dtw_conventions, scores[0].dtw_conventions),
+                           ("NeME checkpoint", s.neme.get("weights_sha256"),
+                            scores[0].neme.get("weights_sha256"))):
+            if a != b:
+                raise ReportError(f"policies {scores[0].policy!r} and {s.policy!r} were scored "
+                                  f"with different {what}; score them together to compare")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t2 = table2(scores, success, checkpoint)
+    notes = [f"{s.policy}: {NO_TRIALS}" for s in scores if not has_trials(success, s.policy)]
+    files: dict[str, Path] = {}
+    how = (f"each policy at the checkpoint picked by {checkpoint}" if checkpoint != "last"
+           else "each policy at its last checkpoint")
+    md = [f"# Table 2: policies measured by NeME ({how})", "", markdown_table(t2), "",
+          "mA: meta-accuracy (recall of the class, %); mF1: meta-F1 (%); D: DTW on the 21 body "
+          "points (cm per keypoint and time step); S: success rate (%).", ""]
+    md += [f"- {n}" for n in notes]
+    files["table2.md"] = _write(out / "table2.md", "\n".join(md) + "\n")
+    files["table2.csv"] = _write(out / "table2.csv", csv_table(t2))
+    files["table2.html"] = _write(out / "table2.html", html_table(t2, notes))
+    sel_md, sel_frames = [], []
+    for s in scores:
+        sel = select(selection_table(s, success))
+        frame = sel.to_frame()
+        frame.insert(0, "policy", s.policy)
+        sel_frames.append(frame)
+        sel_md += [f"## {s.policy}", "", sel.format(), ""]
+        if figures:
+            files[f"figure1_{s.policy}.html"] = out / f"figure1_{s.policy}.html"
+            with atomic_file(files[f"figure1_{s.policy}.html"], "w") as f:
+                f.write(figure1(s, success).to_html(include_plotlyjs=True, full_html=True))
+    files["selection.md"] = _write(out / "selection.md", "# Checkpoint selection\n\n" + "\n".join(sel_md))
+    files["selection.csv"] = _write(out / "selection.csv", pd.concat(sel_frames).to_csv(
+        index=False, lineterminator="\n"))
+    all_rows = pd.concat([s.rows.assign(policy=s.policy) for s in scores])
+    files["scores.csv"] = _write(out / "scores.csv", all_rows.to_csv(index=False, lineterminator="\n",
+                                                                     float_format="%.6g"))
+    meta = {"checkpoint_rule": checkpoint,
+            "shown": {p: ck for p, ck in t2.index},
+            "neme": scores[0].neme if scores else {},
+            "dtw_conventions": scores[0].dtw_conventions if scores else {},
+            "recordings": {s.policy: list(s.recordings) for s in scores},
+            "notes": notes}
+    files["report.json"] = _write(out / "report.json", json.dumps(meta, indent=2, default=str) + "\n")
+    return ReportFiles(files, notes, t2)

@@ -1,0 +1,276 @@
+"""Score every checkpoint of a policy: NeME meta-evaluation (mA, mF1) and per-class DTW, cached.
+
+Example:
+    >>> from neme.io.rollouts import load_policy
+    >>> from neme.scoring import score_policy, load_split_recordings
+    >>> recs = load_split_recordings("data/demo", "test")                       # doctest: +SKIP
+    >>> scores = score_policy(load_policy("data/demo/policies/xbg"), recs,
+    ...                       "data/demo/neme/lstm_L32")                        # doctest: +SKIP
+    >>> scores.per_checkpoint()[["checkpoint", "val_loss", "mA", "mF1", "dtw"]]  # doctest: +SKIP
+
+For each checkpoint of the policy and each recording it has a rollout for:
+
+1. the rollout is aligned to the recording (:func:`neme.io.rollouts.align_rollout`);
+2. NeME reads the rollout's actions (:func:`neme.evaluate.meta_evaluate`): per-class mA
+   (recall) and mF1 over the windows of all recordings together;
+3. forward kinematics of the predicted and teleoperated joints and DTW per ground-truth
+   segment (:func:`neme.dtw.class_dtw`), combined over recordings (each chunk counts once).
+
+Every checkpoint must have rollouts for the same recordings, so the numbers compare.
+Results are tidy rows (:attr:`PolicyScores.rows`): one per (checkpoint, behaviour), plus the
+averages ``"average"`` (the four classes of the paper's table 2, its "Average" column) and
+``"all"`` (all seven classes). mA and mF1 are in percent, DTW in the unit of the conventions
+(cm by default); the checkpoint's own metrics (e.g. ``val_loss``) are columns too.
+
+**Cache.** Scores are stored in ``<policy>/scores/<NeME name>-<weights sha256[:12]>.json``,
+one entry per checkpoint keyed by a fingerprint of what it depends on (the rollout files'
+SHA-256, the recordings' ids, frame counts and ground truth, the DTW conventions, the stride);
+a checkpoint whose fingerprint is unchanged is not scored again. The file is rewritten
+atomically after each checkpoint, so an interrupted run keeps what it did.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import pandas as pd
+
+from neme.behaviours import NAMES
+from neme.evaluate import TABLE2_CLASSES, EvaluationError, meta_evaluate
+from neme.io.atomic import atomic_file
+from neme.recording import Recording
+
+SCORES_FORMAT = "neme.scores"
+SCORES_VERSION = 1
+SCORES_DIR = "scores"
+#: The pseudo-behaviours of the average rows.
+AVERAGE, ALL = "average", "all"
+
+
+class ScoringError(ValueError):
+    """Rollouts that cannot be scored together (missing recordings, unknown recordings)."""
+
+
+@dataclass
+class PolicyScores:
+    """The scores of every checkpoint of one policy; see the module docstring."""
+
+    policy: str
+    rows: pd.DataFrame
+    neme: dict = field(default_factory=dict)
+    dtw_conventions: dict = field(default_factory=dict)
+    recordings: tuple[str, ...] = ()
+    timing: dict = field(default_factory=dict)
+    cache_path: Path | None = None
+
+    def per_checkpoint(self, behaviour: str = AVERAGE) -> pd.DataFrame:
+        """One row per checkpoint (in order): its metrics and mA, mF1, dtw of ``behaviour``."""
+        df = self.rows[self.rows["behaviour"] == behaviour]
+        return df.drop(columns=["behaviour"]).reset_index(drop=True)
+
+    def at(self, checkpoint: str) -> pd.DataFrame:
+        """The rows of one checkpoint, indexed by behaviour."""
+        df = self.rows[self.rows["checkpoint"] == checkpoint]
+        if df.empty:
+            known = ", ".join(dict.fromkeys(self.rows["checkpoint"]))
+            raise ScoringError(f"policy {self.policy!r} has no scored checkpoint {checkpoint!r}; "
+                               f"scored: {known}")
+        return df.set_index("behaviour")
+
+
+def load_split_recordings(root: str | os.PathLike, split: str = "test") -> list[Recording]:
+    """The recordings of one split of a dataset folder, read at 10 Hz, sorted by id."""
+    from neme.evaluate import dataset_split_paths
+    from neme.io.mcap import read_recording
+
+    return [read_recording(p) for p in dataset_split_paths(root, split)]
+
+
+def _sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _recording_key(rec: Recording) -> list:
+    return [rec.meta.id, len(rec), round(float(rec.timestamps[0]), 6),
+            [[round(s.start_s, 6), round(s.end_s, 6), s.behaviour] for s in rec.segments]]
+
+
+def _fingerprint(paths: dict[str, Path], recs: dict[str, Recording], conventions: dict,
+                 stride: int) -> str:
+    payload = {"rollouts": {rid: _sha256_file(p) for rid, p in sorted(paths.items())},
+               "recordings": [_recording_key(recs[rid]) for rid in sorted(paths)],
+               "dtw": conventions, "stride": stride}
+    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+
+
+def _rows(checkpoint, meta, dtw) -> list[dict]:
+    """Tidy rows of one checkpoint from its meta-evaluation and combined DTW."""
+    pct = lambda v: None if v is None else 100.0 * v  # noqa: E731
+    rows = []
+    for name in NAMES:
+        rows.append({"behaviour": name, "mA": pct(meta.mA.get(name)), "mF1": pct(meta.mF1.get(name)),
+                     "dtw": dtw.per_class.get(name), "windows": meta.report["support"].get(name, 0),
+                     "chunks": int(dtw.counts.get(name, 0))})
+    def avg(classes):
+        vals = lambda key: [r[key] for r in rows if r["behaviour"] in classes and r[key] is not None]  # noqa: E731
+        mean = lambda v: float(np.mean(v)) if v else None  # noqa: E731
+        return {"mA": mean(vals("mA")), "mF1": mean(vals("mF1")), "dtw": mean(vals("dtw")),
+                "windows": sum(r["windows"] for r in rows if r["behaviour"] in classes),
+                "chunks": sum(r["chunks"] for r in rows if r["behaviour"] in classes)}
+    rows.append({"behaviour": AVERAGE, **avg(TABLE2_CLASSES)})
+    everything = avg(NAMES)
+    everything["mF1"] = pct(meta.report["macro_f1"])
+    rows.append({"behaviour": ALL, **everything})
+    for r in rows:
+        r.update({"checkpoint": checkpoint.name, "epoch": checkpoint.epoch, **checkpoint.metrics})
+    return rows
+
+
+def _read_cache(path: Path, neme: dict, conventions: dict) -> dict:
+    if not path.is_file():
+        return {}
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return {}  # a damaged cache is recomputed, never trusted
+    if (data.get("format") != SCORES_FORMAT or data.get("neme", {}).get("weights_sha256")
+            != neme.get("weights_sha256") or data.get("dtw") != conventions):
+        return {}
+    return data.get("checkpoints", {})
+
+
+def score_policy(policy, recordings: Sequence[Recording], neme, *, kinematics=None,
+                 conventions=None, stride: int = 1, cache: bool = True,
+                 progress: bool = True) -> PolicyScores:
+    """Score every checkpoint of ``policy`` (a :class:`neme.io.rollouts.Policy`).
+
+    Args:
+        policy: the policy folder.
+        recordings: the reference recordings (ground truth, teleoperated actions); each
+            checkpoint's rollouts must be for recordings among these, and all checkpoints
+            for the same ones.
+        neme: a NeME checkpoint folder or a loaded :class:`neme.predict.Predictor`.
+        kinematics: a :class:`robot_model.Kinematics` (default: ergoCub from
+            :func:`robot_model.load_ergocub`: a real description when installed, else the
+            embedded one, whose kinematics are the same).
+        conventions: :class:`neme.dtw.DTWConventions` (the default ones if None).
+        stride: frames between scored windows.
+        cache: read and write ``<policy>/scores/``.
+
+    Raises:
+        ScoringError: a checkpoint without rollouts, rollouts of unknown recordings, or
+            checkpoints with rollouts for different recordings.
+    """
+    from tqdm.auto import tqdm
+
+    from neme.dtw import DTWConventions, class_dtw, combine
+    from neme.predict import Predictor
+
+    predictor = neme if isinstance(neme, Predictor) else Predictor.from_checkpoint(neme)
+    conventions = conventions or DTWConventions()
+    conv = conventions.to_dict()
+    if kinematics is None:
+        from robot_model import Kinematics, load_ergocub
+
+        kinematics = Kinematics(load_ergocub(visuals=False))
+    by_id = {r.meta.id: r for r in recordings}
+    if not policy.checkpoints:
+        raise ScoringError(f"policy {policy.name!r} ({policy.root}) has no checkpoints")
+    expected: set[str] | None = None
+    plan = []
+    for ck in policy.checkpoints:
+        paths = policy.rollout_paths(ck.name)
+        if not paths:
+            raise ScoringError(f"policy {policy.name!r} checkpoint {ck.name!r} has no rollouts "
+                               f"(expected files in {policy.root / 'rollouts' / ck.name})")
+        unknown = sorted(set(paths) - set(by_id))
+        if unknown:
+            raise ScoringError(f"policy {policy.name!r} checkpoint {ck.name!r} has rollouts for "
+                               f"recordings that are not being scored: {', '.join(unknown)} "
+                               f"(scored recordings: {', '.join(sorted(by_id)) or 'none'})")
+        if expected is not None and set(paths) != expected:
+            diff = sorted(expected ^ set(paths))
+            raise ScoringError(f"policy {policy.name!r}: checkpoint {ck.name!r} has rollouts for "
+                               f"other recordings than {policy.checkpoints[0].name!r} "
+                               f"(differ in: {', '.join(diff)}); every checkpoint needs the same")
+        expected = set(paths)
+        plan.append((ck, paths))
+
+    neme_id = dict(predictor.identity)
+    cache_path = None
+    cached: dict = {}
+    if cache:
+        sha = (neme_id.get("weights_sha256") or "unknown")[:12]
+        cache_path = policy.root / SCORES_DIR / f"{neme_id.get('name', 'neme')}-{sha}.json"
+        cached = _read_cache(cache_path, neme_id, conv)
+    timing = {"read_s": 0.0, "neme_s": 0.0, "fk_s": 0.0, "dtw_s": 0.0, "scored": 0, "cached": 0}
+    rows: list[dict] = []
+    entries: dict = {}
+    bar = tqdm(plan, desc=f"scoring {policy.name}", unit="ckpt", disable=not progress)
+    for ck, paths in bar:
+        fp = _fingerprint(paths, by_id, conv, stride)
+        hit = cached.get(ck.name)
+        if hit and hit.get("fingerprint") == fp:
+            entries[ck.name] = hit
+            timing["cached"] += 1
+            continue
+        t0 = time.perf_counter()
+        ids = sorted(paths)
+        rollouts = [policy.load_rollout(ck.name, rid) for rid in ids]
+        recs = [by_id[rid] for rid in ids]
+        t1 = time.perf_counter()
+        meta = meta_evaluate(predictor, rollouts, recs, stride)
+        t2 = time.perf_counter()
+        results = [class_dtw(ro.to_recording(rec).joints, rec, kinematics, conventions)
+                   for ro, rec in zip(rollouts, recs)]
+        dtw = combine(results)
+        ck_timing = {"read_s": t1 - t0, "neme_s": t2 - t1,
+                     "fk_s": float(sum(r.fk_seconds for r in results)),
+                     "dtw_s": float(sum(r.dtw_seconds for r in results))}
+        entries[ck.name] = {"fingerprint": fp, "rows": _rows(ck, meta, dtw), "timing": ck_timing,
+                            "recordings": ids}
+        for k, v in ck_timing.items():
+            timing[k] += v
+        timing["scored"] += 1
+        if cache_path is not None:
+            _write_cache(cache_path, policy.name, neme_id, conv, {**cached, **entries})
+    for ck, _ in plan:
+        rows += entries[ck.name]["rows"]
+    columns = ["checkpoint", "epoch", "behaviour", "mA", "mF1", "dtw", "windows", "chunks"]
+    df = pd.DataFrame(rows)
+    df = df[columns + [c for c in df.columns if c not in columns]]
+    return PolicyScores(policy.name, df, neme_id, conv, tuple(sorted(expected or ())), timing,
+                        cache_path)
+
+
+def _write_cache(path: Path, policy: str, neme: dict, conventions: dict, entries: dict) -> None:
+    data = {"format": SCORES_FORMAT, "version": SCORES_VERSION, "policy": policy, "neme": neme,
+            "dtw": conventions, "checkpoints": entries}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_file(path, "w") as f:
+        f.write(json.dumps(data, indent=1, allow_nan=False) + "\n")
+
+
+def score_policies(policies, recordings: Sequence[Recording], neme, **kwargs) -> list[PolicyScores]:
+    """:func:`score_policy` for several policies with one NeME, kinematics and conventions."""
+    from neme.predict import Predictor
+
+    if not policies:
+        raise EvaluationError("no policies to score")
+    predictor = neme if isinstance(neme, Predictor) else Predictor.from_checkpoint(neme)
+    if kwargs.get("kinematics") is None:
+        from robot_model import Kinematics, load_ergocub
+
+        kwargs["kinematics"] = Kinematics(load_ergocub(visuals=False))
+    return [score_policy(p, recordings, predictor, **kwargs) for p in policies]
