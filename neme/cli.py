@@ -307,8 +307,13 @@ def _cmd_select(args: argparse.Namespace) -> int:
         table = pd.read_csv(args.table)
         table.columns = [{"mf1": "mF1", "ma": "mA"}.get(c.lower(), c) for c in table.columns]
         if "checkpoint" not in table.columns and "epoch" in table.columns:
-            table["checkpoint"] = table["epoch"].astype(str)
+            table["checkpoint"] = "epoch_" + table["epoch"].astype(str).str.zfill(2)
         print(select(table).format())
+        if args.plot:
+            from neme.report import criteria_figure
+
+            criteria_figure(table, Path(args.table).stem).write_html(args.plot, include_plotlyjs=True)
+            print(f"wrote {args.plot}")
         return 0
     if not args.data:
         raise ValueError("give --data DIR (policies scored by NeME) or --table CSV")
@@ -462,6 +467,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--trials", nargs="+", help="trial logs (CSV); each policy's trials.csv is read too")
     s.add_argument("--table", help="a per-checkpoint CSV (checkpoint or epoch, sr, val_loss, dtw, "
                    "mA, mF1) instead of scoring policies")
+    s.add_argument("--plot", help="with --table: write the criteria-over-checkpoints figure (HTML)")
     s.set_defaults(func=_cmd_select)
 
     s = sub.add_parser("report", help="table 2 (md, csv, html), figure 1 per policy, selection")

@@ -176,46 +176,71 @@ def csv_table(t2: pd.DataFrame) -> str:
 
 def figure1(scores: PolicyScores, success: pd.DataFrame | None = None):
     """Every criterion of one policy over its checkpoints, SR with its subject band if logged."""
+    title = f"{scores.policy}: criteria over checkpoints"
+    if not has_trials(success, scores.policy):
+        title += f" ({NO_TRIALS.split(':')[0]})"
+    return criteria_figure(selection_table(scores, success), title)
+
+
+def criteria_figure(table: pd.DataFrame, title: str = "criteria over checkpoints"):
+    """Plot a per-checkpoint table (columns checkpoint, epoch, any of val_loss, dtw, mA, mF1,
+    sr, and the SR band as ``sr_std`` or ``sr_lower``/``sr_upper``) like the paper's figure 1.
+
+    Example:
+        >>> import pandas as pd
+        >>> t = pd.DataFrame({"epoch": [1, 2], "mF1": [60.0, 65.0], "sr": [50.0, 70.0],
+        ...                   "sr_std": [10.0, 5.0]})
+        >>> len(criteria_figure(t).data)        # band, mF1 + its pick, SR
+        4
+    """
     import plotly.graph_objects as go
 
     from neme.selection import CRITERIA, pick
 
-    table = selection_table(scores, success)
-    x = table["epoch"].to_numpy() if table["epoch"].notna().all() else np.arange(1, len(table) + 1)
-    names = list(table["checkpoint"])
+    table = table.rename(columns={c: {"mf1": "mF1", "ma": "mA"}.get(c.lower(), c)
+                                  for c in table.columns}).reset_index(drop=True)
+    n = len(table)
+    x = (table["epoch"].to_numpy() if "epoch" in table and table["epoch"].notna().all()
+         else np.arange(1, n + 1))
+    names = (list(table["checkpoint"].astype(str)) if "checkpoint" in table
+             else [f"epoch {e}" for e in x])
     fig = go.Figure()
     axes = {"mF1": "y", "mA": "y", "sr": "y", "val_loss": "y2", "dtw": "y3"}
     styles = {"mF1": ("mF1 (%)", "#1f77b4"), "mA": ("mA (%)", "#17becf"),
               "val_loss": ("validation loss", "#7f7f7f"), "dtw": ("DTW (cm)", "#2ca02c"),
               "sr": ("success rate (%)", "#d62728")}
-    if table["sr"].notna().any():
-        lo = table["sr"] - table["sr_std"].fillna(0)
-        hi = table["sr"] + table["sr_std"].fillna(0)
-        fig.add_trace(go.Scatter(x=np.r_[x, x[::-1]], y=np.r_[hi, lo[::-1]], fill="toself",
-                                 fillcolor="rgba(214,39,40,0.15)", line={"width": 0},
-                                 hoverinfo="skip", name="SR ± std over subjects", yaxis="y"))
+    if "sr" in table and table["sr"].notna().any():
+        if "sr_lower" in table and "sr_upper" in table:
+            lo, hi = table["sr_lower"], table["sr_upper"]
+        elif "sr_std" in table:
+            lo = table["sr"] - table["sr_std"].fillna(0)
+            hi = table["sr"] + table["sr_std"].fillna(0)
+        else:
+            lo = hi = None
+        if lo is not None:
+            fig.add_trace(go.Scatter(x=np.r_[x, x[::-1]], y=np.r_[hi, lo[::-1]], fill="toself",
+                                     fillcolor="rgba(214,39,40,0.15)", line={"width": 0},
+                                     hoverinfo="skip", name="SR ± std over subjects", yaxis="y"))
     for key in ("mF1", "mA", "sr", "val_loss", "dtw"):
         if key not in table.columns or table[key].isna().all():
             continue
         label, colour = styles[key]
         fig.add_trace(go.Scatter(x=x, y=table[key], mode="lines+markers", name=label,
-                                 yaxis=axes[key], line={"color": colour},
-                                 text=names, hovertemplate="%{text}: %{y:.3g}<extra>" + label + "</extra>"))
+                                 yaxis=axes[key], line={"color": colour}, text=names,
+                                 hovertemplate="%{text}: %{y:.3g}<extra>" + label + "</extra>"))
         if key in CRITERIA:
             i = pick(table[key].to_numpy(float), CRITERIA[key])
             fig.add_trace(go.Scatter(x=[x[i]], y=[table[key].iloc[i]], mode="markers",
                                      marker={"symbol": "star", "size": 14, "color": colour},
                                      yaxis=axes[key], showlegend=False,
                                      hovertemplate=f"{label} picks {names[i]}<extra></extra>"))
-    title = f"{scores.policy}: criteria over checkpoints"
-    if not has_trials(success, scores.policy):
-        title += f" ({NO_TRIALS.split(':')[0]})"
     fig.update_layout(
         title=title, xaxis={"title": "epoch", "domain": [0, 0.86], "dtick": 1},
         yaxis={"title": "mF1, mA, SR (%)"},
-        yaxis2={"title": "validation loss", "overlaying": "y", "side": "right"},
+        yaxis2={"title": "validation loss", "overlaying": "y", "side": "right",
+                "tickformat": ".3f"},
         yaxis3={"title": "DTW (cm)", "overlaying": "y", "side": "right", "anchor": "free",
-                "position": 0.95},
+                "position": 0.95, "tickformat": ".2f"},
         legend={"orientation": "h", "y": -0.2}, template="plotly_white", height=480)
     return fig
 
