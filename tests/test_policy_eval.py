@@ -1,0 +1,243 @@
+"""Scoring policies end to end: meta-evaluation, DTW, cache, selection, table 2, figure 1, CLI."""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from neme.behaviours import NAMES
+from neme.cli import main
+from neme.evaluate import TABLE2_CLASSES, evaluate_recordings, meta_evaluate
+from neme.io.rollouts import (Rollout, RolloutAlignmentError, load_policy, write_policy_manifest,
+                              write_rollout)
+from neme.models import ModelConfig, build_model, save_checkpoint
+from neme.predict import Predictor
+from neme.recording import ACTION_NAMES
+from neme.report import NO_TRIALS, ReportError, selection_table, table2, write_report
+from neme.scoring import AVERAGE, ScoringError, load_split_recordings, score_policy
+from neme.selection import select
+from neme.success import success_rates
+from neme.windows import Normalizer
+
+NOISE = {"epoch_01": 0.02, "epoch_02": 0.06, "epoch_03": 0.15}   # rad, on the joints
+VAL_LOSS = {"epoch_01": 0.30, "epoch_02": 0.20, "epoch_03": 0.10}   # says epoch_03 (wrongly)
+FIGURE1 = Path(__file__).parent / "fixtures" / "figure1.csv"
+
+
+def noisy(rec, sigma: float, seed: int) -> np.ndarray:
+    a = rec.action.copy()
+    a[:, :21] += np.random.default_rng(seed).normal(scale=sigma, size=(len(a), 21))
+    return a
+
+
+def write_policy(root: Path, name: str, recs, noise: dict[str, float]) -> Path:
+    pdir = root / "policies" / name
+    for k, (ck, sigma) in enumerate(noise.items()):
+        for rec in recs:
+            write_rollout(pdir / "rollouts" / ck / f"{rec.meta.id}.npz",
+                          Rollout(rec.meta.id, rec.timestamps, noisy(rec, sigma, k) if sigma else rec.action))
+    write_policy_manifest(pdir, name, [{"name": ck, "epoch": i + 1, "val_loss": VAL_LOSS.get(ck, 0.5)}
+                                       for i, ck in enumerate(noise)])
+    return pdir
+
+
+@pytest.fixture(scope="module")
+def root(tmp_path_factory) -> Path:
+    """A data root: a dataset (2 test recordings), a NeME checkpoint, two policies."""
+    from neme.synth import SynthConfig, generate_dataset
+
+    root = tmp_path_factory.mktemp("data_root")
+    generate_dataset(root, minutes=4, subjects=3, seed=5, progress=False, workers=1,
+                     config=SynthConfig(sessions_per_subject=2))
+    recs = load_split_recordings(root, "test")
+    assert len(recs) == 2
+    actions = np.concatenate([r.action for r in recs])
+    config = ModelConfig("lstm", hidden=16, window=8)
+    save_checkpoint(root / "neme" / "lstm_L32", build_model(config, seed=0), config,
+                    {"features": list(ACTION_NAMES), "window": 8, "behaviours": list(NAMES),
+                     "normalisation": Normalizer(actions.mean(0), actions.std(0) + 1e-3).to_dict(),
+                     "boundary": "keep"})
+    write_policy(root, "oracle", recs, {"replay": 0.0})
+    write_policy(root, "noisy", recs, NOISE)
+    return root
+
+
+@pytest.fixture(scope="module")
+def recs(root):
+    return load_split_recordings(root, "test")
+
+
+@pytest.fixture(scope="module")
+def predictor(root):
+    return Predictor.from_checkpoint(root / "neme" / "lstm_L32")
+
+
+@pytest.fixture(scope="module")
+def scores(root, recs, predictor):
+    return {name: score_policy(load_policy(root / "policies" / name), recs, predictor,
+                               cache=False, progress=False) for name in ("oracle", "noisy")}
+
+
+def test_replaying_the_teleoperation_gives_zero_dtw_and_neme_own_scores(scores, recs, predictor):
+    at = scores["oracle"].at("replay")
+    own = evaluate_recordings(predictor, recs).report       # NeME on the teleoperated actions
+    for name in NAMES:
+        if at.loc[name, "chunks"]:
+            assert at.loc[name, "dtw"] == pytest.approx(0.0, abs=1e-9)
+        if own["support"][name]:
+            assert at.loc[name, "mA"] == pytest.approx(100 * own["per_class_recall"][name])
+        if own["per_class_f1"][name] is not None:
+            assert at.loc[name, "mF1"] == pytest.approx(100 * own["per_class_f1"][name])
+        assert at.loc[name, "windows"] == own["support"][name]
+    # the table-2 average is over the four classes of the paper, "all" is macro-F1 over all
+    table_classes = [100 * own["per_class_f1"][c] for c in TABLE2_CLASSES
+                     if own["per_class_f1"][c] is not None]
+    assert at.loc[AVERAGE, "mF1"] == pytest.approx(np.mean(table_classes))
+    assert at.loc["all", "mF1"] == pytest.approx(100 * own["macro_f1"])
+    segments = [s for r in recs for s in r.segments]
+    assert at.loc[list(NAMES), "chunks"].sum() == len(segments)
+
+
+def test_dtw_grows_with_the_policy_error_and_picks_the_least_noisy_checkpoint(scores):
+    table = selection_table(scores["noisy"])
+    assert list(table["checkpoint"]) == list(NOISE)
+    assert np.all(np.diff(table["dtw"]) > 0), table["dtw"]
+    sel = select(table)
+    assert sel["dtw"].checkpoint == "epoch_01" and sel["val_loss"].checkpoint == "epoch_03"
+    assert not sel.has_sr and sel["dtw"].regret is None     # no trial log: no SR invented
+
+
+def test_meta_evaluation_refuses_a_rollout_with_missing_frames(recs, predictor):
+    rec = recs[0]
+    short = Rollout(rec.meta.id, rec.timestamps[:-5], rec.action[:-5], "noisy", "epoch_01")
+    with pytest.raises(RolloutAlignmentError, match=re.escape(rec.meta.id)) as info:
+        meta_evaluate(predictor, [short], [rec])
+    assert str(len(rec) - 5) in str(info.value)              # names the first missing frame
+
+
+def trial_log(path: Path, sr_by_checkpoint: dict[str, float], policy: str = "noisy") -> Path:
+    """10 trials per class and subject, the first round(sr * 10) successful."""
+    rows = []
+    for ck, sr in sr_by_checkpoint.items():
+        for subject in ("p1", "p2", "p3"):
+            for b in TABLE2_CLASSES:
+                for trial in range(10):
+                    rows.append((policy, ck, subject, trial, b, int(trial < round(sr * 10))))
+    pd.DataFrame(rows, columns=["policy", "checkpoint", "subject", "trial", "behaviour",
+                                "success"]).to_csv(path, index=False)
+    return path
+
+
+def test_trial_log_gives_sr_in_table2_and_dtw_agrees_with_it(scores, tmp_path):
+    from neme.success import read_trials
+
+    success = success_rates(read_trials(trial_log(tmp_path / "trials.csv",
+                                                  {"epoch_01": 0.9, "epoch_02": 0.6, "epoch_03": 0.2})))
+    sel = select(selection_table(scores["noisy"], success))
+    assert sel.has_sr
+    dtw = sel["dtw"]
+    assert dtw.checkpoint == "epoch_01" and dtw.regret == pytest.approx(0.0)
+    assert dtw.spearman == pytest.approx(1.0) and dtw.mmrv == pytest.approx(0.0)
+    assert sel["val_loss"].regret == pytest.approx(90.0 - 20.0)
+    t2 = table2([scores["noisy"]], success, checkpoint="dtw")
+    assert t2.index[0] == ("noisy", "epoch_01")
+    row = t2.iloc[0]
+    assert row[("Handwave", "S")] == pytest.approx(90.0)
+    assert row[("Average", "S")] == pytest.approx(90.0)
+    assert row[("Average", "D")] == pytest.approx(
+        scores["noisy"].at("epoch_01").loc[list(TABLE2_CLASSES), "dtw"].mean())
+
+
+def test_report_without_trial_log_says_so_and_leaves_sr_empty(scores, tmp_path):
+    out = write_report(tmp_path / "report", [scores["oracle"], scores["noisy"]])
+    assert out.table2.xs("S", axis=1, level="measure").isna().all().all()
+    for name in ("table2.md", "table2.html"):
+        text = (tmp_path / "report" / name).read_text()
+        assert NO_TRIALS in text and "noisy" in text
+    flat = pd.read_csv(tmp_path / "report" / "table2.csv")
+    assert list(flat["policy"]) == ["oracle", "noisy"]
+    assert "Handwave_mF1" in flat.columns and flat["Handwave_S"].isna().all()
+    html = (tmp_path / "report" / "figure1_noisy.html").read_text()
+    assert "DTW (cm)" in html and "SR ± std" not in html
+
+
+def test_report_shows_the_sr_band_from_a_trial_log(scores, tmp_path):
+    from neme.report import figure1
+    from neme.success import read_trials
+
+    log = read_trials(trial_log(tmp_path / "t.csv", {"epoch_01": 0.9, "epoch_02": 0.6, "epoch_03": 0.2}))
+    fig = figure1(scores["noisy"], success_rates(log))
+    names = [t.name for t in fig.data]
+    assert "SR ± std over subjects" in names and "success rate (%)" in names
+    sr = next(t for t in fig.data if t.name == "success rate (%)")
+    np.testing.assert_allclose(sr.y, [90.0, 60.0, 20.0])
+
+
+def test_reports_refuse_policies_scored_with_different_dtw_conventions(scores):
+    other = dataclasses.replace(scores["noisy"], dtw_conventions={**scores["noisy"].dtw_conventions,
+                                                                  "band": 5})
+    with pytest.raises(ReportError, match="DTW conventions"):
+        write_report("/nonexistent/never-written", [scores["oracle"], other])
+
+
+def test_cache_reuses_unchanged_checkpoints_and_rescores_a_changed_one(root, recs, predictor, tmp_path):
+    import shutil
+
+    pdir = tmp_path / "policies" / "noisy"
+    shutil.copytree(root / "policies" / "noisy", pdir)
+    first = score_policy(load_policy(pdir), recs, predictor, progress=False)
+    assert first.timing["scored"] == 3 and first.cache_path.is_file()
+    again = score_policy(load_policy(pdir), recs, predictor, progress=False)
+    assert again.timing == {**again.timing, "scored": 0, "cached": 3}
+    pd.testing.assert_frame_equal(first.rows, again.rows)
+    rec = recs[1]
+    write_rollout(pdir / "rollouts" / "epoch_02" / f"{rec.meta.id}.npz",
+                  Rollout(rec.meta.id, rec.timestamps, noisy(rec, 0.3, 9)))
+    changed = score_policy(load_policy(pdir), recs, predictor, progress=False)
+    assert changed.timing["scored"] == 1 and changed.timing["cached"] == 2
+    before, after = first.per_checkpoint(), changed.per_checkpoint()
+    assert after.loc[1, "dtw"] > before.loc[1, "dtw"]
+    pd.testing.assert_frame_equal(before.drop(index=1), after.drop(index=1))
+
+
+def test_a_checkpoint_without_a_recording_rollout_is_refused(root, recs, predictor, tmp_path):
+    import shutil
+
+    pdir = tmp_path / "policies" / "noisy"
+    shutil.copytree(root / "policies" / "noisy", pdir)
+    missing = recs[0].meta.id
+    (pdir / "rollouts" / "epoch_02" / f"{missing}.npz").unlink()
+    with pytest.raises(ScoringError, match=f"epoch_02.*{missing}"):
+        score_policy(load_policy(pdir), recs, predictor, progress=False, cache=False)
+
+
+def test_cli_score_report_and_select(root, tmp_path, capsys):
+    assert main(["score", "--data", str(root), "--policy", "noisy", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert all(ck in out for ck in NOISE) and "DTW" in out
+    assert main(["report", "--data", str(root), "--out", str(tmp_path / "r"), "--quiet",
+                 "--checkpoint", "dtw"]) == 0
+    out = capsys.readouterr().out
+    assert "| noisy | epoch_01 |" in out and NO_TRIALS in out
+    assert (tmp_path / "r" / "figure1_oracle.html").is_file()
+
+
+def test_cli_select_on_the_paper_figure1_table(capsys, tmp_path):
+    assert main(["select", "--table", str(FIGURE1), "--plot", str(tmp_path / "f.html")]) == 0
+    out = capsys.readouterr().out
+    picks = {line.split()[0]: line.split()[2:6:3] for line in out.splitlines()
+             if line.split() and line.split()[0] in ("val_loss", "dtw", "mF1")}
+    assert picks == {"val_loss": ["epoch_01", "41.67"], "dtw": ["epoch_12", "8.40"],
+                     "mF1": ["epoch_08", "5.00"]}
+    assert "SR ± std" in (tmp_path / "f.html").read_text()
+
+
+def test_cli_without_a_neme_checkpoint_says_how_to_make_one(root, tmp_path, capsys):
+    assert main(["score", "--data", str(root), "--neme", str(tmp_path / "none"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "no NeME checkpoint" in err and "neme train" in err
