@@ -1,6 +1,7 @@
 """The ``neme`` command: thin wrappers over the library.
 
 Example:
+    $ neme demo                                         # build the demo data (data/demo)
     $ neme synth --out data/demo --minutes 64 --subjects 8 --seed 0
     $ neme info data/demo/recordings/s01_session1.mcap
     $ neme plot data/demo/recordings/s01_session1.mcap --out s01.html
@@ -248,6 +249,17 @@ def _trials(args: argparse.Namespace, policies):
     return success_rates(pd.concat(frames, ignore_index=True))
 
 
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from neme.demo import build_demo
+
+    t0 = time.perf_counter()
+    demo = build_demo(Path(args.data), progress=not args.quiet)
+    steps = ", ".join(f"{k} {v:.0f} s" for k, v in demo.built.items())
+    print(f"demo data ready in {demo.root} ({time.perf_counter() - t0:.0f} s: {steps})")
+    print(f"  NeME {demo.neme}; policies " + ", ".join(demo.policies))
+    return 0
+
+
 def _cmd_policy_train(args: argparse.Namespace) -> int:
     from neme.policies import build_baselines
 
@@ -372,6 +384,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=int, default=2, help="parallel processes")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_synth)
+
+    s = sub.add_parser("demo", help="build what the demo data lacks: dataset, NeME, baseline "
+                       "policies, their scores (each step skipped when done)")
+    s.add_argument("--data", default="data/demo", help="demo data root (default data/demo)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(func=_cmd_demo)
 
     s = sub.add_parser("info", help="summarise a recording (channels, rate, joints, segments) or a dataset folder")
     s.add_argument("path")

@@ -46,12 +46,30 @@ class ReportError(ValueError):
     """A report that cannot be made (unknown checkpoint or criterion)."""
 
 
-def _sr_lookup(success: pd.DataFrame | None, policy: str, checkpoint: str) -> dict[str, dict]:
-    """behaviour -> row of the success-rate table, for one policy checkpoint."""
+def _sr_lookup(success: pd.DataFrame | None, policy: str, checkpoint: str,
+               epoch: int | None = None) -> dict[str, dict]:
+    """behaviour -> row of the success-rate table, for one policy checkpoint.
+
+    A trial log names a checkpoint by its name (``epoch_08``) or by its epoch number (``8``).
+    """
     if success is None or success.empty:
         return {}
-    df = success[(success["policy"] == policy) & (success["checkpoint"].astype(str) == checkpoint)]
+    logged = success["checkpoint"].astype(str)
+    match = logged == checkpoint
+    if epoch is not None and not (isinstance(epoch, float) and np.isnan(epoch)):
+        match |= logged == str(int(epoch))
+    df = success[(success["policy"] == policy) & match]
     return {r["behaviour"]: r for r in df.to_dict("records")}
+
+
+def unmatched_trials(success: pd.DataFrame | None, scores: PolicyScores) -> list[str]:
+    """Checkpoints of ``scores.policy`` in the trial log that the policy does not have."""
+    if not has_trials(success, scores.policy):
+        return []
+    known = set(scores.rows["checkpoint"].astype(str))
+    known |= {str(int(e)) for e in scores.rows["epoch"].dropna()}
+    logged = success.loc[success["policy"] == scores.policy, "checkpoint"].astype(str)
+    return sorted(set(logged) - known)
 
 
 def has_trials(success: pd.DataFrame | None, policy: str) -> bool:
@@ -60,12 +78,14 @@ def has_trials(success: pd.DataFrame | None, policy: str) -> bool:
 
 
 def sr_per_checkpoint(success: pd.DataFrame | None, policy: str, checkpoints: Sequence[str],
-                      behaviour_name: str = "overall") -> pd.DataFrame:
+                      behaviour_name: str = "overall",
+                      epochs: Sequence[int | None] | None = None) -> pd.DataFrame:
     """SR, its subject band and Wilson interval per checkpoint (NaN where none was measured)."""
     cols = ("sr", "subject_std", "wilson_lo", "wilson_hi", "trials")
     out = {c: [] for c in cols}
-    for ck in checkpoints:
-        row = _sr_lookup(success, policy, ck).get(behaviour_name)
+    epochs = list(epochs) if epochs is not None else [None] * len(checkpoints)
+    for ck, ep in zip(checkpoints, epochs):
+        row = _sr_lookup(success, policy, ck, ep).get(behaviour_name)
         for c in cols:
             out[c].append(np.nan if row is None else float(row.get(c, np.nan)))
     return pd.DataFrame({"checkpoint": list(checkpoints), **out})
@@ -74,7 +94,8 @@ def sr_per_checkpoint(success: pd.DataFrame | None, policy: str, checkpoints: Se
 def selection_table(scores: PolicyScores, success: pd.DataFrame | None = None) -> pd.DataFrame:
     """One row per checkpoint: val_loss (if known), dtw, mA, mF1 (table-2 averages) and sr."""
     per = scores.per_checkpoint(AVERAGE)
-    sr = sr_per_checkpoint(success, scores.policy, list(per["checkpoint"]))
+    sr = sr_per_checkpoint(success, scores.policy, list(per["checkpoint"]),
+                           epochs=list(per["epoch"]))
     keep = [c for c in ("checkpoint", "epoch", "val_loss", "dtw", "mA", "mF1") if c in per.columns]
     table = per[keep].copy()
     table["sr"] = sr["sr"].to_numpy()
@@ -110,7 +131,7 @@ def table2(scores: Sequence[PolicyScores], success: pd.DataFrame | None = None,
     for s in scores:
         ck = chosen_checkpoint(s, success, checkpoint)
         at = s.at(ck)
-        sr = _sr_lookup(success, s.policy, ck)
+        sr = _sr_lookup(success, s.policy, ck, s.at(ck)["epoch"].iloc[0])
         row = {}
         for cls in (*TABLE2_CLASSES, AVERAGE):
             label = "Average" if cls == AVERAGE else behaviour(cls).label
@@ -278,6 +299,8 @@ def write_report(out_dir: str | os.PathLike, scores: Sequence[PolicyScores],
     out.mkdir(parents=True, exist_ok=True)
     t2 = table2(scores, success, checkpoint)
     notes = [f"{s.policy}: {NO_TRIALS}" for s in scores if not has_trials(success, s.policy)]
+    notes += [f"{s.policy}: the trial log has checkpoint(s) {', '.join(bad)} that the policy "
+              "does not have (ignored)" for s in scores if (bad := unmatched_trials(success, s))]
     files: dict[str, Path] = {}
     how = (f"each policy at the checkpoint picked by {checkpoint}" if checkpoint != "last"
            else "each policy at its last checkpoint")

@@ -1,11 +1,8 @@
 #!/usr/bin/env bash
-# Set up, build the demo data if absent, and show it.
+# Set up, build what the demo data lacks (dataset, NeME, baseline policies, scores), report.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 DATA="${NEME_DATA:-data/demo}"
-if [[ ! -f "$DATA/dataset.json" ]]; then
-    .venv/bin/neme synth --out "$DATA"
-else
-    .venv/bin/neme info "$DATA"
-fi
+.venv/bin/neme demo --data "$DATA"
+.venv/bin/neme report --data "$DATA" --out "$DATA/report" --quiet

@@ -241,3 +241,14 @@ def test_cli_without_a_neme_checkpoint_says_how_to_make_one(root, tmp_path, caps
     assert main(["score", "--data", str(root), "--neme", str(tmp_path / "none"), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "no NeME checkpoint" in err and "neme train" in err
+
+
+def test_trial_log_may_name_checkpoints_by_epoch_and_unknown_ones_are_reported(scores, tmp_path):
+    from neme.success import read_trials
+
+    log = read_trials(trial_log(tmp_path / "t.csv", {"1": 0.9, "2": 0.6, "3": 0.2, "7": 0.5}))
+    assert log["checkpoint"].dtype.kind == "i"              # read as epoch numbers
+    table = selection_table(scores["noisy"], success_rates(log))
+    np.testing.assert_allclose(table["sr"], [90.0, 60.0, 20.0])
+    out = write_report(tmp_path / "r", [scores["noisy"]], success_rates(log), figures=False)
+    assert any("7" in n and "does not have" in n for n in out.notes)
