@@ -1,6 +1,7 @@
 """The ``neme`` command: thin wrappers over the library.
 
 Example:
+    $ neme app --data data/demo                         # the web app on http://127.0.0.1:7860
     $ neme demo                                         # build the demo data (data/demo)
     $ neme synth --out data/demo --minutes 64 --subjects 8 --seed 0
     $ neme info data/demo/recordings/s01_session1.mcap
@@ -260,6 +261,14 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_app(args: argparse.Namespace) -> int:
+    from app.main import parse_auth, serve
+
+    serve(Path(args.data), host=args.host, port=args.port,
+          auth=parse_auth(args.auth, args.auth_file), progress=not args.quiet)
+    return 0
+
+
 def _cmd_policy_train(args: argparse.Namespace) -> int:
     from neme.policies import build_baselines
 
@@ -384,6 +393,16 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=int, default=2, help="parallel processes")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_synth)
+
+    s = sub.add_parser("app", help="the web app: annotate, 3D view, NeME overlay, compare "
+                       "policies (builds the demo data first if the data root is empty)")
+    s.add_argument("--data", default="data/demo", help="data root (default data/demo)")
+    s.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1)")
+    s.add_argument("--port", type=int, default=7860)
+    s.add_argument("--auth", help="USER:PASSWORD required to log in")
+    s.add_argument("--auth-file", help="file of USER:PASSWORD lines")
+    s.add_argument("--quiet", action="store_true", help="no progress bars")
+    s.set_defaults(func=_cmd_app)
 
     s = sub.add_parser("demo", help="build what the demo data lacks: dataset, NeME, baseline "
                        "policies, their scores (each step skipped when done)")

@@ -1,0 +1,1 @@
+"""The NeME workbench app: thin Gradio and viser panels over the ``neme`` library."""

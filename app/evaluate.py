@@ -1,0 +1,483 @@
+"""Data access of the evaluation panels: policies, scores, NeME predictions, DTW chunks, figures.
+
+Example:
+    >>> from app.evaluate import EvaluationData
+    >>> data = EvaluationData("data/demo")                                    # doctest: +SKIP
+    >>> data.policies(), data.checkpoints("xbg")[:2], data.recordings()       # doctest: +SKIP
+    (['xbg', 'xbg_rgb'], ['epoch_01', 'epoch_02'], ['s01_session1', 's04_session1'])
+    >>> out = data.compare("xbg", "epoch_08", "xbg_rgb", "epoch_05")          # doctest: +SKIP
+    >>> out["mf1_figure"], out["table2_html"], out["joints_a"].shape          # doctest: +SKIP
+    (Figure(...), '<div class="neme-table2">...', (4800, 21))
+    >>> data.chunks("xbg", "epoch_08", "s01_session1")[0]                     # doctest: +SKIP
+    {'index': 0, 'behaviour': 'still', 'label': 'Standstill', 'start_s': ..., 'dtw': 1.93, ...}
+    >>> data.alignment_figure("xbg", "epoch_08", "s01_session1", 3, "r_hand_palm")  # doctest: +SKIP
+
+Everything shown is computed by the library: scores by :func:`neme.scoring.score_policy` (its
+cache in the policy folder is used and kept up to date), predictions by
+:class:`neme.predict.Predictor`, DTW by :mod:`neme.dtw`, figures by :mod:`neme.figures` and
+:mod:`neme.report`. This module only finds things by name under one data root and keeps what
+it computed in memory (thread-safe: concurrent requests for the same item compute it once).
+
+The data root holds ``dataset.json`` (the test split names the recordings that are scored),
+``neme/<name>/`` (NeME checkpoints) and ``policies/<name>/`` (:mod:`neme.io.rollouts`). Items
+are chosen by name; an unknown name raises :class:`EvaluationDataError` listing the known ones.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Hashable, Mapping, Sequence, TypeVar
+
+import numpy as np
+import pandas as pd
+
+from neme.behaviours import behaviour
+from neme.dtw import Alignment, DTWConventions, DTWResult, alignment, class_dtw
+from neme.figures import (MF1_CLASSES, dtw_alignment_figure, mf1_bars, model_selection_figure,
+                          policy_comparison_table, probabilities_figure)
+from neme.io.rollouts import Policy, list_policies
+from neme.predict import Predictions, Predictor
+from neme.recording import Recording, Segment
+from neme.report import NO_TRIALS, has_trials, table2
+from neme.scoring import AVERAGE, PolicyScores, score_policy
+
+NEME_DIR = "neme"
+DEFAULT_NEME = "lstm_L32"
+_V = TypeVar("_V")
+
+
+class EvaluationDataError(ValueError):
+    """An unknown policy, checkpoint, recording, NeME checkpoint, chunk or keypoint (the known
+    ones are listed), or a data root without what the panels need."""
+
+
+def _unknown(what: str, name: object, known) -> EvaluationDataError:
+    known = list(known)
+    return EvaluationDataError(f"unknown {what} {name!r}; known: {', '.join(map(str, known)) or 'none'}")
+
+
+class _Memo:
+    """A bounded, thread-safe memo: a key is computed once even under concurrent requests."""
+
+    def __init__(self, size: int | None = None):
+        self._size = size
+        self._values: OrderedDict[Hashable, object] = OrderedDict()
+        self._locks: dict[Hashable, threading.Lock] = {}
+        self._guard = threading.Lock()
+
+    def get(self, key: Hashable, make: Callable[[], _V]) -> _V:
+        with self._guard:
+            if key in self._values:
+                self._values.move_to_end(key)
+                return self._values[key]  # type: ignore[return-value]
+            lock = self._locks.setdefault(key, threading.Lock())
+        with lock:
+            with self._guard:
+                if key in self._values:
+                    return self._values[key]  # type: ignore[return-value]
+            value = make()
+            with self._guard:
+                self._values[key] = value
+                self._locks.pop(key, None)
+                while self._size is not None and len(self._values) > self._size:
+                    self._values.popitem(last=False)
+        return value
+
+    def clear(self) -> None:
+        with self._guard:
+            self._values.clear()
+
+
+@dataclass(frozen=True)
+class ChunkAlignment:
+    """One keypoint's DTW alignment in one chunk of a rollout, with what it was computed from.
+
+    ``pred_kp`` and ``ref_kp`` are the keypoint's positions (T, 3) and (T', 3) in metres;
+    ``chunk`` is the row of :meth:`EvaluationData.chunks`.
+    """
+
+    alignment: Alignment
+    pred_kp: np.ndarray
+    ref_kp: np.ndarray
+    keypoint: str
+    chunk: dict
+    policy: str
+    checkpoint: str
+    recording_id: str
+
+
+class EvaluationData:
+    """The policies, NeME checkpoints and test recordings of one data root, with cached results.
+
+    Example:
+        >>> # data = EvaluationData("data/demo"); data.scores("xbg").per_checkpoint()
+
+    Args:
+        root: the data root.
+        neme: the NeME checkpoint used when none is named (default ``lstm_L32`` if present,
+            else the first by name).
+        split: the dataset split whose recordings are scored (every checkpoint's rollouts must
+            be for these).
+        conventions: DTW conventions of the chunks and alignments; the scores use the default
+            ones (:func:`neme.scoring.score_policy`), so keep the default to compare with them.
+        kinematics: forward kinematics (default ergoCub, as the scores).
+    """
+
+    def __init__(self, root: str | Path, *, neme: str | None = None, split: str = "test",
+                 conventions: DTWConventions | None = None, kinematics=None):
+        self.root = Path(root)
+        self.split = split
+        self.conventions = conventions or DTWConventions()
+        self._kinematics = kinematics
+        self._neme = neme
+        self._lock = threading.Lock()
+        self._policies: dict[str, Policy] | None = None
+        self._manifest: dict[str, Path] | None = None
+        self._recs = _Memo()
+        self._predictors = _Memo()
+        self._scores = _Memo()
+        self._success = _Memo()
+        self._rollouts = _Memo(16)
+        self._predictions = _Memo(32)
+        self._dtw = _Memo(64)
+
+    # ---------------------------------------------------------------- listings
+
+    def _policy_map(self) -> dict[str, Policy]:
+        with self._lock:
+            if self._policies is None:
+                self._policies = {p.name: p for p in list_policies(self.root)}
+            return self._policies
+
+    def refresh(self) -> None:
+        """Forget the listings and everything computed (after files changed on disk)."""
+        with self._lock:
+            self._policies = None
+            self._manifest = None
+        for memo in (self._recs, self._predictors, self._scores, self._success, self._rollouts,
+                     self._predictions, self._dtw):
+            memo.clear()
+
+    def policies(self) -> list[str]:
+        """The policy names under ``<root>/policies`` (sorted)."""
+        return list(self._policy_map())
+
+    def policy(self, name: str) -> Policy:
+        """The policy called ``name``."""
+        pols = self._policy_map()
+        if name not in pols:
+            raise _unknown("policy", name, pols)
+        return pols[name]
+
+    def checkpoints(self, policy: str) -> list[str]:
+        """The checkpoints of ``policy`` in training order."""
+        return list(self.policy(policy).checkpoint_names)
+
+    def _checked(self, policy: str, checkpoint: str) -> Policy:
+        pol = self.policy(policy)
+        if checkpoint not in pol.checkpoint_names:
+            raise _unknown(f"checkpoint of policy {policy!r}:", checkpoint, pol.checkpoint_names)
+        return pol
+
+    def nemes(self) -> list[str]:
+        """The NeME checkpoints under ``<root>/neme`` (folders with ``config.json``), sorted."""
+        folder = self.root / NEME_DIR
+        if not folder.is_dir():
+            return []
+        return sorted(p.name for p in folder.iterdir() if (p / "config.json").is_file())
+
+    @property
+    def default_neme(self) -> str:
+        """The NeME checkpoint used when none is named."""
+        known = self.nemes()
+        if self._neme is not None:
+            if self._neme not in known:
+                raise _unknown("NeME checkpoint", self._neme, known)
+            return self._neme
+        if not known:
+            raise EvaluationDataError(f"no NeME checkpoint in {self.root / NEME_DIR} (a folder "
+                                      "with config.json, written by `neme train`)")
+        return DEFAULT_NEME if DEFAULT_NEME in known else known[0]
+
+    def _recording_paths(self) -> dict[str, Path]:
+        with self._lock:
+            if self._manifest is None:
+                from neme.synth import load_manifest
+                from neme.synth.dataset import DatasetError
+
+                try:
+                    manifest = load_manifest(self.root)
+                except DatasetError as exc:
+                    raise EvaluationDataError(str(exc)) from None
+                splits = manifest["splits"]
+                if self.split not in splits:
+                    raise _unknown("split", self.split, splits)
+                subjects = set(splits[self.split])
+                self._manifest = {r["id"]: self.root / r["path"]
+                                  for r in sorted(manifest["recordings"], key=lambda r: r["id"])
+                                  if r["subject"] in subjects}
+            return self._manifest
+
+    def recordings(self) -> list[str]:
+        """The ids of the split's recordings (those the policies are scored on), sorted."""
+        return list(self._recording_paths())
+
+    def keypoints(self) -> list[str]:
+        """The names of the 21 keypoints DTW compares (the kinematics' frames)."""
+        return list(self.kinematics.keypoint_frames)
+
+    # ---------------------------------------------------------------- loading
+
+    @property
+    def kinematics(self):
+        """The forward kinematics (loaded on first use)."""
+        with self._lock:
+            if self._kinematics is None:
+                from robot_model import Kinematics, load_ergocub
+
+                self._kinematics = Kinematics(load_ergocub(visuals=False))
+            return self._kinematics
+
+    def recording(self, recording_id: str) -> Recording:
+        """The recording ``recording_id`` of the split, read at 10 Hz."""
+        paths = self._recording_paths()
+        if recording_id not in paths:
+            raise _unknown(f"{self.split} recording", recording_id, paths)
+        from neme.io.mcap import read_recording
+
+        return self._recs.get(recording_id, lambda: read_recording(paths[recording_id]))
+
+    def test_recordings(self) -> list[Recording]:
+        """Every recording of the split (what :func:`neme.scoring.score_policy` scores on)."""
+        return [self.recording(rid) for rid in self.recordings()]
+
+    def predictor(self, neme: str | None = None) -> Predictor:
+        """The loaded NeME checkpoint ``neme`` (default :attr:`default_neme`)."""
+        name = neme or self.default_neme
+        if name not in self.nemes():
+            raise _unknown("NeME checkpoint", name, self.nemes())
+        return self._predictors.get(name, lambda: Predictor.from_checkpoint(self.root / NEME_DIR / name))
+
+    def scores(self, policy: str, neme: str | None = None) -> PolicyScores:
+        """Every checkpoint's scores of ``policy`` with ``neme`` (from the policy folder's cache;
+        checkpoints missing from it are scored and added, which takes seconds each)."""
+        pol = self.policy(policy)
+        name = neme or self.default_neme
+        return self._scores.get((policy, name), lambda: score_policy(
+            pol, self.test_recordings(), self.predictor(name), kinematics=self.kinematics,
+            cache=True, progress=False))
+
+    def success(self) -> pd.DataFrame | None:
+        """Success rates (:func:`neme.success.success_rates`) of every trial log under the root
+        (each policy's ``trials.csv`` and ``<root>/trials.csv``); None when there is none."""
+        def make():
+            from neme.success import read_trials, success_rates
+
+            paths = [p for p in (pol.trials_path() for pol in self._policy_map().values()) if p]
+            if (self.root / "trials.csv").is_file():
+                paths.append(self.root / "trials.csv")
+            frames = [read_trials(p) for p in dict.fromkeys(paths)]
+            return success_rates(pd.concat(frames, ignore_index=True)) if frames else None
+        return self._success.get("all", make)
+
+    def rollout_recording(self, policy: str, checkpoint: str, recording_id: str) -> Recording:
+        """The recording with the rollout's actions in place of its joints and walking command."""
+        pol = self._checked(policy, checkpoint)
+        rec = self.recording(recording_id)
+        return self._rollouts.get((policy, checkpoint, recording_id),
+                                  lambda: pol.load_rollout(checkpoint, recording_id).to_recording(rec))
+
+    def rollout_joints(self, policy: str, checkpoint: str, recording_id: str) -> np.ndarray:
+        """The rollout's joints (T, 21) [rad], one row per frame of the recording (3D ghosts)."""
+        return self.rollout_recording(policy, checkpoint, recording_id).joints
+
+    def predictions(self, recording_id: str, neme: str | None = None, *,
+                    policy: str | None = None, checkpoint: str | None = None) -> Predictions:
+        """NeME's predictions on the recording's teleoperated actions, or, with ``policy`` and
+        ``checkpoint``, on that checkpoint's rollout (what meta-evaluation reads)."""
+        name = neme or self.default_neme
+        if (policy is None) != (checkpoint is None):
+            raise EvaluationDataError("give both policy and checkpoint (a rollout), or neither "
+                                      "(the teleoperated recording)")
+        if policy is None:
+            rec = self.recording(recording_id)
+        else:
+            rec = self.rollout_recording(policy, checkpoint, recording_id)
+        predictor = self.predictor(name)
+        return self._predictions.get((recording_id, name, policy, checkpoint),
+                                     lambda: predictor.predict_recording(rec))
+
+    # ---------------------------------------------------------------- panels
+
+    def probabilities(self, recording_id: str, neme_name: str | None = None, *,
+                      policy: str | None = None, checkpoint: str | None = None,
+                      lanes: Mapping[str, Sequence[Segment]] | None = None,
+                      max_points: int = 4000):
+        """The NeME predictions panel: probabilities over time with the ground-truth lane.
+
+        Example:
+            >>> # data.probabilities("s01_session1")                          # teleoperated
+            >>> # data.probabilities("s01_session1", policy="xbg", checkpoint="epoch_08")
+
+        ``lanes`` adds segment lanes under the ground truth (e.g. ``{"NeME": suggestions}``).
+        """
+        preds = self.predictions(recording_id, neme_name, policy=policy, checkpoint=checkpoint)
+        rec = self.recording(recording_id)
+        source = "teleoperated" if policy is None else f"{policy} {checkpoint}"
+        name = (preds.checkpoint or {}).get("name", neme_name or self.default_neme)
+        return probabilities_figure(preds, {"ground truth": list(rec.segments), **(lanes or {})},
+                                    max_points=max_points,
+                                    title=f"{recording_id} ({source}): {name} probabilities")
+
+    def compare(self, policy_a: str, checkpoint_a: str, policy_b: str, checkpoint_b: str,
+                recording_id: str | None = None, *, neme: str | None = None) -> dict:
+        """Everything the comparison panels show for two (policy, checkpoint) pairs.
+
+        Example:
+            >>> # out = data.compare("xbg", "epoch_03", "xbg", "epoch_12")   # same policy works
+
+        Returns a dict with:
+
+        - ``"a"``, ``"b"``: ``{"policy", "checkpoint", "label"}`` of each side (labels
+          ``"<policy> <checkpoint>"``, the legend names);
+        - ``"scores_a"``, ``"scores_b"``: ``PolicyScores.at(checkpoint)`` (one row per behaviour
+          and ``average``/``all``: mA, mF1 in %, dtw, windows, chunks, the checkpoint's metrics);
+        - ``"summary"``: a two-row frame (label, policy, checkpoint, epoch, val_loss if known,
+          and the table-2 averages mA, mF1, dtw);
+        - ``"mf1_figure"``: :func:`neme.figures.mf1_bars` of the four classes and their average;
+        - ``"table2"``, ``"table2_html"``: table 2 of the two rows (S from the trial logs, empty
+          without one) as a frame and as an HTML fragment;
+        - ``"figure1_a"``, ``"figure1_b"``: each policy's criteria over checkpoints with its
+          compared checkpoint marked (both marked on one figure when the policies are one);
+        - ``"recording_id"``, ``"timestamps"`` (T,), ``"reference_joints"``, ``"joints_a"``,
+          ``"joints_b"`` (T, 21) rad: the teleoperated and rollout joints of one recording
+          (default the first of the split), frame by frame;
+        - ``"notes"``: what the reader should know (no trial log, ...).
+        """
+        sides = [(policy_a, checkpoint_a), (policy_b, checkpoint_b)]
+        for p, ck in sides:
+            self._checked(p, ck)
+        rid = recording_id or self.recordings()[0]
+        rec = self.recording(rid)
+        scores = [self.scores(p, neme) for p, _ in sides]
+        ats = [s.at(ck) for s, (_, ck) in zip(scores, sides)]
+        labels = [f"{p} {ck}" for p, ck in sides]
+        if labels[0] == labels[1]:
+            labels = [f"{labels[0]} (a)", f"{labels[1]} (b)"]
+        success = self.success()
+        pinned = [_at_checkpoint(s, ck) for s, (_, ck) in zip(scores, sides)]
+        t2 = table2(pinned, success, checkpoint="last")
+        notes = [f"{p}: {NO_TRIALS}" for p in dict.fromkeys(p for p, _ in sides)
+                 if not has_trials(success, p)]
+        unit = str(scores[0].dtw_conventions.get("unit", "cm"))
+        same = policy_a == policy_b
+        figure1 = [model_selection_figure(s, success, [checkpoint_a, checkpoint_b] if same else [ck])
+                   for s, (_, ck) in zip(scores, sides)]
+        return {
+            "a": {"policy": policy_a, "checkpoint": checkpoint_a, "label": labels[0]},
+            "b": {"policy": policy_b, "checkpoint": checkpoint_b, "label": labels[1]},
+            "scores_a": ats[0], "scores_b": ats[1],
+            "summary": _summary(ats, sides, labels),
+            "mf1_figure": mf1_bars({lab: at["mF1"] for lab, at in zip(labels, ats)}, MF1_CLASSES,
+                                   title="meta-F1 per class (%)"),
+            "table2": t2,
+            "table2_html": policy_comparison_table(t2, notes, unit=unit),
+            "figure1_a": figure1[0], "figure1_b": figure1[1],
+            "recording_id": rid, "timestamps": rec.timestamps, "reference_joints": rec.joints,
+            "joints_a": self.rollout_joints(policy_a, checkpoint_a, rid),
+            "joints_b": self.rollout_joints(policy_b, checkpoint_b, rid),
+            "notes": notes,
+        }
+
+    def dtw(self, policy: str, checkpoint: str, recording_id: str) -> DTWResult:
+        """Per-class DTW of one rollout against its recording (:func:`neme.dtw.class_dtw`)."""
+        rec = self.recording(recording_id)
+        return self._dtw.get((policy, checkpoint, recording_id), lambda: class_dtw(
+            self.rollout_joints(policy, checkpoint, recording_id), rec, self.kinematics,
+            self.conventions))
+
+    def chunks(self, policy: str, checkpoint: str, recording_id: str) -> list[dict]:
+        """The DTW chunks of a rollout (one per ground-truth segment of at least two frames).
+
+        Example:
+            >>> # pd.DataFrame(data.chunks("xbg", "epoch_08", "s01_session1"))   # for a table
+
+        Each is ``{"index", "behaviour", "label", "start_s", "end_s" (recording clock),
+        "start_rel_s", "end_rel_s" (since the first frame), "frames", "dtw"}``, in time order;
+        ``dtw`` is the mean over keypoints in the conventions' unit.
+        """
+        result = self.dtw(policy, checkpoint, recording_id)
+        t0 = float(self.recording(recording_id).timestamps[0])
+        return [{"index": i, "behaviour": c.behaviour, "label": behaviour(c.behaviour).label,
+                 "start_s": c.start_s, "end_s": c.end_s, "start_rel_s": round(c.start_s - t0, 6),
+                 "end_rel_s": round(c.end_s - t0, 6), "frames": c.frames, "dtw": c.dtw}
+                for i, c in enumerate(result.chunks)]
+
+    def _keypoint_index(self, keypoint: str | int) -> int:
+        names = self.keypoints()
+        if isinstance(keypoint, (int, np.integer)) and not isinstance(keypoint, bool):
+            if not 0 <= keypoint < len(names):
+                raise _unknown("keypoint index", keypoint, range(len(names)))
+            return int(keypoint)
+        if keypoint not in names:
+            raise _unknown("keypoint", keypoint, names)
+        return names.index(keypoint)
+
+    def alignment(self, policy: str, checkpoint: str, recording_id: str, chunk_index: int,
+                  keypoint: str | int) -> ChunkAlignment:
+        """One keypoint's DTW alignment (:func:`neme.dtw.alignment`) in one chunk of a rollout.
+
+        Example:
+            >>> # al = data.alignment("xbg", "epoch_08", "s01_session1", 3, "r_hand_palm")
+            >>> # al.alignment.normalised      # = that keypoint's value in the chunk's dtw
+        """
+        chunks = self.chunks(policy, checkpoint, recording_id)
+        if not isinstance(chunk_index, (int, np.integer)) or not 0 <= chunk_index < len(chunks):
+            raise EvaluationDataError(f"chunk index {chunk_index!r} is out of range: the rollout of "
+                                      f"{policy} {checkpoint} on {recording_id} has {len(chunks)} "
+                                      f"chunks (0..{len(chunks) - 1})")
+        chunk = chunks[int(chunk_index)]
+        k = self._keypoint_index(keypoint)
+        rec = self.recording(recording_id)
+        lo, hi = (int(x) for x in np.searchsorted(rec.timestamps, [chunk["start_s"], chunk["end_s"]],
+                                                  side="left"))
+        pred_q = self.rollout_joints(policy, checkpoint, recording_id)[lo:hi]
+        kp = self.kinematics.keypoints(np.concatenate([pred_q, rec.joints[lo:hi]]))[:, k]
+        pred_kp, ref_kp = kp[:hi - lo], kp[hi - lo:]
+        return ChunkAlignment(alignment(pred_kp, ref_kp, self.conventions), pred_kp, ref_kp,
+                              self.keypoints()[k], chunk, policy, checkpoint, recording_id)
+
+    def alignment_figure(self, policy: str, checkpoint: str, recording_id: str, chunk_index: int,
+                         keypoint: str | int):
+        """The DTW alignment panel: :func:`neme.figures.dtw_alignment_figure` of one chunk."""
+        al = self.alignment(policy, checkpoint, recording_id, chunk_index, keypoint)
+        c = al.chunk
+        title = (f"{policy} {checkpoint}, {recording_id} chunk {c['index']} ({c['label']}, "
+                 f"{c['start_rel_s']:.1f}–{c['end_rel_s']:.1f} s)")
+        return dtw_alignment_figure(al.alignment, al.pred_kp, al.ref_kp, title=title,
+                                    keypoint_name=al.keypoint)
+
+
+def _at_checkpoint(scores: PolicyScores, checkpoint: str) -> PolicyScores:
+    """``scores`` restricted to one checkpoint (so that table 2 shows that one)."""
+    rows = scores.rows[scores.rows["checkpoint"] == checkpoint].reset_index(drop=True)
+    return PolicyScores(scores.policy, rows, scores.neme, scores.dtw_conventions,
+                        scores.recordings, scores.timing, scores.cache_path)
+
+
+def _summary(ats: list[pd.DataFrame], sides, labels: list[str]) -> pd.DataFrame:
+    rows = []
+    for at, (p, ck), label in zip(ats, sides, labels):
+        avg = at.loc[AVERAGE]
+        row = {"label": label, "policy": p, "checkpoint": ck, "epoch": avg.get("epoch")}
+        if "val_loss" in at.columns:
+            row["val_loss"] = avg["val_loss"]
+        row.update({"mA": avg["mA"], "mF1": avg["mF1"], "dtw": avg["dtw"]})
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+__all__ = ["EvaluationData", "EvaluationDataError", "ChunkAlignment"]

@@ -1,0 +1,151 @@
+"""Build and launch the app: one process, one port, Gradio panels and the 3D scenes behind one login.
+
+Example::
+
+    $ neme app --data data/demo                      # http://127.0.0.1:7860
+    $ neme app --data data/demo --auth ana:secret    # a login page; every route behind it
+
+    >>> from app.main import create_app
+    >>> api = create_app("data/demo", auth=[("ana", "secret")])    # doctest: +SKIP
+    >>> # uvicorn.run(api, host="127.0.0.1", port=7860)
+
+The FastAPI application serves, on the same port:
+
+- ``/``: the Gradio page (:mod:`app.blocks`), with Gradio's own login when ``auth`` is set;
+- ``/scene/<session>/...``: each browser tab's viser scene (:mod:`app.scene`), reverse-proxied
+  from its loopback port (HTTP and websocket, :mod:`app.proxy`);
+- ``/neme-static/...``: the timeline's scripts and plotly.js, served from the package (nothing
+  is fetched from the internet).
+
+Routes added to the FastAPI app are not covered by Gradio's ``auth``, so the scene and static
+routes check the same login themselves (:func:`require_login`): without a valid Gradio session
+cookie they answer 401 and close websockets.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from pathlib import Path
+from typing import Sequence
+
+log = logging.getLogger(__name__)
+
+STATIC_PREFIX = "/neme-static"
+
+
+class AppConfigError(ValueError):
+    """Bad launch options (auth spec, auth file, data root)."""
+
+
+def parse_auth(spec: str | None = None, file: str | os.PathLike | None = None
+               ) -> list[tuple[str, str]] | None:
+    """Credentials from ``USER:PASS`` and/or a file of ``USER:PASS`` lines (``#`` comments).
+
+    >>> parse_auth("ana:secret")
+    [('ana', 'secret')]
+    """
+    pairs: list[tuple[str, str]] = []
+    lines: list[tuple[str, str]] = []
+    if spec:
+        lines.append(("--auth", spec))
+    if file:
+        path = Path(file)
+        if not path.is_file():
+            raise AppConfigError(f"auth file {path} does not exist")
+        for k, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+            if line.strip() and not line.lstrip().startswith("#"):
+                lines.append((f"{path}:{k}", line.strip()))
+    for where, text in lines:
+        user, sep, password = text.partition(":")
+        if not sep or not user or not password:
+            raise AppConfigError(f"{where}: expected USER:PASSWORD, got {text[:40]!r}")
+        pairs.append((user, password))
+    return pairs or None
+
+
+def _gradio_app(api):
+    """The Gradio sub-application mounted on ``api`` (to ask it who is logged in)."""
+    from starlette.routing import Mount
+
+    for route in api.routes:
+        if isinstance(route, Mount) and hasattr(route.app, "is_authenticated"):
+            return route.app
+    return None
+
+
+def require_login(api):
+    """A FastAPI dependency: the request (HTTP or websocket) must carry a Gradio login."""
+    from fastapi import HTTPException
+    from starlette.requests import HTTPConnection
+
+    async def guard(conn: HTTPConnection) -> None:
+        gradio_app = _gradio_app(api)
+        if gradio_app is None or not await gradio_app.is_authenticated(conn):
+            raise HTTPException(status_code=401, detail="log in first")
+
+    return guard
+
+
+def create_app(data_root: str | os.PathLike, *, auth: Sequence[tuple[str, str]] | None = None,
+               max_scenes: int = 16):
+    """The FastAPI application serving everything (see the module docstring)."""
+    import gradio as gr
+    from fastapi import Depends, FastAPI, HTTPException
+    from fastapi.responses import FileResponse
+
+    from app.blocks import build_blocks
+    from app.catalog import DataRoot
+    from app.proxy import scene_router
+    from app.scene import SceneManager
+    from app.timeline import static_files
+
+    root = Path(data_root)
+    if not root.is_dir():
+        raise AppConfigError(f"data root {root} does not exist")
+    data = DataRoot(root)
+    scenes = SceneManager(max_scenes=max_scenes)
+    api = FastAPI(title="NeME workbench", docs_url=None, redoc_url=None, openapi_url=None)
+    guard = require_login(api) if auth else None
+    api.include_router(scene_router(scenes, guard=guard))
+    files = static_files()
+    deps = [Depends(guard)] if guard else []
+
+    @api.get(STATIC_PREFIX + "/{name}", dependencies=deps, include_in_schema=False)
+    def static(name: str):
+        if name not in files:
+            raise HTTPException(status_code=404, detail=f"no static file {name!r}")
+        return FileResponse(files[name])
+
+    blocks = build_blocks(data, scenes, static_prefix=STATIC_PREFIX)
+    gr.mount_gradio_app(api, blocks, path="/", auth=list(auth) if auth else None,
+                        footer_links=[], ssr_mode=False)
+    api.state.scenes = scenes
+    api.state.data = data
+
+    @api.on_event("shutdown")
+    def _close_scenes() -> None:
+        scenes.close_all()
+
+    return api
+
+
+def serve(data_root: str | os.PathLike, *, host: str = "127.0.0.1", port: int = 7860,
+          auth: Sequence[tuple[str, str]] | None = None, build_demo_data: bool = True,
+          progress: bool = True) -> None:
+    """Run the app until interrupted; with no data at ``data_root``, build the demo data first."""
+    import uvicorn
+
+    root = Path(data_root)
+    if build_demo_data and not (root / "dataset.json").is_file() and not any(
+            (root / "recordings").glob("*.mcap")):
+        from neme.demo import build_demo
+
+        print(f"no data in {root}: building the demo data (a few minutes, once)")
+        build_demo(root, progress=progress)
+    if host not in ("127.0.0.1", "localhost", "::1") and not auth:
+        log.warning("serving on %s without --auth: anyone who can reach this port can edit "
+                    "labels", host)
+    api = create_app(root, auth=auth)
+    print(f"NeME app on http://{host}:{port}/ (data {root})", flush=True)
+    uvicorn.run(api, host=host, port=port, log_level="warning")

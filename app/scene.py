@@ -1,0 +1,1347 @@
+"""The 3D view of a recording: ergoCub, policy ghosts and the human, in one viser server per tab.
+
+Example::
+
+    from app.scene import RobotScene
+    scene = RobotScene()                       # the real ergoCub if installed, else the embedded one
+    scene.load(recording)                      # forward kinematics of every frame, once
+    scene.add_robot("xbg epoch 3", policy_rec.joints)   # a ghost beside it, posed by the same clock
+    scene.set_trail(2.0)                       # the hands' last 2 s as fading lines
+    scene.set_time(12.5)
+    scene.play(speed=2.0)
+    print(f"http://127.0.0.1:{scene.port}/")   # the viser page (the app proxies it, see app.proxy)
+    scene.close()
+
+The robot is built once from the description's visual model: boxes, cylinders, spheres and
+capsules become viser primitives, mesh files (STL, read with :func:`read_stl`; other formats
+through trimesh) are loaded once per file and cached for the whole process. Links that no
+driven joint separates are rigid together, so each robot is a handful of moving nodes: one per
+driven joint (its child link), carrying the visuals of every link it moves. The poses of those
+nodes for every frame of a recording are computed once, in blocks of frames with the batched
+:meth:`Kinematics.poses` and stored as float32 positions and quaternions (:class:`PoseTrack`):
+:meth:`RobotScene.load` returns at once and a background thread fills the track (about a
+second for 3 hours at 10 Hz), a frame shown before its block is ready computes just that block.
+:meth:`RobotScene.set_frame` then only assigns ``position``/``wxyz`` inside one
+``server.atomic()``. Loading another recording keeps the robot's nodes (the meshes are sent
+to the browser once) and changes their poses.
+
+World frame: z up, the floor at z = 0, the robot's ``root_link`` above it at the sole height
+(0.78 m for ergoCub), x forward from the robot, y to its left; the human's skeleton (the
+``human`` channel, 15 keypoints in ``root_link``) and the ghosts (offset along y) share it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import logging
+import math
+import re
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable, Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from robot_model import Kinematics, RobotModel, load_ergocub
+
+log = logging.getLogger(__name__)
+
+#: Height of ergoCub's root_link above the floor [m], used when the model has no ``l_sole``.
+ROOT_HEIGHT_M = 0.78
+
+#: Keypoints with a trail when :meth:`RobotScene.set_trail` is given none.
+DEFAULT_TRAIL_KEYPOINTS: tuple[str, ...] = ("l_hand_palm", "r_hand_palm")
+
+#: Ghost colours (RGB), in the order ghosts are added.
+GHOST_COLOURS: tuple[tuple[int, int, int], ...] = (
+    (255, 140, 0), (0, 170, 190), (160, 80, 230), (60, 180, 75), (230, 50, 150), (50, 110, 240),
+)
+
+#: Lateral spacing of ghosts [m]: the k-th one stands at y = +-ceil(k / 2) * GHOST_SPACING_M.
+GHOST_SPACING_M = 0.9
+
+#: Bones of the human skeleton, by keypoint name (pairs whose keypoints are absent are skipped).
+HUMAN_BONES: tuple[tuple[str, str], ...] = (
+    ("head", "neck"), ("neck", "l_shoulder"), ("neck", "r_shoulder"),
+    ("l_shoulder", "l_elbow"), ("l_elbow", "l_wrist"), ("r_shoulder", "r_elbow"),
+    ("r_elbow", "r_wrist"), ("neck", "pelvis"), ("pelvis", "l_hip"), ("pelvis", "r_hip"),
+    ("l_hip", "l_knee"), ("l_knee", "l_ankle"), ("r_hip", "r_knee"), ("r_knee", "r_ankle"),
+)
+
+_CHUNK = 2048  # frames per forward-kinematics block (keeps the work arrays in cache)
+_SESSION_RE = re.compile(r"^[A-Za-z0-9_-]{1,128}$")
+
+
+class SceneError(ValueError):
+    """Bad input to a scene (recording shape, robot name, frame, session id...)."""
+
+
+class SceneClosedError(RuntimeError):
+    """The scene (its viser server) was closed."""
+
+
+class SceneLimitError(RuntimeError):
+    """Too many scenes are open and every one of them has a connected browser."""
+
+
+class MeshFormatError(ValueError):
+    """A mesh file could not be read."""
+
+
+# ======================================================================================
+# meshes
+# ======================================================================================
+@dataclass(frozen=True)
+class TriangleMesh:
+    """An indexed triangle mesh: vertices (V, 3) float32 and faces (F, 3) int32.
+
+    Example::
+
+        mesh = read_stl("part.stl")
+        mesh.vertices.shape, mesh.faces.shape      # ((V, 3), (F, 3))
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+
+    def __post_init__(self) -> None:
+        for arr in (self.vertices, self.faces):
+            arr.flags.writeable = False  # shared by every scene through the cache
+
+
+def _indexed(corners: np.ndarray) -> TriangleMesh:
+    """Merge the identical corners (F, 3, 3) of a triangle soup into an indexed mesh."""
+    flat = np.ascontiguousarray(corners.reshape(-1, 3), dtype=np.float32)
+    if len(flat) == 0:
+        return TriangleMesh(np.zeros((0, 3), np.float32), np.zeros((0, 3), np.int32))
+    # Exact duplicates only (STL writers repeat each shared corner bit for bit).
+    keys = flat.view(np.dtype((np.void, flat.dtype.itemsize * 3))).ravel()
+    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+    return TriangleMesh(flat[first], inverse.reshape(-1, 3).astype(np.int32))
+
+
+def read_stl(path: str | Path) -> TriangleMesh:
+    """Read a binary or ASCII STL file into an indexed triangle mesh (units as in the file).
+
+    Example::
+
+        mesh = read_stl("meshes/simmechanics/sim_ecub_1-1_head.stl")
+        mesh.vertices.max(axis=0) - mesh.vertices.min(axis=0)     # size, in the file's units
+
+    Binary STL: an 80-byte header, a little-endian uint32 triangle count, then 50 bytes per
+    triangle (normal, three corners as float32, a uint16 attribute). A file whose size matches
+    that layout is binary (even when the header starts with ``solid``, as some exporters
+    write); otherwise it is parsed as ASCII (``vertex x y z`` lines).
+
+    Raises:
+        MeshFormatError: neither a well-formed binary nor an ASCII STL.
+    """
+    path = Path(path)
+    data = path.read_bytes()
+    if len(data) >= 84:
+        count = int(np.frombuffer(data, "<u4", count=1, offset=80)[0])
+        if len(data) == 84 + 50 * count:
+            record = np.dtype([("normal", "<f4", 3), ("corners", "<f4", (3, 3)), ("attr", "<u2")])
+            triangles = np.frombuffer(data, record, count=count, offset=84)
+            return _indexed(triangles["corners"])
+    head = data[:512].lstrip().lower()
+    if not head.startswith(b"solid"):
+        raise MeshFormatError(f"{path}: not an STL file (size {len(data)} bytes does not match a "
+                              "binary STL and it does not start with 'solid')")
+    text = data.decode("ascii", errors="replace")
+    numbers = re.findall(r"vertex\s+(\S+)\s+(\S+)\s+(\S+)", text)
+    try:
+        corners = np.array(numbers, dtype=np.float32)
+    except ValueError as exc:
+        raise MeshFormatError(f"{path}: bad vertex coordinates in ASCII STL ({exc})") from None
+    if len(corners) == 0 or len(corners) % 3:
+        raise MeshFormatError(f"{path}: ASCII STL with {len(corners)} vertices (expected a "
+                              "positive multiple of 3)")
+    return _indexed(corners.reshape(-1, 3, 3))
+
+
+_MESH_CACHE: dict[tuple[str, int, int], TriangleMesh] = {}
+_MESH_LOCK = threading.Lock()
+
+
+def load_mesh(path: str | Path) -> TriangleMesh:
+    """A mesh file as a :class:`TriangleMesh`, read once per process (cached by path and mtime).
+
+    Example::
+
+        a = load_mesh("part.stl"); b = load_mesh("part.stl")
+        assert a is b
+
+    STL is read by :func:`read_stl`; other formats (OBJ, DAE, PLY...) through trimesh.
+    """
+    path = Path(path).resolve()
+    stat = path.stat()
+    key = (str(path), stat.st_mtime_ns, stat.st_size)
+    with _MESH_LOCK:
+        cached = _MESH_CACHE.get(key)
+    if cached is not None:
+        return cached
+    if path.suffix.lower() == ".stl":
+        mesh = read_stl(path)
+    else:
+        try:
+            import trimesh
+        except ImportError:  # pragma: no cover - trimesh comes with viser
+            raise MeshFormatError(f"{path}: reading {path.suffix} meshes needs trimesh") from None
+        loaded = trimesh.load(path, force="mesh")
+        mesh = TriangleMesh(np.asarray(loaded.vertices, np.float32), np.asarray(loaded.faces, np.int32))
+    with _MESH_LOCK:
+        return _MESH_CACHE.setdefault(key, mesh)
+
+
+def capsule_mesh(radius: float, half_length: float, segments: int = 24, rings: int = 6) -> TriangleMesh:
+    """A capsule along z (a cylinder of half-length ``half_length`` with hemispherical caps).
+
+    Example::
+
+        mesh = capsule_mesh(0.05, 0.1)
+        float(mesh.vertices[:, 2].max())           # 0.15
+    """
+    phi = np.linspace(0.0, np.pi / 2, rings + 1)  # 0 at the equator, pi/2 at the pole
+    upper = [(radius * np.cos(p), half_length + radius * np.sin(p)) for p in phi]
+    profile = [(r, -z) for r, z in reversed(upper)] + upper  # (ring radius, z), bottom to top
+    theta = np.linspace(0.0, 2 * np.pi, segments, endpoint=False)
+    r = np.array([p[0] for p in profile])[:, None]
+    z = np.array([p[1] for p in profile])[:, None]
+    verts = np.stack([r * np.cos(theta), r * np.sin(theta), np.broadcast_to(z, r.shape[:1] + theta.shape)], -1)
+    n_rings = len(profile)
+    idx = np.arange(n_rings * segments).reshape(n_rings, segments)
+    a, b = idx[:-1], np.roll(idx[:-1], -1, axis=1)
+    c, d = idx[1:], np.roll(idx[1:], -1, axis=1)
+    faces = np.concatenate([np.stack([a, b, d], -1).reshape(-1, 3), np.stack([a, d, c], -1).reshape(-1, 3)])
+    return TriangleMesh(verts.reshape(-1, 3).astype(np.float32), faces.astype(np.int32))
+
+
+# ======================================================================================
+# rotations
+# ======================================================================================
+def rotation_to_wxyz(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions (..., 4) as w, x, y, z (w >= 0) of rotation matrices (..., 3, 3).
+
+    Example::
+
+        rotation_to_wxyz(np.eye(3))                 # array([1., 0., 0., 0.])
+
+    Vectorised Shepperd's method: for every matrix the largest of 4w^2, 4x^2, 4y^2, 4z^2
+    (from the trace and the diagonal) is taken as the pivot, which keeps the division stable
+    for all rotations, half-turns included.
+    """
+    R = np.asarray(R, dtype=np.float64)
+    if R.shape[-2:] != (3, 3):
+        raise ValueError(f"rotation matrices must have shape (..., 3, 3), not {R.shape}")
+    lead = R.shape[:-2]
+    m = np.ascontiguousarray(R.reshape(-1, 9).T)  # 9 contiguous rows: m00, m01, ..., m22
+    m00, m01, m02, m10, m11, m12, m20, m21, m22 = m
+    n = m.shape[1]
+    # cand[k] is 4 q_k (w, x, y, z): exact up to scale, accurate where pivot k is the largest.
+    cand = np.empty((4, 4, n))
+    cand[0, 0] = 1 + m00 + m11 + m22
+    cand[1, 1] = 1 + m00 - m11 - m22
+    cand[2, 2] = 1 - m00 + m11 - m22
+    cand[3, 3] = 1 - m00 - m11 + m22
+    np.subtract(m21, m12, out=cand[0, 1]); cand[1, 0] = cand[0, 1]
+    np.subtract(m02, m20, out=cand[0, 2]); cand[2, 0] = cand[0, 2]
+    np.subtract(m10, m01, out=cand[0, 3]); cand[3, 0] = cand[0, 3]
+    np.add(m01, m10, out=cand[1, 2]); cand[2, 1] = cand[1, 2]
+    np.add(m02, m20, out=cand[1, 3]); cand[3, 1] = cand[1, 3]
+    np.add(m12, m21, out=cand[2, 3]); cand[3, 2] = cand[2, 3]
+    best = np.argmax(np.stack([cand[k, k] for k in range(4)]), axis=0)
+    q = cand[best, :, np.arange(n)]  # (n, 4)
+    q /= np.sqrt(np.einsum("ij,ij->i", q, q))[:, None]
+    q[q[:, 0] < 0] *= -1.0
+    return q.reshape(lead + (4,))
+
+
+def _pose_to_pq(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Positions (..., 3) and wxyz (..., 4) of homogeneous matrices (..., 4, 4)."""
+    return M[..., :3, 3].copy(), rotation_to_wxyz(M[..., :3, :3])
+
+
+# ======================================================================================
+# the robot's visual description
+# ======================================================================================
+@dataclass(frozen=True)
+class VisualPart:
+    """One visual geometry, placed relative to the moving node (anchor link) that carries it."""
+
+    name: str
+    link: str
+    anchor: str
+    shape: str  # "box" | "cylinder" | "sphere" | "capsule" | "mesh"
+    size: tuple[float, ...]  # box: full dimensions; cylinder: radius, height; sphere: radius;
+    #                          capsule: radius, half-length; mesh: ()
+    mesh_path: str | None
+    scale: tuple[float, float, float]
+    rgba: tuple[float, float, float, float]
+    position: np.ndarray = field(repr=False)
+    wxyz: np.ndarray = field(repr=False)
+
+
+@dataclass(frozen=True)
+class RobotVisual:
+    """A robot ready to draw: its visual parts grouped by the driven joint that moves them.
+
+    Example::
+
+        visual = robot_visual(load_ergocub())
+        visual.anchors[:3], len(visual.parts)
+    """
+
+    robot: RobotModel = field(repr=False)
+    kinematics: Kinematics = field(repr=False)
+    parts: tuple[VisualPart, ...]
+    anchors: tuple[str, ...]  # moving nodes: child links of driven joints that carry visuals
+    fixed: dict[str, tuple[np.ndarray, np.ndarray]] = field(repr=False)  # base-fixed nodes: pose
+    root_height: float
+
+    def check_joints(self, joints) -> np.ndarray:
+        """``joints`` as a (T, J) float64 array, or :class:`SceneError`."""
+        q = np.asarray(joints, dtype=np.float64)
+        n = len(self.kinematics.joint_names)
+        if q.ndim != 2 or q.shape[1] != n or len(q) == 0:
+            raise SceneError(f"joints have shape {q.shape}; expected (T, {n}) in the order "
+                             f"{', '.join(self.kinematics.joint_names)}")
+        if not np.all(np.isfinite(q)):
+            raise SceneError("joints are not all finite")
+        return q
+
+    def anchor_poses(self, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Positions (T, A, 3) and wxyz (T, A, 4) of the anchors for joints (T, J), at once.
+
+        Example::
+
+            pos, wxyz = visual.anchor_poses(np.zeros((10, 21)))
+        """
+        q = self.check_joints(joints)
+        track = PoseTrack(self, q)
+        track.fill()
+        return track.positions, track.wxyz
+
+
+class PoseTrack:
+    """The anchors' poses for every frame of a trajectory, as float32, computed block by block.
+
+    Example::
+
+        track = PoseTrack(visual, joints)          # nothing computed yet
+        threading.Thread(target=track.fill).start()   # everything, in the background
+        pos, wxyz = track.frame(1234)               # computes frame 1234's block now if needed
+
+    Blocks of ``_CHUNK`` frames are computed with one batched :meth:`Kinematics.poses` each,
+    on demand (a frame asked for before :meth:`fill` reached it) or by :meth:`fill`; a
+    :class:`RobotScene` starts :meth:`fill` in a thread when a recording is loaded, so loading
+    returns at once and showing a frame never waits for more than one block.
+    """
+
+    def __init__(self, visual: RobotVisual, joints: np.ndarray) -> None:
+        self.visual = visual
+        self.joints = joints
+        T, A = len(joints), len(visual.anchors)
+        self.positions = np.empty((T, A, 3), np.float32)
+        self.wxyz = np.empty((T, A, 4), np.float32)
+        self._ready = np.zeros(-(-T // _CHUNK), dtype=bool)
+        self._lock = threading.Lock()
+        self.cancelled = threading.Event()
+
+    @property
+    def complete(self) -> bool:
+        return bool(self._ready.all())
+
+    def _block(self, b: int) -> None:
+        if self._ready[b]:
+            return
+        with self._lock:
+            if self._ready[b]:
+                return
+            start = b * _CHUNK
+            q = self.joints[start:start + _CHUNK]
+            if len(self.visual.anchors):
+                M = self.visual.kinematics.poses(q, frames=self.visual.anchors)
+                p, w = _pose_to_pq(M)
+                self.positions[start:start + len(q)] = p
+                self.wxyz[start:start + len(q)] = w
+            self._ready[b] = True
+
+    def frame(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """Positions (A, 3) and wxyz (A, 4) of the anchors at frame ``i``."""
+        self._block(i // _CHUNK)
+        return self.positions[i], self.wxyz[i]
+
+    def fill(self) -> None:
+        """Compute every block not computed yet (stops early when :attr:`cancelled` is set)."""
+        for b in range(len(self._ready)):
+            if self.cancelled.is_set():
+                return
+            self._block(b)
+
+
+def _shape_of(geometry) -> tuple[str, tuple[float, ...]] | None:
+    kind = type(geometry).__name__
+    if kind == "Box":
+        return "box", tuple(float(v) * 2 for v in geometry.halfSide)
+    if kind == "Cylinder":
+        return "cylinder", (float(geometry.radius), 2 * float(geometry.halfLength))
+    if kind == "Sphere":
+        return "sphere", (float(geometry.radius),)
+    if kind == "Capsule":
+        return "capsule", (float(geometry.radius), float(geometry.halfLength))
+    return None
+
+
+_VISUAL_CACHE: dict[int, RobotVisual] = {}
+_VISUAL_LOCK = threading.Lock()
+
+
+def robot_visual(robot: RobotModel) -> RobotVisual:
+    """The drawable description of a robot (built once per loaded model, then cached).
+
+    Example::
+
+        visual = robot_visual(load_ergocub(prefer_real=False))
+        [p.shape for p in visual.parts][:3]         # ['box', 'cylinder', 'cylinder']
+
+    Each visual geometry is attached to the nearest driven joint above its link (its child
+    link is the anchor); joints that are not driven stay at their neutral value, so the
+    placement of a geometry relative to its anchor is constant and computed here once.
+    Geometries below no driven joint (the legs, the pelvis) are fixed to the base.
+    """
+    with _VISUAL_LOCK:
+        cached = _VISUAL_CACHE.get(id(robot))
+        if cached is not None and cached.robot is robot:
+            return cached
+    if robot.visual_model is None:
+        raise SceneError(f"robot {robot.name!r} was loaded without visuals; load it with visuals=True")
+    kin = Kinematics(robot)
+    model = robot.model
+    driven = {int(model.getJointId(n)) for n in kin.joint_names}
+
+    def anchor_of(joint_id: int) -> tuple[str, bool]:
+        jid = joint_id
+        while jid > 0 and jid not in driven:
+            jid = int(model.parents[jid])
+        if jid == 0:
+            return kin.base_frame or model.frames[1].name, False
+        for frame in model.frames:  # the joint's child link (first body frame on it)
+            if frame.parentJoint == jid and frame.type == pin.FrameType.BODY:
+                return frame.name, True
+        raise SceneError(f"joint {model.names[jid]!r} has no child link")  # pragma: no cover
+
+    geoms = list(robot.visual_model.geometryObjects)
+    links = sorted({model.frames[g.parentFrame].name for g in geoms})
+    link_anchor = {link: anchor_of(model.frames[model.getFrameId(link)].parentJoint) for link in links}
+    anchor_names = sorted({a for a, _ in link_anchor.values()})
+    names = list(dict.fromkeys(links + anchor_names))
+    neutral = kin.poses(np.zeros((1, len(kin.joint_names))), frames=names)[0]
+    pose = dict(zip(names, neutral))
+    parts: list[VisualPart] = []
+    for g in geoms:
+        frame = model.frames[g.parentFrame]
+        if frame.parentJoint != g.parentJoint:
+            raise SceneError(f"geometry {g.name!r}: its frame {frame.name!r} is on another joint")
+        local = frame.placement.inverse() * g.placement  # geometry in its link
+        anchor, _moving = link_anchor[frame.name]
+        rel = np.linalg.inv(pose[anchor]) @ pose[frame.name] @ np.asarray(local.homogeneous)
+        shape = _shape_of(g.geometry)
+        mesh_path = str(g.meshPath) if getattr(g, "meshPath", "") else None
+        if shape is None:
+            if mesh_path is None or not Path(mesh_path).is_file():
+                log.warning("geometry %s (%s) of %s is neither a primitive nor a mesh file; not drawn",
+                            g.name, type(g.geometry).__name__, frame.name)
+                continue
+            shape = ("mesh", ())
+        p, w = _pose_to_pq(rel)
+        rgba = tuple(float(c) for c in np.asarray(g.meshColor).reshape(-1)[:4])
+        parts.append(VisualPart(
+            g.name, frame.name, anchor, shape[0], shape[1],
+            mesh_path if shape[0] == "mesh" else None,
+            tuple(float(s) for s in np.asarray(g.meshScale).reshape(-1)[:3]),  # type: ignore[arg-type]
+            rgba if len(rgba) == 4 else (0.8, 0.8, 0.8, 1.0),  # type: ignore[arg-type]
+            p, w))
+    used = {p.anchor for p in parts}
+    driven_anchors = {a for a, is_moving in link_anchor.values() if is_moving}
+    moving = tuple(a for a in anchor_names if a in used and a in driven_anchors)
+    fixed = {a: _pose_to_pq(pose[a]) for a in sorted(used) if a not in moving}
+    root_height = ROOT_HEIGHT_M
+    if model.existFrame("l_sole"):
+        root_height = float(-kin.poses(np.zeros((1, len(kin.joint_names))), frames=["l_sole"])[0, 0, 2, 3])
+    visual = RobotVisual(robot, kin, tuple(parts), moving, fixed, root_height)
+    with _VISUAL_LOCK:
+        _VISUAL_CACHE[id(robot)] = visual
+    return visual
+
+
+# ======================================================================================
+# a robot in the scene
+# ======================================================================================
+def _rgb(rgba: Sequence[float]) -> tuple[int, int, int]:
+    return tuple(int(round(255 * min(max(c, 0.0), 1.0))) for c in rgba[:3])  # type: ignore[return-value]
+
+
+@dataclass
+class _Robot:
+    """The nodes and the pose track of one robot drawn in the scene."""
+
+    name: str
+    slug: str
+    colour: tuple[int, int, int] | None  # None: the description's own colours
+    offset: np.ndarray
+    root: object = field(repr=False)  # viser FrameHandle at offset + root height
+    anchors: list = field(repr=False)  # FrameHandles, in RobotVisual.anchors order
+    parts: list = field(repr=False)
+    label: object = field(repr=False)
+    track: PoseTrack = field(repr=False)
+    trail_points: np.ndarray | None = field(default=None, repr=False)  # (T, K, 3) in the base frame
+    trail_node: object = field(default=None, repr=False)
+    trail_shape: int = -1
+
+    @property
+    def joints(self) -> np.ndarray:
+        return self.track.joints
+
+    def set_track(self, track: PoseTrack) -> None:
+        if track is not self.track:
+            self.track.cancelled.set()
+        self.track = track
+        if not track.complete:
+            threading.Thread(target=track.fill, name=f"scene-poses{self.slug}", daemon=True).start()
+
+    def apply(self, i: int) -> None:
+        positions, wxyz = self.track.frame(min(i, len(self.track.joints) - 1))
+        for handle, p, w in zip(self.anchors, positions, wxyz):
+            handle.position = p
+            handle.wxyz = w
+
+
+FrameCallback = Callable[[int], None]
+
+
+def default_robot() -> RobotModel:
+    """:func:`load_ergocub` with visuals; the embedded description if the real one has none.
+
+    Example::
+
+        scene = RobotScene(default_robot())
+    """
+    robot = load_ergocub()
+    if robot.visual_model is None:
+        log.info("%s has no loadable visuals: drawing the embedded ergoCub instead", robot.name)
+        robot = load_ergocub(prefer_real=False)
+    return robot
+
+_QUIET_LOCK = threading.Lock()
+_QUIET_DEPTH = 0
+
+
+@contextlib.contextmanager
+def _quiet_viser():
+    """Silence viser's console banners ("HTTP ... Websocket ...", "Server stopped") meanwhile.
+
+    Viser prints them through rich's global console whatever ``verbose`` says; the console is
+    muted only while a server starts or stops.
+    """
+    global _QUIET_DEPTH
+    try:
+        import rich
+        console = rich.get_console()
+    except ImportError:  # pragma: no cover - rich comes with viser
+        yield
+        return
+    with _QUIET_LOCK:
+        if _QUIET_DEPTH == 0:
+            _quiet_viser.previous = console.quiet  # type: ignore[attr-defined]
+            console.quiet = True
+        _QUIET_DEPTH += 1
+    try:
+        yield
+    finally:
+        with _QUIET_LOCK:
+            _QUIET_DEPTH -= 1
+            if _QUIET_DEPTH == 0:
+                console.quiet = _quiet_viser.previous  # type: ignore[attr-defined]
+
+
+class RobotScene:
+    """One viser server on a free loopback port showing a recording's robot, ghosts and human.
+
+    Example::
+
+        scene = RobotScene()                         # or RobotScene(load_ergocub("ergoCubSN002"))
+        scene.load(recording)
+        scene.on_frame(lambda i: print(scene.time_s))
+        scene.set_frame(100); scene.step(5); scene.frame      # 105
+        scene.close()
+
+    Every method is thread-safe. ``set_frame`` clamps to the recording; callbacks registered
+    with :meth:`on_frame` run after each change of frame, in the thread that made it (the
+    playback thread while playing), with the lock released.
+
+    Args:
+        robot: the description to draw (default :func:`default_robot`).
+        port: loopback port; 0 picks a free one (see :attr:`port`).
+        gui: add a small time slider, play button and speed choice to viser's own panel.
+    """
+
+    def __init__(self, robot: RobotModel | None = None, *, port: int = 0, gui: bool = True) -> None:
+        import viser
+
+        self.robot = robot if robot is not None else default_robot()
+        self.visual = robot_visual(self.robot)
+        self._lock = threading.RLock()
+        self._callbacks: list[FrameCallback] = []
+        self._robots: dict[str, _Robot] = {}
+        self._slugs = itertools.count(1)
+        self._frame = 0
+        self._times = np.zeros(1)
+        self._rate = float("nan")
+        self._main: str | None = None
+        self._recording_id: str | None = None
+        self._human: tuple | None = None  # (points (T, K, 3), bones (B, 2), cloud, lines)
+        self._trail_s = 0.0
+        self._trail_keypoints: tuple[str, ...] = DEFAULT_TRAIL_KEYPOINTS
+        self._trail_robots: tuple[str, ...] | None = None
+        self._player: threading.Thread | None = None
+        self._stop_play = threading.Event()
+        self._speed = 1.0
+        self._closed = False
+        self.last_active = time.monotonic()
+
+        with _quiet_viser():
+            self.server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
+        self._port = int(self.server.get_port())
+        scene = self.server.scene
+        with self.server.atomic():
+            scene.set_up_direction("+z")
+            scene.configure_default_lights(enabled=True, cast_shadow=False)
+            scene.add_light_hemisphere("/lights/sky", sky_color=(255, 255, 255),
+                                       ground_color=(120, 120, 130), intensity=0.6)
+            scene.add_light_directional("/lights/key", color=(255, 255, 255), intensity=1.2,
+                                        wxyz=(0.88, 0.28, -0.36, 0.12))
+            scene.add_grid("/floor", width=8.0, height=8.0, plane="xy", cell_size=0.25,
+                           section_size=1.0, cell_color=(205, 205, 205),
+                           section_color=(150, 150, 150))
+            camera = self.server.initial_camera
+            camera.fov = math.radians(50.0)
+            camera.look_at = (0.35, 0.0, 0.75)
+            camera.position = (2.6, 2.0, 1.75)  # front-left of the robot, above its head
+        self._gui = self._build_gui() if gui else None
+        # The robot stands in its neutral pose until a recording is loaded.
+        self._main = self.robot.name
+        self._add_robot_nodes(self._main, None, np.zeros(3), np.zeros((1, len(self.visual.kinematics.joint_names))))
+        self._show(0, notify=False)
+
+    # ---------------------------------------------------------------- properties
+    @property
+    def port(self) -> int:
+        """The loopback port of this scene's viser server (HTTP page and websocket)."""
+        return self._port
+
+    @property
+    def url(self) -> str:
+        """The scene's page on the loopback interface."""
+        return f"http://127.0.0.1:{self._port}/"
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    @property
+    def n_frames(self) -> int:
+        return len(self._times)
+
+    @property
+    def frame(self) -> int:
+        """The frame shown."""
+        return self._frame
+
+    @property
+    def time_s(self) -> float:
+        """Seconds since the first frame of the loaded recording, at the frame shown."""
+        return float(self._times[self._frame])
+
+    @property
+    def rate_hz(self) -> float:
+        return self._rate
+
+    @property
+    def recording_id(self) -> str | None:
+        """``meta.id`` of the loaded recording ("" if it has none), None before any :meth:`load`."""
+        return self._recording_id
+
+    @property
+    def speed(self) -> float:
+        """The playback speed of the last :meth:`play` (1.0 = the recording's rate)."""
+        return self._speed
+
+    @property
+    def playing(self) -> bool:
+        return self._player is not None and self._player.is_alive()
+
+    @property
+    def robots(self) -> tuple[str, ...]:
+        """Names of the robots drawn: the loaded recording's first, then the ghosts."""
+        return tuple(self._robots)
+
+    @property
+    def n_clients(self) -> int:
+        """Browsers connected to this scene right now."""
+        return 0 if self._closed else len(self.server.get_clients())
+
+    # ---------------------------------------------------------------- building
+    def _check_open(self) -> None:
+        if self._closed:
+            raise SceneClosedError("the scene is closed")
+
+    def _build_gui(self):
+        gui = self.server.gui
+        gui.configure_theme(control_width="small", show_logo=False, show_share_button=False)
+        gui.main_panel.float(x=-10, y=10)  # top right, over the canvas (which keeps the full width)
+        slider = gui.add_slider("Frame", min=0, max=1, step=1, initial_value=0, disabled=True)
+        play = gui.add_button("Play", disabled=True)
+        speed = gui.add_dropdown("Speed", options=("0.25x", "0.5x", "1x", "2x", "4x", "8x"), initial_value="1x")
+
+        @slider.on_update
+        def _(event) -> None:  # from the browser only; our own assignments have no client
+            if event.client is not None and not self._closed:
+                self.set_frame(int(slider.value))
+
+        @play.on_click
+        def _(event) -> None:
+            if self.playing:
+                self.pause()
+            else:
+                self.play(float(speed.value.rstrip("x")))
+
+        @speed.on_update
+        def _(event) -> None:
+            if event.client is not None and self.playing:
+                self.play(float(speed.value.rstrip("x")))
+
+        return slider, play, speed
+
+    def _add_robot_nodes(self, name: str, colour: tuple[int, int, int] | None, offset: np.ndarray,
+                         joints: np.ndarray) -> _Robot:
+        scene = self.server.scene
+        slug = f"/robots/r{next(self._slugs)}"
+        visual = self.visual
+        with self.server.atomic():
+            root = scene.add_frame(slug, show_axes=False,
+                                   position=tuple(offset + (0.0, 0.0, visual.root_height)))
+            anchors = {a: scene.add_frame(f"{slug}/{a}", show_axes=False) for a in visual.anchors}
+            for a, (p, w) in visual.fixed.items():
+                anchors[a] = scene.add_frame(f"{slug}/{a}", show_axes=False, position=p, wxyz=w)
+            parts = [self._add_part(f"{slug}/{part.anchor}/{part.name}", part, colour) for part in visual.parts]
+            label = scene.add_label(f"{slug}/label", name, position=(0.0, 0.0, 0.78),
+                                    font_screen_scale=0.8)
+        robot = _Robot(name, slug, colour, offset, root, [anchors[a] for a in visual.anchors],
+                       parts, label, PoseTrack(visual, joints))
+        robot.set_track(robot.track)
+        self._robots[name] = robot
+        return robot
+
+    def _add_part(self, node: str, part: VisualPart, colour: tuple[int, int, int] | None):
+        scene = self.server.scene
+        rgb = _rgb(part.rgba)
+        opacity = part.rgba[3] if part.rgba[3] < 0.999 else None
+        if colour is not None:  # a ghost: tinted towards its colour, translucent
+            rgb = tuple(int(0.25 * c + 0.75 * g) for c, g in zip(rgb, colour))  # type: ignore[assignment]
+            opacity = 0.5
+        pose = {"position": part.position, "wxyz": part.wxyz}
+        if part.shape == "box":
+            return scene.add_box(node, color=rgb, dimensions=part.size, opacity=opacity, **pose)
+        if part.shape == "cylinder":
+            return scene.add_cylinder(node, radius=part.size[0], height=part.size[1], color=rgb,
+                                      opacity=opacity, **pose)
+        if part.shape == "sphere":
+            return scene.add_icosphere(node, radius=part.size[0], color=rgb, subdivisions=2,
+                                       opacity=opacity, **pose)
+        mesh = capsule_mesh(*part.size) if part.shape == "capsule" else load_mesh(part.mesh_path)  # type: ignore[arg-type]
+        return scene.add_mesh_simple(node, mesh.vertices, mesh.faces, color=rgb, opacity=opacity,
+                                     flat_shading=part.shape == "mesh",
+                                     scale=part.scale if part.shape == "mesh" else 1.0, **pose)
+
+    def _remove_robot_nodes(self, robot: _Robot) -> None:
+        robot.track.cancelled.set()
+        with self.server.atomic():
+            robot.root.remove()  # type: ignore[attr-defined]
+
+    # ---------------------------------------------------------------- recordings and robots
+    def load(self, recording, label: str = "teleoperated") -> None:
+        """Show a recording (a :class:`neme.recording.Recording`): its robot, and its human if any.
+
+        Example::
+
+            scene.load(rec, label="teleoperated")     # back at frame 0, ghosts removed
+
+        The poses of every frame are computed in a background thread from here on (see
+        :class:`PoseTrack` and :meth:`wait_loaded`); trails set with :meth:`set_trail` are
+        rebuilt for the new recording.
+        """
+        self._check_open()
+        joints = self.visual.check_joints(recording.joints)
+        times = np.asarray(recording.time, dtype=np.float64)
+        if len(joints) != len(times):
+            raise SceneError(f"recording joints have {len(joints)} rows for {len(times)} timestamps")
+        self.pause()
+        with self._lock:
+            main = self._robots.pop(self._main)  # type: ignore[arg-type]
+            for robot in list(self._robots.values()):  # ghosts belong to the previous recording
+                self._remove_robot_nodes(robot)
+            self._robots.clear()
+            self._remove_human()
+            self._times = times
+            self._rate = float(recording.rate_hz) if len(times) > 1 else float("nan")
+            self._frame = 0
+            self._recording_id = str(getattr(getattr(recording, "meta", None), "id", "") or "")
+            # The robot's nodes (and meshes) stay: only its poses and its label change.
+            main.set_track(PoseTrack(self.visual, joints))
+            main.name = label
+            main.label.text = label  # type: ignore[attr-defined]
+            self._robots[label] = main
+            self._main = label
+            if main.trail_node is not None:
+                main.trail_node.remove()  # type: ignore[attr-defined]
+                main.trail_node, main.trail_points, main.trail_shape = None, None, -1
+            human = recording.channels.get("human") if hasattr(recording, "channels") else None
+            if human is not None:
+                self._add_human(human.names, np.asarray(human.data, dtype=np.float32))
+            if self._trail_s > 0:
+                self._trail_robots = None
+                self._build_trails()
+            if self._gui is not None:
+                slider, play, _ = self._gui
+                slider.max = max(1, len(times) - 1)
+                slider.disabled = len(times) < 2
+                play.disabled = len(times) < 2
+        self._show(0, notify=True)
+
+    def wait_loaded(self, timeout: float | None = None) -> bool:
+        """Wait until the poses of every frame of every robot are computed; True when they are.
+
+        Example::
+
+            scene.load(rec); scene.wait_loaded(5.0)    # then scrubbing never computes poses
+        """
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            with self._lock:
+                if all(r.track.complete for r in self._robots.values()):
+                    return True
+            if deadline is not None and time.monotonic() >= deadline:
+                return False
+            time.sleep(0.01)
+
+    def add_robot(self, name: str, joints, colour: tuple[int, int, int] | None = None,
+                  offset: tuple[float, float, float] | None = None) -> None:
+        """Draw a ghost robot (e.g. a policy's rollout) beside the loaded one, on the same clock.
+
+        Example::
+
+            scene.add_robot("xbg epoch 3", policy_rec.joints)                  # orange, at y = +0.9
+            scene.add_robot("xbg_rgb", other.joints, colour=(0, 170, 190), offset=(0, -0.9, 0))
+
+        ``joints`` is (T, 21) in the loaded recording's frames (or anything with ``.joints``);
+        re-adding a name replaces that ghost. Colours and offsets default to the next free ones.
+        """
+        self._check_open()
+        q = self.visual.check_joints(getattr(joints, "joints", joints))
+        if len(q) != self.n_frames:
+            raise SceneError(f"robot {name!r}: joints have shape {q.shape}; expected ({self.n_frames}, "
+                             f"{len(self.visual.kinematics.joint_names)}), one row per frame of the "
+                             "loaded recording")
+        if not name or name == self._main:
+            raise SceneError(f"robot name {name!r} is empty or the loaded recording's own")
+        with self._lock:
+            if name in self._robots:
+                self.remove_robot(name)
+            k = len(self._robots)  # ghosts already there + 1
+            if colour is None:
+                used = {r.colour for r in self._robots.values()}
+                colour = next((c for c in GHOST_COLOURS if c not in used), GHOST_COLOURS[k % len(GHOST_COLOURS)])
+            if offset is None:
+                taken = {round(float(r.offset[1]), 3) for r in self._robots.values()}
+                slots = (s * math.ceil(j / 2) * GHOST_SPACING_M for j, s in
+                         zip(itertools.count(1), itertools.cycle((1.0, -1.0))))
+                y = next(v for v in slots if round(v, 3) not in taken)
+                offset = (0.0, y, 0.0)
+            robot = self._add_robot_nodes(name, tuple(int(c) for c in colour),  # type: ignore[arg-type]
+                                          np.asarray(offset, dtype=np.float64), q)
+            if self._trail_s > 0 and self._trail_robots is not None and name in self._trail_robots:
+                self._build_trail(robot)
+            with self.server.atomic():
+                robot.apply(self._frame)
+                self._update_trail(robot, self._frame)
+
+    def remove_robot(self, name: str) -> None:
+        """Remove a ghost added with :meth:`add_robot`."""
+        self._check_open()
+        with self._lock:
+            if name == self._main:
+                raise SceneError(f"{name!r} is the loaded recording's robot; load another recording instead")
+            robot = self._robots.pop(name, None)
+            if robot is None:
+                raise SceneError(f"no robot {name!r} in the scene; robots: {', '.join(self._robots)}")
+            self._remove_robot_nodes(robot)
+
+    def link_node(self, link: str, robot: str | None = None):
+        """The viser frame handle posing ``link`` (a moving link) of a robot (default the main one).
+
+        Example::
+
+            scene.link_node("l_hand_palm").position      # in the robot's root_link frame [m]
+        """
+        with self._lock:
+            r = self._get_robot(robot)
+            if link not in self.visual.anchors:
+                raise SceneError(f"{link!r} is not a moving node; moving links: {', '.join(self.visual.anchors)}")
+            return r.anchors[self.visual.anchors.index(link)]
+
+    def geometry_nodes(self, robot: str | None = None) -> dict[str, object]:
+        """The viser handles of a robot's visual geometries, by geometry name.
+
+        Example::
+
+            len(scene.geometry_nodes()) == scene.robot.visual_model.ngeoms    # primitives + meshes
+        """
+        with self._lock:
+            r = self._get_robot(robot)
+            return {part.name: handle for part, handle in zip(self.visual.parts, r.parts)}
+
+    def robot_root(self, robot: str | None = None):
+        """The viser frame handle of a robot's root_link (its offset, at the root height)."""
+        return self._get_robot(robot).root
+
+    def _get_robot(self, name: str | None) -> _Robot:
+        key = self._main if name is None else name
+        if key not in self._robots:
+            raise SceneError(f"no robot {name!r} in the scene; robots: {', '.join(self._robots)}")
+        return self._robots[key]  # type: ignore[index]
+
+    # ---------------------------------------------------------------- human
+    def _add_human(self, names: Sequence[str], data: np.ndarray) -> None:
+        columns = {n: k for k, n in enumerate(names)}
+        keypoints = [n[:-2] for n in names if n.endswith(".x") and n[:-2] + ".y" in columns
+                     and n[:-2] + ".z" in columns]
+        if not keypoints:
+            log.warning("the human channel has no <keypoint>.x/.y/.z columns; skeleton not drawn")
+            return
+        cols = [columns[f"{k}.{a}"] for k in keypoints for a in "xyz"]
+        points = np.ascontiguousarray(data[:, cols].reshape(len(data), len(keypoints), 3))
+        bones = np.array([(keypoints.index(a), keypoints.index(b)) for a, b in HUMAN_BONES
+                          if a in keypoints and b in keypoints], dtype=np.int64).reshape(-1, 2)
+        scene = self.server.scene
+        with self.server.atomic():
+            scene.add_frame("/human", show_axes=False, position=(0.0, 0.0, self.visual.root_height))
+            cloud = scene.add_point_cloud("/human/joints", points=np.zeros((len(keypoints), 3), np.float32),
+                                          colors=(40, 90, 200), point_size=0.04, point_shape="circle",
+                                          precision="float32")
+            lines = scene.add_line_segments("/human/bones", points=np.zeros((max(len(bones), 1), 2, 3), np.float32),
+                                            colors=(70, 120, 220), thickness=0.02)
+        self._human = (points, bones, cloud, lines)
+
+    def _remove_human(self) -> None:
+        if self._human is not None:
+            handle = self.server.scene.get_handle_by_name("/human")
+            if handle is not None:
+                handle.remove()
+            self._human = None
+
+    def _update_human(self, i: int) -> None:
+        if self._human is None:
+            return
+        points, bones, cloud, lines = self._human
+        p = points[i]
+        ok = np.isfinite(p).all(axis=1)
+        if not ok.any():
+            cloud.visible = False
+            lines.visible = False
+            return
+        cloud.visible = True
+        cloud.points = p[ok] if not ok.all() else p
+        good = bones[ok[bones].all(axis=1)] if len(bones) else bones
+        lines.visible = len(good) > 0
+        if len(good):
+            lines.points = p[good]
+
+    # ---------------------------------------------------------------- trails
+    def set_trail(self, seconds: float, keypoints: Sequence[str] | str | None = None,
+                  robots: Iterable[str] | None = None) -> None:
+        """Draw the last ``seconds`` of some keypoints as fading lines; 0 removes the trails.
+
+        Example::
+
+            scene.set_trail(3.0)                                  # both palms, the main robot
+            scene.set_trail(3.0, keypoints="all", robots=scene.robots)   # 21 keypoints, every robot
+
+        ``keypoints`` are frames of the model (default :data:`DEFAULT_TRAIL_KEYPOINTS`; ``"all"``
+        for the 21 keypoints of DTW); each trail has ``round(seconds * rate_hz)`` segments.
+        """
+        self._check_open()
+        if not (seconds >= 0 and math.isfinite(seconds)):
+            raise SceneError(f"trail length must be >= 0 seconds, not {seconds}")
+        if keypoints == "all":
+            chosen = tuple(self.visual.kinematics.keypoint_frames)
+        elif keypoints is None:
+            chosen = self._trail_keypoints
+        else:
+            chosen = (keypoints,) if isinstance(keypoints, str) else tuple(keypoints)
+        for name in chosen:
+            if not self.robot.model.existFrame(name):
+                raise SceneError(f"trail keypoint {name!r} is not a frame of {self.robot.name}")
+        names = None if robots is None else tuple(robots)
+        with self._lock:
+            if names is not None:
+                for n in names:
+                    self._get_robot(n)
+            self._trail_s = float(seconds)
+            self._trail_keypoints = chosen
+            self._trail_robots = names
+            self._build_trails()
+            with self.server.atomic():
+                for robot in self._robots.values():
+                    self._update_trail(robot, self._frame)
+
+    def trail_segments(self) -> int:
+        """Segments per keypoint trail at full length (``round(seconds * rate_hz)``)."""
+        if self._trail_s <= 0 or not math.isfinite(self._rate):
+            return 0
+        return int(round(self._trail_s * self._rate))
+
+    def trail_node(self, robot: str | None = None):
+        """The line-segments handle of a robot's trail, or None without one."""
+        return self._get_robot(robot).trail_node
+
+    def _build_trails(self) -> None:
+        wanted = (self._main,) if self._trail_robots is None else self._trail_robots
+        for robot in self._robots.values():
+            if self._trail_s > 0 and robot.name in wanted:
+                self._build_trail(robot)
+            elif robot.trail_node is not None:
+                robot.trail_node.remove()  # type: ignore[attr-defined]
+                robot.trail_node, robot.trail_points, robot.trail_shape = None, None, -1
+
+    def _build_trail(self, robot: _Robot) -> None:
+        kin = Kinematics(self.robot, keypoint_frames=self._trail_keypoints)
+        points = np.empty((len(robot.joints), len(self._trail_keypoints), 3), np.float32)
+        for start in range(0, len(robot.joints), 8192):
+            points[start:start + 8192] = kin.keypoints(robot.joints[start:start + 8192])
+        if robot.trail_node is not None:
+            robot.trail_node.remove()  # type: ignore[attr-defined]
+        robot.trail_points = points
+        robot.trail_node = self.server.scene.add_line_segments(
+            f"{robot.slug}/trail", points=np.zeros((1, 2, 3), np.float32), colors=(0, 0, 0),
+            thickness=0.008, visible=False)
+        robot.trail_shape = -1
+
+    def _update_trail(self, robot: _Robot, i: int) -> None:
+        if robot.trail_points is None or robot.trail_node is None:
+            return
+        n = min(self.trail_segments(), i)
+        node = robot.trail_node
+        if n <= 0:
+            node.visible = False  # type: ignore[attr-defined]
+            return
+        window = robot.trail_points[i - n:i + 1]  # (n + 1, K, 3)
+        segments = np.stack([window[:-1], window[1:]], axis=2)  # (n, K, 2, 3)
+        node.points = np.ascontiguousarray(segments.transpose(1, 0, 2, 3).reshape(-1, 2, 3))  # type: ignore[attr-defined]
+        if robot.trail_shape != n:  # colours fade from the floor's grey to the trail colour
+            colour = np.array(robot.colour or (220, 40, 40), np.float32)
+            fade = np.linspace(0.15, 1.0, n + 1, dtype=np.float32)[:, None]
+            ramp = (235 * (1 - fade) + colour * fade).astype(np.uint8)  # (n + 1, 3)
+            pair = np.stack([ramp[:-1], ramp[1:]], axis=1)  # (n, 2, 3)
+            node.colors = np.ascontiguousarray(np.broadcast_to(pair, (len(self._trail_keypoints),) + pair.shape)
+                                               .reshape(-1, 2, 3))  # type: ignore[attr-defined]
+            robot.trail_shape = n
+        node.visible = True  # type: ignore[attr-defined]
+
+    # ---------------------------------------------------------------- time
+    def on_frame(self, callback: FrameCallback) -> FrameCallback:
+        """Call ``callback(frame)`` after every change of frame (usable as a decorator)."""
+        with self._lock:
+            self._callbacks.append(callback)
+        return callback
+
+    def remove_frame_callback(self, callback: FrameCallback) -> None:
+        with self._lock:
+            if callback in self._callbacks:
+                self._callbacks.remove(callback)
+
+    def set_frame(self, i: int) -> int:
+        """Show frame ``i`` (clamped to the recording) and return it.
+
+        Example::
+
+            scene.set_frame(10**9) == scene.n_frames - 1      # True
+        """
+        return self._show(i, notify=None)
+
+    def _show(self, i: int, notify: bool | None) -> int:
+        """Pose everything at frame ``i``; callbacks run if the frame changed (or ``notify``)."""
+        self._check_open()
+        self.last_active = time.monotonic()
+        with self._lock:
+            i = int(min(max(int(i), 0), self.n_frames - 1))
+            changed = i != self._frame if notify is None else notify
+            self._frame = i
+            with self.server.atomic():
+                for robot in self._robots.values():
+                    robot.apply(i)
+                    self._update_trail(robot, i)
+                self._update_human(i)
+                if self._gui is not None:
+                    self._gui[0].value = i
+            callbacks = tuple(self._callbacks) if changed else ()
+        for cb in callbacks:
+            try:
+                cb(i)
+            except Exception:  # a broken listener must not stop playback
+                log.exception("scene frame callback %r failed", cb)
+        return i
+
+    def set_time(self, t_s: float) -> int:
+        """Show the frame nearest to ``t_s`` seconds after the first one; returns the frame."""
+        times = self._times
+        j = int(np.searchsorted(times, t_s))
+        if j >= len(times):
+            j = len(times) - 1
+        elif j > 0 and (t_s - times[j - 1]) <= (times[j] - t_s):
+            j -= 1
+        return self.set_frame(j)
+
+    def step(self, n: int = 1) -> int:
+        """Pause, then move ``n`` frames (negative: back); returns the frame."""
+        self.pause()
+        return self.set_frame(self._frame + int(n))
+
+    def play(self, speed: float = 1.0) -> None:
+        """Play from the frame shown at the recording's rate times ``speed``, in a thread.
+
+        Frames are dropped when drawing falls behind; playback stops at the last frame (from the
+        last frame, it restarts at the first). Calling it while playing changes the speed.
+        """
+        self._check_open()
+        if not (speed > 0 and math.isfinite(speed)):
+            raise SceneError(f"speed must be a positive number, not {speed}")
+        if self.n_frames < 2:
+            return
+        self.pause()
+        with self._lock:
+            if self._frame >= self.n_frames - 1:
+                self.set_frame(0)
+            self._speed = float(speed)
+            self._stop_play = threading.Event()
+            self._player = threading.Thread(target=self._run, args=(self._stop_play, float(speed)),
+                                            name=f"scene-{self._port}-play", daemon=True)
+            self._player.start()
+            if self._gui is not None:
+                self._gui[1].label = "Pause"
+
+    def pause(self) -> None:
+        """Stop playback (no-op when paused)."""
+        with self._lock:
+            player, self._player = self._player, None
+            self._stop_play.set()
+        if player is not None and player is not threading.current_thread():
+            player.join(timeout=5.0)
+        if self._gui is not None and not self._closed:
+            self._gui[1].label = "Play"
+
+    def _run(self, stop: threading.Event, speed: float) -> None:
+        times = self._times
+        last = self._frame
+        t0_wall, t0_rec = time.perf_counter(), times[last]
+        while not stop.is_set() and not self._closed:
+            if self._frame != last:  # someone scrubbed: continue from there
+                last = self._frame
+                t0_wall, t0_rec = time.perf_counter(), times[last]
+            target = t0_rec + (time.perf_counter() - t0_wall) * speed
+            i = int(np.searchsorted(times, target, side="right")) - 1
+            i = min(max(i, last), len(times) - 1)
+            if i != last:
+                try:
+                    last = self.set_frame(i)
+                except SceneClosedError:
+                    return
+            if last >= len(times) - 1:
+                break
+            wait = (times[last + 1] - t0_rec) / speed - (time.perf_counter() - t0_wall)
+            stop.wait(min(max(wait, 0.0), 0.5))
+        if not stop.is_set() and self._gui is not None and not self._closed:
+            self._gui[1].label = "Play"
+
+    # ---------------------------------------------------------------- lifetime
+    def close(self) -> None:
+        """Stop playback and the viser server (idempotent)."""
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+        self._stop_play.set()
+        player = self._player
+        if player is not None and player is not threading.current_thread():
+            player.join(timeout=5.0)
+        with _quiet_viser():
+            self.server.stop()
+
+    def __enter__(self) -> "RobotScene":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+# ======================================================================================
+# one scene per browser session
+# ======================================================================================
+def check_session_id(session_id: str) -> str:
+    """``session_id`` if it is 1-128 characters of ``[A-Za-z0-9_-]``, else :class:`SceneError`."""
+    if not isinstance(session_id, str) or not _SESSION_RE.match(session_id):
+        raise SceneError(f"bad session id {session_id!r}: use 1-128 letters, digits, '_' or '-'")
+    return session_id
+
+
+class SceneManager:
+    """One :class:`RobotScene` per browser session, closed when idle or when too many are open.
+
+    Example::
+
+        scenes = SceneManager(max_scenes=8, idle_minutes=30)
+        scene = scenes.get(session_hash)          # created on first use
+        scene.port                                # its loopback port (app.proxy serves it)
+        scenes.close(session_hash); scenes.close_all()
+
+    A scene is idle when no browser is connected to it and nothing touched it (``get``,
+    ``find``, ``touch``, a frame change) for ``idle_minutes``; idle scenes are closed on every
+    ``get`` and by a janitor thread every ``janitor_s`` seconds. When ``max_scenes`` are open,
+    the least recently used scene without a browser makes room; if every one has a browser,
+    :class:`SceneLimitError`. The robot model is loaded once and shared.
+    """
+
+    def __init__(self, robot: RobotModel | None = None, *, max_scenes: int = 16,
+                 idle_minutes: float = 30.0, factory: Callable[[], RobotScene] | None = None,
+                 janitor_s: float | None = 60.0) -> None:
+        if max_scenes < 1:
+            raise SceneError(f"max_scenes must be >= 1, not {max_scenes}")
+        self._robot = robot
+        self._factory = factory
+        self.max_scenes = int(max_scenes)
+        self.idle_s = float(idle_minutes) * 60.0
+        self._scenes: dict[str, RobotScene] = {}
+        self._touched: dict[str, float] = {}
+        self._lock = threading.RLock()
+        self._closing = threading.Event()
+        self._janitor: threading.Thread | None = None
+        if janitor_s is not None and janitor_s > 0:
+            self._janitor = threading.Thread(target=self._sweep, args=(float(janitor_s),),
+                                             name="scene-janitor", daemon=True)
+            self._janitor.start()
+
+    @property
+    def robot(self) -> RobotModel:
+        """The shared robot description (loaded on first use)."""
+        with self._lock:
+            if self._robot is None:
+                self._robot = default_robot()
+            return self._robot
+
+    def _new_scene(self) -> RobotScene:
+        return self._factory() if self._factory is not None else RobotScene(self.robot)
+
+    def get(self, session_id: str) -> RobotScene:
+        """The session's scene, created (and started) if it has none."""
+        check_session_id(session_id)
+        with self._lock:
+            self.evict_idle()
+            scene = self._scenes.get(session_id)
+            if scene is not None and not scene.closed:
+                self._touched[session_id] = time.monotonic()
+                return scene
+            while len(self._scenes) >= self.max_scenes:
+                free = [s for s in self._scenes if self._scenes[s].n_clients == 0]
+                if not free:
+                    raise SceneLimitError(f"{len(self._scenes)} 3D scenes are open, each with a browser "
+                                          f"connected (max_scenes={self.max_scenes}); close a tab")
+                self.close(min(free, key=lambda s: self._last_used(s)))
+            scene = self._new_scene()
+            self._scenes[session_id] = scene
+            self._touched[session_id] = time.monotonic()
+            return scene
+
+    def find(self, session_id: str) -> RobotScene | None:
+        """The session's open scene, or None (never creates one); touches it."""
+        if not isinstance(session_id, str) or not _SESSION_RE.match(session_id):
+            return None
+        with self._lock:
+            scene = self._scenes.get(session_id)
+            if scene is None or scene.closed:
+                return None
+            self._touched[session_id] = time.monotonic()
+            return scene
+
+    def touch(self, session_id: str) -> None:
+        with self._lock:
+            if session_id in self._scenes:
+                self._touched[session_id] = time.monotonic()
+
+    def owns_port(self, port: int) -> bool:
+        """Whether ``port`` is the loopback port of one of the open scenes."""
+        with self._lock:
+            return any(s.port == port and not s.closed for s in self._scenes.values())
+
+    def _last_used(self, session_id: str) -> float:
+        scene = self._scenes[session_id]
+        return max(self._touched.get(session_id, 0.0), scene.last_active)
+
+    def evict_idle(self, now: float | None = None) -> list[str]:
+        """Close the idle scenes (see the class docstring); returns their session ids."""
+        now = time.monotonic() if now is None else now
+        with self._lock:
+            idle = [s for s, scene in self._scenes.items()
+                    if scene.closed or (now - self._last_used(s) >= self.idle_s and scene.n_clients == 0)]
+            for s in idle:
+                self.close(s)
+            return idle
+
+    def close(self, session_id: str) -> bool:
+        """Close a session's scene; False if it had none."""
+        with self._lock:
+            scene = self._scenes.pop(session_id, None)
+            self._touched.pop(session_id, None)
+        if scene is None:
+            return False
+        scene.close()
+        return True
+
+    def close_all(self) -> None:
+        """Close every scene and stop the janitor."""
+        self._closing.set()
+        with self._lock:
+            sessions = list(self._scenes)
+        for s in sessions:
+            self.close(s)
+
+    def _sweep(self, interval: float) -> None:
+        while not self._closing.wait(interval):
+            try:
+                self.evict_idle()
+            except Exception:  # pragma: no cover - keep the janitor alive
+                log.exception("closing idle scenes failed")
+
+    @property
+    def sessions(self) -> tuple[str, ...]:
+        with self._lock:
+            return tuple(self._scenes)
+
+    def __len__(self) -> int:
+        return len(self._scenes)
+
+    def __contains__(self, session_id: object) -> bool:
+        return session_id in self._scenes

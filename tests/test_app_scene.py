@@ -1,0 +1,529 @@
+"""The 3D scene (app.scene) and its reverse proxy (app.proxy): nodes, poses, time, HTTP, websockets, browser."""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import io
+import socket
+import struct
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+import pinocchio as pin
+import pytest
+import uvicorn
+import viser
+from fastapi import FastAPI, HTTPException
+from starlette.requests import HTTPConnection
+from websockets.asyncio.client import connect as ws_connect
+from websockets.exceptions import ConnectionClosed, InvalidStatus
+
+from app.proxy import scene_router
+from app.scene import (
+    MeshFormatError,
+    PoseTrack,
+    RobotScene,
+    SceneError,
+    SceneManager,
+    capsule_mesh,
+    load_mesh,
+    read_stl,
+    rotation_to_wxyz,
+)
+from neme.recording import Channel, Recording
+from neme.synth.human_motion import column_names
+from robot_model import Kinematics, load_ergocub
+
+RATE_HZ = 10.0
+T = 200
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+    "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+]
+L_SHOULDER_PITCH, L_ELBOW = 7, 10  # columns of the joints channel
+
+
+# ---------------------------------------------------------------------------- fixtures
+@pytest.fixture(scope="module")
+def robot():
+    return load_ergocub(prefer_real=False)
+
+
+@pytest.fixture(scope="module")
+def kin(robot):
+    return Kinematics(robot)
+
+
+def make_recording(n: int = T, seed: int = 0) -> Recording:
+    """Smooth random joints, the left arm raised from frame n // 2, a human 1.2 m in front."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) / RATE_HZ
+    q = 0.3 * np.sin(t[:, None] * rng.uniform(0.2, 1.0, 21) + rng.uniform(0, 6, 21))
+    q[n // 2:, L_SHOULDER_PITCH] = -1.6
+    q[n // 2:, L_ELBOW] = 1.3
+    human = np.tile(rng.normal(0.0, 0.2, 45), (n, 1))
+    human[:, 0::3] += 1.2
+    human += 0.01 * t[:, None]
+    human[7, :3] = np.nan  # one undetected keypoint ("head")
+    return Recording.from_arrays(
+        1_700_000_000.0 + t, joints=q, walking=np.zeros((n, 3)), currents=np.zeros((n, 8)),
+        extra={"human": Channel("human", tuple(column_names()), human, "m")})
+
+
+@pytest.fixture(scope="module")
+def recording() -> Recording:
+    return make_recording()
+
+
+@pytest.fixture(scope="module")
+def scene(robot, recording):
+    s = RobotScene(robot)
+    s.load(recording)
+    yield s
+    s.close()
+
+
+def pose_of(handle) -> np.ndarray:
+    """The 4x4 transform of a viser node relative to its parent."""
+    M = np.eye(4)
+    w, x, y, z = handle.wxyz
+    M[:3, :3] = pin.Quaternion(w, x, y, z).toRotationMatrix()
+    M[:3, 3] = handle.position
+    return M
+
+
+def same_rotation(wxyz: np.ndarray, R: np.ndarray) -> bool:
+    """Whether the quaternion w, x, y, z is the rotation matrix R (by Pinocchio's conversion)."""
+    x, y, z, w = pin.Quaternion(R).coeffs()
+    return abs(abs(float(np.dot(wxyz, (w, x, y, z)))) - 1.0) < 1e-5
+
+
+# ---------------------------------------------------------------------------- meshes, rotations
+def tetrahedron() -> np.ndarray:
+    p = np.array([[0, 0, 0], [1, 0, 0], [0, 2, 0], [0, 0, 3]], np.float32)
+    return p[[[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]]  # (4 faces, 3 corners, 3)
+
+
+def test_read_stl_reads_binary_and_ascii_files(tmp_path):
+    tris = tetrahedron()
+    binary = tmp_path / "tet.stl"
+    with open(binary, "wb") as f:  # a binary STL whose header starts with "solid", as some exporters do
+        f.write(b"solid tetrahedron".ljust(80, b" "))
+        f.write(struct.pack("<I", len(tris)))
+        for tri in tris:
+            f.write(struct.pack("<3f", 0, 0, 0) + tri.astype("<f4").tobytes() + b"\0\0")
+    ascii_ = tmp_path / "tet_ascii.stl"
+    facets = "".join("facet normal 0 0 0\n outer loop\n" + "".join(f"  vertex {x:e} {y:e} {z:e}\n" for x, y, z in tri)
+                     + " endloop\nendfacet\n" for tri in tris)
+    ascii_.write_text(f"solid tet\n{facets}endsolid tet\n")
+    for path in (binary, ascii_):
+        mesh = read_stl(path)
+        assert mesh.vertices.shape == (4, 3) and mesh.faces.shape == (4, 3)  # shared corners merged
+        np.testing.assert_allclose(mesh.vertices[mesh.faces], tris)
+        assert mesh.vertices.dtype == np.float32 and mesh.faces.dtype == np.int32
+    bad = tmp_path / "bad.stl"
+    bad.write_bytes(b"\x00" * 90)
+    with pytest.raises(MeshFormatError):
+        read_stl(bad)
+
+
+def test_load_mesh_reads_each_file_once(tmp_path):
+    path = tmp_path / "part.stl"
+    tris = tetrahedron()
+    path.write_bytes(b"\0" * 80 + struct.pack("<I", 4) + b"".join(
+        np.zeros(3, "<f4").tobytes() + t.astype("<f4").tobytes() + b"\0\0" for t in tris))
+    assert load_mesh(path) is load_mesh(str(path))
+    assert not load_mesh(path).vertices.flags.writeable
+
+
+def test_rotation_to_wxyz_matches_pinocchio_including_half_turns():
+    rng = np.random.default_rng(3)
+    axes = [[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 0], [1, -1, 0], [0, 1, -1], [-1, 1, 1]]
+    rotations = [pin.exp3(v) for v in rng.normal(size=(100, 3))]
+    rotations += [pin.exp3(np.pi * np.array(a, float) / np.linalg.norm(a)) for a in axes] + [np.eye(3)]
+    q = rotation_to_wxyz(np.array(rotations))
+    assert q.shape == (len(rotations), 4) and np.all(q[:, 0] >= 0)
+    for (w, x, y, z), R in zip(q, rotations):
+        np.testing.assert_allclose(pin.Quaternion(w, x, y, z).toRotationMatrix(), R, atol=1e-12)
+
+
+def test_capsule_mesh_spans_cylinder_and_caps():
+    mesh = capsule_mesh(0.05, 0.1)
+    assert np.isclose(mesh.vertices[:, 2].max(), 0.15) and np.isclose(mesh.vertices[:, 2].min(), -0.15)
+    assert np.isclose(np.hypot(mesh.vertices[:, 0], mesh.vertices[:, 1]).max(), 0.05, atol=1e-6)
+    assert mesh.faces.max() < len(mesh.vertices)
+
+
+# ---------------------------------------------------------------------------- the scene
+def test_scene_has_one_node_per_visual_geometry(scene, robot):
+    nodes = scene.geometry_nodes()
+    names = [g.name for g in robot.visual_model.geometryObjects]
+    assert sorted(nodes) == sorted(names)
+    assert all(scene.server.scene.get_handle_by_name(h.name) is h for h in nodes.values())
+    np.testing.assert_allclose(scene.robot_root().position, (0, 0, 0.7793), atol=1e-4)  # root_link above the sole
+
+
+def test_set_frame_moves_the_hand_to_its_forward_kinematics(scene, recording, kin):
+    for i in (0, 57, T - 1):
+        assert scene.set_frame(i) == i and scene.frame == i
+        M = kin.poses(recording.joints[i], frames=["l_hand_palm"])[0]
+        hand = scene.link_node("l_hand_palm")
+        np.testing.assert_allclose(hand.position, M[:3, 3], atol=1e-6)
+        assert same_rotation(hand.wxyz, M[:3, :3])
+
+
+def test_every_geometry_is_where_pinocchio_places_it(scene, robot, recording, kin):
+    i = 123
+    scene.set_frame(i)
+    model, geom = robot.model, robot.visual_model
+    data, gdata = model.createData(), geom.createData()
+    q = kin.full_configuration(recording.joints[i])
+    pin.forwardKinematics(model, data, q)
+    pin.updateFramePlacements(model, data)
+    pin.updateGeometryPlacements(model, data, geom, gdata)
+    base = data.oMf[model.getFrameId("root_link")].inverse()
+    nodes = scene.geometry_nodes()
+    for gid, g in enumerate(geom.geometryObjects):
+        part = nodes[g.name]
+        anchor = scene.server.scene.get_handle_by_name(part.name.rsplit("/", 1)[0])
+        expected = (base * gdata.oMg[gid]).homogeneous
+        np.testing.assert_allclose(pose_of(anchor) @ pose_of(part), expected, atol=1e-6, err_msg=g.name)
+
+
+def test_poses_are_computed_by_blocks_on_demand_and_in_the_background(scene, kin):
+    q = make_recording(5000, seed=4).joints  # 3 blocks of frames
+    track = PoseTrack(scene.visual, q)
+    assert not track.complete
+    pos, wxyz = track.frame(4999)  # computes the last block only
+    hand = scene.visual.anchors.index("l_hand_palm")
+    M = kin.poses(q[[0, 2500, 4999]], frames=["l_hand_palm"])[:, 0]
+    np.testing.assert_allclose(pos[hand], M[2, :3, 3], atol=1e-6)
+    assert not track.complete
+    track.fill()
+    assert track.complete
+    np.testing.assert_allclose(track.positions[[0, 2500], hand], M[:2, :3, 3], atol=1e-6)
+    assert same_rotation(track.wxyz[2500, hand], M[1, :3, :3])
+
+
+def test_loading_another_recording_keeps_the_nodes_and_drops_the_ghosts(robot, kin):
+    with RobotScene(robot, gui=False) as s:
+        first, second = make_recording(300, seed=1), make_recording(5000, seed=2)
+        first = dataclasses.replace(first, meta=dataclasses.replace(first.meta, id="first"))
+        second = dataclasses.replace(second, meta=dataclasses.replace(second.meta, id="second"))
+        s.load(first)
+        s.add_robot("ghost", first.joints)
+        nodes = s.geometry_nodes()
+        assert s.recording_id == "first"
+        s.load(second, label="session 2")
+        assert s.recording_id == "second"
+        assert s.robots == ("session 2",) and s.n_frames == 5000 and s.frame == 0
+        assert s.geometry_nodes() == nodes  # the same handles: meshes are not sent again
+        s.set_frame(4321)  # maybe before the background thread got there
+        M = kin.poses(second.joints[4321], frames=["l_hand_palm"])[0]
+        np.testing.assert_allclose(s.link_node("l_hand_palm").position, M[:3, 3], atol=1e-6)
+        assert s.wait_loaded(10.0)
+
+
+def test_set_time_and_step_pick_the_nearest_frame(scene):
+    assert scene.set_time(3.04) == 30 and abs(scene.time_s - 3.0) < 1e-9
+    assert scene.set_time(3.06) == 31
+    assert scene.set_time(-5.0) == 0 and scene.set_time(1e9) == T - 1
+    assert scene.set_frame(10**9) == T - 1
+    assert scene.step(-5) == T - 6
+
+
+def test_ghosts_stand_beside_and_follow_the_same_clock(robot, recording, kin):
+    with RobotScene(robot, gui=False) as s:
+        s.load(recording)
+        other = recording.joints[::-1].copy()
+        s.add_robot("policy A", other)
+        s.add_robot("policy B", recording.joints, colour=(10, 200, 10), offset=(0.5, -2.0, 0.0))
+        s.add_robot("policy C", recording.joints)
+        assert s.robots == ("teleoperated", "policy A", "policy B", "policy C")
+        np.testing.assert_allclose(s.robot_root("policy A").position, (0, 0.9, 0.7793), atol=1e-4)
+        np.testing.assert_allclose(s.robot_root("policy B").position, (0.5, -2.0, 0.7793), atol=1e-4)
+        np.testing.assert_allclose(s.robot_root("policy C").position, (0, -0.9, 0.7793), atol=1e-4)
+        s.set_frame(40)
+        expected = kin.poses(other[40], frames=["l_hand_palm"])[0, :3, 3]
+        np.testing.assert_allclose(s.link_node("l_hand_palm", "policy A").position, expected, atol=1e-6)
+        own = kin.poses(recording.joints[40], frames=["l_hand_palm"])[0, :3, 3]
+        np.testing.assert_allclose(s.link_node("l_hand_palm").position, own, atol=1e-6)
+        with pytest.raises(SceneError, match="one row per frame"):
+            s.add_robot("short", other[:10])
+        s.remove_robot("policy B")
+        assert "policy B" not in s.robots
+        assert s.server.scene.get_handle_by_name(s.geometry_nodes("policy A")["head_0"].name) is not None
+        with pytest.raises(SceneError):
+            s.remove_robot("teleoperated")
+
+
+def test_trail_covers_the_last_seconds_of_the_hands(scene, recording, kin):
+    scene.set_trail(2.0)
+    try:
+        assert scene.trail_segments() == 20  # 2 s at 10 Hz
+        scene.set_frame(100)
+        node = scene.trail_node()
+        assert node.visible and node.points.shape == (2 * 20, 2, 3)  # two palms
+        palms = kin.poses(recording.joints[80:101], frames=["l_hand_palm"])[:, 0, :3, 3]
+        np.testing.assert_allclose(node.points[:20, 0], palms[:-1], atol=1e-5)
+        np.testing.assert_allclose(node.points[19, 1], palms[-1], atol=1e-5)
+        scene.set_frame(5)  # only 5 frames of history so far
+        assert scene.trail_node().points.shape == (2 * 5, 2, 3)
+        scene.set_trail(1.0, keypoints="all")
+        scene.set_frame(50)
+        assert scene.trail_node().points.shape == (21 * 10, 2, 3)
+    finally:
+        scene.set_trail(0)
+    assert scene.trail_node() is None
+
+
+def test_human_skeleton_follows_the_recording(scene, recording):
+    scene.set_frame(60)
+    joints = scene.server.scene.get_handle_by_name("/human/joints")
+    bones = scene.server.scene.get_handle_by_name("/human/bones")
+    expected = recording.channels["human"].data[60].reshape(15, 3)
+    np.testing.assert_allclose(joints.points, expected, atol=1e-5)
+    assert bones.points.shape == (14, 2, 3)
+    scene.set_frame(7)  # the head is missing there: its point and bone are not drawn
+    assert joints.points.shape == (14, 3) and bones.points.shape == (13, 2, 3)
+
+
+def test_play_advances_at_the_recording_rate_and_pause_stops(robot):
+    with RobotScene(robot, gui=True) as s:
+        s.load(make_recording(400))
+        seen: list[int] = []
+        s.on_frame(seen.append)
+        s.play(speed=4.0)  # 40 frames/s
+        time.sleep(0.5)
+        s.pause()
+        assert not s.playing
+        advanced = s.frame
+        assert 8 <= advanced <= 30, advanced
+        assert seen and seen == sorted(seen) and seen[-1] == advanced
+        time.sleep(0.25)
+        assert s.frame == advanced  # paused
+        s.set_frame(390)
+        s.play(speed=8.0)
+        deadline = time.monotonic() + 5
+        while s.playing and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert not s.playing and s.frame == 399  # stops at the end
+        with pytest.raises(SceneError):
+            s.play(speed=0)
+
+
+def test_scene_manager_creates_evicts_and_closes(robot):
+    made: list[RobotScene] = []
+
+    def factory() -> RobotScene:
+        made.append(RobotScene(robot, gui=False))
+        return made[-1]
+
+    scenes = SceneManager(robot, max_scenes=2, idle_minutes=10, factory=factory, janitor_s=None)
+    try:
+        a = scenes.get("tab-a")
+        assert scenes.get("tab-a") is a and scenes.find("tab-a") is a
+        assert scenes.find("tab-zz") is None and "tab-zz" not in scenes  # find never creates
+        with pytest.raises(SceneError):
+            scenes.get("../etc")
+        b = scenes.get("tab-b")
+        assert a.port != b.port and scenes.owns_port(a.port)
+        scenes.get("tab-a")  # a is now the most recently used
+        c = scenes.get("tab-c")  # over the limit: the least recently used (b) is closed
+        assert b.closed and not a.closed and set(scenes.sessions) == {"tab-a", "tab-c"}
+        assert scenes.evict_idle(now=time.monotonic() + 11 * 60) == ["tab-a", "tab-c"]
+        assert a.closed and c.closed and len(scenes) == 0
+        scenes.get("tab-d")
+    finally:
+        scenes.close_all()
+    assert all(s.closed for s in made) and len(scenes) == 0
+
+
+def test_real_meshes_load_for_sn002(shared_robots, recording):
+    robot = load_ergocub("ergoCubSN002", path=shared_robots)
+    assert robot.source == "real"
+    with RobotScene(robot, gui=False) as s:
+        s.load(recording.slice(0, 20))
+        nodes = s.geometry_nodes()
+        assert len(nodes) == robot.visual_model.ngeoms
+        assert {p.shape for p in s.visual.parts} == {"mesh"}
+        head = next(p for p in s.visual.parts if p.name == "head_0")
+        size = np.ptp(load_mesh(head.mesh_path).vertices, axis=0) * np.array(head.scale)
+        assert 0.1 < size.max() < 0.5  # millimetres scaled to metres
+        s.set_frame(15)
+        M = Kinematics(robot).poses(recording.joints[15], frames=["r_hand_palm"])[0]
+        np.testing.assert_allclose(s.link_node("r_hand_palm").position, M[:3, 3], atol=1e-6)
+
+
+# ---------------------------------------------------------------------------- the proxy
+class Served:
+    """A FastAPI app run by uvicorn in a thread on a free loopback port."""
+
+    def __init__(self, app: FastAPI) -> None:
+        sock = socket.socket()
+        sock.bind(("127.0.0.1", 0))
+        self.port = sock.getsockname()[1]
+        self.server = uvicorn.Server(uvicorn.Config(app, log_level="warning", lifespan="off"))
+        self.thread = threading.Thread(target=self.server.run, kwargs={"sockets": [sock]}, daemon=True)
+        self.thread.start()
+        deadline = time.monotonic() + 10
+        while not self.server.started and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert self.server.started
+
+    def url(self, path: str, scheme: str = "http") -> str:
+        return f"{scheme}://127.0.0.1:{self.port}{path}"
+
+    def stop(self) -> None:
+        self.server.should_exit = True
+        self.thread.join(timeout=10)
+
+
+async def deny(conn: HTTPConnection) -> None:
+    if conn.headers.get("x-test-login") != "yes":
+        raise HTTPException(status_code=401, detail="log in first")
+
+
+@pytest.fixture(scope="module")
+def proxied(robot, recording):
+    scenes = SceneManager(robot, janitor_s=None)
+    scenes.get("tab-1").load(recording)
+    open_app, guarded_app = FastAPI(), FastAPI()
+    open_app.include_router(scene_router(scenes))
+    guarded_app.include_router(scene_router(scenes, guard=deny))
+    open_srv, guarded_srv = Served(open_app), Served(guarded_app)
+    yield scenes, open_srv, guarded_srv
+    open_srv.stop()
+    guarded_srv.stop()
+    scenes.close_all()
+
+
+VISER_PROTOCOL = f"viser-v{viser.__version__}"
+
+
+async def first_message(url: str, protocol: str = VISER_PROTOCOL, headers=None):
+    async with ws_connect(url, subprotocols=[protocol], additional_headers=headers, open_timeout=10) as ws:
+        return ws.subprotocol, await asyncio.wait_for(ws.recv(), 10)
+
+
+def test_proxy_serves_the_viser_page(proxied):
+    _, srv, _ = proxied
+    page = httpx.get(srv.url("/scene/tab-1/"), headers={"accept-encoding": "gzip"})
+    assert page.status_code == 200 and page.headers["content-type"].startswith("text/html")
+    assert page.headers["content-encoding"] == "gzip"  # passed through, decoded by the client
+    assert page.text.lstrip().lower().startswith("<!doctype html") and "viser" in page.text.lower()
+    head = httpx.head(srv.url("/scene/tab-1/"))
+    assert head.status_code == 200 and head.content == b""
+    bare = httpx.get(srv.url("/scene/tab-1?x=1"))
+    assert bare.status_code == 307 and bare.headers["location"] == "tab-1/?x=1"
+    assert httpx.get(srv.url("/scene/tab-1/no-such-file.js")).status_code == 404
+    assert httpx.get(srv.url("/scene/unknown/")).status_code == 404
+    assert httpx.get(srv.url("/scene/unknown")).status_code == 404
+
+
+def test_proxy_websocket_carries_viser_messages_and_close_codes(proxied):
+    scenes, srv, _ = proxied
+    protocol, message = asyncio.run(first_message(srv.url("/scene/tab-1", "ws")))
+    assert protocol == VISER_PROTOCOL and isinstance(message, bytes) and len(message) > 100
+
+    async def wrong_version() -> int | None:
+        async with ws_connect(srv.url("/scene/tab-1", "ws"), subprotocols=["viser-v0.0.1"]) as ws:
+            with pytest.raises(ConnectionClosed):
+                await asyncio.wait_for(ws.recv(), 10)
+            return ws.close_code
+
+    assert asyncio.run(wrong_version()) == 1002  # viser's version-mismatch close, passed through
+
+    scenes.get("tab-2")
+
+    async def scene_closes() -> int | None:
+        async with ws_connect(srv.url("/scene/tab-2", "ws"), subprotocols=[VISER_PROTOCOL]) as ws:
+            await asyncio.wait_for(ws.recv(), 10)
+            await asyncio.get_running_loop().run_in_executor(None, scenes.close, "tab-2")
+            with pytest.raises(ConnectionClosed):
+                while True:
+                    await asyncio.wait_for(ws.recv(), 10)
+            return ws.close_code
+
+    assert asyncio.run(scene_closes()) is not None
+    with pytest.raises(InvalidStatus) as rejected:
+        asyncio.run(first_message(srv.url("/scene/unknown", "ws")))
+    assert rejected.value.response.status_code == 403
+
+
+def test_guard_protects_http_and_websocket(proxied):
+    _, _, guarded = proxied
+    assert httpx.get(guarded.url("/scene/tab-1/")).status_code == 401
+    assert httpx.get(guarded.url("/scene/tab-1/"), headers={"x-test-login": "yes"}).status_code == 200
+    with pytest.raises(InvalidStatus) as rejected:
+        asyncio.run(first_message(guarded.url("/scene/tab-1", "ws")))
+    assert rejected.value.response.status_code in (401, 403)
+    protocol, _ = asyncio.run(first_message(guarded.url("/scene/tab-1", "ws"), headers={"x-test-login": "yes"}))
+    assert protocol == VISER_PROTOCOL
+
+
+# ---------------------------------------------------------------------------- in a browser
+def canvas_png(page) -> np.ndarray:
+    from PIL import Image
+
+    png = page.locator("canvas").first.screenshot()
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int16)
+
+
+def not_blank(img: np.ndarray) -> bool:
+    colours = len(np.unique(img.reshape(-1, 3) // 8, axis=0))
+    return float(img.std()) > 12.0 and colours > 50
+
+
+@pytest.mark.browser
+def test_scene_renders_through_the_proxy_in_chromium(proxied):
+    playwright = pytest.importorskip("playwright.sync_api")
+    if not CHROMIUM.is_file():
+        pytest.skip("no Chromium at /usr/bin/chromium")
+    scenes, srv, _ = proxied
+    scene = scenes.get("tab-1")
+    scene.set_frame(0)  # left arm down
+    with playwright.sync_playwright() as p, tempfile.TemporaryDirectory() as profile:
+        context = p.chromium.launch_persistent_context(
+            profile, executable_path=str(CHROMIUM), args=CHROMIUM_ARGS, headless=True,
+            viewport={"width": 900, "height": 640})
+        try:
+            page = context.new_page()
+            page.goto(srv.url("/scene/tab-1/"))
+            page.wait_for_selector("canvas", timeout=30_000)
+            deadline = time.monotonic() + 30  # software WebGL: the first frames take seconds
+            before = canvas_png(page)
+            while not not_blank(before) and time.monotonic() < deadline:
+                time.sleep(0.5)
+                before = canvas_png(page)
+            assert not_blank(before), (before.std(), len(np.unique(before.reshape(-1, 3), axis=0)))
+            assert scene.n_clients == 1
+            time.sleep(1.0)  # let the first render settle (lights, shadows)
+            before = canvas_png(page)
+            scene.set_frame(T - 1)  # left arm raised forward
+            changed = 0.0
+            while changed < 0.002 and time.monotonic() < deadline + 15:
+                time.sleep(0.3)
+                after = canvas_png(page)
+                changed = float((np.abs(after - before).max(axis=2) > 40).mean()) if after.shape == before.shape else 1.0
+            assert changed >= 0.002, changed  # the arm moved on screen
+            # viser's own time control drives the scene, and follows it
+            box = page.locator("input[type=number], input[inputmode=decimal], input[inputmode=numeric]").first
+            box.fill("42")
+            box.press("Enter")
+            while scene.frame != 42 and time.monotonic() < deadline + 25:
+                time.sleep(0.1)
+            assert scene.frame == 42
+            scene.set_frame(17)
+            while box.input_value() != "17" and time.monotonic() < deadline + 30:
+                time.sleep(0.1)
+            assert box.input_value() == "17"
+        finally:
+            context.close()
