@@ -94,7 +94,7 @@ def create_app(data_root: str | os.PathLike, *, auth: Sequence[tuple[str, str]] 
     from fastapi import Depends, FastAPI, HTTPException
     from fastapi.responses import FileResponse
 
-    from app.blocks import build_blocks
+    from app.blocks import CSS, build_blocks
     from app.catalog import DataRoot
     from app.proxy import scene_router
     from app.scene import SceneManager
@@ -119,7 +119,7 @@ def create_app(data_root: str | os.PathLike, *, auth: Sequence[tuple[str, str]] 
 
     blocks = build_blocks(data, scenes, static_prefix=STATIC_PREFIX)
     gr.mount_gradio_app(api, blocks, path="/", auth=list(auth) if auth else None,
-                        footer_links=[], ssr_mode=False)
+                        footer_links=[], ssr_mode=False, css=CSS)
     api.state.scenes = scenes
     api.state.data = data
 

@@ -1,0 +1,475 @@
+"""The page: annotation timeline, 3D view, NeME overlay, policy comparison (Gradio Blocks).
+
+Example:
+    >>> from app.blocks import build_blocks      # used by app.main.create_app
+    >>> # demo = build_blocks(DataRoot("data/demo"), SceneManager(), static_prefix="/neme-static")
+
+Layout: a left column with two tabs (**Annotate**: recording list, timeline with segment and
+suggestion tracks, segment editing, NeME suggestions, probabilities; **Compare policies**: two
+policy checkpoints side by side: mF1 bars, table 2, figure 1 of each, DTW alignment of a chunk)
+and, on the right, the 3D view of this tab's own scene with its transport controls. The time
+cursor is shared: moving it on the timeline poses the robot; playing, stepping or using the
+scene's own slider moves the timeline's cursor (a timer polls the scene four times a second).
+
+Everything shown is computed by the library and the app modules (:mod:`app.annotate`,
+:mod:`app.evaluate`, :mod:`app.scene`, :mod:`app.timeline`); the handlers here only route
+events. Recordings, checkpoints and policies are chosen from lists (ids), never typed paths.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import gradio as gr
+import pandas as pd
+
+from app.annotate import AnnotationSession
+from app.catalog import DataRoot
+from app.evaluate import EvaluationData
+from app.scene import SceneManager
+from app.timeline import (cursor_payload, make_timeline, parse_event, segments_payload,
+                          timeline_payload, timeline_update, view_payload)
+from neme.behaviours import BEHAVIOURS
+
+log = logging.getLogger(__name__)
+
+SPEEDS = ("0.25", "0.5", "1", "2", "4")
+CSS = """
+#neme-status {font-family: monospace; font-size: 0.9em}
+#neme-scene iframe {width: 100%; height: 520px; border: 0; border-radius: 6px}
+"""
+
+
+class _Tab:
+    """What one browser tab remembers besides its annotation session (kept in gr.State)."""
+
+    def __init__(self) -> None:
+        self.view: tuple[float, float] | None = None
+        self.width_px = 1200
+        self.lanes: list[str] | None = None
+        self.selected: int | None = None
+        self.last_frame = -1
+        self.compare: dict | None = None
+
+    def __deepcopy__(self, memo):
+        return _Tab()
+
+
+def _choices(data: DataRoot) -> list[tuple[str, str]]:
+    out = []
+    for e in data.recordings():
+        dur = "?" if e.duration_s is None else f"{e.duration_s / 60:.1f} min"
+        out.append((f"{e.id} ({dur}, {e.progress:.0%} labelled)", e.id))
+    return out
+
+
+def _segment_rows(session: AnnotationSession) -> pd.DataFrame:
+    p = session.as_payload()
+    rows = [{"#": s["index"], "behaviour": s["behaviour"], "start (s)": round(s["start"], 2),
+             "end (s)": round(s["end"], 2), "source": s["source"], "author": s["author"]}
+            for s in p["segments"]]
+    return pd.DataFrame(rows, columns=["#", "behaviour", "start (s)", "end (s)", "source", "author"])
+
+
+def _status(session: AnnotationSession) -> str:
+    kind = session.status_kind
+    icon = {"saved": "✔", "conflict": "⚠", "refused": "✖", "error": "✖"}.get(kind, "•")
+    return f"{icon} {session.status}"
+
+
+def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | None = None
+                 ) -> gr.Blocks:
+    """The Gradio page for ``data`` (see the module docstring)."""
+    evaluation = EvaluationData(data.root)
+    ids = data.ids()
+    neme_names = [n for n, _ in data.neme_checkpoints()]
+    policies = evaluation.policies()
+
+    with gr.Blocks(title="NeME workbench") as demo:
+        session = gr.State(AnnotationSession())
+        tab = gr.State(_Tab())
+        gr.Markdown("## NeME workbench")
+        with gr.Row():
+            with gr.Column(scale=3):
+                with gr.Tabs():
+                    with gr.Tab("Annotate"):
+                        with gr.Row():
+                            recording = gr.Dropdown(_choices(data), value=ids[0] if ids else None,
+                                                    label="Recording", scale=3,
+                                                    elem_id="neme-recording")
+                            author = gr.Textbox(value="annotator", label="Your name", scale=1,
+                                                elem_id="neme-author")
+                            from_gt = gr.Checkbox(False, label="Start from ground truth")
+                        status = gr.Markdown("", elem_id="neme-status")
+                        timeline = make_timeline("timeline", static_base=static_prefix)
+                        with gr.Row():
+                            undo = gr.Button("Undo", size="sm")
+                            redo = gr.Button("Redo", size="sm")
+                            reload_btn = gr.Button("Reload theirs", size="sm", visible=False)
+                            overwrite_btn = gr.Button("Save mine over theirs", size="sm",
+                                                      visible=False)
+                        with gr.Accordion("Selected segment", open=True):
+                            with gr.Row():
+                                sel_index = gr.Number(label="#", precision=0, interactive=False)
+                                sel_start = gr.Number(label="start (s)", elem_id="neme-sel-start")
+                                sel_end = gr.Number(label="end (s)", elem_id="neme-sel-end")
+                                sel_behaviour = gr.Dropdown([(b.label, b.name) for b in BEHAVIOURS],
+                                                            label="behaviour")
+                            with gr.Row():
+                                apply_btn = gr.Button("Apply", size="sm")
+                                split_btn = gr.Button("Split at cursor", size="sm")
+                                merge_btn = gr.Button("Merge with next", size="sm")
+                                delete_btn = gr.Button("Delete", size="sm", variant="stop")
+                        segments_table = gr.Dataframe(None, label="Segments",
+                                                      interactive=False, elem_id="neme-segments",
+                                                      max_height=240)
+                        with gr.Accordion("NeME suggestions", open=False):
+                            with gr.Row():
+                                neme_pick = gr.Dropdown(neme_names, value=neme_names[0] if neme_names
+                                                        else None, label="NeME checkpoint")
+                                min_conf = gr.Slider(0, 1, value=0.0, step=0.05,
+                                                     label="minimum confidence")
+                                suggest_btn = gr.Button("Suggest", size="sm")
+                                accept_all = gr.Button("Accept all", size="sm")
+                                accept_view = gr.Button("Accept in view", size="sm")
+                            probabilities = gr.Plot(label="NeME probabilities over time")
+                        with gr.Row():
+                            export_json = gr.DownloadButton("Export JSON", size="sm")
+                            export_csv = gr.DownloadButton("Export CSV", size="sm")
+                        recordings_table = gr.Dataframe(data.table(), label="Recordings",
+                                                        interactive=False, max_height=200)
+                    with gr.Tab("Compare policies"):
+                        with gr.Row():
+                            pol_a = gr.Dropdown(policies, value=policies[0] if policies else None,
+                                                label="Policy A", elem_id="neme-policy-a")
+                            ck_a = gr.Dropdown([], label="Checkpoint A", elem_id="neme-ck-a")
+                            pol_b = gr.Dropdown(policies, value=policies[-1] if policies else None,
+                                                label="Policy B", elem_id="neme-policy-b")
+                            ck_b = gr.Dropdown([], label="Checkpoint B", elem_id="neme-ck-b")
+                        with gr.Row():
+                            cmp_recording = gr.Dropdown(evaluation.recordings() if policies else [],
+                                                        label="Test recording (3D)")
+                            compare_btn = gr.Button("Compare", variant="primary",
+                                                    elem_id="neme-compare")
+                        cmp_notes = gr.Markdown("")
+                        mf1_plot = gr.Plot(label="per-class mF1", elem_id="neme-mf1")
+                        table2_html = gr.HTML(elem_id="neme-table2")
+                        summary = gr.Dataframe(label="summary", interactive=False)
+                        with gr.Row():
+                            fig1_a = gr.Plot(label="Policy A over epochs")
+                            fig1_b = gr.Plot(label="Policy B over epochs")
+                        with gr.Accordion("DTW alignment of a chunk", open=False):
+                            with gr.Row():
+                                dtw_side = gr.Radio(["A", "B"], value="A", label="policy")
+                                keypoint = gr.Dropdown(evaluation.keypoints() if policies else [],
+                                                       value=(evaluation.keypoints() or [None])[-1]
+                                                       if policies else None, label="keypoint")
+                            chunks_table = gr.Dataframe(label="chunks (select one)",
+                                                        interactive=False, max_height=200)
+                            alignment_plot = gr.Plot(label="alignment")
+            with gr.Column(scale=2):
+                scene_html = gr.HTML("<p>starting the 3D view…</p>", elem_id="neme-scene")
+                with gr.Row():
+                    play = gr.Button("▶ Play", size="sm", elem_id="neme-play")
+                    pause = gr.Button("❚❚ Pause", size="sm", elem_id="neme-pause")
+                    back = gr.Button("◀ frame", size="sm", elem_id="neme-back")
+                    fwd = gr.Button("frame ▶", size="sm", elem_id="neme-fwd")
+                with gr.Row():
+                    speed = gr.Dropdown(list(SPEEDS), value="1", label="speed")
+                    prev_seg = gr.Button("« segment", size="sm")
+                    next_seg = gr.Button("segment »", size="sm")
+                trail = gr.Slider(0, 10, value=0, step=0.5, label="hand trails (s)")
+                frame_info = gr.Markdown("", elem_id="neme-frame")
+        timer = gr.Timer(0.25)
+
+        # --- helpers --------------------------------------------------------------------
+        def scene_for(request: gr.Request):
+            return scenes.get(request.session_hash)
+
+        def annotation_outputs(s: AnnotationSession, t: _Tab, *, full: bool = False, ack=None):
+            """Timeline update, status, table, conflict buttons, selected-segment fields."""
+            if not s.is_open:
+                return (gr.skip(), "no recording open", None, gr.update(visible=False),
+                        gr.update(visible=False), None, None, None, None)
+            if full:
+                rec = data.read(s.recording_id)
+                payload = timeline_payload(rec, s.segments, suggestions=s.suggestions or None,
+                                           view=t.view, width_px=t.width_px,
+                                           visible_groups=t.lanes, selected=t.selected)
+                update = timeline_update(payload)
+            else:
+                update = timeline_update({"segments": segments_payload(
+                    s.segments, t0=s.t0, selected=t.selected, ack=ack)})
+            conflict = s.status_kind == "conflict"
+            sel = t.selected if t.selected is not None and t.selected < len(s.segments) else None
+            seg = s.as_payload()["segments"][sel] if sel is not None else None
+            return (update, _status(s), _segment_rows(s), gr.update(visible=conflict),
+                    gr.update(visible=conflict), sel,
+                    None if seg is None else round(seg["start"], 3),
+                    None if seg is None else round(seg["end"], 3),
+                    None if seg is None else seg["behaviour"])
+
+        ann_outputs = [timeline, status, segments_table, reload_btn, overwrite_btn, sel_index,
+                       sel_start, sel_end, sel_behaviour]
+
+        # --- page load: this tab's scene and the first recording --------------------------
+        def on_load(rec_id, name, gt, s, t, request: gr.Request):
+            scene = scene_for(request)
+            iframe = (f'<iframe src="/scene/{request.session_hash}/" title="3D view" '
+                      'allow="fullscreen"></iframe>')
+            if request.username:
+                name = request.username
+            if rec_id:
+                s.open(data, rec_id, name, start_from_ground_truth=gt)
+                scene.load(data.read(rec_id))
+                t.selected = None
+            return (iframe, name, s, t, *annotation_outputs(s, t, full=True))
+
+        demo.load(on_load, [recording, author, from_gt, session, tab],
+                  [scene_html, author, session, tab, *ann_outputs])
+
+        def on_open(rec_id, name, gt, s, t, request: gr.Request):
+            if not rec_id:
+                return (s, t, *annotation_outputs(s, t))
+            s.open(data, rec_id, name, start_from_ground_truth=gt)
+            t.view, t.selected, t.last_frame = None, None, -1
+            scene_for(request).load(data.read(rec_id))
+            return (s, t, *annotation_outputs(s, t, full=True))
+
+        recording.input(on_open, [recording, author, from_gt, session, tab],
+                        [session, tab, *ann_outputs])
+
+        def on_author(name, s):
+            if s.is_open and name.strip():
+                s.author = name.strip()
+            return s
+
+        author.change(on_author, [author, session], [session])
+
+        # --- timeline events ----------------------------------------------------------------
+        def on_timeline(value, s, t, request: gr.Request):
+            evt = parse_event(value)
+            if evt is None or not s.is_open:
+                return (s, t, *[gr.skip()] * len(ann_outputs))
+            kind = evt.type
+            if kind == "cursor":
+                scene = scene_for(request)
+                t.last_frame = scene.set_time(evt.t_s)
+                return (s, t, *[gr.skip()] * len(ann_outputs))
+            if kind == "view":
+                t.view, t.width_px, t.lanes = evt.view, int(evt.width_px), list(evt.lanes or []) or None
+                rec = data.read(s.recording_id)
+                update = timeline_update({"view": view_payload(
+                    rec, suggestions=s.suggestions or None, view=t.view, width_px=t.width_px,
+                    visible_groups=t.lanes)})
+                return (s, t, update, *[gr.skip()] * (len(ann_outputs) - 1))
+            if kind == "select":
+                t.selected = evt.index
+            elif kind == "create":
+                if s.add(evt.start_s, evt.end_s, evt.behaviour):
+                    t.selected = s.segment_at((evt.start_s + evt.end_s) / 2)
+            elif kind == "resize":
+                s.set_bounds(evt.index, evt.start_s, evt.end_s)
+            elif kind == "relabel":
+                s.relabel(evt.index, evt.behaviour)
+            elif kind == "delete":
+                if s.delete(evt.index):
+                    t.selected = None
+            elif kind == "split":
+                s.split(evt.index, evt.t_s)
+            elif kind == "undo":
+                s.undo()
+            elif kind == "redo":
+                s.redo()
+            return (s, t, *annotation_outputs(s, t, ack=evt.seq))
+
+        timeline.change(on_timeline, [timeline, session, tab], [session, tab, *ann_outputs],
+                        trigger_mode="multiple", show_progress="hidden")
+
+        # --- buttons and numeric fields -----------------------------------------------------
+        def edit(op):
+            def handler(s, t, idx, start, end, beh, request: gr.Request):
+                if s.is_open:
+                    op(s, t, idx, start, end, beh, request)
+                return (s, t, *annotation_outputs(s, t))
+            return handler
+
+        def _apply(s, t, idx, start, end, beh, request):
+            if idx is None:
+                return
+            i = int(idx)
+            if start is not None and end is not None:
+                s.set_bounds(i, float(start), float(end))
+            if beh and i < len(s.segments) and s.segments[i].behaviour != beh:
+                s.relabel(i, beh)
+
+        def _split(s, t, idx, start, end, beh, request):
+            if idx is not None:
+                s.split(int(idx), scene_for(request).time_s)
+
+        def _merge(s, t, idx, start, end, beh, request):
+            if idx is not None and int(idx) + 1 < len(s.segments):
+                s.merge(int(idx), int(idx) + 1)
+
+        def _delete(s, t, idx, start, end, beh, request):
+            if idx is not None and s.delete(int(idx)):
+                t.selected = None
+
+        edit_inputs = [session, tab, sel_index, sel_start, sel_end, sel_behaviour]
+        for btn, op in ((apply_btn, _apply), (split_btn, _split), (merge_btn, _merge),
+                        (delete_btn, _delete),
+                        (undo, lambda s, *a: s.undo()), (redo, lambda s, *a: s.redo()),
+                        (reload_btn, lambda s, *a: s.reload()),
+                        (overwrite_btn, lambda s, *a: s.overwrite())):
+            btn.click(edit(op), edit_inputs, [session, tab, *ann_outputs])
+
+        def on_segment_row(s, t, evt: gr.SelectData):
+            t.selected = int(evt.index[0])
+            return (s, t, *annotation_outputs(s, t))
+
+        segments_table.select(on_segment_row, [session, tab], [session, tab, *ann_outputs])
+
+        # --- suggestions and probabilities --------------------------------------------------
+        def on_suggest(name, conf, s, t):
+            if not s.is_open or not name:
+                return (s, t, gr.skip(), *annotation_outputs(s, t))
+            s.suggest(name, min_confidence=float(conf))
+            preds = data.predictions(s.recording_id, name)
+            rec = data.read(s.recording_id)
+            from neme.figures import probabilities_figure
+
+            fig = probabilities_figure(preds, {"labels": s.segments, "ground truth": rec.segments})
+            return (s, t, fig, *annotation_outputs(s, t, full=True))
+
+        suggest_btn.click(on_suggest, [neme_pick, min_conf, session, tab],
+                          [session, tab, probabilities, *ann_outputs])
+
+        def on_accept(in_view):
+            def handler(s, t):
+                if s.is_open:
+                    if in_view and t.view:
+                        s.accept_suggestions(*t.view)
+                    else:
+                        s.accept_suggestions()
+                return (s, t, *annotation_outputs(s, t))
+            return handler
+
+        accept_all.click(on_accept(False), [session, tab], [session, tab, *ann_outputs])
+        accept_view.click(on_accept(True), [session, tab], [session, tab, *ann_outputs])
+
+        def on_export(fmt):
+            def handler(s):
+                return s.export(fmt) if s.is_open else None
+            return handler
+
+        export_json.click(on_export("json"), [session], [export_json])
+        export_csv.click(on_export("csv"), [session], [export_csv])
+
+        # --- transport and the shared cursor ------------------------------------------------
+        def transport(action):
+            def handler(sp, request: gr.Request):
+                scene = scene_for(request)
+                if action == "play":
+                    scene.play(float(sp))
+                elif action == "pause":
+                    scene.pause()
+                else:
+                    scene.step(action)
+            return handler
+
+        play.click(transport("play"), [speed], None, concurrency_limit=None)
+        pause.click(transport("pause"), [speed], None, concurrency_limit=None)
+        back.click(transport(-1), [speed], None, concurrency_limit=None)
+        fwd.click(transport(1), [speed], None, concurrency_limit=None)
+
+        def on_speed(sp, request: gr.Request):
+            scene = scene_for(request)
+            if scene.playing:
+                scene.play(float(sp))
+
+        speed.change(on_speed, [speed], None, concurrency_limit=None)
+
+        def jump(direction):
+            def handler(s, request: gr.Request):
+                scene = scene_for(request)
+                if not s.is_open or not s.segments:
+                    return
+                t_now = scene.time_s
+                starts = [seg.start_s - s.t0 for seg in s.segments]
+                later = [x for x in starts if x > t_now + 1e-6]
+                earlier = [x for x in starts if x < t_now - 1e-6]
+                target = (min(later) if later else None) if direction > 0 else \
+                    (max(earlier) if earlier else None)
+                if target is not None:
+                    scene.pause()
+                    scene.set_time(target)
+            return handler
+
+        prev_seg.click(jump(-1), [session], None, concurrency_limit=None)
+        next_seg.click(jump(1), [session], None, concurrency_limit=None)
+        def on_trail(sec, request: gr.Request):
+            scene_for(request).set_trail(float(sec))
+
+        trail.change(on_trail, [trail], None, concurrency_limit=None)
+
+        def on_tick(t, request: gr.Request):
+            scene = scenes.find(request.session_hash)
+            if scene is None or scene.n_frames == 0 or scene.frame == t.last_frame:
+                return gr.skip(), gr.skip()
+            t.last_frame = scene.frame
+            info = (f"frame {scene.frame} / {scene.n_frames - 1} · t = {scene.time_s:.1f} s"
+                    + (" · playing" if scene.playing else ""))
+            return timeline_update({"cursor": cursor_payload(scene.time_s)}), info
+
+        timer.tick(on_tick, [tab], [timeline, frame_info], concurrency_limit=None,
+                   show_progress="hidden")
+
+        # --- comparison ---------------------------------------------------------------------
+        def checkpoints_of(policy):
+            cks = evaluation.checkpoints(policy) if policy else []
+            return gr.update(choices=cks, value=cks[-1] if cks else None)
+
+        pol_a.change(checkpoints_of, [pol_a], [ck_a])
+        pol_b.change(checkpoints_of, [pol_b], [ck_b])
+
+        def on_compare(pa, ca, pb, cb, rid, t, request: gr.Request):
+            if not (pa and ca and pb and cb):
+                raise gr.Error("choose two policies and a checkpoint of each")
+            out = evaluation.compare(pa, ca, pb, cb, rid or None)
+            t.compare = out
+            scene = scene_for(request)
+            scene.load(evaluation.recording(out["recording_id"]))
+            scene.add_robot(out["a"]["label"], out["joints_a"])
+            scene.add_robot(out["b"]["label"], out["joints_b"])
+            t.last_frame = -1
+            chunks = pd.DataFrame(evaluation.chunks(pa, ca, out["recording_id"]))
+            notes = "  \n".join(out.get("notes") or [])
+            legend = (f"3D: teleoperated (centre), **{out['a']['label']}** and "
+                      f"**{out['b']['label']}** beside it, on {out['recording_id']}.")
+            return (t, out["mf1_figure"], out["table2_html"], out["summary"], out["figure1_a"],
+                    out["figure1_b"], chunks, f"{legend}  \n{notes}", out["recording_id"])
+
+        compare_btn.click(on_compare, [pol_a, ck_a, pol_b, ck_b, cmp_recording, tab],
+                          [tab, mf1_plot, table2_html, summary, fig1_a, fig1_b, chunks_table,
+                           cmp_notes, cmp_recording])
+
+        def on_chunk(side, kp, t, evt: gr.SelectData):
+            if not t.compare:
+                return gr.skip()
+            s = t.compare["a" if side == "A" else "b"]
+            return evaluation.alignment_figure(s["policy"], s["checkpoint"],
+                                               t.compare["recording_id"], int(evt.index[0]), kp)
+
+        chunks_table.select(on_chunk, [dtw_side, keypoint, tab], [alignment_plot])
+
+        def on_side(side, t):
+            if not t.compare:
+                return gr.skip()
+            s = t.compare["a" if side == "A" else "b"]
+            return pd.DataFrame(evaluation.chunks(s["policy"], s["checkpoint"],
+                                                  t.compare["recording_id"]))
+
+        dtw_side.change(on_side, [dtw_side, tab], [chunks_table])
+        demo.load(checkpoints_of, [pol_a], [ck_a])
+        demo.load(checkpoints_of, [pol_b], [ck_b])
+    return demo
