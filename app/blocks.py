@@ -37,6 +37,7 @@ SPEEDS = ("0.25", "0.5", "1", "2", "4")
 CSS = """
 #neme-status {font-family: monospace; font-size: 0.9em}
 #neme-scene iframe {width: 100%; height: 520px; border: 0; border-radius: 6px}
+#neme-table2 {overflow-x: auto}
 """
 
 
@@ -49,6 +50,7 @@ class _Tab:
         self.lanes: list[str] | None = None
         self.selected: int | None = None
         self.last_frame = -1
+        self.info_frame = -1
         self.compare: dict | None = None
 
     def __deepcopy__(self, memo):
@@ -414,14 +416,20 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
 
         def on_tick(t, request: gr.Request):
             scene = scenes.find(request.session_hash)
-            if scene is None or scene.n_frames == 0 or scene.frame == t.last_frame:
-                return gr.skip(), gr.skip()
-            t.last_frame = scene.frame
-            info = (f"frame {scene.frame} / {scene.n_frames - 1} · t = {scene.time_s:.1f} s"
+            if scene is None or scene.n_frames == 0:
+                return t, gr.skip(), gr.skip()
+            frame = scene.frame
+            if frame == t.info_frame:
+                return t, gr.skip(), gr.skip()
+            t.info_frame = frame
+            info = (f"frame {frame} / {scene.n_frames - 1} · t = {scene.time_s:.1f} s"
                     + (" · playing" if scene.playing else ""))
-            return timeline_update({"cursor": cursor_payload(scene.time_s)}), info
+            if frame == t.last_frame:           # the timeline already shows it (it moved the cursor)
+                return t, gr.skip(), info
+            t.last_frame = frame
+            return t, timeline_update({"cursor": cursor_payload(scene.time_s)}), info
 
-        timer.tick(on_tick, [tab], [timeline, frame_info], concurrency_limit=None,
+        timer.tick(on_tick, [tab], [tab, timeline, frame_info], concurrency_limit=None,
                    show_progress="hidden")
 
         # --- comparison ---------------------------------------------------------------------

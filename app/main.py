@@ -29,6 +29,8 @@ import os
 from pathlib import Path
 from typing import Sequence
 
+from starlette.requests import HTTPConnection
+
 log = logging.getLogger(__name__)
 
 STATIC_PREFIX = "/neme-static"
@@ -77,7 +79,6 @@ def _gradio_app(api):
 def require_login(api):
     """A FastAPI dependency: the request (HTTP or websocket) must carry a Gradio login."""
     from fastapi import HTTPException
-    from starlette.requests import HTTPConnection
 
     async def guard(conn: HTTPConnection) -> None:
         gradio_app = _gradio_app(api)

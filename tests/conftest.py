@@ -26,3 +26,62 @@ def shared_robots() -> Path:
     if not (SHARED_ROBOTS / "ergoCub").is_dir():
         pytest.skip("the real ergoCub descriptions (../shared/robots) are not available")
     return SHARED_ROBOTS
+
+
+#: The ``noisy`` policy of :func:`eval_root`: joint noise (rad) per checkpoint, and validation
+#: losses that (wrongly) prefer the noisiest one.
+NOISE = {"epoch_01": 0.02, "epoch_02": 0.06, "epoch_03": 0.15}
+VAL_LOSS = {"epoch_01": 0.30, "epoch_02": 0.20, "epoch_03": 0.10}
+
+
+def noisy(rec, sigma: float, seed: int):
+    """The recording's actions with Gaussian noise of ``sigma`` rad on the 21 joints."""
+    import numpy as np
+
+    a = rec.action.copy()
+    a[:, :21] += np.random.default_rng(seed).normal(scale=sigma, size=(len(a), 21))
+    return a
+
+
+def write_policy(root: Path, name: str, recs, noise: dict[str, float]) -> Path:
+    """A policy folder whose checkpoints' rollouts are the recordings' actions plus noise."""
+    from neme.io.rollouts import Rollout, write_policy_manifest, write_rollout
+
+    pdir = root / "policies" / name
+    for k, (ck, sigma) in enumerate(noise.items()):
+        for rec in recs:
+            write_rollout(pdir / "rollouts" / ck / f"{rec.meta.id}.npz",
+                          Rollout(rec.meta.id, rec.timestamps,
+                                  noisy(rec, sigma, k) if sigma else rec.action))
+    write_policy_manifest(pdir, name, [{"name": ck, "epoch": i + 1, "val_loss": VAL_LOSS.get(ck, 0.5)}
+                                       for i, ck in enumerate(noise)])
+    return pdir
+
+
+@pytest.fixture(scope="session")
+def eval_root(tmp_path_factory) -> Path:
+    """A data root: a dataset (2 test recordings), an untrained NeME at ``neme/lstm_L32``, and
+    two policies: ``oracle`` (replays the teleoperation) and ``noisy`` (:data:`NOISE`)."""
+    import numpy as np
+
+    from neme.behaviours import NAMES
+    from neme.models import ModelConfig, build_model, save_checkpoint
+    from neme.recording import ACTION_NAMES
+    from neme.scoring import load_split_recordings
+    from neme.synth import SynthConfig, generate_dataset
+    from neme.windows import Normalizer
+
+    root = tmp_path_factory.mktemp("data_root")
+    generate_dataset(root, minutes=4, subjects=3, seed=5, progress=False, workers=1,
+                     config=SynthConfig(sessions_per_subject=2))
+    recs = load_split_recordings(root, "test")
+    assert len(recs) == 2
+    actions = np.concatenate([r.action for r in recs])
+    config = ModelConfig("lstm", hidden=16, window=8)
+    save_checkpoint(root / "neme" / "lstm_L32", build_model(config, seed=0), config,
+                    {"features": list(ACTION_NAMES), "window": 8, "behaviours": list(NAMES),
+                     "normalisation": Normalizer(actions.mean(0), actions.std(0) + 1e-3).to_dict(),
+                     "boundary": "keep"})
+    write_policy(root, "oracle", recs, {"replay": 0.0})
+    write_policy(root, "noisy", recs, NOISE)
+    return root

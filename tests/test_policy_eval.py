@@ -13,58 +13,21 @@ import pytest
 from neme.behaviours import NAMES
 from neme.cli import main
 from neme.evaluate import TABLE2_CLASSES, evaluate_recordings, meta_evaluate
-from neme.io.rollouts import (Rollout, RolloutAlignmentError, load_policy, write_policy_manifest,
-                              write_rollout)
-from neme.models import ModelConfig, build_model, save_checkpoint
+from neme.io.rollouts import Rollout, RolloutAlignmentError, load_policy, write_rollout
 from neme.predict import Predictor
-from neme.recording import ACTION_NAMES
 from neme.report import NO_TRIALS, ReportError, selection_table, table2, write_report
 from neme.scoring import AVERAGE, ScoringError, load_split_recordings, score_policy
 from neme.selection import select
 from neme.success import success_rates
-from neme.windows import Normalizer
 
-NOISE = {"epoch_01": 0.02, "epoch_02": 0.06, "epoch_03": 0.15}   # rad, on the joints
-VAL_LOSS = {"epoch_01": 0.30, "epoch_02": 0.20, "epoch_03": 0.10}   # says epoch_03 (wrongly)
+from conftest import NOISE, noisy
+
 FIGURE1 = Path(__file__).parent / "fixtures" / "figure1.csv"
 
 
-def noisy(rec, sigma: float, seed: int) -> np.ndarray:
-    a = rec.action.copy()
-    a[:, :21] += np.random.default_rng(seed).normal(scale=sigma, size=(len(a), 21))
-    return a
-
-
-def write_policy(root: Path, name: str, recs, noise: dict[str, float]) -> Path:
-    pdir = root / "policies" / name
-    for k, (ck, sigma) in enumerate(noise.items()):
-        for rec in recs:
-            write_rollout(pdir / "rollouts" / ck / f"{rec.meta.id}.npz",
-                          Rollout(rec.meta.id, rec.timestamps, noisy(rec, sigma, k) if sigma else rec.action))
-    write_policy_manifest(pdir, name, [{"name": ck, "epoch": i + 1, "val_loss": VAL_LOSS.get(ck, 0.5)}
-                                       for i, ck in enumerate(noise)])
-    return pdir
-
-
 @pytest.fixture(scope="module")
-def root(tmp_path_factory) -> Path:
-    """A data root: a dataset (2 test recordings), a NeME checkpoint, two policies."""
-    from neme.synth import SynthConfig, generate_dataset
-
-    root = tmp_path_factory.mktemp("data_root")
-    generate_dataset(root, minutes=4, subjects=3, seed=5, progress=False, workers=1,
-                     config=SynthConfig(sessions_per_subject=2))
-    recs = load_split_recordings(root, "test")
-    assert len(recs) == 2
-    actions = np.concatenate([r.action for r in recs])
-    config = ModelConfig("lstm", hidden=16, window=8)
-    save_checkpoint(root / "neme" / "lstm_L32", build_model(config, seed=0), config,
-                    {"features": list(ACTION_NAMES), "window": 8, "behaviours": list(NAMES),
-                     "normalisation": Normalizer(actions.mean(0), actions.std(0) + 1e-3).to_dict(),
-                     "boundary": "keep"})
-    write_policy(root, "oracle", recs, {"replay": 0.0})
-    write_policy(root, "noisy", recs, NOISE)
-    return root
+def root(eval_root) -> Path:
+    return eval_root
 
 
 @pytest.fixture(scope="module")

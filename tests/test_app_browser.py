@@ -1,0 +1,232 @@
+"""The whole app in a real Chromium: annotate and find it saved, the robot in 3D, comparison.
+
+The app (``app.main.create_app``) is served by uvicorn on a free loopback port over the data
+root of ``eval_root`` (a small synthetic dataset, a NeME checkpoint, two policies). Set
+``NEME_SCREENSHOTS=DIR`` to keep the screenshots (the README's come from here).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import shutil
+import socket
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.browser
+
+CHROMIUM = "/usr/bin/chromium" if Path("/usr/bin/chromium").is_file() else shutil.which("chromium")
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync",
+        "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
+
+sync_api = pytest.importorskip("playwright.sync_api")
+if not CHROMIUM:
+    pytest.skip("chromium is not installed", allow_module_level=True)
+
+SHOTS = os.environ.get("NEME_SCREENSHOTS")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _wait(cond, what: str, timeout: float = 20.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        v = cond()
+        if (v is not None) if isinstance(v, np.ndarray) else v:
+            return v
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+@pytest.fixture(scope="module")
+def data_root(eval_root, tmp_path_factory) -> Path:
+    """A copy of the evaluation data root, so the labels made here stay here."""
+    root = tmp_path_factory.mktemp("app") / "data"
+    shutil.copytree(eval_root, root)
+    return root
+
+
+@pytest.fixture(scope="module")
+def server(data_root):
+    import uvicorn
+
+    from app.main import create_app
+
+    port = _free_port()
+    srv = uvicorn.Server(uvicorn.Config(create_app(data_root), host="127.0.0.1", port=port,
+                                        log_level="warning"))
+    thread = threading.Thread(target=srv.run, daemon=True)
+    thread.start()
+    _wait(lambda: srv.started, "the app to start", 60)
+    yield f"http://127.0.0.1:{port}/"
+    srv.should_exit = True
+    thread.join(20)
+
+
+@pytest.fixture(scope="module")
+def context():
+    with sync_api.sync_playwright() as p:
+        ctx = p.chromium.launch_persistent_context(
+            tempfile.mkdtemp(prefix="neme-app-"), executable_path=CHROMIUM, args=ARGS,
+            headless=True, viewport={"width": 1500, "height": 1000})
+        yield ctx
+        ctx.close()
+
+
+def _open(context, url):
+    page = context.new_page()
+    page.errors = []  # type: ignore[attr-defined]
+    page.on("pageerror", lambda e: page.errors.append(str(e)))
+    page.goto(url)
+    _wait(lambda: page.evaluate("window.__nemeTimeline && window.__nemeTimeline.state.timeline"
+                                " ? window.__nemeTimeline.state.timeline.api.stats().points : 0"),
+          "the timeline to be drawn", 60)
+    page.wait_for_selector(".nt-lane-title[data-lane='head']", timeout=30_000)
+    return page
+
+
+def _x(page, t: float) -> float:
+    box = page.locator(".nt-main").bounding_box()
+    return box["x"] + page.evaluate(f"window.__nemeTimeline.state.timeline.api.x2px({t})")
+
+
+def _image(locator) -> np.ndarray:
+    from PIL import Image
+
+    return np.asarray(Image.open(io.BytesIO(locator.screenshot())).convert("RGB"), dtype=np.int16)
+
+
+def _shot(page, name: str) -> None:
+    if SHOTS:
+        Path(SHOTS).mkdir(parents=True, exist_ok=True)
+        page.screenshot(path=str(Path(SHOTS) / name), full_page=False)
+
+
+def _first_id(root: Path) -> str:
+    from app.catalog import DataRoot
+
+    return DataRoot(root).ids()[0]
+
+
+def test_a_segment_made_in_the_ui_is_saved_and_still_there_after_a_reload(server, context,
+                                                                          data_root):
+    from app.catalog import DataRoot
+
+    page = _open(context, server)
+    lane = page.locator(".nt-lane-title[data-lane='head']").bounding_box()
+    y = lane["y"] + 40
+    page.mouse.move(_x(page, 20.0), y)
+    page.mouse.down()
+    page.mouse.move(_x(page, 40.0), y, steps=10)
+    page.mouse.up()
+    page.keyboard.press("1")                                    # hotkey 1 = wave
+    _wait(lambda: "saved v1" in page.inner_text("#neme-status"), "the save to be shown")
+    store = DataRoot(data_root).label_store(_first_id(data_root))
+    saved = store.load()
+    assert saved.version == 1 and [s.behaviour for s in saved.segments] == ["wave"]
+    seg = saved.segments[0]
+    t0 = float(DataRoot(data_root).read(_first_id(data_root)).timestamps[0])
+    assert 19.0 < seg.start_s - t0 < seg.end_s - t0 < 41.0 and seg.author == "annotator"
+    _shot(page, "annotate.png")
+    page.reload()
+    page.wait_for_selector(".nt-track-seg .nt-seg[data-behaviour='wave']", timeout=60_000)
+    assert "wave" in page.inner_text("#neme-segments")
+    assert not page.errors, page.errors
+    page.close()
+
+
+def test_the_3d_view_shows_the_robot_and_follows_the_timeline_cursor(server, context, data_root):
+    from app.catalog import DataRoot
+
+    page = _open(context, server)
+    frame = page.frame_locator("#neme-scene iframe")
+    canvas = frame.locator("canvas").first
+    canvas.wait_for(timeout=60_000)
+
+    def rendered():
+        img = _image(canvas)
+        return img if img.std() > 8 and len(np.unique(img.reshape(-1, 3), axis=0)) > 200 else None
+
+    before = _wait(rendered, "the robot to be drawn", 60)
+    # move the cursor on the timeline to the middle of the first wave of the ground truth
+    rec = DataRoot(data_root).read(_first_id(data_root))
+    wave = next(s for s in rec.segments if s.behaviour in ("wave", "pick", "shake"))
+    t = (wave.start_s + wave.end_s) / 2 - float(rec.timestamps[0])
+    axis = page.locator(".nt-main").bounding_box()
+    page.mouse.click(_x(page, t), axis["y"] + axis["height"] - 10)
+    frame_no = round(t * 10)
+    _wait(lambda: f"frame {frame_no} " in page.inner_text("#neme-frame")
+          or f"frame {frame_no - 1} " in page.inner_text("#neme-frame")
+          or f"frame {frame_no + 1} " in page.inner_text("#neme-frame"), "the scene to follow")
+
+    def changed():
+        img = _image(canvas)
+        return img if np.abs(img - before).mean() > 0.5 else None
+
+    after = _wait(changed, "the pose on screen to change", 30)
+    assert after.std() > 8
+    _shot(page, "scene.png")
+    assert not page.errors, page.errors
+    page.close()
+
+
+def test_comparing_two_policies_shows_their_mf1(server, context, data_root):
+    from app.evaluate import EvaluationData
+
+    page = _open(context, server)
+    page.get_by_role("tab", name="Compare policies").click()
+    page.wait_for_selector("#neme-compare", timeout=20_000)
+    time.sleep(1.0)   # checkpoint lists filled on load
+    page.click("#neme-compare")
+    page.wait_for_selector("#neme-mf1 .main-svg", timeout=60_000)
+    expected = EvaluationData(data_root).compare("noisy", "epoch_03", "oracle", "replay")
+    text = page.inner_text("#neme-mf1")
+    for side in ("scores_a", "scores_b"):
+        value = expected[side].loc["average", "mF1"]
+        assert f"{value:.1f}" in text, (value, text[:400])
+    assert "noisy" in page.inner_text("#neme-table2") and "oracle" in page.inner_text("#neme-table2")
+    _shot(page, "compare.png")
+    assert not page.errors, page.errors
+    page.close()
+
+
+def test_every_route_is_behind_the_login_when_auth_is_set(eval_root):
+    import httpx
+    import uvicorn
+
+    from app.main import create_app
+
+    port = _free_port()
+    srv = uvicorn.Server(uvicorn.Config(create_app(eval_root, auth=[("ana", "pw")]),
+                                        host="127.0.0.1", port=port, log_level="warning"))
+    thread = threading.Thread(target=srv.run, daemon=True)
+    thread.start()
+    try:
+        _wait(lambda: srv.started, "the app to start", 60)
+        base = f"http://127.0.0.1:{port}"
+        with httpx.Client(base_url=base) as c:
+            assert c.get("/scene/abc/").status_code == 401
+            assert c.get("/neme-static/timeline.js").status_code == 401
+            assert c.get("/config").status_code == 401
+            r = c.post("/login", data={"username": "ana", "password": "wrong"})
+            assert r.status_code >= 400
+            r = c.post("/login", data={"username": "ana", "password": "pw"})
+            assert r.status_code == 200, r.text
+            assert c.get("/neme-static/timeline.js").status_code == 200
+            assert c.get("/scene/abc/").status_code == 404          # logged in; no such scene
+            assert json.loads(c.get("/config").text)
+    finally:
+        srv.should_exit = True
+        thread.join(20)
