@@ -97,6 +97,20 @@ def _open(context, url):
     return page
 
 
+def _stable_box(page, selector: str) -> dict:
+    """The element's box once the page has stopped redrawing it (same box twice in a row)."""
+    last = [None]
+
+    def settled():
+        box = page.locator(selector).bounding_box()
+        same = box is not None and box == last[0]
+        last[0] = box
+        return box if same else None
+
+    time.sleep(0.5)
+    return _wait(lambda: (time.sleep(0.3), settled())[1], f"{selector} to settle", 30)
+
+
 def _x(page, t: float) -> float:
     box = page.locator(".nt-main").bounding_box()
     return box["x"] + page.evaluate(f"window.__nemeTimeline.state.timeline.api.x2px({t})")
@@ -125,7 +139,7 @@ def test_a_segment_made_in_the_ui_is_saved_and_still_there_after_a_reload(server
     from app.catalog import DataRoot
 
     page = _open(context, server)
-    lane = page.locator(".nt-lane-title[data-lane='head']").bounding_box()
+    lane = _stable_box(page, ".nt-lane-title[data-lane='head']")
     y = lane["y"] + 40
     page.mouse.move(_x(page, 20.0), y)
     page.mouse.down()
@@ -164,7 +178,7 @@ def test_the_3d_view_shows_the_robot_and_follows_the_timeline_cursor(server, con
     rec = DataRoot(data_root).read(_first_id(data_root))
     wave = next(s for s in rec.segments if s.behaviour in ("wave", "pick", "shake"))
     t = (wave.start_s + wave.end_s) / 2 - float(rec.timestamps[0])
-    axis = page.locator(".nt-main").bounding_box()
+    axis = _stable_box(page, ".nt-main")
     page.mouse.click(_x(page, t), axis["y"] + axis["height"] - 10)
     frame_no = round(t * 10)
     _wait(lambda: f"frame {frame_no} " in page.inner_text("#neme-frame")
@@ -180,6 +194,22 @@ def test_the_3d_view_shows_the_robot_and_follows_the_timeline_cursor(server, con
     _shot(page, "scene.png")
     assert not page.errors, page.errors
     page.close()
+
+
+def test_each_tab_has_its_own_scene_and_cursor(server, context):
+    one, two = _open(context, server), _open(context, server)
+    for page in (one, two):
+        page.frame_locator("#neme-scene iframe").locator("canvas").first.wait_for(timeout=60_000)
+        _wait(lambda: "frame 0 " in page.inner_text("#neme-frame"), "the scene to start at 0")
+    axis = _stable_box(one, ".nt-main")
+    one.mouse.click(_x(one, 30.0), axis["y"] + axis["height"] - 10)
+    _wait(lambda: "frame 0 " not in one.inner_text("#neme-frame"), "tab one's scene to move")
+    time.sleep(1.0)                                   # several timer ticks of tab two
+    assert "frame 0 " in two.inner_text("#neme-frame")
+    assert one.locator("#neme-scene iframe").get_attribute("src") != \
+        two.locator("#neme-scene iframe").get_attribute("src")
+    one.close()
+    two.close()
 
 
 def test_comparing_two_policies_shows_their_mf1(server, context, data_root):
