@@ -52,6 +52,7 @@ class _Tab:
         self.last_frame = -1
         self.info_frame = -1
         self.compare: dict | None = None
+        self.probabilities = None        # NeME Predictions of the open recording, once asked
 
     def __deepcopy__(self, memo):
         return _Tab()
@@ -196,6 +197,7 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
             if full:
                 rec = data.read(s.recording_id)
                 payload = timeline_payload(rec, s.segments, suggestions=s.suggestions or None,
+                                           probabilities=t.probabilities,
                                            view=t.view, width_px=t.width_px,
                                            visible_groups=t.lanes, selected=t.selected)
                 update = timeline_update(payload)
@@ -234,7 +236,7 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
             if not rec_id:
                 return (s, t, *annotation_outputs(s, t))
             s.open(data, rec_id, name, start_from_ground_truth=gt)
-            t.view, t.selected, t.last_frame = None, None, -1
+            t.view, t.selected, t.last_frame, t.probabilities = None, None, -1, None
             scene_for(request).load(data.read(rec_id))
             return (s, t, *annotation_outputs(s, t, full=True))
 
@@ -262,7 +264,8 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
                 t.view, t.width_px, t.lanes = evt.view, int(evt.width_px), list(evt.lanes or []) or None
                 rec = data.read(s.recording_id)
                 update = timeline_update({"view": view_payload(
-                    rec, suggestions=s.suggestions or None, view=t.view, width_px=t.width_px,
+                    rec, suggestions=s.suggestions or None, probabilities=t.probabilities,
+                    view=t.view, width_px=t.width_px,
                     visible_groups=t.lanes)})
                 return (s, t, update, *[gr.skip()] * (len(ann_outputs) - 1))
             if kind == "select":
@@ -337,6 +340,9 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
                 return (s, t, gr.skip(), *annotation_outputs(s, t))
             s.suggest(name, min_confidence=float(conf))
             preds = data.predictions(s.recording_id, name)
+            t.probabilities = preds
+            if t.lanes is not None and "probabilities" not in t.lanes:
+                t.lanes = [*t.lanes, "probabilities"]
             rec = data.read(s.recording_id)
             from neme.figures import probabilities_figure
 
