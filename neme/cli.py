@@ -2,6 +2,10 @@
 
 Example:
     $ neme app --data data/demo                         # the web app on http://127.0.0.1:7860
+    $ neme import log.mat --out data/lab/recordings     # a robot-logger .mat as MCAP at 10 Hz
+    $ neme robots                                       # installed robot descriptions
+    $ neme export data/demo/recordings/s01_session1.mcap --out exported/
+    $ neme import-labels data/demo/recordings/s01_session1.mcap exported/s01_session1.eaf --author ana
     $ neme demo                                         # build the demo data (data/demo)
     $ neme synth --out data/demo --minutes 64 --subjects 8 --seed 0
     $ neme info data/demo/recordings/s01_session1.mcap
@@ -261,6 +265,65 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_import(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from neme.io.robometry import ImportConfig, import_mat, list_channels, read_mat
+    from robot_model import robot_for_log
+
+    if args.channels:
+        print("\n".join(list_channels(args.file)))
+        return 0
+    config = ImportConfig()
+    changes = {k: v for k, v in (("joints", args.joints_channel), ("currents", args.currents_channel),
+                                 ("walking", args.walking_channel), ("camera", args.camera_channel))
+               if v}
+    if changes:
+        config = dataclasses.replace(config, **changes)
+    t0 = time.perf_counter()
+    out = import_mat(args.file, Path(args.out), config, overwrite=args.overwrite,
+                     progress=not args.quiet)
+    from neme.io.mcap import read_recording
+
+    rec = read_recording(out)
+    choice = robot_for_log(rec.meta.robot or None)
+    print(f"wrote {out}: {len(rec)} frames at {rec.rate_hz:g} Hz ({rec.duration_s:.1f} s) in "
+          f"{time.perf_counter() - t0:.1f} s; robot {rec.meta.robot or '?'}: {choice.reason}")
+    return 0
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    from neme.io.export import export_labels, export_recording
+
+    rec = Path(args.recording)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    if not args.labels_only:
+        written.append(export_recording(rec, out / f"{rec.stem}.labelled.mcap",
+                                        overwrite=args.overwrite))
+    written += export_labels(rec, out, formats=tuple(args.formats), overwrite=args.overwrite).values()
+    print("wrote " + ", ".join(str(p) for p in written))
+    return 0
+
+
+def _cmd_import_labels(args: argparse.Namespace) -> int:
+    from neme.io.interchange import import_labels
+
+    state = import_labels(Path(args.recording), Path(args.labels), author=args.author,
+                          fmt=args.format)
+    print(f"{args.recording}: labels version {state.version} ({len(state.segments)} segments) "
+          f"from {args.labels}")
+    return 0
+
+
+def _cmd_robots(args: argparse.Namespace) -> int:
+    from robot_model import discover_robots, robots_table
+
+    print(robots_table(discover_robots()))
+    return 0
+
+
 def _cmd_app(args: argparse.Namespace) -> int:
     from app.main import parse_auth, serve
 
@@ -393,6 +456,43 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=int, default=2, help="parallel processes")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_synth)
+
+    s = sub.add_parser("import", help="import a YARP robot-logger (robometry) .mat log as an "
+                       "MCAP recording at 10 Hz")
+    s.add_argument("file", help="the .mat file (MATLAB v7.3 / HDF5); it is only read")
+    s.add_argument("--out", default="data/imported/recordings",
+                   help="folder (or .mcap file) to write (default data/imported/recordings)")
+    s.add_argument("--overwrite", action="store_true", help="replace an existing recording file")
+    s.add_argument("--channels", action="store_true", help="list the log's channels and exit")
+    s.add_argument("--joints-channel", help="joint positions channel (default joints_state::positions)")
+    s.add_argument("--currents-channel", help="motor currents channel (default motors_state::currents)")
+    s.add_argument("--walking-channel", help="walking command channel (default walking::command)")
+    s.add_argument("--camera-channel", help="camera frames channel (default camera::*::rgb)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(func=_cmd_import)
+
+    s = sub.add_parser("export", help="a labelled recording as a new MCAP (labels as a topic "
+                       "and metadata) and its labels as CSV, JSON, Label Studio and ELAN files")
+    s.add_argument("recording", help="the recording (.mcap); it is only read")
+    s.add_argument("--out", required=True, help="output folder")
+    s.add_argument("--formats", nargs="+", default=["csv", "json", "labelstudio", "eaf"],
+                   choices=("csv", "json", "labelstudio", "eaf"))
+    s.add_argument("--labels-only", action="store_true", help="only the label files, no MCAP")
+    s.add_argument("--overwrite", action="store_true", help="replace existing output files")
+    s.set_defaults(func=_cmd_export)
+
+    s = sub.add_parser("import-labels", help="read labels (CSV, JSON, Label Studio, ELAN) into "
+                       "a recording's sidecar as a new version")
+    s.add_argument("recording", help="the recording (.mcap)")
+    s.add_argument("labels", help="the labels file (.csv, .json, Label Studio .json, .eaf)")
+    s.add_argument("--author", required=True, help="who imports (kept in the provenance)")
+    s.add_argument("--format", choices=("csv", "json", "labelstudio", "eaf"),
+                   help="default: from the file")
+    s.set_defaults(func=_cmd_import_labels)
+
+    s = sub.add_parser("robots", help="the robot descriptions found through the model path "
+                       "variables, and which one is used")
+    s.set_defaults(func=_cmd_robots)
 
     s = sub.add_parser("app", help="the web app: annotate, 3D view, NeME overlay, compare "
                        "policies (builds the demo data first if the data root is empty)")

@@ -19,7 +19,7 @@ import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal, Sequence
+from typing import Literal, Mapping, Sequence
 
 import pinocchio as pin
 import resolve_robotics_uri_py as rru
@@ -29,7 +29,8 @@ logger = logging.getLogger(__name__)
 Source = Literal["embedded", "real"]
 
 #: Environment variables searched (in this order) for ``ergoCub/robots/<robot>/model.urdf``.
-#: AMENT_PREFIX_PATH entries are prefixes: their ``share/`` folder is searched.
+#: AMENT_PREFIX_PATH and CONDA_PREFIX entries are install prefixes: their ``share/`` folder is
+#: searched (``<prefix>/share/ergoCub/robots/...``, as ergocub-software installs itself).
 MODEL_PATH_VARIABLES: tuple[str, ...] = (
     "GAZEBO_MODEL_PATH",
     "ROS_PACKAGE_PATH",
@@ -37,7 +38,14 @@ MODEL_PATH_VARIABLES: tuple[str, ...] = (
     "GZ_SIM_RESOURCE_PATH",
     "IGN_GAZEBO_RESOURCE_PATH",
     "SDF_PATH",
+    "CONDA_PREFIX",
 )
+
+#: The variables of :data:`MODEL_PATH_VARIABLES` whose entries are prefixes (``share/`` searched).
+PREFIX_VARIABLES: frozenset[str] = frozenset({"AMENT_PREFIX_PATH", "CONDA_PREFIX"})
+
+#: The variables a folder can be added to (the others name install prefixes).
+_SEARCH_PATH_VARIABLES = tuple(v for v in MODEL_PATH_VARIABLES if v not in PREFIX_VARIABLES)
 
 DEFAULT_ERGOCUB = "ergoCubSN001"
 
@@ -105,18 +113,56 @@ def embedded_urdf() -> Path:
     return path
 
 
-def _env_roots() -> list[Path]:
-    roots: list[Path] = []
+def model_path_roots(environ: Mapping[str, str] | None = None) -> list[tuple[str, Path]]:
+    """The folders the model path variables name, in search order, with the variable of each.
+
+    Example::
+
+        model_path_roots({"AMENT_PREFIX_PATH": "/opt/ros/jazzy"})
+        # [('AMENT_PREFIX_PATH', PosixPath('/opt/ros/jazzy/share'))]
+
+    ``environ`` defaults to ``os.environ``. Prefix variables (:data:`PREFIX_VARIABLES`) give
+    their ``share/`` folder. Empty entries are skipped; folders are not checked for existence.
+    """
+    env = os.environ if environ is None else environ
+    roots: list[tuple[str, Path]] = []
     for var in MODEL_PATH_VARIABLES:
-        for entry in os.environ.get(var, "").split(os.pathsep):
+        for entry in env.get(var, "").split(os.pathsep):
             if not entry.strip():
                 continue
             root = Path(entry.strip()).expanduser()
-            roots.append(root / "share" if var == "AMENT_PREFIX_PATH" else root)
+            roots.append((var, root / "share" if var in PREFIX_VARIABLES else root))
     return roots
 
 
-def find_ergocub(robot: str = DEFAULT_ERGOCUB, explicit: str | os.PathLike[str] | None = None) -> Path | None:
+def _env_roots(environ: Mapping[str, str] | None = None) -> list[Path]:
+    return [root for _, root in model_path_roots(environ)]
+
+
+def ergocub_package(root: Path) -> Path | None:
+    """The ``ergoCub`` package folder a model path entry points at, or None.
+
+    Example::
+
+        ergocub_package(Path("/opt/share"))   # PosixPath('/opt/share/ergoCub') if installed
+
+    An entry may be the folder that contains ``ergoCub/`` (``<prefix>/share``), the ``ergoCub``
+    folder itself, or its ``robots/`` folder (as robotology setups put in GAZEBO_MODEL_PATH).
+    """
+    candidates = [root / "ergoCub"]
+    if root.name == "ergoCub":
+        candidates.append(root)
+    if root.name == "robots" and root.parent.name == "ergoCub":
+        candidates.append(root.parent)
+    return next((package for package in candidates if (package / "robots").is_dir()), None)
+
+
+def find_ergocub(
+    robot: str = DEFAULT_ERGOCUB,
+    explicit: str | os.PathLike[str] | None = None,
+    *,
+    environ: Mapping[str, str] | None = None,
+) -> Path | None:
     """Find a real ergoCub URDF, or return None.
 
     Example::
@@ -125,7 +171,8 @@ def find_ergocub(robot: str = DEFAULT_ERGOCUB, explicit: str | os.PathLike[str] 
 
     Looks at ``explicit`` first (a ``model.urdf`` file, a robot folder, the ``ergoCub`` package
     folder or the folder that contains it), then at every entry of the model path variables
-    (:data:`MODEL_PATH_VARIABLES`) for ``ergoCub/robots/<robot>/model.urdf``.
+    (:data:`MODEL_PATH_VARIABLES`, read from ``environ``, by default ``os.environ``) for
+    ``ergoCub/robots/<robot>/model.urdf`` (see :func:`ergocub_package` for the layouts).
     An explicit path that holds no URDF raises :class:`URDFNotFoundError` (a typo should not
     silently fall back to another model).
     """
@@ -140,9 +187,10 @@ def find_ergocub(robot: str = DEFAULT_ERGOCUB, explicit: str | os.PathLike[str] 
             f"no ergoCub URDF at {base}: expected a model.urdf file or a folder containing "
             f"{relative} (tried {', '.join(str(c) for c in candidates)})"
         )
-    for root in _env_roots():
-        candidate = root / relative
-        if candidate.is_file():
+    for root in _env_roots(environ):
+        package = ergocub_package(root)
+        candidate = package / "robots" / robot / "model.urdf" if package is not None else None
+        if candidate is not None and candidate.is_file():
             return candidate.resolve()
     return None
 
@@ -173,7 +221,7 @@ def _resolved_urdf_text(path: Path, package_dirs: Sequence[Path]) -> str:
                         f"{path}: mesh {uri!r} of link {link.get('name')!r} not found. Pass "
                         "package_dirs=[<folder containing the package folder>] (for "
                         "package://ergoCub/... the folder that contains 'ergoCub/'), or add that "
-                        f"folder to one of {', '.join(MODEL_PATH_VARIABLES)}; or load with "
+                        f"folder to one of {', '.join(_SEARCH_PATH_VARIABLES)}; or load with "
                         "visuals=False"
                     ) from None
     return ET.tostring(tree.getroot(), encoding="unicode")

@@ -75,6 +75,12 @@ POSE_ARRAY = "geometry_msgs/msg/PoseArray"
 STRING = "std_msgs/msg/String"
 FLOAT64_MULTI_ARRAY = "std_msgs/msg/Float64MultiArray"
 
+#: Channel metadata the MCAP ``ros2`` profile requires on every channel. rosbag2 stores the
+#: publishers' QoS offers there as YAML; an empty string means "no recorded offer", which every
+#: rosbag2 version reads as "use the player's default QoS" (reliable, volatile, keep last 10)
+#: and which, unlike a YAML profile, does not depend on the reader's metadata version.
+ROS2_CHANNEL_METADATA: dict[str, str] = {"offered_qos_profiles": ""}
+
 _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                 "none": CompressionType.NONE, None: CompressionType.NONE}
 _NS = 1_000_000_000
@@ -303,7 +309,8 @@ def write_recording(path: str | os.PathLike, recording: Recording, *,
                 if t.schema not in schema_ids:
                     schema_ids[t.schema] = w.register_schema(
                         t.schema, "ros2msg", cdr.MSGDEFS[t.schema].encode())
-                ids.append(w.register_channel(t.topic, "cdr", schema_ids[t.schema], t.metadata))
+                ids.append(w.register_channel(t.topic, "cdr", schema_ids[t.schema],
+                                              {**ROS2_CHANNEL_METADATA, **t.metadata}))
             chan = np.concatenate([np.full(len(t.log_ns), ids[i]) for i, t in enumerate(topics)]).tolist()
             add = w.add_message
             for j in order:

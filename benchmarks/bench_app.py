@@ -1,0 +1,779 @@
+"""The app in a real browser: opening a 3-hour recording, and scrubbing the robot, against direct viser updates.
+
+Usage::
+
+    python benchmarks/bench_app.py [--frames 108000] [--rounds 3] [--seconds 5] [--repeat 3]
+                                   [--no-run-history] [--keep DIR]
+
+Example output::
+
+    (filled in from a real run)
+
+What it does:
+
+1. **Data.** A data root in a temporary folder (``--keep DIR`` keeps it there) with two
+   synthetic recordings at 10 Hz written by :func:`neme.io.mcap.write_recording`:
+   ``recordings/long.mcap`` (``--frames``, default 108,000 = 3 hours) and
+   ``recordings/five_min.mcap`` (3,000 frames), the one the page opens on (the first id).
+   Joints move smoothly within the limits (three slow sines per joint), with a few hundred
+   ground-truth segments. The time to write them is printed; it is not part of a target.
+2. **Server.** ``app.main.create_app(root)`` served by uvicorn in a thread on a free
+   loopback port; Chromium (Playwright, software WebGL) opens the page. ``--no-run-history``
+   sets ``GRADIO_RUN_HISTORY=false`` first (Gradio then keeps no history of the page's
+   events in the browser's localStorage; the app does not choose, so Gradio's default, on,
+   applies otherwise). The setting in effect is printed.
+3. **Open and draw.** The page shows the 5-minute recording with its time cursor at 60 s;
+   the 3-hour one is chosen in the *Recording* dropdown (click, then click the option).
+   Times are seconds from the ``pointerdown`` on the option (taken in the page) until:
+
+   - *handler*: the server's handler starts (``AnnotationSession.open`` is called);
+   - *3D load*: ``RobotScene.load`` returned (the scene has the new recording);
+   - *payload*: ``timeline_payload`` returned (the handler returns right after);
+   - *props*: the timeline's ``overview`` prop of the new recording reached the page;
+   - *timeline*: its plot holds the new recording (x range and last point at the end);
+   - *3D pose*: the 3D view rendered the robot in the new recording's first pose;
+   - *slider*: the viser panel's frame slider ends at the last frame;
+   - *info*: the frame line under the 3D view (``#neme-frame``) reads ``/ <last frame>``.
+
+   The server times come from wrappers put around those three functions for the run (the
+   page's and the server's clocks are the same machine's; their offset is measured).
+   ``--rounds`` times, switching back to the short one in between (not timed); the first
+   round reads the file, later ones find it in the catalog's cache. The server-side parts
+   are then timed in-process, ``--rounds`` times each (median): ``DataRoot.read`` (with a
+   fresh catalog, then cached), ``AnnotationSession.open``, ``timeline_payload`` and its
+   JSON encoding at the page's timeline width, and ``RobotScene.load`` (it returns at once;
+   the poses of every frame are computed in a background thread).
+4. **Scrubbing.** A pose probe in the 3D iframe chains ``Scene.onAfterRender`` of viser's
+   three.js scene: after every render it reads the poses (position, quaternion) of the
+   robot's nodes and counts the renders whose poses differ from the previous render's.
+   *Poses drawn per second* is what the user sees, whatever the server sends (viser applies
+   its messages once per frame, so updates between two renders are never seen). A control
+   run reads the canvas back after each render (``gl.readPixels``; viser's canvas keeps its
+   drawing buffer) to check that each counted pose is a distinct image. The drivers, each
+   for ``--seconds`` s, ``--repeat`` times in turn (medians are printed):
+
+   - *idle*: nothing moves (control: no pose should be counted);
+   - *direct viser*, the baseline: a Python loop assigning ``position``/``wxyz`` of the
+     robot's viser nodes (the scene's own handles) inside one ``server.atomic()``, with
+     poses of random frames computed beforehand; at full speed, and paced at 20 updates/s;
+   - *scene.set_frame*: the app's scene (``RobotScene.set_frame``) on random frames, at
+     full speed and at 20 calls/s;
+   - *timeline drag*: the user's gesture: the mouse held down on the timeline's time axis
+     and swept across the 3-hour view (Playwright mouse moves, each waits for the page to
+     take it, at most 60/s); the page sends cursor events (at most 20 per second, by
+     design), Gradio calls the handler, which calls ``scene.set_time``; also run with the
+     3D view hidden (``visibility: hidden``), to see how fast the page alone takes it.
+
+   Printed per driver: updates sent per second (for the drag: cursor events the page sent),
+   renders and distinct poses per second in the 3D view while the driver ran, the ratio of
+   poses per second to the direct loop's (full speed, and at 20/s), and how long after the
+   driver stopped the last pose was drawn.
+
+Software WebGL (SwiftShader) on a CPU shared with the server makes the browser the
+bottleneck of every driver; the ratios to the direct loop, measured in the same run on the
+same page, are the figures that carry over. No timing is asserted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import re
+import socket
+import statistics
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+    "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+]
+SHORT_ID, LONG_ID = "five_min", "long"
+SHORT_FRAMES = 3000
+RATE_HZ = 10.0
+
+# ------------------------------------------------------------------------------------------
+# data
+# ------------------------------------------------------------------------------------------
+
+
+def joint_limits() -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper limits of the 21 recorded joints (the embedded ergoCub description)."""
+    from neme.recording import JOINT_NAMES
+    from robot_model import load_ergocub
+
+    model = load_ergocub(prefer_real=False).model
+    idx = [model.joints[model.getJointId(n)].idx_q for n in JOINT_NAMES]
+    return model.lowerPositionLimit[idx], model.upperPositionLimit[idx]
+
+
+def synthetic_recording(frames: int, seed: int, rid: str, limits) -> "Recording":  # noqa: F821
+    """Smooth motion within the joint limits at 10 Hz, with ground-truth segments."""
+    from neme.behaviours import NAMES
+    from neme.recording import Recording, Segment
+
+    lo, hi = limits
+    rng = np.random.default_rng(seed)
+    t = 1.7e9 + np.arange(frames) / RATE_HZ
+    rel = t - t[0]
+    u = np.zeros((frames, len(lo)))
+    for k in range(3):  # three slow sines per joint, periods of 5 s to 5 min
+        f = rng.uniform(0.0033, 0.2, len(lo)) / (k + 1)
+        u += np.sin(2 * np.pi * f * rel[:, None] + rng.uniform(0, 2 * np.pi, len(lo))) / (k + 1)
+    u /= 1 + 1 / 2 + 1 / 3
+    joints = lo + (hi - lo) * (0.5 + 0.45 * u)
+    walking = np.zeros((frames, 3))
+    walk = (np.sin(2 * np.pi * rel / 600.0) > 0.8)[:, None]
+    walking[:, :1] = 0.3 * walk
+    currents = 0.5 * np.sin(rel[:, None] * rng.uniform(0.05, 0.3, 8)) + 0.05 * rng.normal(size=(frames, 8))
+    segments, s, k = [], 5.0, 0
+    while s < rel[-1] - 40:
+        d = rng.uniform(8, 30)
+        segments.append(Segment(t[0] + s, t[0] + s + d, NAMES[k % len(NAMES)]))
+        s, k = s + d + rng.uniform(2, 15), k + 1
+    return Recording.from_arrays(t, joints=joints, walking=walking, currents=currents,
+                                 segments=segments, id=rid, subject="s01")
+
+
+def build_root(root: Path, frames: int) -> dict:
+    """Write the two recordings under ``root/recordings``; returns what was written."""
+    from neme.io.mcap import write_recording
+
+    limits = joint_limits()
+    out = {}
+    for rid, n, seed in ((SHORT_ID, SHORT_FRAMES, 2), (LONG_ID, frames, 1)):
+        start = time.perf_counter()
+        rec = synthetic_recording(n, seed, rid, limits)
+        made = time.perf_counter() - start
+        start = time.perf_counter()
+        path = write_recording(root / "recordings" / f"{rid}.mcap", rec)
+        out[rid] = {"frames": n, "segments": len(rec.segments), "make_s": made,
+                    "write_s": time.perf_counter() - start, "mb": path.stat().st_size / 1e6}
+    return out
+
+
+# ------------------------------------------------------------------------------------------
+# server and page
+# ------------------------------------------------------------------------------------------
+
+
+def serve(app):
+    """Run ``app`` with uvicorn in a thread on a free loopback port; (server, thread, port)."""
+    import uvicorn
+
+    sock = socket.socket()
+    sock.bind(("127.0.0.1", 0))
+    server = uvicorn.Server(uvicorn.Config(app, log_level="warning"))  # lifespan starts Gradio's queue
+    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
+    thread.start()
+    while not server.started:
+        time.sleep(0.01)
+    return server, thread, sock.getsockname()[1]
+
+
+def run_history(api) -> bool | None:
+    """Whether the mounted Gradio page keeps a run history in the browser (None: unknown)."""
+    from starlette.routing import Mount
+
+    for route in api.routes:
+        if isinstance(route, Mount) and hasattr(route.app, "get_blocks"):
+            return bool(getattr(route.app.get_blocks(), "run_history", True))
+    return None
+
+
+class Tracer:
+    """Wall-clock times (ms) at which functions of the app start and return, while installed."""
+
+    def __init__(self) -> None:
+        self.events: list[tuple[str, float]] = []
+        self._undo: list[tuple[object, str, object]] = []
+
+    def wrap(self, owner, name: str, label: str, when=None) -> None:
+        original = getattr(owner, name)
+        events = self.events
+
+        def traced(*args, **kwargs):
+            keep = when is None or when(*args, **kwargs)
+            if keep:
+                events.append((label + ":start", time.time() * 1000))
+            try:
+                return original(*args, **kwargs)
+            finally:
+                if keep:
+                    events.append((label + ":end", time.time() * 1000))
+
+        setattr(owner, name, traced)
+        self._undo.append((owner, name, original))
+
+    def first(self, key: str, after_ms: float) -> float | None:
+        times = [t for k, t in self.events if k == key and t >= after_ms]
+        return min(times) if times else None
+
+    def restore(self) -> None:
+        for owner, name, original in reversed(self._undo):
+            setattr(owner, name, original)
+        self._undo.clear()
+
+
+def clock_offset_ms(page) -> float:
+    """The page's clock (timeOrigin + now) minus Python's ``time.time()``, in ms."""
+    best = None
+    for _ in range(5):
+        a = time.time() * 1000
+        js = page.evaluate("performance.timeOrigin + performance.now()")
+        b = time.time() * 1000
+        if best is None or b - a < best[0]:
+            best = (b - a, js - (a + b) / 2)
+    return best[1]
+
+
+#: The pose probe, installed from the page into the 3D iframe (same origin).
+POSE_PROBE_JS = """() => {
+  const ifr = document.querySelector('#neme-scene iframe');
+  const W = ifr.contentWindow, M = W.__viserMutable;
+  const now = () => performance.timeOrigin + performance.now();
+  const P = { renders: [], changes: [], images: 0, pixels: false, sig: '', pix: 0, buf: null };
+  const gl = M.canvas.getContext('webgl2') || M.canvas.getContext('webgl');
+  function signature() {
+    let sig = '';
+    for (const name in M.nodeRefFromName) {
+      if (!/^\\/robots\\/r[0-9]+\\/[^/]+$/.test(name)) continue;
+      const o = M.nodeRefFromName[name];
+      if (!o) continue;
+      const p = o.position, q = o.quaternion;
+      sig += [p.x, p.y, p.z, q.w, q.x, q.y, q.z].map(v => v.toFixed(5)).join(',') + ';';
+    }
+    return sig;
+  }
+  const previous = M.scene.onAfterRender;
+  M.scene.onAfterRender = function () {
+    if (previous) previous.apply(this, arguments);
+    const t = now();
+    P.renders.push(t);
+    const sig = signature();
+    if (sig !== P.sig) { P.sig = sig; P.changes.push(t); }
+    if (P.pixels) {
+      const w = gl.drawingBufferWidth, h = gl.drawingBufferHeight;
+      if (!P.buf || P.buf.length !== w * h * 4) P.buf = new Uint8Array(w * h * 4);
+      gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, P.buf);
+      const u = new Uint32Array(P.buf.buffer);
+      let hash = 0;
+      for (let i = 0; i < u.length; i++) hash = (Math.imul(hash, 31) + u[i]) | 0;
+      if (hash !== P.pix) { P.pix = hash; P.images += 1; }
+    }
+  };
+  window.__pose = {
+    now: now,
+    reset: (pixels) => { P.renders = []; P.changes = []; P.images = 0; P.pixels = !!pixels; return now(); },
+    firstChangeAfter: (t) => { for (const c of P.changes) if (c > t) return c; return null; },
+    // renders and distinct poses in [a, b]; the last pose change; counts since reset
+    window: (a, b) => ({
+      renders: P.renders.filter(t => t >= a && t <= b).length,
+      poses: P.changes.filter(t => t >= a && t <= b).length,
+      last: P.changes.length ? P.changes[P.changes.length - 1] : null,
+      images: P.images, all_renders: P.renders.length, all_poses: P.changes.length }),
+  };
+  return true;
+}"""
+
+#: Armed before a recording is chosen; fills window.__open with the times things appear.
+OPEN_PROBE_JS = """(opt) => {
+  const now = () => performance.timeOrigin + performance.now();
+  const R = { sel: null, props: null, timeline: null, pose: null, slider: null, info: null,
+              plot_ms: null, done: false };
+  window.__open = R;
+  const doc = document.querySelector('#neme-scene iframe').contentWindow.document;
+  const keep = window.__nemeTimeline.state.timeline;
+  const armed = now();
+  function onDown(e) {
+    if (e.target.closest && e.target.closest('[role=option]')) {
+      R.sel = now();
+      document.removeEventListener('pointerdown', onDown, true);
+    }
+  }
+  document.addEventListener('pointerdown', onDown, true);
+  const timer = setInterval(function () {
+    const t = now();
+    if (R.sel !== null) {
+      if (R.props === null && keep.props.overview && keep.props.overview.id === opt.id) R.props = t;
+      if (R.timeline === null) {
+        const plot = document.querySelector('#timeline .nt-plot');
+        const tr = plot && plot.data && plot.data[0];
+        const last = tr && tr.x.length ? tr.x[tr.x.length - 1] : null;
+        if (last !== null && Math.abs(last - opt.last_s) < 0.1 * opt.end_s) {
+          const st = keep.api.stats();
+          if (st.range && Math.abs(st.range[1] - opt.end_s) < 0.5) { R.timeline = t; R.plot_ms = st.ms.plot; }
+        }
+      }
+      if (R.pose === null) R.pose = window.__pose.firstChangeAfter(R.sel);
+      if (R.slider === null) {
+        const s = doc.querySelector('[role=slider]');
+        if (s && s.getAttribute('aria-valuemax') === String(opt.frames - 1)) R.slider = t;
+      }
+      if (R.info === null) {
+        const f = document.querySelector('#neme-frame');
+        if (f && f.innerText.indexOf('/ ' + (opt.frames - 1) + ' ') >= 0) R.info = t;
+      }
+    }
+    const all = [R.props, R.timeline, R.pose, R.slider, R.info].every(v => v !== null);
+    if (all || t - (R.sel === null ? armed : R.sel) > opt.timeout_ms) { R.done = true; clearInterval(timer); }
+  }, 4);
+  return armed;
+}"""
+
+TIMELINE_JS = """(opt) => {
+  const T = window.__nemeTimeline && window.__nemeTimeline.state.timeline;
+  if (!T || !T.api) return false;
+  const plot = document.querySelector('#timeline .nt-plot');
+  const tr = plot && plot.data && plot.data[0];
+  const last = tr && tr.x.length ? tr.x[tr.x.length - 1] : null;
+  const st = T.api.stats();
+  return !!(st.range && Math.abs(st.range[1] - opt.end_s) < 0.5 && last !== null
+            && Math.abs(last - opt.last_s) < 0.1 * opt.end_s);
+}"""
+
+SCENE_READY_JS = """() => {
+  const ifr = document.querySelector('#neme-scene iframe');
+  const W = ifr && ifr.contentWindow;
+  const M = W && W.__viserMutable;
+  return !!(M && M.scene && M.canvas
+            && Object.keys(M.nodeRefFromName).some(k => /^\\/robots\\/r[0-9]+\\/[^/]+$/.test(k)));
+}"""
+
+
+def end_of(frames: int) -> tuple[float, float]:
+    """The timeline's end (end of the last frame) and the last frame's time, in seconds."""
+    return frames / RATE_HZ, (frames - 1) / RATE_HZ
+
+
+def wait_timeline(page, frames: int, timeout_ms: float = 60_000) -> None:
+    end_s, last_s = end_of(frames)
+    page.wait_for_function(TIMELINE_JS, arg={"end_s": end_s, "last_s": last_s}, timeout=timeout_ms)
+
+
+def choose(page, rid: str) -> None:
+    """Pick ``rid`` in the Recording dropdown, as a user does (click, then click the option)."""
+    page.click("#neme-recording input")
+    option = page.locator(f"[role=option][aria-label^='{rid} (']")
+    option.wait_for(timeout=10_000)
+    option.click()
+
+
+def axis_point(page, t_s: float) -> tuple[float, float]:
+    """Page coordinates of time ``t_s`` on the timeline's time axis."""
+    box = page.locator("#timeline .nt-main").bounding_box()
+    x = box["x"] + page.evaluate(f"window.__nemeTimeline.state.timeline.api.x2px({t_s})")
+    return x, box["y"] + box["height"] - 10
+
+
+def frame_info(page) -> str:
+    """The frame line under the 3D view (without Gradio's progress text)."""
+    m = re.search(r"frame \d+ / \d+[^\n]*", page.inner_text("#neme-frame"))
+    return m.group(0).strip() if m else ""
+
+
+def wait_until(cond, timeout: float) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if cond():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def open_round(page, scene, tracer: Tracer, offset_ms: float, frames: int, timeout_s: float) -> dict:
+    """One timed switch from the short recording (cursor at 60 s) to the long one."""
+    x, y = axis_point(page, 60.0)
+    page.mouse.click(x, y)
+    wait_until(lambda: scene.frame > 0 and scene.recording_id == SHORT_ID, 10)
+    wait_until(lambda: frame_info(page).startswith(f"frame {scene.frame} "), 5)
+    time.sleep(0.5)  # let the 3D view and the page settle
+    end_s, last_s = end_of(frames)
+    page.evaluate(OPEN_PROBE_JS, {"id": LONG_ID, "end_s": end_s, "last_s": last_s,
+                                  "frames": frames, "timeout_ms": timeout_s * 1000})
+    choose(page, LONG_ID)
+    page.wait_for_function("window.__open && window.__open.done", timeout=(timeout_s + 30) * 1000)
+    r = page.evaluate("window.__open")
+    sel = r["sel"]
+    out = {"plot_ms": r["plot_ms"]}
+    for k in ("props", "timeline", "pose", "slider", "info"):
+        out[k] = None if r[k] is None or sel is None else (r[k] - sel) / 1000
+    after = (sel or 0) - offset_ms  # the click on Python's clock
+    for key, label in (("open:start", "handler"), ("load:end", "load"), ("payload:end", "payload")):
+        t = tracer.first(key, after) if sel is not None else None
+        out[label] = None if t is None else (t - after) / 1000
+    began = tracer.first("payload:start", after) if sel is not None else None
+    ended = None if began is None else tracer.first("payload:end", began)
+    out["payload_ms"] = None if ended is None else ended - began
+    return out
+
+
+def back_to_short(page, scene) -> tuple[str, int]:
+    """Switch back to the short recording (not timed); the frame info then shown, the frames."""
+    choose(page, SHORT_ID)
+    wait_timeline(page, SHORT_FRAMES)
+    wait_until(lambda: scene.recording_id == SHORT_ID, 10)
+    time.sleep(1.5)  # several ticks of the page's 0.25 s timer
+    return frame_info(page), scene.n_frames
+
+
+# ------------------------------------------------------------------------------------------
+# scrubbing drivers
+# ------------------------------------------------------------------------------------------
+
+
+def measure(page, drive, *, pixels: bool = False, tail_s: float = 1.5) -> dict:
+    """Run ``drive()`` (it returns the updates it sent, or None); what the 3D view drew."""
+    page.evaluate("(p) => window.__pose.reset(p)", pixels)
+    time.sleep(0.3)
+    a = page.evaluate("window.__pose.now()")
+    start = time.perf_counter()
+    sent = drive()
+    seconds = time.perf_counter() - start
+    b = page.evaluate("window.__pose.now()")
+    time.sleep(tail_s)
+    w = page.evaluate("([a, b]) => window.__pose.window(a, b)", [a, b])
+    span = (b - a) / 1000
+    lag = None if w["last"] is None or w["last"] < a else max(0.0, (w["last"] - b) / 1000)
+    return {"sent_per_s": None if sent is None else sent / seconds,
+            "renders_per_s": w["renders"] / span, "poses_per_s": w["poses"] / span,
+            "lag_s": lag, "all_poses": w["all_poses"], "images": w["images"]}
+
+
+def paced(step, seconds: float, rate_hz: float | None) -> int:
+    """Call ``step(n)`` for ``seconds``, at full speed or ``rate_hz`` times a second."""
+    n, start = 0, time.perf_counter()
+    end = start + seconds
+    while time.perf_counter() < end:
+        step(n)
+        n += 1
+        if rate_hz:
+            pause = start + n / rate_hz - time.perf_counter()
+            if pause > 0:
+                time.sleep(pause)
+    return n
+
+
+def direct_loop(scene, poses, seconds: float, rate_hz: float | None = None):
+    """The baseline: assign precomputed poses to the robot's viser nodes."""
+    handles = [scene.link_node(a) for a in scene.visual.anchors]
+    positions, wxyz = poses
+
+    def step(n: int) -> None:
+        k = n % len(positions)
+        with scene.server.atomic():
+            for h, p, w in zip(handles, positions[k], wxyz[k]):
+                h.position = p
+                h.wxyz = w
+
+    return lambda: paced(step, seconds, rate_hz)
+
+
+def set_frame_loop(scene, frames: np.ndarray, seconds: float, rate_hz: float | None = None):
+    """``scene.set_frame`` on random frames."""
+    return lambda: paced(lambda n: scene.set_frame(int(frames[n % len(frames)])), seconds, rate_hz)
+
+
+def timeline_drag(page, scene, frames: int, seconds: float, stats: list):
+    """Hold the mouse on the time axis and sweep it across the view (a 2 s back-and-forth).
+
+    Appends to ``stats`` the mouse moves and cursor events the page sent per second, and the
+    frames the scene showed (collected by a frame callback until the next driver starts).
+    """
+    end_s, _ = end_of(frames)
+
+    def drive() -> None:
+        xa, y = axis_point(page, 0.05 * end_s)
+        xb, _ = axis_point(page, 0.95 * end_s)
+        shown: list[int] = []
+        callback = scene.on_frame(shown.append)
+        seq0 = page.evaluate("window.__nemeTimeline.state.timeline.api.stats().seq")
+        page.mouse.move(xa, y)
+        page.mouse.down()
+        start = time.perf_counter()
+        moves = 0
+        while (now := time.perf_counter() - start) < seconds:
+            phase = 0.5 - 0.5 * math.cos(2 * math.pi * now / 2.0)
+            page.mouse.move(xa + (xb - xa) * phase, y)
+            moves += 1
+            time.sleep(max(0.0, start + moves / 60 - time.perf_counter()))
+        page.mouse.up()
+        elapsed = time.perf_counter() - start
+        seq1 = page.evaluate("window.__nemeTimeline.state.timeline.api.stats().seq")
+        stats.append({"moves_per_s": moves / elapsed, "events_per_s": (seq1 - seq0) / elapsed,
+                      "elapsed_s": elapsed, "shown": shown, "callback": callback})
+        return None
+    return drive
+
+
+# ------------------------------------------------------------------------------------------
+# in-process parts
+# ------------------------------------------------------------------------------------------
+
+
+def server_parts(root: Path, robot, width_px: int, rounds: int) -> dict:
+    """Median times of what the server does when the long recording is opened."""
+    from app.annotate import AnnotationSession
+    from app.catalog import DataRoot
+    from app.scene import RobotScene
+    from app.timeline import encode_props, timeline_payload
+
+    times: dict[str, list[float]] = {k: [] for k in (
+        "read_first", "read_cached", "session_open", "payload", "encode", "scene_load",
+        "scene_poses")}
+    size = 0
+    scene = RobotScene(robot)
+    try:
+        for _ in range(rounds):
+            data = DataRoot(root)
+            data.recordings()  # the listing is made when the page is built, not on open
+            start = time.perf_counter()
+            rec = data.read(LONG_ID)
+            times["read_first"].append(time.perf_counter() - start)
+            start = time.perf_counter()
+            data.read(LONG_ID)
+            times["read_cached"].append(time.perf_counter() - start)
+            start = time.perf_counter()
+            AnnotationSession().open(data, LONG_ID, "bench")
+            times["session_open"].append(time.perf_counter() - start)
+            start = time.perf_counter()
+            payload = timeline_payload(rec, (), width_px=width_px)
+            times["payload"].append(time.perf_counter() - start)
+            start = time.perf_counter()
+            props = encode_props(payload)
+            times["encode"].append(time.perf_counter() - start)
+            size = sum(len(v) for v in props.values() if v)
+            start = time.perf_counter()
+            scene.load(rec)
+            times["scene_load"].append(time.perf_counter() - start)
+            scene.wait_loaded()
+            times["scene_poses"].append(time.perf_counter() - start)
+    finally:
+        scene.close()
+    out = {k: statistics.median(v) for k, v in times.items()}
+    out["payload_kb"] = size / 1e3
+    return out
+
+
+# ------------------------------------------------------------------------------------------
+# main
+# ------------------------------------------------------------------------------------------
+
+
+def fmt_s(v: float | None) -> str:
+    return "-" if v is None else f"{v:.2f}"
+
+
+def median_or_none(values):
+    values = [v for v in values if v is not None]
+    return statistics.median(values) if values else None
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=108_000, help="long recording's frames (10 Hz)")
+    parser.add_argument("--rounds", type=int, default=3, help="timed opens of the long recording")
+    parser.add_argument("--seconds", type=float, default=5.0, help="duration of each scrubbing run")
+    parser.add_argument("--repeat", type=int, default=3, help="runs of each scrubbing driver (median)")
+    parser.add_argument("--no-run-history", action="store_true",
+                        help="set GRADIO_RUN_HISTORY=false before the app is built")
+    parser.add_argument("--keep", default=None, help="build the data root in this folder and keep it")
+    args = parser.parse_args()
+    if args.no_run_history:
+        os.environ["GRADIO_RUN_HISTORY"] = "false"
+
+    import gradio
+    from playwright.sync_api import sync_playwright
+
+    from app import annotate, blocks, scene as scene_module
+    from app.main import create_app
+
+    tmp = None
+    if args.keep:
+        root = Path(args.keep)
+    else:
+        tmp = tempfile.TemporaryDirectory(prefix="neme-bench-app-")
+        root = Path(tmp.name)
+    written = build_root(root, args.frames)
+    print("data root (writing it is not part of a target):")
+    for rid, w in written.items():
+        print(f"  {rid + '.mcap':<14}{w['frames']:>8,} frames at 10 Hz, {w['segments']:>3} ground-truth "
+              f"segments, written in {w['write_s']:.2f} s ({w['mb']:.1f} MB)")
+
+    api = create_app(root)
+    scenes, data = api.state.scenes, api.state.data
+    history = run_history(api)
+    tracer = Tracer()
+    tracer.wrap(annotate.AnnotationSession, "open", "open")
+    tracer.wrap(scene_module.RobotScene, "load", "load")
+    tracer.wrap(blocks, "timeline_payload", "payload")
+    server, thread, port = serve(api)
+    try:
+        with sync_playwright() as p, tempfile.TemporaryDirectory(prefix="neme-chromium-") as profile:
+            context = p.chromium.launch_persistent_context(
+                profile, executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True,
+                viewport={"width": 1500, "height": 1000})
+            page = context.new_page()
+            errors: list[str] = []
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            agent = re.search(r"Chrome/(\d+)", page.evaluate("navigator.userAgent"))
+            print(f"Chromium {agent.group(1) if agent else '?'} (SwiftShader WebGL), "
+                  f"{os.cpu_count()} CPUs; Gradio {gradio.__version__}, run history "
+                  f"{'?' if history is None else 'on' if history else 'off'}")
+
+            # --- the page opens on the short recording
+            start = time.perf_counter()
+            page.goto(f"http://127.0.0.1:{port}/")
+            wait_timeline(page, SHORT_FRAMES)
+            drawn = time.perf_counter() - start
+            page.wait_for_function(SCENE_READY_JS, timeout=60_000)
+            page.evaluate(POSE_PROBE_JS)
+            wait_until(lambda: page.evaluate("window.__pose.window(0, 1e300).all_renders") > 0, 20)
+            rendering = time.perf_counter() - start
+            scene = scenes.find(scenes.sessions[0])
+            time.sleep(1.5)
+            width = int(page.evaluate("window.__nemeTimeline.state.timeline.api.stats().width"))
+            offset = clock_offset_ms(page)
+            print(f"page open on {SHORT_ID}: timeline drawn after {drawn:.2f} s, 3D view rendering "
+                  f"after {rendering:.2f} s")
+            print(f"  frame info: {frame_info(page)!r} (the scene has {scene.n_frames:,} frames)")
+
+            # --- open and draw the long recording
+            rounds, back = [], []
+            for k in range(args.rounds):
+                rounds.append(open_round(page, scene, tracer, offset, args.frames, timeout_s=10.0))
+                if k < args.rounds - 1:
+                    back.append(back_to_short(page, scene))
+            tracer.restore()
+            cols = ("handler", "load", "payload", "props", "timeline", "pose", "slider", "info")
+            heads = ("handler", "3D load", "payload", "props", "timeline", "3D pose", "slider",
+                     "info")
+            print(f"\nopen and draw {LONG_ID} ({args.frames:,} frames): seconds from the click on "
+                  f"the option")
+            print(f"  {'round':<15}" + "".join(f"{h:>9}" for h in heads) + f"{'plotly':>9}")
+            for k, r in enumerate(rounds):
+                name = f"{k + 1} " + ("(file read)" if k == 0 else "(cached)")
+                print(f"  {name:<15}" + "".join(f"{fmt_s(r[c]):>9}" for c in cols)
+                      + f"{r['plot_ms'] or 0:>6.0f} ms")
+            med = {c: median_or_none([r[c] for r in rounds]) for c in cols}
+            print(f"  {'median':<15}" + "".join(f"{fmt_s(med[c]):>9}" for c in cols))
+            live = median_or_none([r["payload_ms"] for r in rounds])
+            print("  (info: the frame line under the 3D view; plotly: Plotly.react of the timeline "
+                  "in the page;\n   -: not seen within 10 s)")
+            if live is not None:
+                print(f"  timeline_payload took {live:.0f} ms in the server during the opens (median)")
+            if back:
+                info, n = back[-1]
+                print(f"  frame info after switching back to {SHORT_ID} from frame 0 of {LONG_ID}: "
+                      f"{info!r}\n  (the scene has {n:,} frames)")
+
+            # the page stays on the long recording for the scrubbing
+            wait_timeline(page, args.frames)
+            wait_until(lambda: scene.recording_id == LONG_ID, 10)
+            scene.wait_loaded(60)
+            time.sleep(1.0)
+
+            # --- scrubbing
+            rng = np.random.default_rng(1)
+            random_frames = rng.integers(0, args.frames, 20_000)
+            poses = scene.visual.anchor_poses(data.read(LONG_ID).joints[random_frames[:2000]])
+            secs = args.seconds
+            drags: list[dict] = []
+            drivers = [
+                ("idle", lambda: (time.sleep(min(2.0, secs)), None)[1]),
+                ("direct viser", direct_loop(scene, poses, secs)),
+                ("direct viser 20/s", direct_loop(scene, poses, secs, 20.0)),
+                ("scene.set_frame", set_frame_loop(scene, random_frames, secs)),
+                ("scene.set_frame 20/s", set_frame_loop(scene, random_frames, secs, 20.0)),
+                ("timeline drag", timeline_drag(page, scene, args.frames, secs, drags)),
+            ]
+            runs: dict[str, list[dict]] = {name: [] for name, _ in drivers}
+            hidden: list[dict] = []  # the drag with the 3D view hidden (visibility: hidden)
+            show_3d = "(v) => { document.querySelector('#neme-scene iframe').style.visibility = v; }"
+
+            def unhook() -> None:  # the drags' frame callbacks, once their last events are in
+                for d in drags + hidden:
+                    if d.get("callback") is not None:
+                        scene.remove_frame_callback(d["callback"])
+                        d["callback"] = None
+
+            for _ in range(args.repeat):
+                for name, drive in drivers:
+                    runs[name].append(measure(page, drive))
+                    unhook()
+                page.evaluate(show_3d, "hidden")
+                time.sleep(1.0)
+                timeline_drag(page, scene, args.frames, secs, hidden)()
+                time.sleep(1.5)
+                unhook()
+                page.evaluate(show_3d, "")
+                time.sleep(1.0)
+            check = measure(page, direct_loop(scene, poses, min(3.0, secs)), pixels=True)
+            size = page.evaluate("(() => { const f = document.querySelector('#neme-scene iframe');"
+                                 " return [f.clientWidth, f.clientHeight]; })()")
+            if errors:
+                print(f"page errors: {errors[:3]}")
+            context.close()
+    finally:
+        tracer.restore()
+        server.should_exit = True
+        thread.join(20)
+        scenes.close_all()
+
+    def med_of(name, key):
+        return median_or_none([r[key] for r in runs[name]])
+
+    base, base20 = med_of("direct viser", "poses_per_s"), med_of("direct viser 20/s", "poses_per_s")
+    print(f"\nscrubbing {LONG_ID}: median of {args.repeat} runs of {secs:g} s per driver "
+          f"(3D view {size[0]} x {size[1]} px)")
+    print(f"  {'driver':<22}{'sent/s':>8}{'renders/s':>10}{'poses/s':>9}{'/direct':>9}"
+          f"{'/direct 20/s':>13}{'last pose':>11}")
+    for name, _ in drivers:
+        sent, poses_s = med_of(name, "sent_per_s"), med_of(name, "poses_per_s")
+        if name == "timeline drag":
+            sent = median_or_none([d["events_per_s"] for d in drags])
+        lag = med_of(name, "lag_s")
+        print(f"  {name:<22}{'-' if sent is None else f'{sent:,.1f}':>8}"
+              f"{med_of(name, 'renders_per_s'):>10.1f}{poses_s:>9.1f}"
+              f"{f'{poses_s / base:.2f}x' if base else '-':>9}"
+              f"{f'{poses_s / base20:.2f}x' if base20 else '-':>13}"
+              f"{'-' if lag is None else f'+{lag * 1000:.0f} ms':>11}")
+    for label, ds in (("timeline drag", drags), ("same, 3D view hidden", hidden)):
+        shown = median_or_none([len(d["shown"]) / d["elapsed_s"] for d in ds])
+        print(f"  {label}: {median_or_none([d['moves_per_s'] for d in ds]):.1f} mouse moves/s "
+              f"taken, {median_or_none([d['events_per_s'] for d in ds]):.1f} cursor events/s "
+              f"sent, {shown:.1f} frames/s shown by the scene")
+    print(f"  pixel check (direct viser, canvas read after each render): {check['images']} "
+          f"distinct images\n  for {check['all_poses']} distinct poses")
+    print("  (sent/s: updates the driver made, for the drag the cursor events the page sent;\n"
+          "   renders/s, poses/s: in the 3D view while it ran; last pose: drawn after the stop)")
+
+    parts = server_parts(root, scenes.robot, width, args.rounds)
+    print(f"\nserver side, in-process (median of {args.rounds}; timeline {width} px wide)")
+    rows = [("DataRoot.read, first (MCAP read, resample)", parts["read_first"]),
+            ("DataRoot.read, cached", parts["read_cached"]),
+            ("AnnotationSession.open (cached read)", parts["session_open"]),
+            ("timeline_payload", parts["payload"]),
+            (f"props to JSON ({parts['payload_kb']:.0f} kB)", parts["encode"]),
+            ("RobotScene.load (returns)", parts["scene_load"]),
+            ("RobotScene.load + poses of every frame", parts["scene_poses"])]
+    for name, v in rows:
+        print(f"  {name:<44}{v * 1000:9.1f} ms")
+    handler = parts["session_open"] + parts["payload"] + parts["encode"] + parts["scene_load"]
+    if med["timeline"] is not None:
+        print(f"  handler work on a cached open: {handler * 1000:.0f} ms of the "
+              f"{med['timeline'] * 1000:.0f} ms until the timeline is drawn")
+    print("target: open and draw < 2 s; scrubbing >= 20 poses/s")
+    if tmp is not None:
+        tmp.cleanup()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,326 @@
+"""A labelled recording exported as a new MCAP file, and its labels in every standard format.
+
+Example:
+    >>> import numpy as np, os, tempfile
+    >>> from neme.recording import Recording, Segment
+    >>> from neme.io.mcap import write_recording
+    >>> from neme.io.export import export_recording, read_exported_labels
+    >>> folder = tempfile.mkdtemp()
+    >>> t = 1.7e9 + np.arange(50) / 10.0
+    >>> rec = Recording.from_arrays(t, joints=np.zeros((50, 21)), walking=np.zeros((50, 3)),
+    ...                            currents=np.zeros((50, 8)), id="s01")
+    >>> src = write_recording(os.path.join(folder, "s01.mcap"), rec)
+    >>> out = export_recording(src, os.path.join(folder, "s01_labelled.mcap"),
+    ...                        segments=[Segment(t[10], t[30], "wave", author="ana")])
+    >>> [s.behaviour for s in read_exported_labels(out).segments]
+    ['wave']
+
+:func:`export_recording` copies every schema, channel, message, attachment and metadata
+record of the source as they are (raw bytes, log and publish times, sequence numbers: nothing
+is decoded), and adds the labels twice:
+
+- the topic ``/behaviour/labels`` (``std_msgs/msg/String``): one message at each segment
+  boundary, ``data`` = the behaviour name from that time on, ``""`` where no segment follows,
+  like ``/behaviour/ground_truth`` (Foxglove's State Transitions panel draws it as is);
+- the metadata record ``neme.labels``: the segments as JSON with their provenance, and the
+  sidecar version, author, time and message they come from.
+
+The source is only read: the export goes to a new file (temp file beside it, fsync, rename)
+and is refused over the source itself. :func:`export_labels` writes the sidecar's current
+labels as CSV, JSON, Label Studio and ELAN files (:mod:`neme.io.interchange`).
+"""
+
+from __future__ import annotations
+
+import heapq
+import json
+import os
+import struct
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Iterator, Sequence
+
+from mcap.exceptions import McapError
+from mcap.reader import NonSeekingReader, make_reader
+from mcap.writer import CompressionType, Writer
+
+from neme.io import McapFormatError, NemeIOError, RecordingExistsError
+from neme.io import cdr
+from neme.io.atomic import TargetExistsError, atomic_file
+from neme.io.labels import FORMAT, FORMAT_VERSION, LabelState, LabelStore, check_overlaps
+from neme.io.mcap import METADATA_NAME, STRING, TOPIC_GROUND_TRUTH, _to_ns
+from neme.recording import Segment
+
+__all__ = ["TOPIC_LABELS", "METADATA_LABELS", "ExportError", "boundary_events",
+           "export_recording", "export_labels", "read_exported_labels"]
+
+TOPIC_LABELS = "/behaviour/labels"
+METADATA_LABELS = "neme.labels"
+_COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
+                "none": CompressionType.NONE}
+
+
+class ExportError(NemeIOError, ValueError):
+    """An export that cannot be made as asked (over its source, labels before the epoch...)."""
+
+
+def boundary_events(segments: Iterable[Segment]) -> list[tuple[float, str]]:
+    """The (time, behaviour) changes of a segmentation: a name at each start, ``""`` at each gap.
+
+    Example:
+        >>> boundary_events([Segment(0.0, 1.0, "wave"), Segment(1.0, 2.0, "shake"),
+        ...                  Segment(3.0, 4.0, "still")])
+        [(0.0, 'wave'), (1.0, 'shake'), (2.0, ''), (3.0, 'still'), (4.0, '')]
+
+    The same events ``write_recording`` publishes on ``/behaviour/ground_truth``.
+
+    Raises:
+        OverlapError: two segments overlap.
+    """
+    events: list[tuple[float, str]] = []
+    prev_end = None
+    for s in check_overlaps(segments):
+        if prev_end is not None and s.start_s - prev_end > 1e-9:
+            events.append((prev_end, ""))
+        events.append((s.start_s, s.behaviour))
+        prev_end = s.end_s
+    if prev_end is not None:
+        events.append((prev_end, ""))
+    return events
+
+
+@dataclass(frozen=True)
+class _Msg:
+    """One message to write: the source's channel id (or -1 for the labels topic) and its fields."""
+
+    log_time: int
+    channel: int
+    sequence: int
+    publish_time: int
+    data: bytes
+
+
+def _labels_state(recording_path: Path, segments: LabelState | Sequence[Segment] | None
+                  ) -> tuple[LabelState, str]:
+    if segments is None:
+        return LabelStore(recording_path).load(), "sidecar"
+    if isinstance(segments, LabelState):
+        return segments, "given"
+    return LabelState(segments=tuple(check_overlaps(segments))), "given"
+
+
+def _labels_metadata(state: LabelState, origin: str, recording_path: Path,
+                     recording_id: str) -> dict[str, str]:
+    # a version only where the labels come from a saved state (segments passed in have none)
+    version = str(state.version) if origin == "sidecar" or state.version else ""
+    return {"format": FORMAT, "format_version": str(FORMAT_VERSION),
+            "recording_id": recording_id, "recording_file": recording_path.name,
+            "labels_from": origin, "version": version, "saved_at": state.saved_at,
+            "author": state.author,
+            "message": state.message, "topic": TOPIC_LABELS,
+            "segments": json.dumps([s.to_dict() for s in state.segments], ensure_ascii=False)}
+
+
+def export_recording(recording_path: str | os.PathLike, out_path: str | os.PathLike, *,
+                     segments: LabelState | Sequence[Segment] | None = None,
+                     include_ground_truth: bool = True, overwrite: bool = False,
+                     compression: str = "zstd", chunk_size: int = 4 * 1024 * 1024) -> Path:
+    """Write a new MCAP file: the source recording's records as they are, plus its labels.
+
+    Example:
+        >>> # export_recording("s01.mcap", "export/s01_labelled.mcap")   # the sidecar's labels
+
+    Args:
+        recording_path: the source ``.mcap`` (only read).
+        out_path: the new file.
+        segments: the labels to add (default: the current state of the recording's sidecar);
+            a :class:`LabelState` keeps its version and author in the metadata.
+        include_ground_truth: keep the source's ``/behaviour/ground_truth`` topic.
+        overwrite: replace an existing ``out_path`` (never the source).
+        compression: ``"zstd"``, ``"lz4"`` or ``"none"`` for the new file's chunks.
+        chunk_size: uncompressed chunk size in bytes.
+
+    A source that already has a ``/behaviour/labels`` topic or a ``neme.labels`` metadata
+    record (an earlier export) has them replaced by the new labels.
+
+    Raises:
+        ExportError: ``out_path`` is the source, or a label time is before the epoch.
+        RecordingExistsError: ``out_path`` exists and ``overwrite`` is False.
+        McapFormatError: the source is not a readable MCAP file.
+        LabelMismatchError: the sidecar belongs to another file.
+    """
+    src, out = Path(recording_path), Path(out_path)
+    if not src.is_file():
+        raise FileNotFoundError(f"no recording file {src}")
+    if compression not in _COMPRESSION:
+        raise ValueError(f"compression must be one of {', '.join(_COMPRESSION)}, "
+                         f"not {compression!r}")
+    if out.exists() and os.path.samefile(src, out) or out.resolve() == src.resolve():
+        raise ExportError(f"refusing to export {src} over itself: source recordings are never "
+                          "rewritten; choose another out_path")
+    if out.exists() and not overwrite:
+        raise RecordingExistsError(f"{out} already exists; pass overwrite=True to replace it")
+    state, origin = _labels_state(src, segments)
+    events = boundary_events(state.segments)
+    label_ns = [int(v) for v in _to_ns([t for t, _ in events])] if events else []
+    if any(v < 0 for v in label_ns):
+        raise ExportError(f"{src}: labels start before the epoch (t < 0 s); MCAP log times are "
+                          "unsigned: are the segments on the recording's clock?")
+    drop = {TOPIC_LABELS} | (set() if include_ground_truth else {TOPIC_GROUND_TRUTH})
+
+    with open(src, "rb") as fin:
+        seeking = _reader(src, fin)
+        try:
+            summary = seeking.get_summary()
+        except (McapError, ValueError, struct.error, EOFError):
+            summary = None
+
+        def reader():  # without a summary section, every pass reads the file from the start
+            if summary is not None:
+                return seeking
+            fin.seek(0)
+            return NonSeekingReader(fin)
+
+        try:
+            profile = reader().get_header().profile
+        except (McapError, ValueError, struct.error, EOFError):
+            profile = ""
+        metadata = _records(src, reader().iter_metadata)
+        rec_id = next((m.metadata.get("id") for m in metadata if m.name == METADATA_NAME
+                       and m.metadata.get("id")), None) or src.stem
+        try:
+            with atomic_file(out, "wb", overwrite=overwrite) as fout:
+                w = Writer(fout, chunk_size=chunk_size, compression=_COMPRESSION[compression])
+                w.start(profile=profile, library="neme")
+                schema_ids: dict[tuple[str, str, bytes], int] = {}
+                chan_ids: dict[int, int | None] = {}
+
+                def schema_id(name: str, encoding: str, data: bytes) -> int:
+                    key = (name, encoding, bytes(data))
+                    if key not in schema_ids:
+                        schema_ids[key] = w.register_schema(*key)
+                    return schema_ids[key]
+
+                def channel_id(c, s) -> int | None:
+                    if c.id not in chan_ids:
+                        if c.topic in drop:
+                            chan_ids[c.id] = None
+                        else:
+                            sid = 0 if s is None else schema_id(s.name, s.encoding, s.data)
+                            chan_ids[c.id] = w.register_channel(c.topic, c.message_encoding, sid,
+                                                                dict(c.metadata))
+                    return chan_ids[c.id]
+
+                if summary is not None:  # every channel, with or without messages, in id order
+                    for cid in sorted(summary.channels):
+                        c = summary.channels[cid]
+                        channel_id(c, summary.schemas.get(c.schema_id))
+                label_chan = w.register_channel(
+                    TOPIC_LABELS, "cdr", schema_id(STRING, "ros2msg", cdr.MSGDEFS[STRING].encode()),
+                    {"meaning": "behaviour name from this time on; '' = no segment",
+                     "neme.labels_from": origin, "neme.labels_version": str(state.version),
+                     "neme.labels_author": state.author})
+                copied = _source_messages(src, reader(), channel_id)
+                labels = (_Msg(t, -1, i, t, cdr.encode_string(b))
+                          for i, (t, (_, b)) in enumerate(zip(label_ns, events)))
+                for m in heapq.merge(copied, labels, key=lambda m: m.log_time):
+                    w.add_message(label_chan if m.channel < 0 else m.channel, m.log_time, m.data,
+                                  m.publish_time, m.sequence)
+                for a in _records(src, reader().iter_attachments):
+                    w.add_attachment(a.create_time, a.log_time, a.name, a.media_type, a.data)
+                for md in metadata:
+                    if md.name != METADATA_LABELS:
+                        w.add_metadata(md.name, dict(md.metadata))
+                w.add_metadata(METADATA_LABELS, _labels_metadata(state, origin, src, rec_id))
+                w.finish()
+        except TargetExistsError as e:
+            raise RecordingExistsError(f"{e} (pass overwrite=True to replace it)") from None
+    return out
+
+
+def _reader(path: Path, f):
+    if path.stat().st_size == 0:
+        raise McapFormatError(f"{path} is empty (0 bytes): not an MCAP file")
+    try:
+        return make_reader(f)
+    except (McapError, ValueError, struct.error, EOFError) as e:
+        raise McapFormatError(f"{path} is not a readable MCAP file ({e})") from e
+
+
+def _source_messages(path: Path, reader, channel_id) -> Iterator[_Msg]:
+    """The source's messages in file order, with the new channel ids (dropped topics skipped)."""
+    try:
+        for schema, channel, msg in reader.iter_messages(log_time_order=False):
+            cid = channel_id(channel, schema)
+            if cid is not None:
+                yield _Msg(msg.log_time, cid, msg.sequence, msg.publish_time, bytes(msg.data))
+    except (McapError, ValueError, struct.error, EOFError) as e:
+        raise McapFormatError(f"{path}: unreadable message records ({e})") from e
+
+
+def _records(path: Path, it) -> list:
+    try:
+        return list(it())
+    except (McapError, ValueError, struct.error, EOFError) as e:
+        raise McapFormatError(f"{path}: unreadable metadata or attachment records ({e})") from e
+
+
+def read_exported_labels(path: str | os.PathLike) -> LabelState:
+    """The labels an exported MCAP carries in its ``neme.labels`` metadata record.
+
+    Example:
+        >>> # read_exported_labels("export/s01_labelled.mcap").segments
+
+    Raises:
+        McapFormatError: not an MCAP file, or no (valid) ``neme.labels`` record.
+    """
+    path = Path(path)
+    with open(path, "rb") as f:
+        records = _records(path, _reader(path, f).iter_metadata)
+    md = next((m.metadata for m in records if m.name == METADATA_LABELS), None)
+    if md is None:
+        raise McapFormatError(f"{path} has no {METADATA_LABELS!r} metadata record (records: "
+                              f"{[m.name for m in records]}); was it made by export_recording?")
+    try:
+        segs = tuple(Segment.from_dict(d) for d in json.loads(md["segments"]))
+        version = int(md["version"]) if md.get("version") else 0
+    except (KeyError, TypeError, ValueError) as e:
+        raise McapFormatError(f"{path}: metadata {METADATA_LABELS!r} does not parse ({e})") from e
+    return LabelState(version, segs, md.get("saved_at", ""), md.get("author", ""),
+                      md.get("message", ""))
+
+
+def export_labels(recording_path: str | os.PathLike, out_dir: str | os.PathLike,
+                  formats: Sequence[str] = ("csv", "json", "labelstudio", "eaf"), *,
+                  overwrite: bool = False) -> dict[str, Path]:
+    """Write the sidecar's current labels of a recording in each format; returns format -> file.
+
+    Example:
+        >>> # export_labels("s01.mcap", "export")
+        >>> # {'csv': export/s01.labels.csv, 'json': export/s01.labels.json,
+        >>> #  'labelstudio': export/s01.labelstudio.json, 'eaf': export/s01.eaf}
+
+    Label Studio and ELAN times are relative to the recording's first frame (read from the
+    recording); see :mod:`neme.io.interchange`.
+
+    Raises:
+        LabelFormatError: an unknown format.
+        TargetExistsError: a file exists and ``overwrite`` is False (none is written then).
+    """
+    from neme.io.interchange import default_file_name, detect_format, write_labels
+    from neme.io.mcap import read_recording
+
+    src, out_dir = Path(recording_path), Path(out_dir)
+    fmts = [detect_format(src, f) for f in formats]
+    paths = {f: out_dir / default_file_name(src, f) for f in fmts}
+    if not overwrite:
+        exist = [str(p) for p in paths.values() if p.exists()]
+        if exist:
+            raise TargetExistsError(f"{', '.join(exist)} exist(s); pass overwrite=True to "
+                                    "replace them (nothing was written)")
+    state = LabelStore(src).load()
+    rec = read_recording(src, resample=False, fill_missing=True) \
+        if {"labelstudio", "eaf"} & set(fmts) else None
+    for f, p in paths.items():
+        write_labels(p, state, fmt=f, recording=rec, overwrite=overwrite)
+    return paths
