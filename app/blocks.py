@@ -50,7 +50,7 @@ class _Tab:
         self.lanes: list[str] | None = None
         self.selected: int | None = None
         self.last_frame = -1
-        self.info_frame = -1
+        self.info_key: tuple | None = None
         self.compare: dict | None = None
         self.probabilities = None        # NeME Predictions of the open recording, once asked
 
@@ -425,9 +425,10 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
             if scene is None or scene.n_frames == 0:
                 return t, gr.skip(), gr.skip()
             frame = scene.frame
-            if frame == t.info_frame:
+            key = (scene.recording_id, scene.n_frames, frame)
+            if key == t.info_key:
                 return t, gr.skip(), gr.skip()
-            t.info_frame = frame
+            t.info_key = key
             info = (f"frame {frame} / {scene.n_frames - 1} · t = {scene.time_s:.1f} s"
                     + (" · playing" if scene.playing else ""))
             if frame == t.last_frame:           # the timeline already shows it (it moved the cursor)

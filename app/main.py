@@ -120,7 +120,8 @@ def create_app(data_root: str | os.PathLike, *, auth: Sequence[tuple[str, str]] 
 
     blocks = build_blocks(data, scenes, static_prefix=STATIC_PREFIX)
     gr.mount_gradio_app(api, blocks, path="/", auth=list(auth) if auth else None,
-                        footer_links=[], ssr_mode=False, css=CSS)
+                        footer_links=[], ssr_mode=False, css=CSS,
+                        run_history=False)   # the browser's event history slows every event
     api.state.scenes = scenes
     api.state.data = data
 

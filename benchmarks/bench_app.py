@@ -7,7 +7,50 @@ Usage::
 
 Example output::
 
-    (filled in from a real run)
+    data root (writing it is not part of a target):
+      five_min.mcap    3,000 frames at 10 Hz,  10 ground-truth segments, written in 0.05 s (0.9 MB)
+      long.mcap      108,000 frames at 10 Hz, 391 ground-truth segments, written in 1.49 s (32.2 MB)
+    Chromium 156 (SwiftShader WebGL), 2 CPUs; Gradio 6.33.0, run history on
+    page open on five_min: timeline drawn after 3.83 s, 3D view rendering after 5.57 s
+      frame info: 'frame 0 / 0 · t = 0.0 s' (the scene has 3,000 frames)
+
+    open and draw long (108,000 frames): seconds from the click on the option
+      round            handler  3D load  payload    props timeline  3D pose   slider     info   plotly
+      1 (file read)       0.06     0.75     0.86     1.26     1.26     0.76     0.87     1.38   131 ms
+      2 (cached)          0.13     0.18     0.30     0.99     0.99     0.38     0.45     0.99   119 ms
+      3 (cached)          0.39     0.52     0.60     1.63     1.63     0.65     0.74     1.63    96 ms
+      median              0.13     0.52     0.60     1.26     1.26     0.65     0.74     1.38
+      (info: the frame line under the 3D view; plotly: Plotly.react of the timeline in the page;
+       -: not seen within 10 s)
+      timeline_payload took 108 ms in the server during the opens (median)
+      frame info after switching back to five_min from frame 0 of long: 'frame 0 / 107999 · t = 0.0 s'
+      (the scene has 3,000 frames)
+
+    scrubbing long: median of 3 runs of 5 s per driver (3D view 456 x 520 px)
+      driver                  sent/s renders/s  poses/s  /direct /direct 20/s  last pose
+      idle                         -       1.0      0.0    0.00x        0.00x          -
+      direct viser             716.7      16.5     11.2    1.00x        0.60x     +55 ms
+      direct viser 20/s         20.0      25.6     18.7    1.66x        1.00x      +3 ms
+      scene.set_frame          769.3      15.9     13.3    1.18x        0.71x     +61 ms
+      scene.set_frame 20/s      20.0      22.1     18.3    1.63x        0.98x      +0 ms
+      timeline drag              1.7       3.5      1.2    0.11x        0.07x      +0 ms
+      timeline drag: 1.4 mouse moves/s taken, 1.7 cursor events/s sent, 1.4 frames/s shown
+      same, 3D view hidden: 1.5 mouse moves/s taken, 1.8 cursor events/s sent, 1.5 frames/s shown
+      pixel check (direct viser, canvas read after each render): 37 distinct images
+      for 37 distinct poses
+      (sent/s: updates the driver made, for the drag the cursor events the page sent;
+       renders/s, poses/s: in the 3D view while it ran; last pose: drawn after the stop)
+
+    server side, in-process (median of 3; timeline 618 px wide)
+      DataRoot.read, first (MCAP read, resample)      467.8 ms
+      DataRoot.read, cached                             0.4 ms
+      AnnotationSession.open (cached read)              0.2 ms
+      timeline_payload                                 47.4 ms
+      props to JSON (340 kB)                           10.8 ms
+      RobotScene.load (returns)                        31.6 ms
+      RobotScene.load + poses of every frame          562.1 ms
+      handler work on a cached open: 90 ms of the 1256 ms until the timeline is drawn
+    target: open and draw < 2 s; scrubbing >= 20 poses/s
 
 What it does:
 
@@ -18,10 +61,10 @@ What it does:
    Joints move smoothly within the limits (three slow sines per joint), with a few hundred
    ground-truth segments. The time to write them is printed; it is not part of a target.
 2. **Server.** ``app.main.create_app(root)`` served by uvicorn in a thread on a free
-   loopback port; Chromium (Playwright, software WebGL) opens the page. ``--no-run-history``
-   sets ``GRADIO_RUN_HISTORY=false`` first (Gradio then keeps no history of the page's
-   events in the browser's localStorage; the app does not choose, so Gradio's default, on,
-   applies otherwise). The setting in effect is printed.
+   loopback port; Chromium (Playwright, software WebGL) opens the page. Gradio's *run
+   history* (every event's inputs and outputs kept in the browser's localStorage) is on by
+   default; ``--no-run-history`` sets ``GRADIO_RUN_HISTORY=false`` before the app is built,
+   which turns it off unless the app chooses itself. The setting in effect is printed.
 3. **Open and draw.** The page shows the 5-minute recording with its time cursor at 60 s;
    the 3-hour one is chosen in the *Recording* dropdown (click, then click the option).
    Times are seconds from the ``pointerdown`` on the option (taken in the page) until:
@@ -69,9 +112,10 @@ What it does:
    poses per second to the direct loop's (full speed, and at 20/s), and how long after the
    driver stopped the last pose was drawn.
 
-Software WebGL (SwiftShader) on a CPU shared with the server makes the browser the
-bottleneck of every driver; the ratios to the direct loop, measured in the same run on the
-same page, are the figures that carry over. No timing is asserted.
+The browser draws with software WebGL (SwiftShader) on the CPUs the server uses, so the
+absolute rates are this machine's and vary from run to run by tens of percent; the ratios
+to the direct loop, measured in the same run on the same page, carry over better. No
+timing is asserted.
 """
 
 from __future__ import annotations
@@ -153,7 +197,7 @@ def build_root(root: Path, frames: int) -> dict:
         rec = synthetic_recording(n, seed, rid, limits)
         made = time.perf_counter() - start
         start = time.perf_counter()
-        path = write_recording(root / "recordings" / f"{rid}.mcap", rec)
+        path = write_recording(root / "recordings" / f"{rid}.mcap", rec, overwrite=True)
         out[rid] = {"frames": n, "segments": len(rec.segments), "make_s": made,
                     "write_s": time.perf_counter() - start, "mb": path.stat().st_size / 1e6}
     return out
@@ -749,7 +793,7 @@ def main() -> None:
         shown = median_or_none([len(d["shown"]) / d["elapsed_s"] for d in ds])
         print(f"  {label}: {median_or_none([d['moves_per_s'] for d in ds]):.1f} mouse moves/s "
               f"taken, {median_or_none([d['events_per_s'] for d in ds]):.1f} cursor events/s "
-              f"sent, {shown:.1f} frames/s shown by the scene")
+              f"sent, {shown:.1f} frames/s shown")
     print(f"  pixel check (direct viser, canvas read after each render): {check['images']} "
           f"distinct images\n  for {check['all_poses']} distinct poses")
     print("  (sent/s: updates the driver made, for the drag the cursor events the page sent;\n"
