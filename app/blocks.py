@@ -219,8 +219,9 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
         # --- page load: this tab's scene and the first recording --------------------------
         def on_load(rec_id, name, gt, s, t, request: gr.Request):
             scene = scene_for(request)
-            iframe = (f'<iframe src="/scene/{request.session_hash}/" title="3D view" '
-                      'allow="fullscreen"></iframe>')
+            iframe = (f'<div data-neme-cursor-endpoint="/scene-cursor/{request.session_hash}">'
+                      f'<iframe src="/scene/{request.session_hash}/" title="3D view" '
+                      'allow="fullscreen"></iframe></div>')
             if request.username:
                 name = request.username
             if rec_id:

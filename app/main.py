@@ -14,6 +14,8 @@ The FastAPI application serves, on the same port:
 - ``/``: the Gradio page (:mod:`app.blocks`), with Gradio's own login when ``auth`` is set;
 - ``/scene/<session>/...``: each browser tab's viser scene (:mod:`app.scene`), reverse-proxied
   from its loopback port (HTTP and websocket, :mod:`app.proxy`);
+- ``/scene-cursor/<session>?t=...`` (POST): the timeline's cursor while it is dragged, posed
+  directly on the tab's scene (no Gradio event per mouse move);
 - ``/neme-static/...``: the timeline's scripts and plotly.js, served from the package (nothing
   is fetched from the internet).
 
@@ -117,6 +119,17 @@ def create_app(data_root: str | os.PathLike, *, auth: Sequence[tuple[str, str]] 
         if name not in files:
             raise HTTPException(status_code=404, detail=f"no static file {name!r}")
         return FileResponse(files[name])
+
+    @api.post("/scene-cursor/{session_id}", dependencies=deps, include_in_schema=False)
+    def scene_cursor(session_id: str, t: float):
+        """Pose a tab's scene at ``t`` seconds from its first frame (the timeline's drag)."""
+        from fastapi import Response
+
+        scene = scenes.find(session_id)
+        if scene is None or scene.n_frames == 0:
+            raise HTTPException(status_code=404, detail="no such scene")
+        scene.set_time(t)
+        return Response(status_code=204)
 
     blocks = build_blocks(data, scenes, static_prefix=STATIC_PREFIX)
     gr.mount_gradio_app(api, blocks, path="/", auth=list(auth) if auth else None,

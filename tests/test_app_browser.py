@@ -248,6 +248,7 @@ def test_every_route_is_behind_the_login_when_auth_is_set(eval_root):
         base = f"http://127.0.0.1:{port}"
         with httpx.Client(base_url=base) as c:
             assert c.get("/scene/abc/").status_code == 401
+            assert c.post("/scene-cursor/abc", params={"t": 1.0}).status_code == 401
             assert c.get("/neme-static/timeline.js").status_code == 401
             assert c.get("/config").status_code == 401
             r = c.post("/login", data={"username": "ana", "password": "wrong"})
@@ -256,6 +257,7 @@ def test_every_route_is_behind_the_login_when_auth_is_set(eval_root):
             assert r.status_code == 200, r.text
             assert c.get("/neme-static/timeline.js").status_code == 200
             assert c.get("/scene/abc/").status_code == 404          # logged in; no such scene
+            assert c.post("/scene-cursor/abc", params={"t": 1.0}).status_code == 404
             assert json.loads(c.get("/config").text)
     finally:
         srv.should_exit = True

@@ -164,12 +164,24 @@
       if (!S.flushing) flush();
       return ev.seq;
     }
+    // A page may offer a direct cursor endpoint (an element with data-neme-cursor-endpoint):
+    // while dragging, the cursor is POSTed there (a few bytes, no Gradio event), and only the
+    // final position goes through Gradio as a cursor event.
+    function fastCursor(t) {
+      var host = document.querySelector("[data-neme-cursor-endpoint]");
+      if (!host || !window.fetch) return false;
+      fetch(host.getAttribute("data-neme-cursor-endpoint") + "?t=" + t,
+            { method: "POST", credentials: "same-origin", keepalive: true }).catch(function () {});
+      return true;
+    }
     function sendCursor(final) {
       if (S.cursor === null) return;
       var now = Date.now();
       clearTimeout(S.cursorTimer);
       if (now - S.cursorSent >= CURSOR_MS) {
         S.cursorSent = now;
+        var dragging = S.drag && S.drag.kind === "cursor";
+        if (dragging && !final && fastCursor(round(S.cursor))) return;
         emit({ type: "cursor", t_s: round(S.cursor) });
       } else {
         S.cursorTimer = setTimeout(function () { sendCursor(true); }, CURSOR_MS - (now - S.cursorSent));
