@@ -11,46 +11,17 @@ import pytest
 from app.evaluate import EvaluationData, EvaluationDataError
 from neme.behaviours import NAMES
 from neme.figures import MF1_CLASSES
-from neme.io.rollouts import Rollout, load_policy, write_policy_manifest, write_rollout
-from neme.models import ModelConfig, build_model, save_checkpoint
+from neme.io.rollouts import load_policy
 from neme.predict import Predictor
-from neme.recording import ACTION_NAMES
 from neme.scoring import load_split_recordings, score_policy
-from neme.windows import Normalizer
 
-NOISE = {"epoch_01": 0.02, "epoch_02": 0.06, "epoch_03": 0.15}   # rad, on the joints
-
-
-def _write_policy(root: Path, name: str, recs, noise: dict[str, float]) -> None:
-    folder = root / "policies" / name
-    for k, (ck, sigma) in enumerate(noise.items()):
-        for rec in recs:
-            action = rec.action.copy()
-            action[:, :21] += np.random.default_rng(k).normal(scale=sigma, size=(len(rec), 21))
-            write_rollout(folder / "rollouts" / ck / f"{rec.meta.id}.npz",
-                          Rollout(rec.meta.id, rec.timestamps, action))
-    write_policy_manifest(folder, name, [{"name": ck, "epoch": i + 1, "val_loss": 0.1 * (i + 1)}
-                                         for i, ck in enumerate(noise)])
+from conftest import NOISE
 
 
 @pytest.fixture(scope="module")
-def root(tmp_path_factory) -> Path:
-    """A data root: a dataset (2 test recordings), a NeME checkpoint, a replay and a noisy policy."""
-    from neme.synth import SynthConfig, generate_dataset
-
-    root = tmp_path_factory.mktemp("eval_root")
-    generate_dataset(root, minutes=4, subjects=3, seed=5, progress=False, workers=1,
-                     config=SynthConfig(sessions_per_subject=2))
-    recs = load_split_recordings(root, "test")
-    actions = np.concatenate([r.action for r in recs])
-    config = ModelConfig("lstm", hidden=16, window=8)
-    save_checkpoint(root / "neme" / "lstm_L32", build_model(config, seed=0), config,
-                    {"features": list(ACTION_NAMES), "window": 8, "behaviours": list(NAMES),
-                     "normalisation": Normalizer(actions.mean(0), actions.std(0) + 1e-3).to_dict(),
-                     "boundary": "keep"})
-    _write_policy(root, "oracle", recs, {"replay": 0.0})
-    _write_policy(root, "noisy", recs, NOISE)
-    return root
+def root(eval_root) -> Path:
+    """The shared data root: 2 test recordings, a NeME checkpoint, ``oracle`` and ``noisy``."""
+    return eval_root
 
 
 @pytest.fixture(scope="module")

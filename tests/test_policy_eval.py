@@ -152,7 +152,7 @@ def test_cache_reuses_unchanged_checkpoints_and_rescores_a_changed_one(root, rec
     import shutil
 
     pdir = tmp_path / "policies" / "noisy"
-    shutil.copytree(root / "policies" / "noisy", pdir)
+    shutil.copytree(root / "policies" / "noisy", pdir, ignore=shutil.ignore_patterns("scores"))
     first = score_policy(load_policy(pdir), recs, predictor, progress=False)
     assert first.timing["scored"] == 3 and first.cache_path.is_file()
     again = score_policy(load_policy(pdir), recs, predictor, progress=False)
@@ -172,7 +172,7 @@ def test_a_checkpoint_without_a_recording_rollout_is_refused(root, recs, predict
     import shutil
 
     pdir = tmp_path / "policies" / "noisy"
-    shutil.copytree(root / "policies" / "noisy", pdir)
+    shutil.copytree(root / "policies" / "noisy", pdir, ignore=shutil.ignore_patterns("scores"))
     missing = recs[0].meta.id
     (pdir / "rollouts" / "epoch_02" / f"{missing}.npz").unlink()
     with pytest.raises(ScoringError, match=f"epoch_02.*{missing}"):

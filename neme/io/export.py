@@ -41,14 +41,15 @@ from pathlib import Path
 from typing import Iterable, Iterator, Sequence
 
 from mcap.exceptions import McapError
-from mcap.reader import NonSeekingReader, make_reader
+from mcap.reader import NonSeekingReader
 from mcap.writer import CompressionType, Writer
 
 from neme.io import McapFormatError, NemeIOError, RecordingExistsError
 from neme.io import cdr
 from neme.io.atomic import TargetExistsError, atomic_file
 from neme.io.labels import FORMAT, FORMAT_VERSION, LabelState, LabelStore, check_overlaps
-from neme.io.mcap import METADATA_NAME, STRING, TOPIC_GROUND_TRUTH, _to_ns
+from neme.io.mcap import (METADATA_NAME, STRING, TOPIC_GROUND_TRUTH, _open_reader, _to_ns,
+                          segment_boundaries)
 from neme.recording import Segment
 
 __all__ = ["TOPIC_LABELS", "METADATA_LABELS", "ExportError", "boundary_events",
@@ -77,16 +78,7 @@ def boundary_events(segments: Iterable[Segment]) -> list[tuple[float, str]]:
     Raises:
         OverlapError: two segments overlap.
     """
-    events: list[tuple[float, str]] = []
-    prev_end = None
-    for s in check_overlaps(segments):
-        if prev_end is not None and s.start_s - prev_end > 1e-9:
-            events.append((prev_end, ""))
-        events.append((s.start_s, s.behaviour))
-        prev_end = s.end_s
-    if prev_end is not None:
-        events.append((prev_end, ""))
-    return events
+    return segment_boundaries(check_overlaps(segments))
 
 
 @dataclass(frozen=True)
@@ -169,7 +161,7 @@ def export_recording(recording_path: str | os.PathLike, out_path: str | os.PathL
     drop = {TOPIC_LABELS} | (set() if include_ground_truth else {TOPIC_GROUND_TRUTH})
 
     with open(src, "rb") as fin:
-        seeking = _reader(src, fin)
+        seeking = _open_reader(src, fin)
         try:
             summary = seeking.get_summary()
         except (McapError, ValueError, struct.error, EOFError):
@@ -238,15 +230,6 @@ def export_recording(recording_path: str | os.PathLike, out_path: str | os.PathL
     return out
 
 
-def _reader(path: Path, f):
-    if path.stat().st_size == 0:
-        raise McapFormatError(f"{path} is empty (0 bytes): not an MCAP file")
-    try:
-        return make_reader(f)
-    except (McapError, ValueError, struct.error, EOFError) as e:
-        raise McapFormatError(f"{path} is not a readable MCAP file ({e})") from e
-
-
 def _source_messages(path: Path, reader, channel_id) -> Iterator[_Msg]:
     """The source's messages in file order, with the new channel ids (dropped topics skipped)."""
     try:
@@ -276,7 +259,7 @@ def read_exported_labels(path: str | os.PathLike) -> LabelState:
     """
     path = Path(path)
     with open(path, "rb") as f:
-        records = _records(path, _reader(path, f).iter_metadata)
+        records = _records(path, _open_reader(path, f).iter_metadata)
     md = next((m.metadata for m in records if m.name == METADATA_LABELS), None)
     if md is None:
         raise McapFormatError(f"{path} has no {METADATA_LABELS!r} metadata record (records: "

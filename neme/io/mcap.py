@@ -214,7 +214,6 @@ def _topics_for(rec: Recording) -> list[_TopicOut]:
                              ns, _split_rows(cdr.encode_batch(lay, None, data=ch.data))))
 
     # ground truth at each segment boundary
-    events: list[tuple[float, str]] = []
     segs = sorted(rec.segments, key=lambda s: s.start_s)
     pair = first_overlap(segs)
     if pair is not None:
@@ -223,14 +222,7 @@ def _topics_for(rec: Recording) -> list[_TopicOut]:
             f"recording {rec.meta.id!r}: ground-truth segments overlap: {a.behaviour} "
             f"[{a.start_s:.3f}, {a.end_s:.3f}) and {b.behaviour} [{b.start_s:.3f}, "
             f"{b.end_s:.3f}); fix the segments before writing")
-    prev_end = None
-    for s in segs:
-        if prev_end is not None and s.start_s - prev_end > 1e-9:
-            events.append((prev_end, ""))
-        events.append((s.start_s, s.behaviour))
-        prev_end = s.end_s
-    if prev_end is not None:
-        events.append((prev_end, ""))
+    events = segment_boundaries(segs)
     if events:
         ens = np.array([_scalar_ns(t) for t, _ in events], dtype=np.int64)
         out.append(_TopicOut(TOPIC_GROUND_TRUTH, STRING,
@@ -241,6 +233,21 @@ def _topics_for(rec: Recording) -> list[_TopicOut]:
             raise McapWriteError(f"recording {rec.meta.id!r}: topic {t.topic} has times before "
                                  "the epoch (negative); MCAP log times are unsigned")
     return out
+
+
+def segment_boundaries(segments: Iterable[Segment]) -> list[tuple[float, str]]:
+    """(time, behaviour) at each change of non-overlapping segments sorted by start: the name
+    at each start, ``""`` where a gap (or the end) follows; what the String topics publish."""
+    events: list[tuple[float, str]] = []
+    prev_end = None
+    for s in segments:
+        if prev_end is not None and s.start_s - prev_end > 1e-9:
+            events.append((prev_end, ""))
+        events.append((s.start_s, s.behaviour))
+        prev_end = s.end_s
+    if prev_end is not None:
+        events.append((prev_end, ""))
+    return events
 
 
 def _metadata(rec: Recording) -> dict[str, str]:
