@@ -18,6 +18,7 @@ events. Recordings, checkpoints and policies are chosen from lists (ids), never 
 
 from __future__ import annotations
 
+import html
 import logging
 
 import gradio as gr
@@ -26,6 +27,7 @@ import pandas as pd
 from app.annotate import AnnotationSession
 from app.catalog import DataRoot
 from app.evaluate import EvaluationData
+from app.proxy import scene_src
 from app.scene import SceneManager
 from app.timeline import (cursor_payload, make_timeline, parse_event, segments_payload,
                           timeline_payload, timeline_update, view_payload)
@@ -80,9 +82,10 @@ def _status(session: AnnotationSession) -> str:
     return f"{icon} {session.status}"
 
 
-def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | None = None
-                 ) -> gr.Blocks:
-    """The Gradio page for ``data`` (see the module docstring)."""
+def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | None = None,
+                 scene_host: str | None = None) -> gr.Blocks:
+    """The Gradio page for ``data`` (see the module docstring); ``scene_host``: see
+    :func:`app.proxy.scene_src`."""
     evaluation = EvaluationData(data.root)
     ids = data.ids()
     neme_names = [n for n, _ in data.neme_checkpoints()]
@@ -219,9 +222,12 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
         # --- page load: this tab's scene and the first recording --------------------------
         def on_load(rec_id, name, gt, s, t, request: gr.Request):
             scene = scene_for(request)
-            iframe = (f'<div data-neme-cursor-endpoint="/scene-cursor/{request.session_hash}">'
-                      f'<iframe src="/scene/{request.session_hash}/" title="3D view" '
-                      'allow="fullscreen"></iframe></div>')
+            key = scenes.key(request.session_hash)
+            src = scene_src(key, request.headers.get("host", ""), scene_host=scene_host,
+                            scheme=request.headers.get("x-forwarded-proto", request.url.scheme))
+            iframe = (f'<div data-neme-cursor-endpoint="/scene-cursor/{key}">'
+                      f'<iframe src="{html.escape(src)}" title="3D view" allow="fullscreen" '
+                      'referrerpolicy="no-referrer"></iframe></div>')
             if request.username:
                 name = request.username
             if rec_id:
@@ -432,7 +438,8 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
             t.info_key = key
             info = (f"frame {frame} / {scene.n_frames - 1} · t = {scene.time_s:.1f} s"
                     + (" · playing" if scene.playing else ""))
-            if frame == t.last_frame:           # the timeline already shows it (it moved the cursor)
+            if frame == t.last_frame or scene.frame_source == "timeline":
+                t.last_frame = frame            # the timeline already shows it (it moved the cursor)
                 return t, gr.skip(), info
             t.last_frame = frame
             return t, timeline_update({"cursor": cursor_payload(scene.time_s)}), info

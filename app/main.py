@@ -12,16 +12,20 @@ Example::
 The FastAPI application serves, on the same port:
 
 - ``/``: the Gradio page (:mod:`app.blocks`), with Gradio's own login when ``auth`` is set;
-- ``/scene/<session>/...``: each browser tab's viser scene (:mod:`app.scene`), reverse-proxied
+- ``/scene/<key>/...``: each browser tab's viser scene (:mod:`app.scene`), reverse-proxied
   from its loopback port (HTTP and websocket, :mod:`app.proxy`);
-- ``/scene-cursor/<session>?t=...`` (POST): the timeline's cursor while it is dragged, posed
+- ``/scene-cursor/<key>?t=...`` (POST): the timeline's cursor while it is dragged, posed
   directly on the tab's scene (no Gradio event per mouse move);
 - ``/neme-static/...``: the timeline's scripts and plotly.js, served from the package (nothing
   is fetched from the internet).
 
-Routes added to the FastAPI app are not covered by Gradio's ``auth``, so the scene and static
+Routes added to the FastAPI app are not covered by Gradio's ``auth``, so the cursor and static
 routes check the same login themselves (:func:`require_login`): without a valid Gradio session
-cookie they answer 401 and close websockets.
+cookie they answer 401. A scene is reached only through its key, a random token that only
+its own tab's page receives (through a Gradio event, so after the login): the page loads the
+3D view from the server's other loopback name (``localhost`` for ``127.0.0.1`` and back, or
+``scene_host``), where the browser draws it in a process of its own, and the login cookie of
+the page's name is not sent there (:func:`app.proxy.scene_src`).
 """
 
 from __future__ import annotations
@@ -91,8 +95,12 @@ def require_login(api):
 
 
 def create_app(data_root: str | os.PathLike, *, auth: Sequence[tuple[str, str]] | None = None,
-               max_scenes: int = 16):
-    """The FastAPI application serving everything (see the module docstring)."""
+               max_scenes: int = 16, scene_host: str | None = None):
+    """The FastAPI application serving everything (see the module docstring).
+
+    ``scene_host``: the host name the page loads the 3D view from (``"same"``: the page's own;
+    None: the other loopback name when the page is on one, else the page's own).
+    """
     import gradio as gr
     from fastapi import Depends, FastAPI, HTTPException
     from fastapi.responses import FileResponse
@@ -110,7 +118,7 @@ def create_app(data_root: str | os.PathLike, *, auth: Sequence[tuple[str, str]] 
     scenes = SceneManager(max_scenes=max_scenes)
     api = FastAPI(title="NeME workbench", docs_url=None, redoc_url=None, openapi_url=None)
     guard = require_login(api) if auth else None
-    api.include_router(scene_router(scenes, guard=guard))
+    api.include_router(scene_router(scenes))
     files = static_files()
     deps = [Depends(guard)] if guard else []
 
@@ -120,18 +128,19 @@ def create_app(data_root: str | os.PathLike, *, auth: Sequence[tuple[str, str]] 
             raise HTTPException(status_code=404, detail=f"no static file {name!r}")
         return FileResponse(files[name])
 
-    @api.post("/scene-cursor/{session_id}", dependencies=deps, include_in_schema=False)
-    def scene_cursor(session_id: str, t: float):
+    @api.post("/scene-cursor/{key}", dependencies=deps, include_in_schema=False)
+    def scene_cursor(key: str, t: float):
         """Pose a tab's scene at ``t`` seconds from its first frame (the timeline's drag)."""
         from fastapi import Response
 
-        scene = scenes.find(session_id)
+        session_id = scenes.session_of(key)
+        scene = scenes.find(session_id) if session_id is not None else None
         if scene is None or scene.n_frames == 0:
             raise HTTPException(status_code=404, detail="no such scene")
-        scene.set_time(t)
+        scene.set_time(t, source="timeline")
         return Response(status_code=204)
 
-    blocks = build_blocks(data, scenes, static_prefix=STATIC_PREFIX)
+    blocks = build_blocks(data, scenes, static_prefix=STATIC_PREFIX, scene_host=scene_host)
     gr.mount_gradio_app(api, blocks, path="/", auth=list(auth) if auth else None,
                         footer_links=[], ssr_mode=False, css=CSS,
                         run_history=False)   # the browser's event history slows every event
@@ -147,7 +156,7 @@ def create_app(data_root: str | os.PathLike, *, auth: Sequence[tuple[str, str]] 
 
 def serve(data_root: str | os.PathLike, *, host: str = "127.0.0.1", port: int = 7860,
           auth: Sequence[tuple[str, str]] | None = None, build_demo_data: bool = True,
-          progress: bool = True) -> None:
+          progress: bool = True, scene_host: str | None = None) -> None:
     """Run the app until interrupted; with no data at ``data_root``, build the demo data first."""
     import uvicorn
 
@@ -161,6 +170,6 @@ def serve(data_root: str | os.PathLike, *, host: str = "127.0.0.1", port: int = 
     if host not in ("127.0.0.1", "localhost", "::1") and not auth:
         log.warning("serving on %s without --auth: anyone who can reach this port can edit "
                     "labels", host)
-    api = create_app(root, auth=auth)
+    api = create_app(root, auth=auth, scene_host=scene_host)
     print(f"NeME app on http://{host}:{port}/ (data {root})", flush=True)
     uvicorn.run(api, host=host, port=port, log_level="warning")

@@ -1,4 +1,4 @@
-"""Serve every session's viser scene under the app's own port, at ``/scene/<session>/``.
+"""Serve every session's viser scene under the app's own port, at ``/scene/<key>/``.
 
 Example::
 
@@ -8,38 +8,39 @@ Example::
 
     api = FastAPI()
     scenes = SceneManager()
-    api.include_router(scene_router(scenes, guard=require_login))
-    scene = scenes.get("tab-1")          # then, in the page: <iframe src="/scene/tab-1/">
+    api.include_router(scene_router(scenes))
+    scene = scenes.get("tab-1")
+    key = scenes.key("tab-1")            # then, in the page: <iframe src="/scene/<key>/">
 
 Each :class:`~app.scene.RobotScene` runs its own viser server on a loopback port. Viser's
 browser client is one self-contained ``index.html`` that opens its websocket on its own page
-URL with the query and the trailing slash removed: the page ``/scene/<session>/`` connects to
-``ws(s)://<host>/scene/<session>`` with the subprotocol ``viser-v<viser version>`` (the server
+URL with the query and the trailing slash removed: the page ``/scene/<key>/`` connects to
+``ws(s)://<host>/scene/<key>`` with the subprotocol ``viser-v<viser version>`` (the server
 closes connections whose version differs with code 1002). So this router forwards:
 
-- HTTP ``GET``/``HEAD`` ``/scene/<session>/<path>`` to ``http://127.0.0.1:<port>/<path>``
-  (streamed; status, content type and encoding passed through; ``/scene/<session>`` redirects
-  to ``/scene/<session>/``);
-- websockets on ``/scene/<session>`` (and ``/scene/<session>/<path>``) to
-  ``ws://127.0.0.1:<port>/``: the subprotocols the browser offers are offered upstream and
-  the one viser selects is accepted, text and binary frames go both ways unchanged, and
-  whichever side closes first closes the other with its close code.
+- HTTP ``GET``/``HEAD`` ``/scene/<key>/<path>`` to ``http://127.0.0.1:<port>/<path>``
+  (streamed; status, content type and encoding passed through; ``/scene/<key>`` redirects
+  to ``/scene/<key>/``);
+- websockets on ``/scene/<key>`` (and ``/scene/<key>/<path>``) to ``ws://127.0.0.1:<port>/``:
+  the subprotocols the browser offers are offered upstream and the one viser selects is
+  accepted, text and binary frames go both ways unchanged, and whichever side closes first
+  closes the other with its close code.
 
-Only scenes the manager owns are reachable (the port comes from the manager's scene, the host
-is always 127.0.0.1): an unknown session is a 404 (HTTP) or a rejected handshake (websocket),
-and never creates a scene. ``guard`` (a FastAPI dependency, e.g. the app's login check taking
-a ``starlette.requests.HTTPConnection``) runs before every route, websockets included: when
-it raises ``HTTPException(401)``, HTTP answers 401 and the websocket handshake is refused.
+A scene is reached only through its key (:meth:`~app.scene.SceneManager.key`, a random
+128-bit token that only its own session's page learns); the key is the authorisation, so no
+cookie is needed and the page may load the scene from another site name (:func:`scene_src`).
+The port always comes from the manager's scene and the host is always 127.0.0.1: an unknown
+key is a 404 (HTTP) or a rejected handshake (websocket), and never creates a scene. Answers
+carry ``Referrer-Policy: no-referrer``, so the key does not leave in a referrer.
 """
 
 from __future__ import annotations
 
 import asyncio
 import logging
-from typing import Callable
 
 import httpx
-from fastapi import APIRouter, Depends, HTTPException, Request, WebSocket
+from fastapi import APIRouter, HTTPException, Request, WebSocket
 from fastapi.responses import RedirectResponse, Response, StreamingResponse
 from starlette.background import BackgroundTask
 from starlette.websockets import WebSocketDisconnect, WebSocketState
@@ -64,6 +65,37 @@ _HOP_BY_HOP = frozenset({
 _RESERVED_CLOSE = {1004: 1000, 1005: 1000, 1006: 1011, 1015: 1011}
 
 
+#: The other name of each loopback host: the page on one loads the 3D view from the other.
+LOOPBACK_TWINS: dict[str, str] = {"127.0.0.1": "localhost", "localhost": "127.0.0.1",
+                                  "[::1]": "localhost"}
+
+
+def scene_src(key: str, page_host: str, *, scheme: str = "http", scene_host: str | None = None,
+              prefix: str = "/scene") -> str:
+    """The URL the page loads a scene from, for a page served at ``page_host`` (``host[:port]``).
+
+    A browser runs a frame from another *site* in its own process, so the 3D view's rendering
+    does not hold up the page (the timeline keeps taking the mouse while the robot is drawn;
+    with software WebGL this more than doubles the poses shown while scrubbing). So the scene
+    is loaded from another name of the same server: ``scene_host`` when given, else the other
+    loopback name (``127.0.0.1`` and ``localhost``); otherwise (``scene_host="same"``, or a
+    page under a name with no known twin) from the page's own origin.
+
+    >>> scene_src("K", "127.0.0.1:7860")
+    'http://localhost:7860/scene/K/'
+    >>> scene_src("K", "lab-pc:7860"), scene_src("K", "lab-pc:7860", scene_host="10.0.0.5")
+    ('/scene/K/', 'http://10.0.0.5:7860/scene/K/')
+    """
+    path = f"{prefix}/{key}/"
+    host, _, port = page_host.rpartition(":") if not page_host.endswith("]") else (page_host, "", "")
+    if not host or not port.isdigit():         # no port in the Host header
+        host, port = page_host, ""
+    other = scene_host if scene_host is not None else LOOPBACK_TWINS.get(host.lower())
+    if not other or other == "same" or other.lower() == host.lower():
+        return path
+    return f"{scheme}://{other}{':' + port if port else ''}{path}"
+
+
 def _sendable(code: int | None) -> int:
     """A close code that may go into a close frame."""
     if code is None:
@@ -72,44 +104,50 @@ def _sendable(code: int | None) -> int:
     return code if 1000 <= code <= 1014 or 3000 <= code <= 4999 else 1011
 
 
-def _scene_or_404(manager: SceneManager, session_id: str) -> RobotScene:
-    scene = manager.find(session_id)
+def _scene_of(manager: SceneManager, key: str) -> tuple[str, RobotScene] | None:
+    """The session and scene with this key, or None."""
+    session_id = manager.session_of(key)
+    scene = manager.find(session_id) if session_id is not None else None
     if scene is None or not manager.owns_port(scene.port):
-        raise HTTPException(status_code=404, detail="no 3D scene for this session")
-    return scene
+        return None
+    return session_id, scene  # type: ignore[return-value]
 
 
-def scene_router(manager: SceneManager, guard: Callable | None = None, *, prefix: str = "/scene",
-                 timeout_s: float = 30.0) -> APIRouter:
+def _scene_or_404(manager: SceneManager, key: str) -> tuple[str, RobotScene]:
+    found = _scene_of(manager, key)
+    if found is None:
+        raise HTTPException(status_code=404, detail="no such 3D scene",
+                            headers={"referrer-policy": "no-referrer"})
+    return found
+
+
+def scene_router(manager: SceneManager, *, prefix: str = "/scene", timeout_s: float = 30.0
+                 ) -> APIRouter:
     """The routes serving ``manager``'s scenes under ``prefix`` (see the module docstring).
 
     Example::
 
-        api.include_router(scene_router(scenes))              # /scene/<session>/...
-        api.include_router(scene_router(scenes, guard=check)) # check(conn) before every route
+        api.include_router(scene_router(scenes))              # /scene/<key>/...
 
     Args:
-        manager: the scenes, by session id.
-        guard: an optional FastAPI dependency applied to the HTTP and the websocket routes.
+        manager: the scenes, by key.
         prefix: the path the scenes are served under.
         timeout_s: how long to wait for a scene's server (connect and read).
     """
-    deps = [Depends(guard)] if guard is not None else []
     router = APIRouter()
     timeout = httpx.Timeout(timeout_s)
 
-    @router.api_route(prefix + "/{session_id}", methods=["GET", "HEAD"], dependencies=deps,
-                      include_in_schema=False)
-    async def scene_root(session_id: str, request: Request) -> Response:
-        _scene_or_404(manager, session_id)
+    @router.api_route(prefix + "/{key}", methods=["GET", "HEAD"], include_in_schema=False)
+    async def scene_root(key: str, request: Request) -> Response:
+        _scene_or_404(manager, key)
         query = request.url.query
         # Relative, so it stays right behind a reverse proxy that adds a path prefix.
-        return RedirectResponse(f"{session_id}/" + (f"?{query}" if query else ""), status_code=307)
+        return RedirectResponse(f"{key}/" + (f"?{query}" if query else ""), status_code=307,
+                                headers={"referrer-policy": "no-referrer"})
 
-    @router.api_route(prefix + "/{session_id}/{path:path}", methods=["GET", "HEAD"],
-                      dependencies=deps, include_in_schema=False)
-    async def scene_http(session_id: str, path: str, request: Request) -> Response:
-        scene = _scene_or_404(manager, session_id)
+    @router.api_route(prefix + "/{key}/{path:path}", methods=["GET", "HEAD"], include_in_schema=False)
+    async def scene_http(key: str, path: str, request: Request) -> Response:
+        session_id, scene = _scene_or_404(manager, key)
         url = httpx.URL(scheme="http", host="127.0.0.1", port=scene.port, path="/" + path,
                         query=request.url.query.encode("latin-1"))
         headers = {k: v for k, v in request.headers.items() if k.lower() in FORWARDED_REQUEST_HEADERS}
@@ -122,6 +160,7 @@ def scene_router(manager: SceneManager, guard: Callable | None = None, *, prefix
             raise HTTPException(status_code=502, detail="the 3D scene did not answer") from None
         out_headers = {k: v for k, v in upstream.headers.items() if k.lower() not in _HOP_BY_HOP}
         out_headers.setdefault("cache-control", "no-store")
+        out_headers["referrer-policy"] = "no-referrer"
 
         async def close() -> None:
             await upstream.aclose()
@@ -133,11 +172,12 @@ def scene_router(manager: SceneManager, guard: Callable | None = None, *, prefix
         return StreamingResponse(upstream.aiter_raw(), status_code=upstream.status_code,
                                  headers=out_headers, background=BackgroundTask(close))
 
-    async def scene_websocket(websocket: WebSocket, session_id: str) -> None:
-        scene = manager.find(session_id)
-        if scene is None or not manager.owns_port(scene.port):
-            await websocket.close(code=4404, reason="no 3D scene for this session")
+    async def scene_websocket(websocket: WebSocket, key: str) -> None:
+        found = _scene_of(manager, key)
+        if found is None:
+            await websocket.close(code=4404, reason="no such 3D scene")
             return
+        session_id, scene = found
         offered = [Subprotocol(p) for p in websocket.scope.get("subprotocols") or ()]
         try:
             upstream = await ws_connect(f"ws://127.0.0.1:{scene.port}/", subprotocols=offered or None,
@@ -201,12 +241,11 @@ def scene_router(manager: SceneManager, guard: Callable | None = None, *, prefix
             await upstream.close()
             manager.touch(session_id)
 
-    router.add_api_websocket_route(prefix + "/{session_id}", scene_websocket, dependencies=deps)
+    router.add_api_websocket_route(prefix + "/{key}", scene_websocket)
 
-    async def scene_websocket_path(websocket: WebSocket, session_id: str, path: str) -> None:
-        await scene_websocket(websocket, session_id)
+    async def scene_websocket_path(websocket: WebSocket, key: str, path: str) -> None:
+        await scene_websocket(websocket, key)
 
-    router.add_api_websocket_route(prefix + "/{session_id}/{path:path}", scene_websocket_path,
-                                   dependencies=deps)
+    router.add_api_websocket_route(prefix + "/{key}/{path:path}", scene_websocket_path)
     return router
 

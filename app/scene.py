@@ -37,6 +37,7 @@ import itertools
 import logging
 import math
 import re
+import secrets
 import threading
 import time
 from dataclasses import dataclass, field
@@ -55,6 +56,8 @@ ROOT_HEIGHT_M = 0.78
 
 #: Keypoints with a trail when :meth:`RobotScene.set_trail` is given none.
 DEFAULT_TRAIL_KEYPOINTS: tuple[str, ...] = ("l_hand_palm", "r_hand_palm")
+#: While the timeline drags the cursor, the viser panel's frame slider follows at most this often (s).
+GUI_SLIDER_S = 0.25
 
 #: Ghost colours (RGB), in the order ghosts are added.
 GHOST_COLOURS: tuple[tuple[int, int, int], ...] = (
@@ -600,6 +603,8 @@ class RobotScene:
         self._robots: dict[str, _Robot] = {}
         self._slugs = itertools.count(1)
         self._frame = 0
+        self._frame_source: str | None = None
+        self._gui_at = 0.0
         self._times = np.zeros(1)
         self._rate = float("nan")
         self._main: str | None = None
@@ -620,6 +625,9 @@ class RobotScene:
         scene = self.server.scene
         with self.server.atomic():
             scene.set_up_direction("+z")
+            # No image-based lighting: the lights below light the robot, and without it
+            # software WebGL draws a frame in about two thirds of the time.
+            scene.configure_environment_map(hdri=None)
             scene.configure_default_lights(enabled=True, cast_shadow=False)
             scene.add_light_hemisphere("/lights/sky", sky_color=(255, 255, 255),
                                        ground_color=(120, 120, 130), intensity=0.6)
@@ -1074,16 +1082,25 @@ class RobotScene:
             if callback in self._callbacks:
                 self._callbacks.remove(callback)
 
-    def set_frame(self, i: int) -> int:
+    def set_frame(self, i: int, *, source: str | None = None) -> int:
         """Show frame ``i`` (clamped to the recording) and return it.
+
+        ``source`` names who moved the cursor (e.g. ``"timeline"``), kept as
+        :attr:`frame_source` until the next move, so that the page does not echo a position
+        back to where it came from.
 
         Example::
 
             scene.set_frame(10**9) == scene.n_frames - 1      # True
         """
-        return self._show(i, notify=None)
+        return self._show(i, notify=None, source=source)
 
-    def _show(self, i: int, notify: bool | None) -> int:
+    @property
+    def frame_source(self) -> str | None:
+        """Who showed the current frame (``source`` of the last move; None: the scene itself)."""
+        return self._frame_source
+
+    def _show(self, i: int, notify: bool | None, source: str | None = None) -> int:
         """Pose everything at frame ``i``; callbacks run if the frame changed (or ``notify``)."""
         self._check_open()
         self.last_active = time.monotonic()
@@ -1091,13 +1108,16 @@ class RobotScene:
             i = int(min(max(int(i), 0), self.n_frames - 1))
             changed = i != self._frame if notify is None else notify
             self._frame = i
+            self._frame_source = source
             with self.server.atomic():
                 for robot in self._robots.values():
                     robot.apply(i)
                     self._update_trail(robot, i)
                 self._update_human(i)
-                if self._gui is not None:
-                    self._gui[0].value = i
+                now = time.monotonic()
+                if self._gui is not None and (source != "timeline" or now - self._gui_at >= GUI_SLIDER_S):
+                    self._gui[0].value = i   # the timeline shows the cursor while it is dragged
+                    self._gui_at = now
             callbacks = tuple(self._callbacks) if changed else ()
         for cb in callbacks:
             try:
@@ -1106,7 +1126,7 @@ class RobotScene:
                 log.exception("scene frame callback %r failed", cb)
         return i
 
-    def set_time(self, t_s: float) -> int:
+    def set_time(self, t_s: float, *, source: str | None = None) -> int:
         """Show the frame nearest to ``t_s`` seconds after the first one; returns the frame."""
         times = self._times
         j = int(np.searchsorted(times, t_s))
@@ -1114,7 +1134,7 @@ class RobotScene:
             j = len(times) - 1
         elif j > 0 and (t_s - times[j - 1]) <= (times[j] - t_s):
             j -= 1
-        return self.set_frame(j)
+        return self.set_frame(j, source=source)
 
     def step(self, n: int = 1) -> int:
         """Pause, then move ``n`` frames (negative: back); returns the frame."""
@@ -1216,7 +1236,14 @@ class SceneManager:
         scenes = SceneManager(max_scenes=8, idle_minutes=30)
         scene = scenes.get(session_hash)          # created on first use
         scene.port                                # its loopback port (app.proxy serves it)
+        key = scenes.key(session_hash)            # the page loads it from /scene/<key>/
+        scenes.session_of(key) == session_hash    # True
         scenes.close(session_hash); scenes.close_all()
+
+    Each scene has a *key*, a random 128-bit token made with it: the scene is reachable only
+    through its key (:mod:`app.proxy`), which only the page of its own session learns. The key
+    is what authorises a browser to see the scene, so that the page can load it from another
+    site name, where the login cookie is not sent.
 
     A scene is idle when no browser is connected to it and nothing touched it (``get``,
     ``find``, ``touch``, a frame change) for ``idle_minutes``; idle scenes are closed on every
@@ -1236,6 +1263,8 @@ class SceneManager:
         self.idle_s = float(idle_minutes) * 60.0
         self._scenes: dict[str, RobotScene] = {}
         self._touched: dict[str, float] = {}
+        self._keys: dict[str, str] = {}       # session id -> key
+        self._sessions: dict[str, str] = {}   # key -> session id
         self._lock = threading.RLock()
         self._closing = threading.Event()
         self._janitor: threading.Thread | None = None
@@ -1273,7 +1302,25 @@ class SceneManager:
             scene = self._new_scene()
             self._scenes[session_id] = scene
             self._touched[session_id] = time.monotonic()
+            self._sessions.pop(self._keys.pop(session_id, ""), None)  # a closed scene's key
+            key = secrets.token_urlsafe(16)
+            self._keys[session_id], self._sessions[key] = key, session_id
             return scene
+
+    def key(self, session_id: str) -> str:
+        """The key of the session's open scene (:class:`SceneError` if it has none)."""
+        with self._lock:
+            key = self._keys.get(session_id)
+            if key is None or session_id not in self._scenes:
+                raise SceneError(f"session {session_id!r} has no open 3D scene")
+            return key
+
+    def session_of(self, key: str) -> str | None:
+        """The session whose scene has this key, or None."""
+        if not isinstance(key, str):
+            return None
+        with self._lock:
+            return self._sessions.get(key)
 
     def find(self, session_id: str) -> RobotScene | None:
         """The session's open scene, or None (never creates one); touches it."""
@@ -1315,6 +1362,7 @@ class SceneManager:
         with self._lock:
             scene = self._scenes.pop(session_id, None)
             self._touched.pop(session_id, None)
+            self._sessions.pop(self._keys.pop(session_id, ""), None)
         if scene is None:
             return False
         scene.close()

@@ -328,7 +328,8 @@ def _cmd_app(args: argparse.Namespace) -> int:
     from app.main import parse_auth, serve
 
     serve(Path(args.data), host=args.host, port=args.port,
-          auth=parse_auth(args.auth, args.auth_file), progress=not args.quiet)
+          auth=parse_auth(args.auth, args.auth_file), progress=not args.quiet,
+          scene_host=args.scene_host)
     return 0
 
 
@@ -501,6 +502,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--port", type=int, default=7860)
     s.add_argument("--auth", help="USER:PASSWORD required to log in")
     s.add_argument("--auth-file", help="file of USER:PASSWORD lines")
+    s.add_argument("--scene-host", default=None,
+                   help="another name of this server to load the 3D view from, so the browser "
+                        "draws it in its own process (default: localhost for a page on 127.0.0.1 "
+                        "and back; 'same' for the page's own name)")
     s.add_argument("--quiet", action="store_true", help="no progress bars")
     s.set_defaults(func=_cmd_app)
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import copy
 import shutil
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import pytest
 
@@ -20,6 +21,8 @@ class FakeRequest:
 
     session_hash: str
     username: str | None = None
+    headers: dict = field(default_factory=lambda: {"host": "127.0.0.1:7860"})
+    url: SimpleNamespace = field(default_factory=lambda: SimpleNamespace(scheme="http"))
 
 
 @pytest.fixture(scope="module")
@@ -108,3 +111,27 @@ def test_compare_returns_both_sides_mf1_and_ghosts_in_the_scene(page):
     assert names == ["noisy epoch_01", "oracle replay"]
     scene = scenes.get("tab-f")
     assert set(scene.robots) >= {"noisy epoch_01", "oracle replay"}
+
+
+def test_each_tab_loads_its_scene_by_key_from_the_other_loopback_name(page):
+    handlers, data, scenes, demo = page
+    session, tab = _states(demo)
+    out = handlers["on_load"](data.ids()[0], "ana", False, session, tab, FakeRequest("tab-g"))
+    key = scenes.key("tab-g")
+    assert f'src="http://localhost:7860/scene/{key}/"' in out[0]
+    assert f'data-neme-cursor-endpoint="/scene-cursor/{key}"' in out[0]
+    assert "tab-g" not in out[0]                      # the session id is not what opens it
+
+
+def test_a_cursor_dragged_on_the_timeline_is_not_sent_back_to_it(page):
+    import gradio as gr
+
+    handlers, data, scenes, demo = page
+    _, tab, _ = _open(handlers, data, demo, "tab-h", "ana")
+    scene = scenes.get("tab-h")
+    scene.set_time(5.0, source="timeline")            # the drag, through the cursor endpoint
+    tick = handlers["on_tick"](tab, FakeRequest("tab-h"))
+    assert tick[1] == gr.skip() and "frame 50 " in tick[2]
+    scene.set_frame(70)                               # the player, or viser's own slider
+    tick = handlers["on_tick"](tab, FakeRequest("tab-h"))
+    assert tick[1] != gr.skip() and "frame 70 " in tick[2]

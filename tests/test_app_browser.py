@@ -232,7 +232,7 @@ def test_comparing_two_policies_shows_their_mf1(server, context, data_root):
     page.close()
 
 
-def test_every_route_is_behind_the_login_when_auth_is_set(eval_root):
+def test_every_route_is_behind_the_login_when_auth_is_set(eval_root, context):
     import httpx
     import uvicorn
 
@@ -247,18 +247,37 @@ def test_every_route_is_behind_the_login_when_auth_is_set(eval_root):
         _wait(lambda: srv.started, "the app to start", 60)
         base = f"http://127.0.0.1:{port}"
         with httpx.Client(base_url=base) as c:
-            assert c.get("/scene/abc/").status_code == 401
             assert c.post("/scene-cursor/abc", params={"t": 1.0}).status_code == 401
             assert c.get("/neme-static/timeline.js").status_code == 401
             assert c.get("/config").status_code == 401
+            assert c.get("/scene/abc/").status_code == 404    # a scene is reached by its key only
             r = c.post("/login", data={"username": "ana", "password": "wrong"})
             assert r.status_code >= 400
             r = c.post("/login", data={"username": "ana", "password": "pw"})
             assert r.status_code == 200, r.text
             assert c.get("/neme-static/timeline.js").status_code == 200
-            assert c.get("/scene/abc/").status_code == 404          # logged in; no such scene
+            assert c.get("/scene/abc/").status_code == 404
             assert c.post("/scene-cursor/abc", params={"t": 1.0}).status_code == 404
             assert json.loads(c.get("/config").text)
+
+        # In the browser: log in, and the 3D view (from the other loopback name, where the
+        # login cookie is not sent) draws the robot; its key is known to this page only.
+        page = context.new_page()
+        page.goto(base + "/")
+        page.locator("input[type=text], input:not([type])").first.fill("ana")
+        page.locator("input[type=password]").first.fill("pw")
+        page.keyboard.press("Enter")
+        page.wait_for_selector("#neme-scene iframe", timeout=60_000)
+        src = page.locator("#neme-scene iframe").get_attribute("src")
+        assert src.startswith(f"http://localhost:{port}/scene/"), src
+        canvas = page.frame_locator("#neme-scene iframe").locator("canvas").first
+        canvas.wait_for(timeout=60_000)
+        _wait(lambda: _image(canvas).std() > 8, "the robot to be drawn after the login", 60)
+        with httpx.Client(base_url=base) as c:
+            key = src.rstrip("/").rsplit("/", 1)[1]
+            assert c.get(f"/scene/{key}/").status_code == 200     # the key is the authorisation
+            assert c.post(f"/scene-cursor/{key}", params={"t": 1.0}).status_code == 401
+        page.close()
     finally:
         srv.should_exit = True
         thread.join(20)

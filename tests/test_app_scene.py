@@ -18,12 +18,11 @@ import pinocchio as pin
 import pytest
 import uvicorn
 import viser
-from fastapi import FastAPI, HTTPException
-from starlette.requests import HTTPConnection
+from fastapi import FastAPI
 from websockets.asyncio.client import connect as ws_connect
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 
-from app.proxy import scene_router
+from app.proxy import scene_router, scene_src
 from app.scene import (
     MeshFormatError,
     PoseTrack,
@@ -232,7 +231,10 @@ def test_loading_another_recording_keeps_the_nodes_and_drops_the_ghosts(robot, k
 
 
 def test_set_time_and_step_pick_the_nearest_frame(scene):
-    assert scene.set_time(3.04) == 30 and abs(scene.time_s - 3.0) < 1e-9
+    assert scene.set_time(3.04, source="timeline") == 30 and abs(scene.time_s - 3.0) < 1e-9
+    assert scene.frame_source == "timeline"          # who moved the cursor, until the next move
+    scene.set_frame(12)
+    assert scene.frame_source is None
     assert scene.set_time(3.06) == 31
     assert scene.set_time(-5.0) == 0 and scene.set_time(1e9) == T - 1
     assert scene.set_frame(10**9) == T - 1
@@ -386,22 +388,15 @@ class Served:
         self.thread.join(timeout=10)
 
 
-async def deny(conn: HTTPConnection) -> None:
-    if conn.headers.get("x-test-login") != "yes":
-        raise HTTPException(status_code=401, detail="log in first")
-
-
 @pytest.fixture(scope="module")
 def proxied(robot, recording):
     scenes = SceneManager(robot, janitor_s=None)
     scenes.get("tab-1").load(recording)
-    open_app, guarded_app = FastAPI(), FastAPI()
-    open_app.include_router(scene_router(scenes))
-    guarded_app.include_router(scene_router(scenes, guard=deny))
-    open_srv, guarded_srv = Served(open_app), Served(guarded_app)
-    yield scenes, open_srv, guarded_srv
-    open_srv.stop()
-    guarded_srv.stop()
+    api = FastAPI()
+    api.include_router(scene_router(scenes))
+    srv = Served(api)
+    yield scenes, srv, scenes.key("tab-1")
+    srv.stop()
     scenes.close_all()
 
 
@@ -414,27 +409,60 @@ async def first_message(url: str, protocol: str = VISER_PROTOCOL, headers=None):
 
 
 def test_proxy_serves_the_viser_page(proxied):
-    _, srv, _ = proxied
-    page = httpx.get(srv.url("/scene/tab-1/"), headers={"accept-encoding": "gzip"})
+    _, srv, key = proxied
+    page = httpx.get(srv.url(f"/scene/{key}/"), headers={"accept-encoding": "gzip"})
     assert page.status_code == 200 and page.headers["content-type"].startswith("text/html")
     assert page.headers["content-encoding"] == "gzip"  # passed through, decoded by the client
+    assert page.headers["referrer-policy"] == "no-referrer"  # the key does not leave in a referrer
     assert page.text.lstrip().lower().startswith("<!doctype html") and "viser" in page.text.lower()
-    head = httpx.head(srv.url("/scene/tab-1/"))
+    head = httpx.head(srv.url(f"/scene/{key}/"))
     assert head.status_code == 200 and head.content == b""
-    bare = httpx.get(srv.url("/scene/tab-1?x=1"))
-    assert bare.status_code == 307 and bare.headers["location"] == "tab-1/?x=1"
-    assert httpx.get(srv.url("/scene/tab-1/no-such-file.js")).status_code == 404
+    bare = httpx.get(srv.url(f"/scene/{key}?x=1"))
+    assert bare.status_code == 307 and bare.headers["location"] == f"{key}/?x=1"
+    assert httpx.get(srv.url(f"/scene/{key}/no-such-file.js")).status_code == 404
     assert httpx.get(srv.url("/scene/unknown/")).status_code == 404
     assert httpx.get(srv.url("/scene/unknown")).status_code == 404
 
 
+def test_a_scene_is_reached_by_its_key_only(proxied):
+    scenes, srv, key = proxied
+    assert len(key) >= 22 and key != "tab-1"
+    assert httpx.get(srv.url("/scene/tab-1/")).status_code == 404     # not by its session id
+    with pytest.raises(InvalidStatus):
+        asyncio.run(first_message(srv.url("/scene/tab-1", "ws")))
+    assert scenes.session_of(key) == "tab-1" and scenes.session_of("tab-1") is None
+    scenes.get("tab-k")
+    other = scenes.key("tab-k")
+    assert other != key and httpx.get(srv.url(f"/scene/{other}/")).status_code == 200
+    scenes.close("tab-k")                      # a closed scene's key opens nothing, not even
+    assert httpx.get(srv.url(f"/scene/{other}/")).status_code == 404   # the session's next scene
+    scenes.get("tab-k")
+    assert scenes.key("tab-k") != other and scenes.session_of(other) is None
+    assert httpx.get(srv.url(f"/scene/{other}/")).status_code == 404
+    scenes.close("tab-k")
+    with pytest.raises(SceneError, match="tab-k"):
+        scenes.key("tab-k")
+
+
+def test_scene_src_loads_the_view_from_the_other_loopback_name():
+    assert scene_src("K", "127.0.0.1:7860") == "http://localhost:7860/scene/K/"
+    assert scene_src("K", "localhost:7860") == "http://127.0.0.1:7860/scene/K/"
+    assert scene_src("K", "[::1]:7860") == "http://localhost:7860/scene/K/"
+    assert scene_src("K", "127.0.0.1:7860", scheme="https") == "https://localhost:7860/scene/K/"
+    assert scene_src("K", "127.0.0.1:7860", scene_host="same") == "/scene/K/"
+    assert scene_src("K", "lab-pc:7860") == "/scene/K/"                 # no known twin
+    assert scene_src("K", "lab-pc:7860", scene_host="10.0.0.5") == "http://10.0.0.5:7860/scene/K/"
+    assert scene_src("K", "lab-pc") == "/scene/K/"
+    assert scene_src("K", "127.0.0.1") == "http://localhost/scene/K/"
+
+
 def test_proxy_websocket_carries_viser_messages_and_close_codes(proxied):
-    scenes, srv, _ = proxied
-    protocol, message = asyncio.run(first_message(srv.url("/scene/tab-1", "ws")))
+    scenes, srv, key = proxied
+    protocol, message = asyncio.run(first_message(srv.url(f"/scene/{key}", "ws")))
     assert protocol == VISER_PROTOCOL and isinstance(message, bytes) and len(message) > 100
 
     async def wrong_version() -> int | None:
-        async with ws_connect(srv.url("/scene/tab-1", "ws"), subprotocols=["viser-v0.0.1"]) as ws:
+        async with ws_connect(srv.url(f"/scene/{key}", "ws"), subprotocols=["viser-v0.0.1"]) as ws:
             with pytest.raises(ConnectionClosed):
                 await asyncio.wait_for(ws.recv(), 10)
             return ws.close_code
@@ -442,9 +470,10 @@ def test_proxy_websocket_carries_viser_messages_and_close_codes(proxied):
     assert asyncio.run(wrong_version()) == 1002  # viser's version-mismatch close, passed through
 
     scenes.get("tab-2")
+    key2 = scenes.key("tab-2")
 
     async def scene_closes() -> int | None:
-        async with ws_connect(srv.url("/scene/tab-2", "ws"), subprotocols=[VISER_PROTOCOL]) as ws:
+        async with ws_connect(srv.url(f"/scene/{key2}", "ws"), subprotocols=[VISER_PROTOCOL]) as ws:
             await asyncio.wait_for(ws.recv(), 10)
             await asyncio.get_running_loop().run_in_executor(None, scenes.close, "tab-2")
             with pytest.raises(ConnectionClosed):
@@ -456,17 +485,6 @@ def test_proxy_websocket_carries_viser_messages_and_close_codes(proxied):
     with pytest.raises(InvalidStatus) as rejected:
         asyncio.run(first_message(srv.url("/scene/unknown", "ws")))
     assert rejected.value.response.status_code == 403
-
-
-def test_guard_protects_http_and_websocket(proxied):
-    _, _, guarded = proxied
-    assert httpx.get(guarded.url("/scene/tab-1/")).status_code == 401
-    assert httpx.get(guarded.url("/scene/tab-1/"), headers={"x-test-login": "yes"}).status_code == 200
-    with pytest.raises(InvalidStatus) as rejected:
-        asyncio.run(first_message(guarded.url("/scene/tab-1", "ws")))
-    assert rejected.value.response.status_code in (401, 403)
-    protocol, _ = asyncio.run(first_message(guarded.url("/scene/tab-1", "ws"), headers={"x-test-login": "yes"}))
-    assert protocol == VISER_PROTOCOL
 
 
 # ---------------------------------------------------------------------------- in a browser
@@ -487,7 +505,7 @@ def test_scene_renders_through_the_proxy_in_chromium(proxied):
     playwright = pytest.importorskip("playwright.sync_api")
     if not CHROMIUM.is_file():
         pytest.skip("no Chromium at /usr/bin/chromium")
-    scenes, srv, _ = proxied
+    scenes, srv, key = proxied
     scene = scenes.get("tab-1")
     scene.set_frame(0)  # left arm down
     with playwright.sync_playwright() as p, tempfile.TemporaryDirectory() as profile:
@@ -496,7 +514,7 @@ def test_scene_renders_through_the_proxy_in_chromium(proxied):
             viewport={"width": 900, "height": 640})
         try:
             page = context.new_page()
-            page.goto(srv.url("/scene/tab-1/"))
+            page.goto(srv.url(f"/scene/{key}/"))
             page.wait_for_selector("canvas", timeout=30_000)
             deadline = time.monotonic() + 30  # software WebGL: the first frames take seconds
             before = canvas_png(page)

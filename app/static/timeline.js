@@ -16,6 +16,7 @@
   var EDGE_PX = 6;          // grab distance of a segment edge
   var CLICK_PX = 3;         // a drag shorter than this is a click
   var CURSOR_MS = 50;       // cursor events at most 20 per second
+  var FAST_MS = 30;         // while dragging the cursor: direct updates at most 33 per second
   var VIEW_MS = 180;        // a view event once the view has settled
   var PROVISIONAL_MS = 4000;
   var PALETTE = ["#4e79a7", "#f28e2b", "#e15759", "#76b7b2", "#59a14f", "#edc948", "#b07aa1",
@@ -165,23 +166,36 @@
       return ev.seq;
     }
     // A page may offer a direct cursor endpoint (an element with data-neme-cursor-endpoint):
-    // while dragging, the cursor is POSTed there (a few bytes, no Gradio event), and only the
-    // final position goes through Gradio as a cursor event.
+    // while dragging, the cursor is POSTed there (a few bytes, no Gradio event), one request
+    // in flight and the latest position next, at most one every FAST_MS; only the final
+    // position goes through Gradio as a cursor event.
+    var fast = { busy: false, next: null, sent: 0 };
     function fastCursor(t) {
       var host = document.querySelector("[data-neme-cursor-endpoint]");
       if (!host || !window.fetch) return false;
-      fetch(host.getAttribute("data-neme-cursor-endpoint") + "?t=" + t,
-            { method: "POST", credentials: "same-origin", keepalive: true }).catch(function () {});
+      fast.url = host.getAttribute("data-neme-cursor-endpoint");
+      fast.next = t;
+      if (!fast.busy) postFast();
       return true;
+    }
+    function postFast() {
+      if (fast.next === null) { fast.busy = false; return; }
+      fast.busy = true;
+      var wait = fast.sent + FAST_MS - Date.now();
+      if (wait > 0) { setTimeout(postFast, wait); return; }
+      var t = fast.next;
+      fast.next = null; fast.sent = Date.now();
+      fetch(fast.url + "?t=" + t, { method: "POST", credentials: "same-origin" })
+        .catch(function () {}).then(postFast);
     }
     function sendCursor(final) {
       if (S.cursor === null) return;
+      if (!final && S.drag && S.drag.kind === "cursor" && fastCursor(round(S.cursor))) return;
+      fast.next = null;         // a position still waiting for the endpoint is older than this one
       var now = Date.now();
       clearTimeout(S.cursorTimer);
       if (now - S.cursorSent >= CURSOR_MS) {
         S.cursorSent = now;
-        var dragging = S.drag && S.drag.kind === "cursor";
-        if (dragging && !final && fastCursor(round(S.cursor))) return;
         emit({ type: "cursor", t_s: round(S.cursor) });
       } else {
         S.cursorTimer = setTimeout(function () { sendCursor(true); }, CURSOR_MS - (now - S.cursorSent));
