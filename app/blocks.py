@@ -192,6 +192,14 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
         def scene_for(request: gr.Request):
             return scenes.get(request.session_hash)
 
+        def show(request: gr.Request, rec):
+            """Load ``rec`` into the tab's scene, drawn with the description of its robot."""
+            robot, why = scenes.robot_for(rec.meta.robot)
+            log.info("3D view of %s: %s", rec.meta.id, why)
+            scene = scene_for(request)
+            scene.load(rec, robot=robot)
+            return scene
+
         def annotation_outputs(s: AnnotationSession, t: _Tab, *, full: bool = False, ack=None):
             """Timeline update, status, table, conflict buttons, selected-segment fields."""
             if not s.is_open:
@@ -232,7 +240,7 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
                 name = request.username
             if rec_id:
                 s.open(data, rec_id, name, start_from_ground_truth=gt)
-                scene.load(data.read(rec_id))
+                show(request, data.read(rec_id))
                 t.selected = None
             return (iframe, name, s, t, *annotation_outputs(s, t, full=True))
 
@@ -244,7 +252,7 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
                 return (s, t, *annotation_outputs(s, t))
             s.open(data, rec_id, name, start_from_ground_truth=gt)
             t.view, t.selected, t.last_frame, t.probabilities = None, None, -1, None
-            scene_for(request).load(data.read(rec_id))
+            show(request, data.read(rec_id))
             return (s, t, *annotation_outputs(s, t, full=True))
 
         recording.input(on_open, [recording, author, from_gt, session, tab],
@@ -437,7 +445,8 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
                 return t, gr.skip(), gr.skip()
             t.info_key = key
             info = (f"frame {frame} / {scene.n_frames - 1} · t = {scene.time_s:.1f} s"
-                    + (" · playing" if scene.playing else ""))
+                    + (" · playing" if scene.playing else "")
+                    + f" · {scene.robot.name} ({scene.robot.source} description)")
             if frame == t.last_frame or scene.frame_source == "timeline":
                 t.last_frame = frame            # the timeline already shows it (it moved the cursor)
                 return t, gr.skip(), info
@@ -460,8 +469,7 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
                 raise gr.Error("choose two policies and a checkpoint of each")
             out = evaluation.compare(pa, ca, pb, cb, rid or None)
             t.compare = out
-            scene = scene_for(request)
-            scene.load(evaluation.recording(out["recording_id"]))
+            scene = show(request, evaluation.recording(out["recording_id"]))
             scene.add_robot(out["a"]["label"], out["joints_a"])
             scene.add_robot(out["b"]["label"], out["joints_b"])
             t.last_frame = -1

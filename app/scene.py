@@ -782,19 +782,25 @@ class RobotScene:
             robot.root.remove()  # type: ignore[attr-defined]
 
     # ---------------------------------------------------------------- recordings and robots
-    def load(self, recording, label: str = "teleoperated") -> None:
+    def load(self, recording, label: str = "teleoperated", robot: RobotModel | None = None) -> None:
         """Show a recording (a :class:`neme.recording.Recording`): its robot, and its human if any.
 
         Example::
 
             scene.load(rec, label="teleoperated")     # back at frame 0, ghosts removed
+            scene.load(rec, robot=other_description)  # drawn with another robot description
+
+        ``robot``: the description to draw with from now on (None: the current one); see
+        :meth:`SceneManager.robot_for`.
 
         The poses of every frame are computed in a background thread from here on (see
         :class:`PoseTrack` and :meth:`wait_loaded`); trails set with :meth:`set_trail` are
         rebuilt for the new recording.
         """
         self._check_open()
-        joints = self.visual.check_joints(recording.joints)
+        switch = robot is not None and robot is not self.robot
+        visual = robot_visual(robot) if switch else self.visual  # type: ignore[arg-type]
+        joints = visual.check_joints(recording.joints)
         times = np.asarray(recording.time, dtype=np.float64)
         if len(joints) != len(times):
             raise SceneError(f"recording joints have {len(joints)} rows for {len(times)} timestamps")
@@ -809,11 +815,15 @@ class RobotScene:
             self._rate = float(recording.rate_hz) if len(times) > 1 else float("nan")
             self._frame = 0
             self._recording_id = str(getattr(getattr(recording, "meta", None), "id", "") or "")
-            # The robot's nodes (and meshes) stay: only its poses and its label change.
-            main.set_track(PoseTrack(self.visual, joints))
-            main.name = label
-            main.label.text = label  # type: ignore[attr-defined]
-            self._robots[label] = main
+            if switch:  # another description: new nodes and meshes
+                self._remove_robot_nodes(main)
+                self.robot, self.visual = robot, visual  # type: ignore[assignment]
+                main = self._add_robot_nodes(label, None, np.zeros(3), joints)
+            else:  # the robot's nodes (and meshes) stay: only its poses and its label change
+                main.set_track(PoseTrack(self.visual, joints))
+                main.name = label
+                main.label.text = label  # type: ignore[attr-defined]
+                self._robots[label] = main
             self._main = label
             if main.trail_node is not None:
                 main.trail_node.remove()  # type: ignore[attr-defined]
@@ -1258,6 +1268,9 @@ class SceneManager:
         if max_scenes < 1:
             raise SceneError(f"max_scenes must be >= 1, not {max_scenes}")
         self._robot = robot
+        self._fixed_robot = robot is not None
+        self._found = None                         # installed descriptions (searched once)
+        self._loaded: dict[str, RobotModel] = {}   # by URDF path
         self._factory = factory
         self.max_scenes = int(max_scenes)
         self.idle_s = float(idle_minutes) * 60.0
@@ -1275,11 +1288,46 @@ class SceneManager:
 
     @property
     def robot(self) -> RobotModel:
-        """The shared robot description (loaded on first use)."""
+        """The description new scenes start with (loaded on first use)."""
         with self._lock:
             if self._robot is None:
                 self._robot = default_robot()
             return self._robot
+
+    def robot_for(self, robot_name: str | None) -> tuple[RobotModel, str]:
+        """The description to draw a recording of ``robot_name`` with, and why it was chosen.
+
+        Example::
+
+            robot, why = scenes.robot_for(rec.meta.robot)     # e.g. "ergoCubSN001"
+            scene.load(rec, robot=robot)
+
+        With a robot given to the manager, always that one. Otherwise
+        :func:`robot_model.robot_for_log` picks among the installed descriptions (searched
+        once per manager); each description is loaded once, and one whose meshes cannot be
+        loaded is replaced by the embedded model (as :func:`default_robot` does).
+        """
+        from robot_model import discover_robots, robot_for_log
+
+        if self._fixed_robot:
+            robot = self.robot
+            return robot, f"{robot.name} ({robot.source} description, fixed for this app)"
+        with self._lock:
+            if self._found is None:
+                self._found = discover_robots()
+            choice = robot_for_log(robot_name, found=self._found)
+            key = str(choice.urdf)
+            robot = self._loaded.get(key)
+            if robot is None:
+                robot = choice.load()
+                if robot.visual_model is None:
+                    robot = load_ergocub(prefer_real=False)
+                self._loaded[key] = robot
+            why = choice.reason
+            if robot.source == "embedded" and choice.source == "real":
+                why += ("; its meshes cannot be loaded, so the embedded model (SN001 kinematics, "
+                        "primitive visuals) is drawn")
+            return robot, why
 
     def _new_scene(self) -> RobotScene:
         return self._factory() if self._factory is not None else RobotScene(self.robot)

@@ -135,3 +135,4 @@ def test_a_cursor_dragged_on_the_timeline_is_not_sent_back_to_it(page):
     scene.set_frame(70)                               # the player, or viser's own slider
     tick = handlers["on_tick"](tab, FakeRequest("tab-h"))
     assert tick[1] != gr.skip() and "frame 70 " in tick[2]
+    assert f"{scene.robot.name} ({scene.robot.source} description)" in tick[2]  # what is drawn

@@ -364,6 +364,58 @@ def test_real_meshes_load_for_sn002(shared_robots, recording):
         np.testing.assert_allclose(s.link_node("r_hand_palm").position, M[:3, 3], atol=1e-6)
 
 
+def test_each_recording_is_drawn_with_the_description_of_its_robot(shared_robots, recording,
+                                                                    monkeypatch):
+    from robot_model.discovery import MODEL_PATH_VARIABLES
+
+    for variable in MODEL_PATH_VARIABLES:
+        monkeypatch.delenv(variable, raising=False)
+    monkeypatch.setenv("GAZEBO_MODEL_PATH", str(shared_robots))
+    scenes = SceneManager(janitor_s=None)
+    try:
+        sn2, why = scenes.robot_for("ergoCubSN002")
+        assert sn2.source == "real" and "ergoCubSN002" in str(sn2.urdf) and "GAZEBO_MODEL_PATH" in why
+        assert scenes.robot_for("ergoCubSN002")[0] is sn2          # loaded once
+        sn1, why = scenes.robot_for(None)                            # a log naming no robot: SN001
+        assert "ergoCubSN001" in why
+        if load_ergocub("ergoCubSN001", path=shared_robots).visual_model is None:
+            assert sn1.source == "embedded" and "meshes cannot be loaded" in why
+        else:
+            assert "ergoCubSN001" in str(sn1.urdf)
+        near, why = scenes.robot_for("ergoCubSN003")
+        assert near is sn2 and "closest" in why                     # the nearest installed unit
+        scene = scenes.get("tab-r")
+        scene.load(recording.slice(0, 20), robot=sn2)
+        assert scene.robot is sn2 and {p.shape for p in scene.visual.parts} == {"mesh"}
+        assert len(scene.geometry_nodes()) == sn2.visual_model.ngeoms
+        scene.set_frame(7)
+        M = Kinematics(sn2).poses(recording.joints[7], frames=["r_hand_palm"])[0]
+        np.testing.assert_allclose(scene.link_node("r_hand_palm").position, M[:3, 3], atol=1e-6)
+        scene.load(recording.slice(0, 20), robot=sn1)                # another robot's log
+        assert scene.robot is sn1 and len(scene.geometry_nodes()) == sn1.visual_model.ngeoms
+        scene.set_frame(7)
+        M = Kinematics(sn1).poses(recording.joints[7], frames=["r_hand_palm"])[0]
+        np.testing.assert_allclose(scene.link_node("r_hand_palm").position, M[:3, 3], atol=1e-6)
+    finally:
+        scenes.close_all()
+
+
+def test_without_installed_descriptions_every_robot_is_the_embedded_one(robot, monkeypatch):
+    from robot_model.discovery import MODEL_PATH_VARIABLES
+
+    for variable in MODEL_PATH_VARIABLES:
+        monkeypatch.delenv(variable, raising=False)
+    scenes = SceneManager(janitor_s=None)
+    fixed = SceneManager(robot, janitor_s=None)
+    try:
+        drawn, why = scenes.robot_for("ergoCubSN002")
+        assert drawn.source == "embedded" and "embedded" in why
+        assert fixed.robot_for("ergoCubSN002")[0] is robot         # a manager given a robot keeps it
+    finally:
+        scenes.close_all()
+        fixed.close_all()
+
+
 # ---------------------------------------------------------------------------- the proxy
 class Served:
     """A FastAPI app run by uvicorn in a thread on a free loopback port."""
