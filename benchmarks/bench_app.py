@@ -8,48 +8,56 @@ Usage::
 Example output::
 
     data root (writing it is not part of a target):
-      five_min.mcap    3,000 frames at 10 Hz,  10 ground-truth segments, written in 0.05 s (0.9 MB)
-      long.mcap      108,000 frames at 10 Hz, 391 ground-truth segments, written in 1.49 s (32.2 MB)
-    Chromium 156 (SwiftShader WebGL), 2 CPUs; Gradio 6.33.0, run history on
-    page open on five_min: timeline drawn after 3.83 s, 3D view rendering after 5.57 s
-      frame info: 'frame 0 / 0 · t = 0.0 s' (the scene has 3,000 frames)
+      five_min.mcap    3,000 frames at 10 Hz,  10 ground-truth segments, written in 0.04 s (0.9 MB)
+      long.mcap      108,000 frames at 10 Hz, 391 ground-truth segments, written in 1.62 s (32.2 MB)
+    Chromium 156 (SwiftShader WebGL), 2 CPUs; Gradio 6.33.0, run history off
+    page open on five_min: timeline drawn after 2.79 s, 3D view rendering after 3.88 s
+      frame info: 'frame 0 / 2999 · t = 0.0 s · ergoCub (embedded description)'
+      (the scene has 3,000 frames)
 
     open and draw long (108,000 frames): seconds from the click on the option
       round            handler  3D load  payload    props timeline  3D pose   slider     info   plotly
-      1 (file read)       0.06     0.75     0.86     1.26     1.26     0.76     0.87     1.38   131 ms
-      2 (cached)          0.13     0.18     0.30     0.99     0.99     0.38     0.45     0.99   119 ms
-      3 (cached)          0.39     0.52     0.60     1.63     1.63     0.65     0.74     1.63    96 ms
-      median              0.13     0.52     0.60     1.26     1.26     0.65     0.74     1.38
+      1 (file read)       0.02     0.59     0.68     0.78     0.99     0.62     0.71     1.03   185 ms
+      2 (cached)          0.02     0.08     0.29     0.44     0.59     0.11     0.25     0.25    99 ms
+      3 (cached)          0.02     0.08     0.35     0.56     0.56     0.09     0.14     0.29    81 ms
+      median              0.02     0.08     0.35     0.56     0.59     0.11     0.25     0.29
       (info: the frame line under the 3D view; plotly: Plotly.react of the timeline in the page;
        -: not seen within 10 s)
-      timeline_payload took 108 ms in the server during the opens (median)
-      frame info after switching back to five_min from frame 0 of long: 'frame 0 / 107999 · t = 0.0 s'
-      (the scene has 3,000 frames)
+      timeline_payload took 214 ms in the server during the opens (median)
+      frame info after switching back to five_min from frame 0 of long:
+      'frame 0 / 2999 · t = 0.0 s · ergoCub (embedded description)' (the scene has 3,000 frames)
 
     scrubbing long: median of 3 runs of 5 s per driver (3D view 456 x 520 px)
-      driver                  sent/s renders/s  poses/s  /direct /direct 20/s  last pose
-      idle                         -       1.0      0.0    0.00x        0.00x          -
-      direct viser             716.7      16.5     11.2    1.00x        0.60x     +55 ms
-      direct viser 20/s         20.0      25.6     18.7    1.66x        1.00x      +3 ms
-      scene.set_frame          769.3      15.9     13.3    1.18x        0.71x     +61 ms
-      scene.set_frame 20/s      20.0      22.1     18.3    1.63x        0.98x      +0 ms
-      timeline drag              1.7       3.5      1.2    0.11x        0.07x      +0 ms
-      timeline drag: 1.4 mouse moves/s taken, 1.7 cursor events/s sent, 1.4 frames/s shown
-      same, 3D view hidden: 1.5 mouse moves/s taken, 1.8 cursor events/s sent, 1.5 frames/s shown
-      pixel check (direct viser, canvas read after each render): 37 distinct images
-      for 37 distinct poses
-      (sent/s: updates the driver made, for the drag the cursor events the page sent;
+      driver                          sent/s renders/s  poses/s  /direct /direct 20/s  last pose
+      idle                                 -       1.0      0.0    0.00x        0.00x          -
+      direct viser                     915.2      30.7     28.1    1.00x        1.44x     +20 ms
+      direct viser 20/s                 20.0      41.3     19.5    0.69x        1.00x      +0 ms
+      scene.set_frame                  920.8      13.7      8.0    0.28x        0.41x     +26 ms
+      scene.set_frame 20/s              20.0      38.3     19.7    0.70x        1.01x      +0 ms
+      timeline drag                     15.9      33.5     15.3    0.54x        0.78x      +0 ms
+      timeline drag, 60 Hz pointer      30.0      27.8     23.5    0.84x        1.21x      +0 ms
+      timeline drag: 15.9 mouse moves/s taken, 15.9 cursor requests/s sent,
+        0.2 Gradio events/s, 15.9 frames/s shown
+      timeline drag, 60 Hz pointer: 57.9 pointer events/s taken, 30.0 cursor requests/s sent,
+        0.2 Gradio events/s, 30.0 frames/s shown
+      timeline drag, 3D view hidden: 51.9 mouse moves/s taken, 31.8 cursor requests/s sent,
+        0.2 Gradio events/s, 31.8 frames/s shown
+      pixel check (direct viser, canvas read after each render): 74 distinct images
+      for 74 distinct poses
+      (sent/s: updates the driver made, for the drags the cursor requests the page sent;
+       Gradio events: the timeline's events (its seq; during a drag only the last position);
+       frames shown: cursor positions the scene showed (server side, scene.on_frame);
        renders/s, poses/s: in the 3D view while it ran; last pose: drawn after the stop)
 
     server side, in-process (median of 3; timeline 618 px wide)
-      DataRoot.read, first (MCAP read, resample)      467.8 ms
-      DataRoot.read, cached                             0.4 ms
+      DataRoot.read, first (MCAP read, resample)      457.7 ms
+      DataRoot.read, cached                             0.3 ms
       AnnotationSession.open (cached read)              0.2 ms
-      timeline_payload                                 47.4 ms
-      props to JSON (340 kB)                           10.8 ms
-      RobotScene.load (returns)                        31.6 ms
-      RobotScene.load + poses of every frame          562.1 ms
-      handler work on a cached open: 90 ms of the 1256 ms until the timeline is drawn
+      timeline_payload                                 43.9 ms
+      props to JSON (340 kB)                           11.2 ms
+      RobotScene.load (returns)                        54.9 ms
+      RobotScene.load + poses of every frame          642.9 ms
+      handler work on a cached open: 110 ms of the 591 ms until the timeline is drawn
     target: open and draw < 2 s; scrubbing >= 20 poses/s
 
 What it does:
@@ -61,10 +69,16 @@ What it does:
    Joints move smoothly within the limits (three slow sines per joint), with a few hundred
    ground-truth segments. The time to write them is printed; it is not part of a target.
 2. **Server.** ``app.main.create_app(root)`` served by uvicorn in a thread on a free
-   loopback port; Chromium (Playwright, software WebGL) opens the page. Gradio's *run
+   loopback port; Chromium (Playwright, software WebGL) opens the page at
+   ``http://127.0.0.1:<port>/``, which loads the 3D view from the server's other loopback
+   name (``http://localhost:<port>/scene/<key>/``, :func:`app.proxy.scene_src`): another
+   site, so Chromium draws it in a renderer process of its own, and the page cannot reach
+   into it. The benchmark reaches the 3D view as a frame of its own (Playwright's Frame API,
+   found by its URL; its probes are installed again if the frame is reloaded). Gradio's *run
    history* (every event's inputs and outputs kept in the browser's localStorage) is on by
    default; ``--no-run-history`` sets ``GRADIO_RUN_HISTORY=false`` before the app is built,
-   which turns it off unless the app chooses itself. The setting in effect is printed.
+   which turns it off unless the app chooses itself (it does: off). The setting in effect is
+   printed.
 3. **Open and draw.** The page shows the 5-minute recording with its time cursor at 60 s;
    the 3-hour one is chosen in the *Recording* dropdown (click, then click the option).
    Times are seconds from the ``pointerdown`` on the option (taken in the page) until:
@@ -78,17 +92,22 @@ What it does:
    - *slider*: the viser panel's frame slider ends at the last frame;
    - *info*: the frame line under the 3D view (``#neme-frame``) reads ``/ <last frame>``.
 
-   The server times come from wrappers put around those three functions for the run (the
-   page's and the server's clocks are the same machine's; their offset is measured).
+   The page's times are taken by a probe in the page; *3D pose* and *slider* by one in the
+   3D view's frame, armed before the click with the frames to expect (it runs in the
+   frame's process; both take ``performance.timeOrigin + performance.now()``, epoch ms, so
+   their times compare). The server times come from wrappers put around those three
+   functions for the run (the page's and the server's clocks are the same machine's; their
+   offset is measured).
    ``--rounds`` times, switching back to the short one in between (not timed); the first
    round reads the file, later ones find it in the catalog's cache. The server-side parts
    are then timed in-process, ``--rounds`` times each (median): ``DataRoot.read`` (with a
    fresh catalog, then cached), ``AnnotationSession.open``, ``timeline_payload`` and its
    JSON encoding at the page's timeline width, and ``RobotScene.load`` (it returns at once;
    the poses of every frame are computed in a background thread).
-4. **Scrubbing.** A pose probe in the 3D iframe chains ``Scene.onAfterRender`` of viser's
-   three.js scene: after every render it reads the poses (position, quaternion) of the
-   robot's nodes and counts the renders whose poses differ from the previous render's.
+4. **Scrubbing.** A pose probe in the 3D view's frame chains ``Scene.onAfterRender`` of
+   viser's three.js scene (``window.__viserMutable`` of the frame): after every render it
+   reads the poses (position, quaternion) of the robot's nodes and counts the renders whose
+   poses differ from the previous render's.
    *Poses drawn per second* is what the user sees, whatever the server sends (viser applies
    its messages once per frame, so updates between two renders are never seen). A control
    run reads the canvas back after each render (``gl.readPixels``; viser's canvas keeps its
@@ -102,15 +121,28 @@ What it does:
    - *scene.set_frame*: the app's scene (``RobotScene.set_frame``) on random frames, at
      full speed and at 20 calls/s;
    - *timeline drag*: the user's gesture: the mouse held down on the timeline's time axis
-     and swept across the 3-hour view (Playwright mouse moves, each waits for the page to
-     take it, at most 60/s); the page sends cursor events (at most 20 per second, by
-     design), Gradio calls the handler, which calls ``scene.set_time``; also run with the
-     3D view hidden (``visibility: hidden``), to see how fast the page alone takes it.
+     and swept across the 3-hour view, back and forth in 2 s between 5 % and 95 % of it
+     (Playwright mouse moves, each waits for the page to take it, at most 60/s); while
+     dragging, the page posts the cursor to the scene's cursor endpoint
+     (``/scene-cursor/<key>``, one request in flight, at most one every 30 ms, by design),
+     which calls ``scene.set_time``; only the final position goes through Gradio (a cursor
+     event, its handler). Also run with the 3D view hidden (``visibility: hidden`` on the
+     iframe element, from the page), to see how fast the page alone takes it;
+   - *timeline drag, 60 Hz pointer*: the same gesture from a mouse that delivers moves at
+     60 Hz without waiting for each to be acknowledged: a real press (Playwright's, so the
+     timeline's pointer capture holds), then ``pointermove`` events the page dispatches to
+     the timeline's overlay every 1000/60 ms, then a real release. Playwright's moves each
+     take a CDP round trip, which is slow while the browser is busy drawing; this one shows
+     what the page itself makes of a steady mouse.
 
-   Printed per driver: updates sent per second (for the drag: cursor events the page sent),
-   renders and distinct poses per second in the 3D view while the driver ran, the ratio of
-   poses per second to the direct loop's (full speed, and at 20/s), and how long after the
-   driver stopped the last pose was drawn.
+   Printed per driver: updates sent per second (for the drags: cursor requests the page
+   sent to the endpoint, counted from Playwright's request events), renders and distinct
+   poses per second in the 3D view while the driver ran, the ratio of poses per second to
+   the direct loop's (full speed, and at 20/s), and how long after the driver stopped the
+   last pose was drawn. For the drags also: the mouse moves (pointer events) per second the
+   page took, the Gradio events per second the timeline emitted (its ``seq`` counts only
+   those: during a drag, the final position), and the frames per second the scene showed
+   (server side, the scene's frame callback ``scene.on_frame``).
 
 The browser draws with software WebGL (SwiftShader) on the CPUs the server uses, so the
 absolute rates are this machine's and vary from run to run by tens of percent; the ratios
@@ -278,10 +310,10 @@ def clock_offset_ms(page) -> float:
     return best[1]
 
 
-#: The pose probe, installed from the page into the 3D iframe (same origin).
+#: The pose probe, run inside the 3D view's frame (another origin: only the frame reaches it).
 POSE_PROBE_JS = """() => {
-  const ifr = document.querySelector('#neme-scene iframe');
-  const W = ifr.contentWindow, M = W.__viserMutable;
+  if (window.__pose) return false;
+  const M = window.__viserMutable;
   const now = () => performance.timeOrigin + performance.now();
   const P = { renders: [], changes: [], images: 0, pixels: false, sig: '', pix: 0, buf: null };
   const gl = M.canvas.getContext('webgl2') || M.canvas.getContext('webgl');
@@ -327,13 +359,12 @@ POSE_PROBE_JS = """() => {
   return true;
 }"""
 
-#: Armed before a recording is chosen; fills window.__open with the times things appear.
+#: Armed in the page before a recording is chosen; fills window.__open with the times the
+#: page's parts appear (the 3D view's parts: OPEN_SCENE_PROBE_JS, in its frame).
 OPEN_PROBE_JS = """(opt) => {
   const now = () => performance.timeOrigin + performance.now();
-  const R = { sel: null, props: null, timeline: null, pose: null, slider: null, info: null,
-              plot_ms: null, done: false };
+  const R = { sel: null, props: null, timeline: null, info: null, plot_ms: null, done: false };
   window.__open = R;
-  const doc = document.querySelector('#neme-scene iframe').contentWindow.document;
   const keep = window.__nemeTimeline.state.timeline;
   const armed = now();
   function onDown(e) {
@@ -356,21 +387,36 @@ OPEN_PROBE_JS = """(opt) => {
           if (st.range && Math.abs(st.range[1] - opt.end_s) < 0.5) { R.timeline = t; R.plot_ms = st.ms.plot; }
         }
       }
-      if (R.pose === null) R.pose = window.__pose.firstChangeAfter(R.sel);
-      if (R.slider === null) {
-        const s = doc.querySelector('[role=slider]');
-        if (s && s.getAttribute('aria-valuemax') === String(opt.frames - 1)) R.slider = t;
-      }
       if (R.info === null) {
         const f = document.querySelector('#neme-frame');
         if (f && f.innerText.indexOf('/ ' + (opt.frames - 1) + ' ') >= 0) R.info = t;
       }
     }
-    const all = [R.props, R.timeline, R.pose, R.slider, R.info].every(v => v !== null);
+    const all = [R.props, R.timeline, R.info].every(v => v !== null);
     if (all || t - (R.sel === null ? armed : R.sel) > opt.timeout_ms) { R.done = true; clearInterval(timer); }
   }, 4);
   return armed;
 }"""
+
+#: Armed in the 3D view's frame with the page's probe: fills window.__openScene with the time
+#: the viser panel's frame slider first ends at the last frame (until stopped).
+OPEN_SCENE_PROBE_JS = """(opt) => {
+  const now = () => performance.timeOrigin + performance.now();
+  if (window.__openScene) window.__openScene.stop();
+  const R = { slider: null };
+  const timer = setInterval(function () {
+    const s = document.querySelector('[role=slider]');
+    if (s && s.getAttribute('aria-valuemax') === String(opt.frames - 1)) { R.slider = now(); R.stop(); }
+  }, 4);
+  R.stop = () => clearInterval(timer);
+  window.__openScene = R;
+  return now();
+}"""
+
+#: Whether the 3D view's frame's pose and slider probes saw the new recording (or time is up).
+OPEN_SCENE_DONE_JS = """(opt) => (window.__openScene.slider !== null
+    && window.__pose.firstChangeAfter(opt.sel) !== null)
+  || performance.timeOrigin + performance.now() > opt.sel + opt.timeout_ms"""
 
 TIMELINE_JS = """(opt) => {
   const T = window.__nemeTimeline && window.__nemeTimeline.state.timeline;
@@ -383,10 +429,9 @@ TIMELINE_JS = """(opt) => {
             && Math.abs(last - opt.last_s) < 0.1 * opt.end_s);
 }"""
 
+#: In the 3D view's frame: viser's scene is up and the robot's nodes exist.
 SCENE_READY_JS = """() => {
-  const ifr = document.querySelector('#neme-scene iframe');
-  const W = ifr && ifr.contentWindow;
-  const M = W && W.__viserMutable;
+  const M = window.__viserMutable;
   return !!(M && M.scene && M.canvas
             && Object.keys(M.nodeRefFromName).some(k => /^\\/robots\\/r[0-9]+\\/[^/]+$/.test(k)));
 }"""
@@ -423,6 +468,53 @@ def frame_info(page) -> str:
     return m.group(0).strip() if m else ""
 
 
+def scene_frame(page, timeout_s: float = 60.0):
+    """The 3D view's frame, with the pose probe installed in it.
+
+    The frame comes from another origin (the server's other loopback name), so the page cannot
+    reach into it; Playwright runs scripts in it as a frame of its own. It is found by its URL
+    (``/scene/<key>/``); Playwright's sync API updates ``page.frames`` only during its calls,
+    hence ``page.wait_for_timeout`` while polling. The probe is installed when the frame's
+    document has none (the first time, and after the frame was reloaded), once viser's scene
+    has the robot.
+    """
+    from playwright.sync_api import Error
+
+    end = time.monotonic() + timeout_s
+    while True:
+        frames = [f for f in page.frames if "/scene/" in f.url and not f.is_detached()]
+        try:
+            if frames:
+                frame = frames[-1]
+                if frame.evaluate("!!window.__pose"):
+                    return frame
+                left_ms = max(1.0, (end - time.monotonic()) * 1000)
+                frame.wait_for_function(SCENE_READY_JS, timeout=left_ms, polling=50)
+                frame.evaluate(POSE_PROBE_JS)
+                return frame
+        except Error:  # navigated or detached meanwhile: find it again
+            if time.monotonic() > end:
+                raise
+        if time.monotonic() > end:
+            raise TimeoutError("no 3D view frame with viser's scene in the page")
+        page.wait_for_timeout(50)
+
+
+class CursorRequests:
+    """Counts the requests the page (any of its frames) sends to the cursor endpoint.
+
+    Playwright delivers its request events during its own calls, so read :attr:`n` after one.
+    """
+
+    def __init__(self, page) -> None:
+        self.n = 0
+        page.on("request", self._seen)
+
+    def _seen(self, request) -> None:
+        if "/scene-cursor/" in request.url:
+            self.n += 1
+
+
 def wait_until(cond, timeout: float) -> bool:
     end = time.monotonic() + timeout
     while time.monotonic() < end:
@@ -440,15 +532,26 @@ def open_round(page, scene, tracer: Tracer, offset_ms: float, frames: int, timeo
     wait_until(lambda: frame_info(page).startswith(f"frame {scene.frame} "), 5)
     time.sleep(0.5)  # let the 3D view and the page settle
     end_s, last_s = end_of(frames)
+    frame = scene_frame(page)
+    timeout_ms = timeout_s * 1000
     page.evaluate(OPEN_PROBE_JS, {"id": LONG_ID, "end_s": end_s, "last_s": last_s,
-                                  "frames": frames, "timeout_ms": timeout_s * 1000})
+                                  "frames": frames, "timeout_ms": timeout_ms})
+    frame.evaluate(OPEN_SCENE_PROBE_JS, {"frames": frames})
     choose(page, LONG_ID)
-    page.wait_for_function("window.__open && window.__open.done", timeout=(timeout_s + 30) * 1000)
+    page.wait_for_function("window.__open && window.__open.done", timeout=timeout_ms + 30_000)
     r = page.evaluate("window.__open")
     sel = r["sel"]
+    r["pose"] = r["slider"] = None
+    if sel is not None:  # the 3D view's parts, in its frame (the same clock: epoch ms)
+        frame.wait_for_function(OPEN_SCENE_DONE_JS, arg={"sel": sel, "timeout_ms": timeout_ms},
+                                timeout=timeout_ms + 30_000, polling=10)
+        r["slider"] = frame.evaluate("window.__openScene.slider")
+        r["pose"] = frame.evaluate("(t) => window.__pose.firstChangeAfter(t)", sel)
+    frame.evaluate("window.__openScene.stop()")
     out = {"plot_ms": r["plot_ms"]}
     for k in ("props", "timeline", "pose", "slider", "info"):
-        out[k] = None if r[k] is None or sel is None else (r[k] - sel) / 1000
+        late = r[k] is None or sel is None or r[k] - sel > timeout_ms
+        out[k] = None if late else (r[k] - sel) / 1000
     after = (sel or 0) - offset_ms  # the click on Python's clock
     for key, label in (("open:start", "handler"), ("load:end", "load"), ("payload:end", "payload")):
         t = tracer.first(key, after) if sel is not None else None
@@ -475,15 +578,16 @@ def back_to_short(page, scene) -> tuple[str, int]:
 
 def measure(page, drive, *, pixels: bool = False, tail_s: float = 1.5) -> dict:
     """Run ``drive()`` (it returns the updates it sent, or None); what the 3D view drew."""
-    page.evaluate("(p) => window.__pose.reset(p)", pixels)
+    frame = scene_frame(page)
+    frame.evaluate("(p) => window.__pose.reset(p)", pixels)
     time.sleep(0.3)
-    a = page.evaluate("window.__pose.now()")
+    a = frame.evaluate("window.__pose.now()")
     start = time.perf_counter()
     sent = drive()
     seconds = time.perf_counter() - start
-    b = page.evaluate("window.__pose.now()")
+    b = frame.evaluate("window.__pose.now()")
     time.sleep(tail_s)
-    w = page.evaluate("([a, b]) => window.__pose.window(a, b)", [a, b])
+    w = frame.evaluate("([a, b]) => window.__pose.window(a, b)", [a, b])
     span = (b - a) / 1000
     lag = None if w["last"] is None or w["last"] < a else max(0.0, (w["last"] - b) / 1000)
     return {"sent_per_s": None if sent is None else sent / seconds,
@@ -525,34 +629,67 @@ def set_frame_loop(scene, frames: np.ndarray, seconds: float, rate_hz: float | N
     return lambda: paced(lambda n: scene.set_frame(int(frames[n % len(frames)])), seconds, rate_hz)
 
 
-def timeline_drag(page, scene, frames: int, seconds: float, stats: list):
+#: A mouse that delivers moves at 60 Hz, whatever the page does with them: pointer events at
+#: 1000/60 ms on the timeline's overlay (the real press before holds its pointer capture),
+#: along the same 2 s back-and-forth; resolves with the number of events dispatched.
+POINTER_DRAG_JS = """(o) => new Promise((resolve) => {
+  const el = document.querySelector('#timeline .nt-overlay');
+  const t0 = performance.now();
+  let n = 0;
+  const timer = setInterval(() => {
+    const s = (performance.now() - t0) / 1000;
+    if (s >= o.seconds) { clearInterval(timer); resolve(n); return; }
+    const phase = 0.5 - 0.5 * Math.cos(2 * Math.PI * s / 2.0);
+    el.dispatchEvent(new PointerEvent('pointermove', {
+      clientX: o.xa + (o.xb - o.xa) * phase, clientY: o.y, pointerId: 1, pointerType: 'mouse',
+      isPrimary: true, buttons: 1, bubbles: true }));
+    n += 1;
+  }, 1000 / 60);
+})"""
+
+
+def timeline_drag(page, scene, frames: int, seconds: float, stats: list, requests: CursorRequests,
+                  *, pointer: bool = False):
     """Hold the mouse on the time axis and sweep it across the view (a 2 s back-and-forth).
 
-    Appends to ``stats`` the mouse moves and cursor events the page sent per second, and the
-    frames the scene showed (collected by a frame callback until the next driver starts).
+    The press and release are Playwright's mouse; the moves are Playwright mouse moves (each
+    waits until the page took it, at most 60/s), or with ``pointer`` pointer events the page
+    dispatches to itself at 60 Hz (:data:`POINTER_DRAG_JS`).
+
+    Appends to ``stats`` the moves the page took per second, the Gradio events the timeline
+    emitted per second (its ``seq``: during a drag only the final position), where the count
+    of cursor requests started (``requests``, read by the caller once Playwright delivered
+    them), and the frames the scene showed (collected by a frame callback until the next
+    driver starts).
     """
     end_s, _ = end_of(frames)
+    seq = "window.__nemeTimeline.state.timeline.api.stats().seq"
 
     def drive() -> None:
         xa, y = axis_point(page, 0.05 * end_s)
         xb, _ = axis_point(page, 0.95 * end_s)
         shown: list[int] = []
         callback = scene.on_frame(shown.append)
-        seq0 = page.evaluate("window.__nemeTimeline.state.timeline.api.stats().seq")
+        seq0 = page.evaluate(seq)
+        sent0 = requests.n
         page.mouse.move(xa, y)
         page.mouse.down()
         start = time.perf_counter()
-        moves = 0
-        while (now := time.perf_counter() - start) < seconds:
-            phase = 0.5 - 0.5 * math.cos(2 * math.pi * now / 2.0)
-            page.mouse.move(xa + (xb - xa) * phase, y)
-            moves += 1
-            time.sleep(max(0.0, start + moves / 60 - time.perf_counter()))
+        if pointer:
+            moves = page.evaluate(POINTER_DRAG_JS, {"xa": xa, "xb": xb, "y": y, "seconds": seconds})
+        else:
+            moves = 0
+            while (now := time.perf_counter() - start) < seconds:
+                phase = 0.5 - 0.5 * math.cos(2 * math.pi * now / 2.0)
+                page.mouse.move(xa + (xb - xa) * phase, y)
+                moves += 1
+                time.sleep(max(0.0, start + moves / 60 - time.perf_counter()))
         page.mouse.up()
         elapsed = time.perf_counter() - start
-        seq1 = page.evaluate("window.__nemeTimeline.state.timeline.api.stats().seq")
+        seq1 = page.evaluate(seq)
         stats.append({"moves_per_s": moves / elapsed, "events_per_s": (seq1 - seq0) / elapsed,
-                      "elapsed_s": elapsed, "shown": shown, "callback": callback})
+                      "requests0": sent0, "elapsed_s": elapsed, "shown": shown,
+                      "callback": callback})
         return None
     return drive
 
@@ -667,6 +804,7 @@ def main() -> None:
             page = context.new_page()
             errors: list[str] = []
             page.on("pageerror", lambda e: errors.append(str(e)))
+            requests = CursorRequests(page)
             agent = re.search(r"Chrome/(\d+)", page.evaluate("navigator.userAgent"))
             print(f"Chromium {agent.group(1) if agent else '?'} (SwiftShader WebGL), "
                   f"{os.cpu_count()} CPUs; Gradio {gradio.__version__}, run history "
@@ -677,9 +815,9 @@ def main() -> None:
             page.goto(f"http://127.0.0.1:{port}/")
             wait_timeline(page, SHORT_FRAMES)
             drawn = time.perf_counter() - start
-            page.wait_for_function(SCENE_READY_JS, timeout=60_000)
-            page.evaluate(POSE_PROBE_JS)
-            wait_until(lambda: page.evaluate("window.__pose.window(0, 1e300).all_renders") > 0, 20)
+            frame = scene_frame(page)
+            frame.wait_for_function("window.__pose.window(0, 1e300).all_renders > 0",
+                                    timeout=20_000, polling=20)
             rendering = time.perf_counter() - start
             scene = scenes.find(scenes.sessions[0])
             time.sleep(1.5)
@@ -687,7 +825,7 @@ def main() -> None:
             offset = clock_offset_ms(page)
             print(f"page open on {SHORT_ID}: timeline drawn after {drawn:.2f} s, 3D view rendering "
                   f"after {rendering:.2f} s")
-            print(f"  frame info: {frame_info(page)!r} (the scene has {scene.n_frames:,} frames)")
+            print(f"  frame info: {frame_info(page)!r}\n  (the scene has {scene.n_frames:,} frames)")
 
             # --- open and draw the long recording
             rounds, back = [], []
@@ -715,8 +853,8 @@ def main() -> None:
                 print(f"  timeline_payload took {live:.0f} ms in the server during the opens (median)")
             if back:
                 info, n = back[-1]
-                print(f"  frame info after switching back to {SHORT_ID} from frame 0 of {LONG_ID}: "
-                      f"{info!r}\n  (the scene has {n:,} frames)")
+                print(f"  frame info after switching back to {SHORT_ID} from frame 0 of {LONG_ID}:\n"
+                      f"  {info!r} (the scene has {n:,} frames)")
 
             # the page stays on the long recording for the scrubbing
             wait_timeline(page, args.frames)
@@ -729,24 +867,29 @@ def main() -> None:
             random_frames = rng.integers(0, args.frames, 20_000)
             poses = scene.visual.anchor_poses(data.read(LONG_ID).joints[random_frames[:2000]])
             secs = args.seconds
-            drags: list[dict] = []
+            drags: list[dict] = []          # the drag drivers' own counts
+            pointer_drags: list[dict] = []
             drivers = [
                 ("idle", lambda: (time.sleep(min(2.0, secs)), None)[1]),
                 ("direct viser", direct_loop(scene, poses, secs)),
                 ("direct viser 20/s", direct_loop(scene, poses, secs, 20.0)),
                 ("scene.set_frame", set_frame_loop(scene, random_frames, secs)),
                 ("scene.set_frame 20/s", set_frame_loop(scene, random_frames, secs, 20.0)),
-                ("timeline drag", timeline_drag(page, scene, args.frames, secs, drags)),
+                ("timeline drag", timeline_drag(page, scene, args.frames, secs, drags, requests)),
+                ("timeline drag, 60 Hz pointer", timeline_drag(
+                    page, scene, args.frames, secs, pointer_drags, requests, pointer=True)),
             ]
             runs: dict[str, list[dict]] = {name: [] for name, _ in drivers}
             hidden: list[dict] = []  # the drag with the 3D view hidden (visibility: hidden)
             show_3d = "(v) => { document.querySelector('#neme-scene iframe').style.visibility = v; }"
 
-            def unhook() -> None:  # the drags' frame callbacks, once their last events are in
-                for d in drags + hidden:
+            def unhook() -> None:  # the drags' frame callbacks and requests, once all are in
+                page.wait_for_timeout(10)   # Playwright delivers the request events
+                for d in drags + pointer_drags + hidden:
                     if d.get("callback") is not None:
                         scene.remove_frame_callback(d["callback"])
                         d["callback"] = None
+                        d["requests_per_s"] = (requests.n - d["requests0"]) / d["elapsed_s"]
 
             for _ in range(args.repeat):
                 for name, drive in drivers:
@@ -754,7 +897,7 @@ def main() -> None:
                     unhook()
                 page.evaluate(show_3d, "hidden")
                 time.sleep(1.0)
-                timeline_drag(page, scene, args.frames, secs, hidden)()
+                timeline_drag(page, scene, args.frames, secs, hidden, requests)()
                 time.sleep(1.5)
                 unhook()
                 page.evaluate(show_3d, "")
@@ -777,26 +920,32 @@ def main() -> None:
     base, base20 = med_of("direct viser", "poses_per_s"), med_of("direct viser 20/s", "poses_per_s")
     print(f"\nscrubbing {LONG_ID}: median of {args.repeat} runs of {secs:g} s per driver "
           f"(3D view {size[0]} x {size[1]} px)")
-    print(f"  {'driver':<22}{'sent/s':>8}{'renders/s':>10}{'poses/s':>9}{'/direct':>9}"
+    print(f"  {'driver':<30}{'sent/s':>8}{'renders/s':>10}{'poses/s':>9}{'/direct':>9}"
           f"{'/direct 20/s':>13}{'last pose':>11}")
+    own = {"timeline drag": drags, "timeline drag, 60 Hz pointer": pointer_drags}
     for name, _ in drivers:
         sent, poses_s = med_of(name, "sent_per_s"), med_of(name, "poses_per_s")
-        if name == "timeline drag":
-            sent = median_or_none([d["events_per_s"] for d in drags])
+        if name in own:
+            sent = median_or_none([d.get("requests_per_s") for d in own[name]])
         lag = med_of(name, "lag_s")
-        print(f"  {name:<22}{'-' if sent is None else f'{sent:,.1f}':>8}"
+        print(f"  {name:<30}{'-' if sent is None else f'{sent:,.1f}':>8}"
               f"{med_of(name, 'renders_per_s'):>10.1f}{poses_s:>9.1f}"
               f"{f'{poses_s / base:.2f}x' if base else '-':>9}"
               f"{f'{poses_s / base20:.2f}x' if base20 else '-':>13}"
               f"{'-' if lag is None else f'+{lag * 1000:.0f} ms':>11}")
-    for label, ds in (("timeline drag", drags), ("same, 3D view hidden", hidden)):
+    for label, ds, what in (("timeline drag", drags, "mouse moves"),
+                            ("timeline drag, 60 Hz pointer", pointer_drags, "pointer events"),
+                            ("timeline drag, 3D view hidden", hidden, "mouse moves")):
         shown = median_or_none([len(d["shown"]) / d["elapsed_s"] for d in ds])
-        print(f"  {label}: {median_or_none([d['moves_per_s'] for d in ds]):.1f} mouse moves/s "
-              f"taken, {median_or_none([d['events_per_s'] for d in ds]):.1f} cursor events/s "
-              f"sent, {shown:.1f} frames/s shown")
+        print(f"  {label}: {median_or_none([d['moves_per_s'] for d in ds]):.1f} {what}/s taken, "
+              f"{median_or_none([d.get('requests_per_s') for d in ds]):.1f} cursor requests/s "
+              f"sent,\n    {median_or_none([d['events_per_s'] for d in ds]):.1f} Gradio events/s, "
+              f"{shown:.1f} frames/s shown")
     print(f"  pixel check (direct viser, canvas read after each render): {check['images']} "
           f"distinct images\n  for {check['all_poses']} distinct poses")
-    print("  (sent/s: updates the driver made, for the drag the cursor events the page sent;\n"
+    print("  (sent/s: updates the driver made, for the drags the cursor requests the page sent;\n"
+          "   Gradio events: the timeline's events (its seq; during a drag only the last position);\n"
+          "   frames shown: cursor positions the scene showed (server side, scene.on_frame);\n"
           "   renders/s, poses/s: in the 3D view while it ran; last pose: drawn after the stop)")
 
     parts = server_parts(root, scenes.robot, width, args.rounds)

@@ -14,7 +14,7 @@ limits, it times:
   ``Kinematics.poses`` for that one frame and the same assignments;
 
 both without a browser and, when Chromium and Playwright are there, with one connected
-through the app's proxy (``/scene/<session>/``). Prints calls/s and the ratio.
+through the app's proxy (``/scene/<key>/``). Prints calls/s and the ratio.
 """
 
 from __future__ import annotations
@@ -147,7 +147,7 @@ def main() -> None:
                 profile, executable_path="/usr/bin/chromium", args=CHROMIUM_ARGS, headless=True,
                 viewport={"width": 900, "height": 640})
             page = context.new_page()
-            page.goto(f"http://127.0.0.1:{port}/scene/bench/")
+            page.goto(f"http://127.0.0.1:{port}/scene/{scenes.key('bench')}/")
             page.wait_for_selector("canvas", timeout=30_000)
             deadline = time.monotonic() + 20
             while scene.n_clients == 0 and time.monotonic() < deadline:
