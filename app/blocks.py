@@ -39,7 +39,7 @@ SPEEDS = ("0.25", "0.5", "1", "2", "4")
 CSS = """
 #neme-status {font-family: monospace; font-size: 0.9em}
 #neme-scene iframe {width: 100%; height: 520px; border: 0; border-radius: 6px}
-#neme-table2 {overflow-x: auto}
+#neme-table2 {overflow-x: auto !important; max-width: 100%}
 """
 
 

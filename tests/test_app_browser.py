@@ -125,6 +125,12 @@ def _image(locator) -> np.ndarray:
 def _shot(page, name: str) -> None:
     if SHOTS:
         Path(SHOTS).mkdir(parents=True, exist_ok=True)
+        # viser's notice that WebGL runs in software (true here, not on a user's GPU) is closed
+        notice = page.frame_locator("#neme-scene iframe").get_by_text("Software WebGL rendering detected")
+        if notice.count():
+            page.frame_locator("#neme-scene iframe").locator(
+                ".mantine-Notification-closeButton, button[aria-label*='lose']").first.click(timeout=5_000)
+            time.sleep(0.5)
         page.screenshot(path=str(Path(SHOTS) / name), full_page=False)
 
 
@@ -227,6 +233,10 @@ def test_comparing_two_policies_shows_their_mf1(server, context, data_root):
         value = expected[side].loc["average", "mF1"]
         assert f"{value:.1f}" in text, (value, text[:400])
     assert "noisy" in page.inner_text("#neme-table2") and "oracle" in page.inner_text("#neme-table2")
+    table, scene = page.locator("#neme-table2").bounding_box(), page.locator("#neme-scene").bounding_box()
+    assert table["x"] + table["width"] <= scene["x"] + 1, (table, scene)
+    assert page.evaluate("getComputedStyle(document.querySelector('#neme-table2')).overflowX") \
+        in ("auto", "scroll")                                 # a wide table scrolls, never overlaps
     _shot(page, "compare.png")
     assert not page.errors, page.errors
     page.close()
