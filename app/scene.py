@@ -59,6 +59,10 @@ DEFAULT_TRAIL_KEYPOINTS: tuple[str, ...] = ("l_hand_palm", "r_hand_palm")
 #: While the timeline drags the cursor, the viser panel's frame slider follows at most this often (s).
 GUI_SLIDER_S = 0.25
 
+#: The default camera: front-left of the robot, above its head, looking at its hips (m).
+CAMERA_LOOK_AT = (0.35, 0.0, 0.75)
+CAMERA_POSITION = (2.6, 2.0, 1.75)
+
 #: Ghost colours (RGB), in the order ghosts are added.
 GHOST_COLOURS: tuple[tuple[int, int, int], ...] = (
     (255, 140, 0), (0, 170, 190), (160, 80, 230), (60, 180, 75), (230, 50, 150), (50, 110, 240),
@@ -638,8 +642,9 @@ class RobotScene:
                            section_color=(150, 150, 150))
             camera = self.server.initial_camera
             camera.fov = math.radians(50.0)
-            camera.look_at = (0.35, 0.0, 0.75)
-            camera.position = (2.6, 2.0, 1.75)  # front-left of the robot, above its head
+            camera.look_at = CAMERA_LOOK_AT
+            camera.position = CAMERA_POSITION
+        self._camera_zoom = 1.0
         self._gui = self._build_gui() if gui else None
         # The robot stands in its neutral pose until a recording is loaded.
         self._main = self.robot.name
@@ -839,7 +844,33 @@ class RobotScene:
                 slider.max = max(1, len(times) - 1)
                 slider.disabled = len(times) < 2
                 play.disabled = len(times) < 2
+        self._frame_robots()
         self._show(0, notify=True)
+
+    def _frame_robots(self) -> None:
+        """Move the camera back along its default direction until every robot is in view.
+
+        With ghosts beside the loaded robot the view widens (every connected browser's camera
+        and the one new browsers start with); back with the loaded robot alone, it returns.
+        """
+        span = max((abs(float(r.offset[1])) + abs(float(r.offset[0])) for r in self._robots.values()),
+                   default=0.0)
+        zoom = 1.0 + 0.6 * span
+        if abs(zoom - self._camera_zoom) < 1e-6:
+            return
+        self._camera_zoom = zoom
+        target = np.asarray(CAMERA_LOOK_AT)
+        position = tuple(target + zoom * (np.asarray(CAMERA_POSITION) - target))
+        self.server.initial_camera.position = position
+        for client in self.server.get_clients().values():
+            with client.atomic():
+                client.camera.look_at = CAMERA_LOOK_AT
+                client.camera.position = position
+
+    @property
+    def camera_zoom(self) -> float:
+        """How far back the camera is from its default distance (1: one robot in view)."""
+        return self._camera_zoom
 
     def wait_loaded(self, timeout: float | None = None) -> bool:
         """Wait until the poses of every frame of every robot are computed; True when they are.
@@ -897,6 +928,7 @@ class RobotScene:
             with self.server.atomic():
                 robot.apply(self._frame)
                 self._update_trail(robot, self._frame)
+            self._frame_robots()
 
     def remove_robot(self, name: str) -> None:
         """Remove a ghost added with :meth:`add_robot`."""
@@ -908,6 +940,7 @@ class RobotScene:
             if robot is None:
                 raise SceneError(f"no robot {name!r} in the scene; robots: {', '.join(self._robots)}")
             self._remove_robot_nodes(robot)
+        self._frame_robots()
 
     def link_node(self, link: str, robot: str | None = None):
         """The viser frame handle posing ``link`` (a moving link) of a robot (default the main one).

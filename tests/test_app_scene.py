@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import io
+import math
 import socket
 import struct
 import tempfile
@@ -264,6 +265,27 @@ def test_ghosts_stand_beside_and_follow_the_same_clock(robot, recording, kin):
         assert s.server.scene.get_handle_by_name(s.geometry_nodes("policy A")["head_0"].name) is not None
         with pytest.raises(SceneError):
             s.remove_robot("teleoperated")
+
+
+def test_the_camera_steps_back_to_show_every_robot_and_returns(robot, recording):
+    def distance(s) -> float:
+        cam = s.server.initial_camera
+        return float(np.linalg.norm(np.asarray(cam.position) - np.asarray(cam.look_at)))
+
+    with RobotScene(robot, gui=False) as s:
+        s.load(recording)
+        alone = distance(s)
+        s.add_robot("policy A", recording.joints)
+        s.add_robot("policy B", recording.joints)             # at y = +0.9 and -0.9
+        wide = distance(s)
+        assert s.camera_zoom > 1.4 and wide > 1.4 * alone
+        # the view's half-width at the ghosts' distance covers them (and half a robot more)
+        half_fov = math.atan(math.tan(s.server.initial_camera.fov / 2) * 456 / 520)
+        assert (wide - 0.9) * math.tan(half_fov) > 0.9 + 0.3
+        s.remove_robot("policy B")
+        assert alone < distance(s) <= wide
+        s.load(recording)                                     # ghosts go with the recording
+        assert distance(s) == pytest.approx(alone) and s.camera_zoom == 1.0
 
 
 def test_trail_covers_the_last_seconds_of_the_hands(scene, recording, kin):
