@@ -170,6 +170,8 @@ def serve(data_root: str | os.PathLike, *, host: str = "127.0.0.1", port: int = 
     if host not in ("127.0.0.1", "localhost", "::1") and not auth:
         log.warning("serving on %s without --auth: anyone who can reach this port can edit "
                     "labels", host)
+    if host == "::1" and scene_host is None:
+        scene_host = "[::1]"   # only IPv6 loopback listens: "127.0.0.1" is not another name of it
     api = create_app(root, auth=auth, scene_host=scene_host)
     print(f"NeME app on http://{host}:{port}/ (data {root})", flush=True)
     uvicorn.run(api, host=host, port=port, log_level="warning")
