@@ -1304,6 +1304,7 @@ class SceneManager:
         self._fixed_robot = robot is not None
         self._found = None                         # installed descriptions (searched once)
         self._loaded: dict[str, RobotModel] = {}   # by URDF path
+        self._robot_lock = threading.Lock()
         self._factory = factory
         self.max_scenes = int(max_scenes)
         self.idle_s = float(idle_minutes) * 60.0
@@ -1345,7 +1346,7 @@ class SceneManager:
         if self._fixed_robot:
             robot = self.robot
             return robot, f"{robot.name} ({robot.source} description, fixed for this app)"
-        with self._lock:
+        with self._robot_lock:  # not the scenes' lock: loading meshes takes a while
             if self._found is None:
                 self._found = discover_robots()
             choice = robot_for_log(robot_name, found=self._found)

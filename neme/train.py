@@ -47,6 +47,7 @@ import torch
 from torch import nn
 
 from neme.datasets import PreparedData, load_dataset
+from neme.fields import check_fields
 from neme.metrics import classification_report
 from neme.models import ModelConfig, build_model, save_checkpoint
 from neme.recording import ACTION_NAMES
@@ -109,10 +110,7 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "TrainConfig":
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise TrainError(f"unknown TrainConfig field(s) {unknown}; valid: {sorted(names)}")
+        check_fields(cls, d, TrainError)
         d = dict(d)
         if "model" in d:
             d["model"] = ModelConfig.from_dict(d["model"])

@@ -2,12 +2,35 @@
 
 from __future__ import annotations
 
+import contextlib
+import shutil
+import tempfile
 from pathlib import Path
 
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_ROBOTS = REPO.parent / "shared" / "robots"
+
+#: Debian's Chromium (never a downloaded browser), None when absent, and the flags every
+#: browser test starts it with (software WebGL for the 3D view).
+CHROMIUM = "/usr/bin/chromium" if Path("/usr/bin/chromium").is_file() else shutil.which("chromium")
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                 "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
+
+
+@contextlib.contextmanager
+def chromium(playwright, prefix: str, width: int, height: int):
+    """A Chromium context with a fresh profile (removed afterwards), from Playwright's sync API."""
+    with tempfile.TemporaryDirectory(prefix=prefix) as profile:
+        ctx = playwright.chromium.launch_persistent_context(
+            profile, executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True,
+            viewport={"width": width, "height": height})
+        try:
+            yield ctx
+        finally:
+            ctx.close()
 
 
 @pytest.fixture(scope="session")

@@ -12,20 +12,15 @@ import json
 import os
 import shutil
 import socket
-import tempfile
 import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import CHROMIUM, chromium
 
 pytestmark = pytest.mark.browser
-
-CHROMIUM = "/usr/bin/chromium" if Path("/usr/bin/chromium").is_file() else shutil.which("chromium")
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync",
-        "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
 
 sync_api = pytest.importorskip("playwright.sync_api")
 if not CHROMIUM:
@@ -77,12 +72,8 @@ def server(data_root):
 
 @pytest.fixture(scope="module")
 def context():
-    with sync_api.sync_playwright() as p:
-        ctx = p.chromium.launch_persistent_context(
-            tempfile.mkdtemp(prefix="neme-app-"), executable_path=CHROMIUM, args=ARGS,
-            headless=True, viewport={"width": 1500, "height": 1000})
+    with sync_api.sync_playwright() as p, chromium(p, "neme-app-", 1500, 1000) as ctx:
         yield ctx
-        ctx.close()
 
 
 def _open(context, url):

@@ -8,10 +8,8 @@ import io
 import math
 import socket
 import struct
-import tempfile
 import threading
 import time
-from pathlib import Path
 
 import httpx
 import numpy as np
@@ -37,16 +35,11 @@ from app.scene import (
 )
 from neme.recording import Channel, Recording
 from neme.synth.human_motion import column_names
+from conftest import CHROMIUM, chromium
 from robot_model import Kinematics, load_ergocub
 
 RATE_HZ = 10.0
 T = 200
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = [
-    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
-    "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-]
 L_SHOULDER_PITCH, L_ELBOW = 7, 10  # columns of the joints channel
 
 
@@ -577,45 +570,39 @@ def not_blank(img: np.ndarray) -> bool:
 @pytest.mark.browser
 def test_scene_renders_through_the_proxy_in_chromium(proxied):
     playwright = pytest.importorskip("playwright.sync_api")
-    if not CHROMIUM.is_file():
-        pytest.skip("no Chromium at /usr/bin/chromium")
+    if not CHROMIUM:
+        pytest.skip("chromium is not installed")
     scenes, srv, key = proxied
     scene = scenes.get("tab-1")
     scene.set_frame(0)  # left arm down
-    with playwright.sync_playwright() as p, tempfile.TemporaryDirectory() as profile:
-        context = p.chromium.launch_persistent_context(
-            profile, executable_path=str(CHROMIUM), args=CHROMIUM_ARGS, headless=True,
-            viewport={"width": 900, "height": 640})
-        try:
-            page = context.new_page()
-            page.goto(srv.url(f"/scene/{key}/"))
-            page.wait_for_selector("canvas", timeout=30_000)
-            deadline = time.monotonic() + 30  # software WebGL: the first frames take seconds
+    with playwright.sync_playwright() as p, chromium(p, "neme-scene-", 900, 640) as context:
+        page = context.new_page()
+        page.goto(srv.url(f"/scene/{key}/"))
+        page.wait_for_selector("canvas", timeout=30_000)
+        deadline = time.monotonic() + 30  # software WebGL: the first frames take seconds
+        before = canvas_png(page)
+        while not not_blank(before) and time.monotonic() < deadline:
+            time.sleep(0.5)
             before = canvas_png(page)
-            while not not_blank(before) and time.monotonic() < deadline:
-                time.sleep(0.5)
-                before = canvas_png(page)
-            assert not_blank(before), (before.std(), len(np.unique(before.reshape(-1, 3), axis=0)))
-            assert scene.n_clients == 1
-            time.sleep(1.0)  # let the first render settle (lights, shadows)
-            before = canvas_png(page)
-            scene.set_frame(T - 1)  # left arm raised forward
-            changed = 0.0
-            while changed < 0.002 and time.monotonic() < deadline + 15:
-                time.sleep(0.3)
-                after = canvas_png(page)
-                changed = float((np.abs(after - before).max(axis=2) > 40).mean()) if after.shape == before.shape else 1.0
-            assert changed >= 0.002, changed  # the arm moved on screen
-            # viser's own time control drives the scene, and follows it
-            box = page.locator("input[type=number], input[inputmode=decimal], input[inputmode=numeric]").first
-            box.fill("42")
-            box.press("Enter")
-            while scene.frame != 42 and time.monotonic() < deadline + 25:
-                time.sleep(0.1)
-            assert scene.frame == 42
-            scene.set_frame(17)
-            while box.input_value() != "17" and time.monotonic() < deadline + 30:
-                time.sleep(0.1)
-            assert box.input_value() == "17"
-        finally:
-            context.close()
+        assert not_blank(before), (before.std(), len(np.unique(before.reshape(-1, 3), axis=0)))
+        assert scene.n_clients == 1
+        time.sleep(1.0)  # let the first render settle (lights, shadows)
+        before = canvas_png(page)
+        scene.set_frame(T - 1)  # left arm raised forward
+        changed = 0.0
+        while changed < 0.002 and time.monotonic() < deadline + 15:
+            time.sleep(0.3)
+            after = canvas_png(page)
+            changed = float((np.abs(after - before).max(axis=2) > 40).mean()) if after.shape == before.shape else 1.0
+        assert changed >= 0.002, changed  # the arm moved on screen
+        # viser's own time control drives the scene, and follows it
+        box = page.locator("input[type=number], input[inputmode=decimal], input[inputmode=numeric]").first
+        box.fill("42")
+        box.press("Enter")
+        while scene.frame != 42 and time.monotonic() < deadline + 25:
+            time.sleep(0.1)
+        assert scene.frame == 42
+        scene.set_frame(17)
+        while box.input_value() != "17" and time.monotonic() < deadline + 30:
+            time.sleep(0.1)
+        assert box.input_value() == "17"

@@ -7,20 +7,14 @@ creates and resizes to a list of segments, as the app does.
 from __future__ import annotations
 
 import dataclasses
-import shutil
 import socket
-import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import CHROMIUM, chromium
 
 pytestmark = pytest.mark.browser
-
-CHROMIUM = "/usr/bin/chromium" if Path("/usr/bin/chromium").is_file() else shutil.which("chromium")
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 
 sync_api = pytest.importorskip("playwright.sync_api")
 if not CHROMIUM:
@@ -123,12 +117,8 @@ def server():
 
 @pytest.fixture(scope="module")
 def browser_context():
-    with sync_api.sync_playwright() as p:
-        ctx = p.chromium.launch_persistent_context(
-            tempfile.mkdtemp(prefix="neme-timeline-"), executable_path=CHROMIUM, args=ARGS,
-            headless=True, viewport={"width": 1300, "height": 1000})
+    with sync_api.sync_playwright() as p, chromium(p, "neme-timeline-", 1300, 1000) as ctx:
         yield ctx
-        ctx.close()
 
 
 @pytest.fixture()

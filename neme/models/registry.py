@@ -25,6 +25,7 @@ from typing import Any, Callable
 import torch
 from torch import nn
 
+from neme.fields import check_fields
 from neme.models import lstm, mamba, mamba2, transformer, xlstm
 
 _MODULES = {"lstm": lstm, "transformer": transformer, "xlstm": xlstm, "mamba": mamba,
@@ -114,11 +115,7 @@ class ModelConfig:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "ModelConfig":
         """Inverse of :meth:`to_dict`; unknown keys are refused with the valid ones listed."""
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise ModelConfigError(f"unknown ModelConfig field(s) {unknown}; valid fields: "
-                                   f"{sorted(names)}")
+        check_fields(cls, d, ModelConfigError)
         d = dict(d)
         d["options"] = dict(d.get("options") or {})
         if "architecture" in d:

@@ -52,6 +52,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from neme.fields import check_fields
 from neme.recording import CURRENT_NAMES, JOINT_NAMES, Recording
 from neme.synth.human_motion import KEYPOINTS, ROBOT_HEAD_Z_M
 
@@ -138,11 +139,7 @@ class ObservationSpec:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "ObservationSpec":
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise ObservationError(f"unknown ObservationSpec field(s) {unknown}; valid: "
-                                   f"{sorted(names)}")
+        check_fields(cls, d, ObservationError)
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
 

@@ -65,6 +65,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from neme.fields import check_fields
 from neme.io import rollouts as _rollouts
 from neme.io.rollouts import (MANIFEST, POLICIES_DIR, ROLLOUTS_DIR, Rollout, load_policy,
                               write_policy_manifest, write_rollout)
@@ -179,10 +180,7 @@ class PolicyConfig:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "PolicyConfig":
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise PolicyError(f"unknown PolicyConfig field(s) {unknown}; valid: {sorted(names)}")
+        check_fields(cls, d, PolicyError)
         d = dict(d)
         if d.get("observation") is not None:
             d["observation"] = ObservationSpec.from_dict(d["observation"])
