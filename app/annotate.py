@@ -43,25 +43,24 @@ from __future__ import annotations
 import math
 import re
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Callable
-
-from neme import segments as sg
-from neme.behaviours import BEHAVIOURS, behaviour
-from neme.io.labels import LabelConflictError, LabelError, LabelState, labels_to_csv, \
-    labels_to_json
-from neme.recording import Recording, Segment
 
 from app.catalog import DataRoot
+from neme import segments as sg
+from neme.behaviours import BEHAVIOURS, behaviour
+from neme.errors import NemeError
+from neme.io.labels import LabelConflictError, LabelError, LabelState, labels_to_csv, labels_to_json
+from neme.recording import Recording, Segment
 
 #: Times more than this far outside the recording (s) are refused rather than clamped.
 SLACK_S = 1.0
 EXPORT_FORMATS = ("json", "csv")
 
 
-class AnnotationError(ValueError):
+class AnnotationError(NemeError, ValueError):
     """A session used wrongly: no recording open, no author, an unknown export format."""
 
 
@@ -129,7 +128,7 @@ class AnnotationSession:
 
     # opening ----------------------------------------------------------------------------------
     def open(self, root: DataRoot, recording_id: str, author: str, *,
-             start_from_ground_truth: bool = False) -> "AnnotationSession":
+             start_from_ground_truth: bool = False) -> AnnotationSession:
         """Open ``recording_id`` of ``root`` for ``author``; returns the session.
 
         Args:

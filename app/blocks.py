@@ -29,8 +29,15 @@ from app.catalog import DataRoot
 from app.evaluate import EvaluationData
 from app.proxy import scene_src
 from app.scene import SceneManager
-from app.timeline import (cursor_payload, make_timeline, parse_event, segments_payload,
-                          timeline_payload, timeline_update, view_payload)
+from app.timeline import (
+    cursor_payload,
+    make_timeline,
+    parse_event,
+    segments_payload,
+    timeline_payload,
+    timeline_update,
+    view_payload,
+)
 from neme.behaviours import BEHAVIOURS
 
 log = logging.getLogger(__name__)
@@ -142,7 +149,7 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
                         with gr.Row():
                             export_json = gr.DownloadButton("Export JSON", size="sm")
                             export_csv = gr.DownloadButton("Export CSV", size="sm")
-                        recordings_table = gr.Dataframe(data.table(), label="Recordings",
+                        gr.Dataframe(data.table(), label="Recordings",
                                                         interactive=False, max_height=200)
                     with gr.Tab("Compare policies"):
                         with gr.Row():
@@ -229,7 +236,7 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
 
         # --- page load: this tab's scene and the first recording --------------------------
         def on_load(rec_id, name, gt, s, t, request: gr.Request):
-            scene = scene_for(request)
+            scene_for(request)  # started before the iframe loads (viser retries only with focus)
             key = scenes.key(request.session_hash)
             src = scene_src(key, request.headers.get("host", ""), scene_host=scene_host,
                             scheme=request.headers.get("x-forwarded-proto", request.url.scheme))

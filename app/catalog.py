@@ -36,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from neme.errors import NemeError
 from neme.io import NemeIOError
 from neme.io.labels import CorruptLabelsError, LabelError, LabelState, LabelStore, sidecar_path
 from neme.recording import CANONICAL_RATE_HZ, Recording
@@ -46,15 +47,15 @@ log = logging.getLogger(__name__)
 _StatKey = tuple[int, int, int]
 
 
-class DataRootError(ValueError):
+class DataRootError(NemeError, ValueError):
     """A data root that does not exist or is not a folder."""
 
 
-class UnknownRecordingError(LookupError):
+class UnknownRecordingError(NemeError, LookupError):
     """A recording id that is not in the data root's listing (ids only, never paths)."""
 
 
-class UnknownCheckpointError(LookupError):
+class UnknownCheckpointError(NemeError, LookupError):
     """A checkpoint name that is not in the data root's listing."""
 
 
@@ -158,10 +159,10 @@ class DataRoot:
         self._preds: OrderedDict[tuple, object] = OrderedDict()
         self._configs: dict[Path, tuple[_StatKey, dict | None]] = {}
 
-    def __deepcopy__(self, memo: dict) -> "DataRoot":
+    def __deepcopy__(self, memo: dict) -> DataRoot:
         return self  # one catalog shared by every tab (its caches are guarded by a lock)
 
-    def __copy__(self) -> "DataRoot":
+    def __copy__(self) -> DataRoot:
         return self
 
     def __repr__(self) -> str:

@@ -27,17 +27,25 @@ from __future__ import annotations
 
 import threading
 from collections import OrderedDict
+from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Hashable, Mapping, Sequence, TypeVar
+from typing import TypeVar
 
 import numpy as np
 import pandas as pd
 
 from neme.behaviours import behaviour
 from neme.dtw import Alignment, DTWConventions, DTWResult, alignment, class_dtw
-from neme.figures import (MF1_CLASSES, dtw_alignment_figure, mf1_bars, model_selection_figure,
-                          policy_comparison_table, probabilities_figure)
+from neme.errors import NemeError
+from neme.figures import (
+    MF1_CLASSES,
+    dtw_alignment_figure,
+    mf1_bars,
+    model_selection_figure,
+    policy_comparison_table,
+    probabilities_figure,
+)
 from neme.io.rollouts import Policy, list_policies
 from neme.predict import Predictions, Predictor
 from neme.recording import Recording, Segment
@@ -49,7 +57,7 @@ DEFAULT_NEME = "lstm_L32"
 _V = TypeVar("_V")
 
 
-class EvaluationDataError(ValueError):
+class EvaluationDataError(NemeError, ValueError):
     """An unknown policy, checkpoint, recording, NeME checkpoint, chunk or keypoint (the known
     ones are listed), or a data root without what the panels need."""
 

@@ -30,19 +30,22 @@ the page's name is not sent there (:func:`app.proxy.scene_src`).
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 from starlette.requests import HTTPConnection
+
+from neme.errors import NemeError
 
 log = logging.getLogger(__name__)
 
 STATIC_PREFIX = "/neme-static"
 
 
-class AppConfigError(ValueError):
+class AppConfigError(NemeError, ValueError):
     """Bad launch options (auth spec, auth file, data root)."""
 
 
@@ -116,7 +119,14 @@ def create_app(data_root: str | os.PathLike, *, auth: Sequence[tuple[str, str]] 
         raise AppConfigError(f"data root {root} does not exist")
     data = DataRoot(root)
     scenes = SceneManager(max_scenes=max_scenes)
-    api = FastAPI(title="NeME workbench", docs_url=None, redoc_url=None, openapi_url=None)
+
+    @contextlib.asynccontextmanager
+    async def lifespan(_api):
+        yield
+        scenes.close_all()   # the viser servers of the tabs still open
+
+    api = FastAPI(title="NeME workbench", docs_url=None, redoc_url=None, openapi_url=None,
+                  lifespan=lifespan)
     guard = require_login(api) if auth else None
     api.include_router(scene_router(scenes))
     files = static_files()
@@ -146,10 +156,6 @@ def create_app(data_root: str | os.PathLike, *, auth: Sequence[tuple[str, str]] 
                         run_history=False)   # the browser's event history slows every event
     api.state.scenes = scenes
     api.state.data = data
-
-    @api.on_event("shutdown")
-    def _close_scenes() -> None:
-        scenes.close_all()
 
     return api
 

@@ -40,13 +40,14 @@ import re
 import secrets
 import threading
 import time
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
 
 import numpy as np
 import pinocchio as pin
 
+from neme.errors import NemeError
 from robot_model import Kinematics, RobotModel, load_ergocub
 
 log = logging.getLogger(__name__)
@@ -83,19 +84,19 @@ _CHUNK = 2048  # frames per forward-kinematics block (keeps the work arrays in c
 _SESSION_RE = re.compile(r"^[A-Za-z0-9_-]{1,128}$")
 
 
-class SceneError(ValueError):
+class SceneError(NemeError, ValueError):
     """Bad input to a scene (recording shape, robot name, frame, session id...)."""
 
 
-class SceneClosedError(RuntimeError):
+class SceneClosedError(NemeError, RuntimeError):
     """The scene (its viser server) was closed."""
 
 
-class SceneLimitError(RuntimeError):
+class SceneLimitError(NemeError, RuntimeError):
     """Too many scenes are open and every one of them has a connected browser."""
 
 
-class MeshFormatError(ValueError):
+class MeshFormatError(NemeError, ValueError):
     """A mesh file could not be read."""
 
 
@@ -255,12 +256,10 @@ def rotation_to_wxyz(R: np.ndarray) -> np.ndarray:
     cand[1, 1] = 1 + m00 - m11 - m22
     cand[2, 2] = 1 - m00 + m11 - m22
     cand[3, 3] = 1 - m00 - m11 + m22
-    np.subtract(m21, m12, out=cand[0, 1]); cand[1, 0] = cand[0, 1]
-    np.subtract(m02, m20, out=cand[0, 2]); cand[2, 0] = cand[0, 2]
-    np.subtract(m10, m01, out=cand[0, 3]); cand[3, 0] = cand[0, 3]
-    np.add(m01, m10, out=cand[1, 2]); cand[2, 1] = cand[1, 2]
-    np.add(m02, m20, out=cand[1, 3]); cand[3, 1] = cand[1, 3]
-    np.add(m12, m21, out=cand[2, 3]); cand[3, 2] = cand[2, 3]
+    cand[0, 1], cand[0, 2], cand[0, 3] = m21 - m12, m02 - m20, m10 - m01
+    cand[1, 2], cand[1, 3], cand[2, 3] = m01 + m10, m02 + m20, m12 + m21
+    for i, j in ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)):
+        cand[j, i] = cand[i, j]
     best = np.argmax(np.stack([cand[k, k] for k in range(4)]), axis=0)
     q = cand[best, :, np.arange(n)]  # (n, 4)
     q /= np.sqrt(np.einsum("ij,ij->i", q, q))[:, None]
@@ -1254,7 +1253,7 @@ class RobotScene:
         with _quiet_viser():
             self.server.stop()
 
-    def __enter__(self) -> "RobotScene":
+    def __enter__(self) -> RobotScene:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -68,13 +68,15 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 import numpy as np
 
 from neme.behaviours import BEHAVIOURS, NAMES, UnknownBehaviourError, behaviour, behaviour_id
+from neme.errors import NemeError
 from neme.plot import GROUPS, decimate_for_display
 from neme.recording import Recording, Segment
 
@@ -111,7 +113,7 @@ MIN_WIDTH_PX, MAX_WIDTH_PX = 64, 4096
 assert len(GROUP_KEYS) == len(GROUPS)
 
 
-class TimelineError(ValueError):
+class TimelineError(NemeError, ValueError):
     """A payload that cannot be built (bad view, mismatched predictions...)."""
 
 
@@ -692,7 +694,7 @@ def make_timeline(elem_id: str = "timeline", *, static_base: str | None = None,
                        for b in BEHAVIOURS],
         "lane_keys": list(LANE_KEYS),
     }
-    props: dict[str, str | None] = {k: None for k in PROPS}
+    props: dict[str, str | None] = dict.fromkeys(PROPS)
     props.update(encode_props(initial or {}))
     return gr.HTML(value=None, html_template='<div class="nt-host"></div>', css_template="",
                    js_on_load=_js_on_load(config), elem_id=elem_id, apply_default_css=False,

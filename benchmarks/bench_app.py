@@ -190,7 +190,7 @@ def joint_limits() -> tuple[np.ndarray, np.ndarray]:
     return model.lowerPositionLimit[idx], model.upperPositionLimit[idx]
 
 
-def synthetic_recording(frames: int, seed: int, rid: str, limits) -> "Recording":  # noqa: F821
+def synthetic_recording(frames: int, seed: int, rid: str, limits) -> Recording:  # noqa: F821
     """Smooth motion within the joint limits at 10 Hz, with ground-truth segments."""
     from neme.behaviours import NAMES
     from neme.recording import Recording, Segment
@@ -773,7 +773,8 @@ def main() -> None:
     import gradio
     from playwright.sync_api import sync_playwright
 
-    from app import annotate, blocks, scene as scene_module
+    from app import annotate, blocks
+    from app import scene as scene_module
     from app.main import create_app
 
     tmp = None

@@ -24,7 +24,7 @@ import numpy as np
 
 
 def make_recording(minutes: float, rate_hz: float = 100.0, seed: int = 0):
-    from neme.recording import Channel, LEG_JOINT_NAMES, Recording, Segment
+    from neme.recording import LEG_JOINT_NAMES, Channel, Recording, Segment
 
     n = int(minutes * 60 * rate_hz)
     rng = np.random.default_rng(seed)
@@ -97,7 +97,7 @@ def main() -> None:
                 break
     t_ros2 = (time.perf_counter() - t0) * n_msgs / k
 
-    fps = lambda t: n_frames / t  # noqa: E731
+    fps = lambda t: n_frames / t
     print(f"file: {n_frames} frames, {n_msgs} messages")
     print(f"  neme read_recording(resample=False): {t_neme:8.2f} s  {fps(t_neme):12,.0f} frames/s")
     print(f"  bare mcap iter_messages            : {t_bare:8.2f} s  {fps(t_bare):12,.0f} frames/s")

@@ -261,9 +261,9 @@ def main() -> None:
     start = time.perf_counter()
     import torch
 
-    import neme.dtw  # noqa: F401  (imports out of the first timed run)
-    import neme.io.mcap  # noqa: F401
-    import neme.scoring  # noqa: F401
+    import neme.dtw
+    import neme.io.mcap
+    import neme.scoring
     import neme.synth  # noqa: F401  (dataset_split_paths reads dataset.json through it)
     import robot_model  # noqa: F401
     imports_s = time.perf_counter() - start

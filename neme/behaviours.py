@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from neme.errors import NemeError
+
 
 @dataclass(frozen=True)
 class Behaviour:
@@ -50,7 +52,7 @@ _BY_NAME = {b.name: b for b in BEHAVIOURS}
 _BY_HOTKEY = {b.hotkey: b for b in BEHAVIOURS}
 
 
-class UnknownBehaviourError(ValueError):
+class UnknownBehaviourError(NemeError, ValueError):
     """A behaviour name that is not in the vocabulary."""
 
 

@@ -27,10 +27,22 @@ import json
 import logging
 import sys
 import time
+import traceback
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
+
+from neme.errors import NemeError
 
 log = logging.getLogger("neme")
+
+
+class UsageError(NemeError, ValueError):
+    """Options that do not go together, or one that is missing; the message names the flags."""
+
+
+#: Errors about the user's own files: their message names the file.
+_FILE_ERRORS = (FileNotFoundError, FileExistsError, PermissionError, IsADirectoryError,
+                NotADirectoryError)
 
 
 def _cmd_synth(args: argparse.Namespace) -> int:
@@ -268,7 +280,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 def _cmd_import(args: argparse.Namespace) -> int:
     import dataclasses
 
-    from neme.io.robometry import ImportConfig, import_mat, list_channels, read_mat
+    from neme.io.robometry import ImportConfig, import_mat, list_channels
     from robot_model import robot_for_log
 
     if args.channels:
@@ -401,7 +413,7 @@ def _cmd_select(args: argparse.Namespace) -> int:
             print(f"wrote {args.plot}")
         return 0
     if not args.data:
-        raise ValueError("give --data DIR (policies scored by NeME) or --table CSV")
+        raise UsageError("give --data DIR (policies scored by NeME) or --table CSV")
     policies = _policies(args)
     all_scores = _scores(args, policies)
     success = _trials(args, policies)
@@ -446,6 +458,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="neme", description="NeME workbench: recordings, training, "
                                 "meta-evaluation of humanoid policies.")
     p.add_argument("-v", "--verbose", action="store_true", help="log at debug level")
+    p.add_argument("--debug", action="store_true",
+                   help="show the traceback of an error too (a user error is one line otherwise)")
     sub = p.add_subparsers(dest="command", required=True)
 
     s = sub.add_parser("synth", help="generate the synthetic HRI dataset (MCAP recordings + splits)")
@@ -623,16 +637,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``neme`` command; returns its exit code.
+
+    A :class:`NemeError` (or a robot description's :class:`RobotModelError`, or an error about
+    a file that names it) is the user's to fix: one line on stderr, exit code 2. Anything else
+    is a bug: its traceback shows. ``--debug`` shows the traceback in both cases.
+    """
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
                         format="%(levelname)s %(name)s: %(message)s")
-    from neme.io import NemeIOError
     from robot_model import RobotModelError
 
     try:
         return int(args.func(args) or 0)
-    except (NemeIOError, RobotModelError, OSError, ValueError) as exc:
-        # Library errors carry messages meant for users: show them without a traceback.
+    except (NemeError, RobotModelError, *_FILE_ERRORS) as exc:
+        if args.debug:
+            traceback.print_exc()
         print(f"neme {args.command}: error: {exc}", file=sys.stderr)
         return 2
 

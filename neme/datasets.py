@@ -18,20 +18,21 @@ from __future__ import annotations
 
 import hashlib
 import os
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Sequence
 
 import numpy as np
 
 from neme.behaviours import NAMES
+from neme.errors import NemeError
 from neme.recording import ACTION_NAMES, Recording, Segment
 from neme.windows import Series
 
 SPLITS: tuple[str, ...] = ("train", "validation", "test")
 
 
-class DatasetLoadError(ValueError):
+class DatasetLoadError(NemeError, ValueError):
     """A dataset that cannot be loaded (missing split, unknown feature, no aeon...)."""
 
 

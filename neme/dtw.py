@@ -47,17 +47,20 @@ import functools
 import importlib
 import math
 import time
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from types import ModuleType
-from typing import TYPE_CHECKING, Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from neme.behaviours import NAMES, UnknownBehaviourError, behaviour
+from neme.errors import NemeError
 from neme.recording import JOINT_NAMES, Recording, Segment
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
+
     from robot_model import Kinematics
 
 #: The classes the paper reports DTW for (the policies drive the upper body, not the legs).
@@ -71,11 +74,11 @@ _PRUNE_MARGIN = 1e-9  # relative slack on the diagonal upper bound given to the 
 _REQUIREMENT = "dtaidistance>=2.5,<3"
 
 
-class DTWError(ValueError):
+class DTWError(NemeError, ValueError):
     """Inputs DTW cannot be computed on (shapes, keypoint counts, empty chunks, conventions)."""
 
 
-class DTWBackendError(RuntimeError):
+class DTWBackendError(NemeError, RuntimeError):
     """dtaidistance or its C extension is not available."""
 
 
@@ -247,7 +250,7 @@ def _pair(pred: np.ndarray, ref: np.ndarray, single: bool = False) -> tuple[np.n
     return p, r
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _c_kwargs(window: int) -> Mapping[str, float | int]:
     """The arguments of ``dtw_cc.distance_ndim`` for a sum of Euclidean distances (do not mutate)."""
     from dtaidistance.dtw import DTWSettings
@@ -462,7 +465,7 @@ class DTWResult:
     @classmethod
     def from_chunks(cls, chunks: Iterable[ChunkDTW], conventions: Mapping[str, object],
                     skipped: Iterable[SkippedChunk] = (), fk_seconds: float = 0.0,
-                    dtw_seconds: float = 0.0) -> "DTWResult":
+                    dtw_seconds: float = 0.0) -> DTWResult:
         """Summarise chunks per class: the mean of each class's chunks, each counting once."""
         chunks = tuple(chunks)
         values: dict[str, list[float]] = {}
@@ -479,7 +482,7 @@ class DTWResult:
             dtw_seconds=float(dtw_seconds),
         )
 
-    def table(self) -> "pd.DataFrame":
+    def table(self) -> pd.DataFrame:
         """One row per chunk: recording, behaviour, start_s, end_s, frames, dtw."""
         import pandas as pd
 
@@ -537,7 +540,7 @@ def _predicted_joints(predicted: np.ndarray, frames: int) -> np.ndarray:
     return arr[:, :n]
 
 
-def _recorded_conventions(kinematics: "Kinematics", conventions: DTWConventions) -> DTWConventions:
+def _recorded_conventions(kinematics: Kinematics, conventions: DTWConventions) -> DTWConventions:
     if tuple(kinematics.joint_names) != JOINT_NAMES:
         raise DTWError("the kinematics must take the 21 joints in the order of neme.recording.JOINT_NAMES; "
                        f"it takes {len(kinematics.joint_names)}: {', '.join(kinematics.joint_names)}")
@@ -552,7 +555,7 @@ def _recorded_conventions(kinematics: "Kinematics", conventions: DTWConventions)
     return dataclasses.replace(conventions, keypoints=frames)
 
 
-def class_dtw(predicted: np.ndarray, reference: Recording, kinematics: "Kinematics",
+def class_dtw(predicted: np.ndarray, reference: Recording, kinematics: Kinematics,
               conventions: DTWConventions = DTWConventions(),
               behaviours: Iterable[str] | None = None) -> DTWResult:
     """Per-class DTW of a predicted trajectory against a teleoperated recording.

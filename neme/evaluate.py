@@ -28,12 +28,13 @@ the predictions file agree). Metrics: :mod:`neme.metrics`.
 from __future__ import annotations
 
 import os
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Sequence
 
 import numpy as np
 
+from neme.errors import NemeError
 from neme.metrics import classification_report, format_report
 from neme.predict import Predictor
 from neme.recording import Recording
@@ -44,7 +45,7 @@ LABEL_SOURCES = ("ground_truth", "sidecar")
 TABLE2_CLASSES: tuple[str, ...] = ("wave", "shake", "pick", "still")
 
 
-class EvaluationError(ValueError):
+class EvaluationError(NemeError, ValueError):
     """Nothing to evaluate (no labelled window), or an unknown label source."""
 
 

@@ -16,7 +16,8 @@ Example::
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 
 def check_fields(cls: type, d: Mapping[str, Any], error: type[Exception] = ValueError) -> None:

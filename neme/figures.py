@@ -28,7 +28,8 @@ from __future__ import annotations
 
 import html
 import math
-from typing import TYPE_CHECKING, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -36,6 +37,7 @@ import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
 from neme.behaviours import behaviour
+from neme.errors import NemeError
 from neme.evaluate import TABLE2_CLASSES
 from neme.recording import Segment
 from neme.scoring import ALL, AVERAGE
@@ -52,7 +54,7 @@ _MAX_LINKS = 150          # matched-frame lines drawn per coordinate in the alig
 _NORMALISED = {"frames": "per frame", "path_length": "per path cell", "none": "total"}
 
 
-class FigureError(ValueError):
+class FigureError(NemeError, ValueError):
     """Inputs a figure cannot be drawn from (shapes that disagree, nothing to draw)."""
 
 
@@ -132,7 +134,7 @@ def _lane_traces(lanes: Mapping[str, Sequence[Segment]], t0: float) -> list[go.S
     return traces
 
 
-def probabilities_figure(predictions: "Predictions",
+def probabilities_figure(predictions: Predictions,
                          segments: Sequence[Segment] | Mapping[str, Sequence[Segment]] | None = None,
                          *, max_points: int = 4000, title: str | None = None) -> go.Figure:
     """NeME's probabilities over time: one line per behaviour, segment lanes underneath.
@@ -209,7 +211,7 @@ def _value(entry, name: str, measure: str) -> float:
     return math.nan if v is None or pd.isna(v) else float(v)
 
 
-def mf1_bars(scores: Mapping[str, "pd.Series | pd.DataFrame | Mapping[str, float | None]"],
+def mf1_bars(scores: Mapping[str, pd.Series | pd.DataFrame | Mapping[str, float | None]],
              classes: Sequence[str] = MF1_CLASSES, *, measure: str = "mF1",
              title: str | None = None) -> go.Figure:
     """Grouped bars of a measure per class, one bar group per class and one colour per entry.
@@ -261,7 +263,7 @@ def _keypoint_track(name: str, kp: np.ndarray, frames: int) -> np.ndarray:
     return arr
 
 
-def dtw_alignment_figure(alignment: "Alignment", pred_kp: np.ndarray, ref_kp: np.ndarray, *,
+def dtw_alignment_figure(alignment: Alignment, pred_kp: np.ndarray, ref_kp: np.ndarray, *,
                          title: str | None = None, keypoint_name: str = "",
                          max_cells: int = 250_000) -> go.Figure:
     """One keypoint's DTW: the accumulated cost with the warping path, and the aligned curves.
@@ -357,7 +359,7 @@ def _checkpoint_x(table: pd.DataFrame, checkpoint: str) -> float:
     return float(i + 1)
 
 
-def model_selection_figure(scores: "PolicyScores", success: pd.DataFrame | None = None,
+def model_selection_figure(scores: PolicyScores, success: pd.DataFrame | None = None,
                            checkpoints: Sequence[str] = ()) -> go.Figure:
     """The paper's figure 1 of one policy (:func:`neme.report.figure1`), checkpoints marked.
 

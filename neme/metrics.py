@@ -21,12 +21,14 @@ the per-class (meta-)accuracy of the paper's table 2.
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
+from neme.errors import NemeError
 
-class MetricsError(ValueError):
+
+class MetricsError(NemeError, ValueError):
     """Inputs the metrics cannot be computed on (shapes, class ids out of range)."""
 
 
@@ -89,7 +91,7 @@ def classification_report(y_true, y_pred, class_names: Sequence[str]) -> dict:
     cm = confusion_matrix(t, p, c)
     f1 = per_class_f1(t, p, c)
     recall = per_class_recall(t, p, c)
-    nan_to_none = lambda v: None if np.isnan(v) else float(v)  # noqa: E731
+    nan_to_none = lambda v: None if np.isnan(v) else float(v)
     return {
         "n": int(len(t)),
         "accuracy": nan_to_none(accuracy(t, p)) if len(t) else None,
@@ -105,7 +107,7 @@ def classification_report(y_true, y_pred, class_names: Sequence[str]) -> dict:
 def format_report(report: dict, title: str = "") -> str:
     """A readable table of a :func:`classification_report`."""
     names = report["classes"]
-    fmt = lambda v: "   -" if v is None else f"{v:.3f}"  # noqa: E731
+    fmt = lambda v: "   -" if v is None else f"{v:.3f}"
     lines = [title] if title else []
     lines.append(f"windows {report['n']}   accuracy {fmt(report['accuracy'])}   "
                  f"macro-F1 {fmt(report['macro_f1'])}")

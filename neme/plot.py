@@ -10,7 +10,7 @@ The figure is self-contained (plotly.js inlined), so it opens offline.
 
 from __future__ import annotations
 
-from typing import Iterable
+from collections.abc import Iterable
 
 import numpy as np
 import plotly.graph_objects as go

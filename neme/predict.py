@@ -31,10 +31,12 @@ import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
+
 import numpy as np
 import torch
 from torch import nn
 
+from neme.errors import NemeError
 from neme.io.atomic import atomic_file
 from neme.models import ModelConfig, load_checkpoint
 from neme.windows import Normalizer
@@ -52,7 +54,7 @@ def bf16_supported() -> bool:
         return False
 
 
-class PredictionError(ValueError):
+class PredictionError(NemeError, ValueError):
     """A checkpoint or recording that cannot be predicted on, or a bad predictions file."""
 
 
@@ -183,7 +185,7 @@ class Predictor:
 
     @classmethod
     def from_checkpoint(cls, directory: str | os.PathLike, batch_size: int = 1024,
-                        precision: str = "float32") -> "Predictor":
+                        precision: str = "float32") -> Predictor:
         model, config, extra = load_checkpoint(directory)
         return cls(model, config, extra, checkpoint_identity(directory, config, extra), batch_size,
                    precision)

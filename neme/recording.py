@@ -20,13 +20,14 @@ Channels follow DESIGN section 4: ``joints`` (21 upper-body joints, rad, in XBG 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
-from typing import Iterable, Mapping
 
 import numpy as np
 
 from neme.behaviours import NAMES, behaviour, behaviour_id
+from neme.errors import NemeError
 
 CANONICAL_RATE_HZ = 10.0
 
@@ -52,7 +53,7 @@ REQUIRED_CHANNELS = ("joints", "walking", "currents")
 _UNITS = {"joints": "rad", "walking": "m/s, m/s, rad/s", "currents": "A", "legs": "rad"}
 
 
-class RecordingError(ValueError):
+class RecordingError(NemeError, ValueError):
     """A recording whose contents are inconsistent (shapes, times, names)."""
 
 
@@ -91,7 +92,7 @@ class Segment:
         return dataclasses.asdict(self)
 
     @classmethod
-    def from_dict(cls, d: Mapping) -> "Segment":
+    def from_dict(cls, d: Mapping) -> Segment:
         known = {f.name for f in dataclasses.fields(cls)}
         return cls(**{k: v for k, v in d.items() if k in known})
 
@@ -167,7 +168,7 @@ class Recording:
     def from_arrays(cls, timestamps: np.ndarray, *, joints: np.ndarray, walking: np.ndarray,
                     currents: np.ndarray, extra: Mapping[str, Channel] | None = None,
                     segments: Iterable[Segment] = (), id: str = "", subject: str = "",
-                    robot: str = "ergoCubSN001", source: str = "") -> "Recording":
+                    robot: str = "ergoCubSN001", source: str = "") -> Recording:
         """Build a recording from the three required arrays (T x 21, T x 3, T x 8)."""
         chans = {
             "joints": Channel("joints", JOINT_NAMES, np.asarray(joints, float), "rad"),
@@ -179,7 +180,7 @@ class Recording:
                    RecordingMeta(id=id, robot=robot, subject=subject, source=source),
                    tuple(segments))
 
-    def with_segments(self, segments: Iterable[Segment]) -> "Recording":
+    def with_segments(self, segments: Iterable[Segment]) -> Recording:
         return dataclasses.replace(self, segments=tuple(sorted(segments, key=lambda s: s.start_s)))
 
     # views --------------------------------------------------------------------------------
@@ -242,7 +243,7 @@ class Recording:
         """
         return frame_labels(self.timestamps, self.segments if segments is None else segments)
 
-    def slice(self, start: int, stop: int) -> "Recording":
+    def slice(self, start: int, stop: int) -> Recording:
         """Frames ``[start, stop)`` with the segments clipped to them."""
         t = self.timestamps[start:stop]
         chans = {k: dataclasses.replace(c, data=c.data[start:stop]) for k, c in self.channels.items()}

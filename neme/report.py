@@ -26,14 +26,15 @@ from __future__ import annotations
 import html
 import json
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 import pandas as pd
 
 from neme.behaviours import behaviour
+from neme.errors import NemeError
 from neme.evaluate import TABLE2_CLASSES
 from neme.io.atomic import atomic_file
 from neme.scoring import AVERAGE, PolicyScores
@@ -42,7 +43,7 @@ NO_TRIALS = "no trial log: success rates were not measured for this policy"
 _MEASURES = ("mA", "mF1", "D", "S")
 
 
-class ReportError(ValueError):
+class ReportError(NemeError, ValueError):
     """A report that cannot be made (unknown checkpoint or criterion)."""
 
 
@@ -232,16 +233,17 @@ def criteria_figure(table: pd.DataFrame, title: str = "criteria over checkpoints
               "sr": ("success rate (%)", "#d62728")}
     if "sr" in table and table["sr"].notna().any():
         if "sr_lower" in table and "sr_upper" in table:
-            lo, hi = table["sr_lower"], table["sr_upper"]
+            lo, hi, band = table["sr_lower"], table["sr_upper"], "SR band (sr_lower to sr_upper)"
         elif "sr_std" in table:
             lo = table["sr"] - table["sr_std"].fillna(0)
             hi = table["sr"] + table["sr_std"].fillna(0)
+            band = "SR ± std over subjects"
         else:
             lo = hi = None
         if lo is not None:
             fig.add_trace(go.Scatter(x=np.r_[x, x[::-1]], y=np.r_[hi, lo[::-1]], fill="toself",
                                      fillcolor="rgba(214,39,40,0.15)", line={"width": 0},
-                                     hoverinfo="skip", name="SR ± std over subjects", yaxis="y"))
+                                     hoverinfo="skip", name=band, yaxis="y"))
     for key in ("mF1", "mA", "sr", "val_loss", "dtw"):
         if key not in table.columns or table[key].isna().all():
             continue
@@ -329,7 +331,7 @@ def write_report(out_dir: str | os.PathLike, scores: Sequence[PolicyScores],
     files["scores.csv"] = _write(out / "scores.csv", all_rows.to_csv(index=False, lineterminator="\n",
                                                                      float_format="%.6g"))
     meta = {"checkpoint_rule": checkpoint,
-            "shown": {p: ck for p, ck in t2.index},
+            "shown": dict(t2.index),
             "neme": scores[0].neme if scores else {},
             "dtw_conventions": scores[0].dtw_conventions if scores else {},
             "recordings": {s.policy: list(s.recordings) for s in scores},

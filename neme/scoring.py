@@ -35,14 +35,15 @@ import hashlib
 import json
 import os
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 import pandas as pd
 
 from neme.behaviours import NAMES
+from neme.errors import NemeError
 from neme.evaluate import TABLE2_CLASSES, EvaluationError, meta_evaluate
 from neme.io.atomic import atomic_file
 from neme.recording import Recording
@@ -54,7 +55,7 @@ SCORES_DIR = "scores"
 AVERAGE, ALL = "average", "all"
 
 
-class ScoringError(ValueError):
+class ScoringError(NemeError, ValueError):
     """Rollouts that cannot be scored together (missing recordings, unknown recordings)."""
 
 
@@ -116,15 +117,15 @@ def _fingerprint(paths: dict[str, Path], recs: dict[str, Recording], conventions
 
 def _rows(checkpoint, meta, dtw) -> list[dict]:
     """Tidy rows of one checkpoint from its meta-evaluation and combined DTW."""
-    pct = lambda v: None if v is None else 100.0 * v  # noqa: E731
+    pct = lambda v: None if v is None else 100.0 * v
     rows = []
     for name in NAMES:
         rows.append({"behaviour": name, "mA": pct(meta.mA.get(name)), "mF1": pct(meta.mF1.get(name)),
                      "dtw": dtw.per_class.get(name), "windows": meta.report["support"].get(name, 0),
                      "chunks": int(dtw.counts.get(name, 0))})
     def avg(classes):
-        vals = lambda key: [r[key] for r in rows if r["behaviour"] in classes and r[key] is not None]  # noqa: E731
-        mean = lambda v: float(np.mean(v)) if v else None  # noqa: E731
+        vals = lambda key: [r[key] for r in rows if r["behaviour"] in classes and r[key] is not None]
+        mean = lambda v: float(np.mean(v)) if v else None
         return {"mA": mean(vals("mA")), "mF1": mean(vals("mF1")), "dtw": mean(vals("dtw")),
                 "windows": sum(r["windows"] for r in rows if r["behaviour"] in classes),
                 "chunks": sum(r["chunks"] for r in rows if r["behaviour"] in classes)}

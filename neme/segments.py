@@ -43,13 +43,20 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Iterable, Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 
 from neme.behaviours import UnknownBehaviourError, behaviour, behaviour_id
-from neme.recording import CANONICAL_RATE_HZ, Segment, first_overlap, frame_labels, now_iso, \
-    segments_from_labels
+from neme.errors import NemeError
+from neme.recording import (
+    CANONICAL_RATE_HZ,
+    Segment,
+    first_overlap,
+    frame_labels,
+    now_iso,
+    segments_from_labels,
+)
 
 #: Tolerance (s) for comparing segment bounds (the same as :func:`neme.recording.first_overlap`).
 EPS = 1e-9
@@ -57,7 +64,7 @@ EPS = 1e-9
 State = tuple[Segment, ...]
 
 
-class SegmentEditError(ValueError):
+class SegmentEditError(NemeError, ValueError):
     """A segment edit that cannot be made; the message says which segment and which times."""
 
 

@@ -25,13 +25,16 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 import pandas as pd
 from scipy import stats
+
+from neme.errors import NemeError
 
 __all__ = ["CRITERIA", "CriterionResult", "Selection", "SelectionError", "agreement", "mmrv",
            "pick", "rank_policies", "regret_at_1", "select"]
@@ -43,7 +46,14 @@ CRITERIA: Mapping[str, str] = MappingProxyType(
 DIRECTIONS = ("lower", "higher")
 
 
-class SelectionError(ValueError):
+class UnknownCriterionError(NemeError, KeyError):
+    """A criterion this selection does not have (the message lists the ones it has)."""
+
+    def __str__(self) -> str:            # KeyError would quote the message
+        return str(self.args[0]) if self.args else ""
+
+
+class SelectionError(NemeError, ValueError):
     """Inputs a selection cannot be made from: bad direction, lengths, columns or values."""
 
 
@@ -233,7 +243,7 @@ class Selection:
         for result in self.criteria:
             if result.name == name:
                 return result
-        raise KeyError(f"no criterion {name!r} in this selection "
+        raise UnknownCriterionError(f"no criterion {name!r} in this selection "
                        f"(has {', '.join(r.name for r in self.criteria)})")
 
     def to_frame(self) -> pd.DataFrame:

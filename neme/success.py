@@ -36,14 +36,15 @@ import os
 import re
 import warnings
 import zlib
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Iterable, Sequence
 
 import numpy as np
 import pandas as pd
 from scipy.special import ndtri
 
 from neme.behaviours import BEHAVIOURS, NAMES, UnknownBehaviourError
+from neme.errors import ConfigError, NemeError
 
 __all__ = ["COLUMNS", "TrialLogError", "canonical_behaviour", "read_trials", "success_rates",
            "subject_bootstrap", "wilson_interval"]
@@ -76,7 +77,7 @@ for _alias, _name in _PAPER_ALIASES.items():
 _ORDER = {name: i for i, name in enumerate(NAMES)}
 
 
-class TrialLogError(ValueError):
+class TrialLogError(NemeError, ValueError):
     """A trial log (CSV file or table) that cannot be read: ``path`` and ``lines`` say where."""
 
     def __init__(self, message: str, path: str | None = None, lines: Sequence[int] = ()):
@@ -263,13 +264,13 @@ def wilson_interval(successes, n, confidence: float = 0.95):
         ValueError: for a confidence outside (0, 1), negative counts or ``successes > n``.
     """
     if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+        raise ConfigError(f"confidence must be in (0, 1), got {confidence}")
     k = np.asarray(successes, dtype=np.float64)
     m = np.asarray(n, dtype=np.float64)
     k, m = np.broadcast_arrays(k, m)
     if np.any(m < 0) or np.any(k < 0) or np.any(k > m):
         bad = np.flatnonzero(((m < 0) | (k < 0) | (k > m)).ravel())[0]
-        raise ValueError(f"wilson_interval needs 0 <= successes <= n; element {bad} has "
+        raise ConfigError(f"wilson_interval needs 0 <= successes <= n; element {bad} has "
                          f"successes={k.ravel()[bad]:g}, n={m.ravel()[bad]:g}")
     z = ndtri(0.5 + confidence / 2.0)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -310,12 +311,12 @@ def subject_bootstrap(successes, trials, *, n_boot: int = 2000,
     s = np.asarray(successes, dtype=np.float64)
     n = np.asarray(trials, dtype=np.float64)
     if s.ndim != 2 or s.shape != n.shape:
-        raise ValueError(f"successes and trials must be (subjects, classes) arrays of one shape, "
+        raise ConfigError(f"successes and trials must be (subjects, classes) arrays of one shape, "
                          f"got {s.shape} and {n.shape}")
     if s.shape[0] == 0:
-        raise ValueError("subject_bootstrap needs at least one subject")
+        raise ConfigError("subject_bootstrap needs at least one subject")
     if int(n_boot) != n_boot or n_boot < 1:
-        raise ValueError(f"n_boot must be a positive integer, got {n_boot}")
+        raise ConfigError(f"n_boot must be a positive integer, got {n_boot}")
     n_boot = int(n_boot)
     n_subjects = s.shape[0]
     rng = np.random.default_rng(seed)
@@ -338,10 +339,10 @@ def _resolve_classes(classes: Iterable[str] | None) -> list[str] | None:
         classes = [classes]
     names = [canonical_behaviour(c) for c in classes]
     if not names:
-        raise ValueError("classes is empty; pass None for every behaviour in the log")
+        raise ConfigError("classes is empty; pass None for every behaviour in the log")
     repeated = sorted({c for c in names if names.count(c) > 1})
     if repeated:
-        raise ValueError(f"classes names {', '.join(repeated)} more than once")
+        raise ConfigError(f"classes names {', '.join(repeated)} more than once")
     return sorted(names, key=_ORDER.__getitem__)
 
 
@@ -405,9 +406,9 @@ def success_rates(trials: pd.DataFrame, *, n_boot: int = 2000, seed: int = 0,
                             f"(has {', '.join(map(str, trials.columns))})",
                             trials.attrs.get("source"))
     if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+        raise ConfigError(f"confidence must be in (0, 1), got {confidence}")
     if int(n_boot) != n_boot or n_boot < 1:
-        raise ValueError(f"n_boot must be a positive integer, got {n_boot}")
+        raise ConfigError(f"n_boot must be a positive integer, got {n_boot}")
     wanted = _resolve_classes(classes)
 
     success = _success_column(trials)

@@ -41,14 +41,15 @@ import json
 import logging
 import os
 import time
+from collections.abc import Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Sequence
 
 import numpy as np
 
 from neme.datasets import PreparedData, load_dataset
+from neme.errors import NemeError
 from neme.io.atomic import atomic_file
 from neme.models import ARCHITECTURES, ModelConfig
 from neme.train import TrainConfig, train
@@ -61,7 +62,7 @@ RUN_COLUMNS = ("slug", "architecture", "window", "layers", "hidden", "lr", "sigm
                "test_accuracy", "test_macro_f1", "seconds", "cpu_seconds")
 
 
-class SweepError(ValueError):
+class SweepError(NemeError, ValueError):
     """A sweep that cannot run (unknown grid, bad seeds, no finished run to tabulate)."""
 
 
@@ -244,7 +245,7 @@ def table1(rows: Sequence[dict], selected: dict[tuple[str, int], dict],
                     and _point_of(r) == p]
             acc = np.array([float(r["test_accuracy"]) for r in mine]) * 100
             f1 = np.array([float(r["test_macro_f1"]) for r in mine]) * 100
-            sd = (lambda a: float(a.std(ddof=1)) if len(a) > 1 else None)  # noqa: E731
+            sd = (lambda a: float(a.std(ddof=1)) if len(a) > 1 else None)
             out.append({"architecture": arch, "window": L, **p,
                         "seeds": " ".join(str(r["seed"]) for r in sorted(mine, key=lambda r: int(r["seed"]))),
                         "n_seeds": len(mine), "val_accuracy_selection": float(sel["val_accuracy"]) * 100,

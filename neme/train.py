@@ -38,15 +38,17 @@ import dataclasses
 import logging
 import os
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 import torch
 from torch import nn
 
 from neme.datasets import PreparedData, load_dataset
+from neme.errors import NemeError
 from neme.fields import check_fields
 from neme.metrics import classification_report
 from neme.models import ModelConfig, build_model, save_checkpoint
@@ -59,7 +61,7 @@ log = logging.getLogger(__name__)
 CHECKPOINT_KIND = "neme-classifier"
 
 
-class TrainError(ValueError):
+class TrainError(NemeError, ValueError):
     """A training run that cannot start (bad config, empty split...)."""
 
 
@@ -109,7 +111,7 @@ class TrainConfig:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "TrainConfig":
+    def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
         check_fields(cls, d, TrainError)
         d = dict(d)
         if "model" in d:

@@ -37,11 +37,13 @@ and the window ends, and :meth:`WindowSet.batch` gathers a batch with one fancy 
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Iterable, Sequence
 
 import numpy as np
 import torch
+
+from neme.errors import NemeError
 
 LABEL_RULE = "last_frame"
 BOUNDARY_MODES: tuple[str, ...] = ("keep", "drop", "pure")
@@ -50,7 +52,7 @@ BOUNDARY_MODES: tuple[str, ...] = ("keep", "drop", "pure")
 STD_FLOOR = 1e-3
 
 
-class WindowError(ValueError):
+class WindowError(NemeError, ValueError):
     """Windows that cannot be made (bad length, stride, boundary mode or shapes)."""
 
 
@@ -134,14 +136,14 @@ class Normalizer:
     std_floor: float = STD_FLOOR
 
     @classmethod
-    def fit(cls, frames: np.ndarray, std_floor: float = STD_FLOOR) -> "Normalizer":
+    def fit(cls, frames: np.ndarray, std_floor: float = STD_FLOOR) -> Normalizer:
         frames = np.asarray(frames, dtype=np.float64)
         if frames.ndim != 2 or len(frames) == 0:
             raise WindowError(f"cannot fit a normaliser on frames of shape {frames.shape}")
         return cls(frames.mean(axis=0), np.maximum(frames.std(axis=0), std_floor), std_floor)
 
     @classmethod
-    def identity(cls, features: int) -> "Normalizer":
+    def identity(cls, features: int) -> Normalizer:
         return cls(np.zeros(features), np.ones(features), 0.0)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
@@ -152,7 +154,7 @@ class Normalizer:
                 "std_floor": float(self.std_floor), "fitted_on": "train windows' frames"}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Normalizer":
+    def from_dict(cls, d: dict) -> Normalizer:
         return cls(np.asarray(d["mean"], dtype=np.float64), np.asarray(d["std"], dtype=np.float64),
                    float(d.get("std_floor", STD_FLOOR)))
 
@@ -172,7 +174,7 @@ class WindowSet:
 
     @classmethod
     def from_series(cls, series: Sequence[Series], length: int, stride: int = 1,
-                    boundary: str = "keep", normalizer: Normalizer | None = None) -> "WindowSet":
+                    boundary: str = "keep", normalizer: Normalizer | None = None) -> WindowSet:
         _check(length, stride, boundary)
         if not series:
             raise WindowError("no series to cut windows from")
@@ -206,7 +208,7 @@ class WindowSet:
         np.add.at(mark, self.ends + 1, -1)
         return self.frames[np.cumsum(mark[:-1]) > 0]
 
-    def normalized(self, normalizer: Normalizer) -> "WindowSet":
+    def normalized(self, normalizer: Normalizer) -> WindowSet:
         """The same windows over normalised frames (frames must be raw)."""
         return WindowSet(normalizer(self.frames), self.ends, self.labels, self.series,
                          self.length, self.ids)

@@ -23,9 +23,10 @@ import difflib
 import logging
 import re
 import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal, Mapping, Sequence
+from typing import Literal
 
 from .model import (
     DEFAULT_ERGOCUB,

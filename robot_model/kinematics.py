@@ -18,8 +18,8 @@ the tree with one matrix product. The results equal Pinocchio's to rounding erro
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 import pinocchio as pin

@@ -17,9 +17,10 @@ import logging
 import os
 import warnings
 import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal, Mapping, Sequence
+from typing import Literal
 
 import pinocchio as pin
 import resolve_robotics_uri_py as rru

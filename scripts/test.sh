@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
-# Set up (package, test extra, Chromium) and run the whole test suite.
-# Extra arguments go to pytest, e.g.  bash scripts/test.sh -k mcap -x
+# Set up (package, test extra, Chromium) and run the whole test suite, doctests included.
+# Extra arguments go to pytest, e.g.  bash scripts/test.sh -k mcap -x   or   -m "not slow".
+# NEME_UNLOCKED=1 runs it on the newest versions pyproject.toml's ranges allow (.venv-unlocked).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh --test
+if [[ "${NEME_UNLOCKED:-0}" == 1 ]]; then VENV=.venv-unlocked; else VENV=.venv; fi
 set +e
-.venv/bin/python -m pytest -q "$@"
+"$VENV/bin/python" -m pytest -q "$@"
 rc=$?
 set -e
 if [[ $rc == 5 ]]; then

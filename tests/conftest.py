@@ -20,6 +20,13 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic"
                  "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
 
 
+def pytest_collection_modifyitems(config, items):
+    """Browser tests start Chromium and take seconds each: they are ``slow`` too."""
+    for item in items:
+        if item.get_closest_marker("browser") and not item.get_closest_marker("slow"):
+            item.add_marker(pytest.mark.slow)
+
+
 @contextlib.contextmanager
 def chromium(playwright, prefix: str, width: int, height: int):
     """A Chromium context with a fresh profile (removed afterwards), from Playwright's sync API."""
@@ -108,3 +115,43 @@ def eval_root(tmp_path_factory) -> Path:
     write_policy(root, "oracle", recs, {"replay": 0.0})
     write_policy(root, "noisy", recs, NOISE)
     return root
+
+
+def figures_in_html(path) -> list:
+    """The plotly figures an HTML file draws, decoded from its ``Plotly.newPlot`` calls.
+
+    Tests assert on these objects (trace names, values, axis titles), never on the HTML text,
+    whose escaping is plotly's to change (``±`` is written as ``\\u00b1`` by plotly 7).
+    """
+    import json
+
+    import plotly.graph_objects as go
+
+    text = Path(path).read_text(encoding="utf-8")
+    decoder, figures, at = json.JSONDecoder(), [], 0
+    while (at := text.find("Plotly.newPlot(", at)) >= 0:
+        at += len("Plotly.newPlot(")
+        args = []
+        for _ in range(3):                       # the div id, the data, the layout
+            while text[at] in " \n\r\t,":
+                at += 1
+            value, at = decoder.raw_decode(text, at)
+            args.append(value)
+        figures.append(go.Figure(data=_typed_arrays(args[1]), layout=args[2]))
+    return figures
+
+
+def _typed_arrays(value):
+    """``value`` with plotly's base64 typed arrays (``{"dtype", "bdata"}``) as numpy arrays."""
+    import base64
+
+    import numpy as np
+
+    if isinstance(value, dict):
+        if set(value) >= {"dtype", "bdata"}:
+            a = np.frombuffer(base64.b64decode(value["bdata"]), dtype=value["dtype"])
+            return a.reshape(value["shape"]) if "shape" in value else a
+        return {k: _typed_arrays(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_typed_arrays(v) for v in value]
+    return value

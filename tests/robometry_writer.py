@@ -41,9 +41,9 @@ the logger enables compression (chunks of at most 4096 elements, along time firs
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import h5py
 import numpy as np

@@ -136,3 +136,19 @@ def test_a_cursor_dragged_on_the_timeline_is_not_sent_back_to_it(page):
     tick = handlers["on_tick"](tab, FakeRequest("tab-h"))
     assert tick[1] != gr.skip() and "frame 70 " in tick[2]
     assert f"{scene.robot.name} ({scene.robot.source} description)" in tick[2]  # what is drawn
+
+
+def test_the_apps_shutdown_closes_every_tabs_scene(eval_root, tmp_path):
+    from fastapi.testclient import TestClient
+
+    from app.main import create_app
+
+    root = tmp_path / "data"
+    shutil.copytree(eval_root, root)
+    api = create_app(root)
+    scenes = api.state.scenes
+    with TestClient(api):            # runs the application's lifespan: startup, then shutdown
+        scenes.get("tab-a")
+        scenes.get("tab-b")
+        assert len(scenes) == 2
+    assert len(scenes) == 0

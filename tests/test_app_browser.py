@@ -197,7 +197,7 @@ def test_each_tab_has_its_own_scene_and_cursor(server, context):
     one, two = _open(context, server), _open(context, server)
     for page in (one, two):
         page.frame_locator("#neme-scene iframe").locator("canvas").first.wait_for(timeout=60_000)
-        _wait(lambda: "frame 0 " in page.inner_text("#neme-frame"), "the scene to start at 0")
+        _wait(lambda p=page: "frame 0 " in p.inner_text("#neme-frame"), "the scene to start at 0")
     axis = _stable_box(one, ".nt-main")
     one.mouse.click(_x(one, 30.0), axis["y"] + axis["height"] - 10)
     _wait(lambda: "frame 0 " not in one.inner_text("#neme-frame"), "tab one's scene to move")

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import NOISE
 
 from app.evaluate import EvaluationData, EvaluationDataError
 from neme.behaviours import NAMES
@@ -14,8 +15,6 @@ from neme.figures import MF1_CLASSES
 from neme.io.rollouts import load_policy
 from neme.predict import Predictor
 from neme.scoring import load_split_recordings, score_policy
-
-from conftest import NOISE
 
 
 @pytest.fixture(scope="module")

@@ -17,6 +17,7 @@ import pinocchio as pin
 import pytest
 import uvicorn
 import viser
+from conftest import CHROMIUM, chromium
 from fastapi import FastAPI
 from websockets.asyncio.client import connect as ws_connect
 from websockets.exceptions import ConnectionClosed, InvalidStatus
@@ -35,7 +36,6 @@ from app.scene import (
 )
 from neme.recording import Channel, Recording
 from neme.synth.human_motion import column_names
-from conftest import CHROMIUM, chromium
 from robot_model import Kinematics, load_ergocub
 
 RATE_HZ = 10.0

@@ -8,14 +8,26 @@ import time
 import numpy as np
 import pytest
 
+from app.timeline import (
+    GROUP_KEYS,
+    LANE_KEYS,
+    PROPS,
+    TimelineError,
+    TimelineEventError,
+    cursor_payload,
+    encode_props,
+    make_timeline,
+    overview_payload,
+    parse_event,
+    segments_payload,
+    static_files,
+    timeline_payload,
+    timeline_update,
+    view_payload,
+)
 from neme.behaviours import NAMES
 from neme.recording import Recording, Segment
 from neme.segments import suggestions_from_probabilities
-
-from app.timeline import (GROUP_KEYS, LANE_KEYS, PROPS, TimelineError, TimelineEventError,
-                          cursor_payload, encode_props, make_timeline, overview_payload,
-                          parse_event, segments_payload, static_files, timeline_payload,
-                          timeline_update, view_payload)
 
 T0 = 1_765_000_000.0  # recordings are on the epoch clock; the timeline counts from the first frame
 

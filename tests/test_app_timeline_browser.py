@@ -22,11 +22,17 @@ if not CHROMIUM:
 
 gr = pytest.importorskip("gradio")
 
-from neme.behaviours import NAMES  # noqa: E402
-from neme.recording import Recording, Segment  # noqa: E402
-
-from app.timeline import (cursor_payload, make_timeline, parse_event, segments_payload,  # noqa: E402
-                          timeline_payload, timeline_update, view_payload)
+from app.timeline import (
+    cursor_payload,
+    make_timeline,
+    parse_event,
+    segments_payload,
+    timeline_payload,
+    timeline_update,
+    view_payload,
+)
+from neme.behaviours import NAMES
+from neme.recording import Recording, Segment
 
 FRAMES, RATE = 6000, 10.0  # ten minutes
 T0 = 1_765_000_000.0

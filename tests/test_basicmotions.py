@@ -11,10 +11,11 @@ from __future__ import annotations
 import pytest
 
 pytest.importorskip("aeon")
+pytestmark = pytest.mark.slow   # a real training run of 30 epochs
 
-from neme.datasets import load_basic_motions  # noqa: E402
-from neme.models import ModelConfig  # noqa: E402
-from neme.train import TrainConfig, train  # noqa: E402
+from neme.datasets import load_basic_motions
+from neme.models import ModelConfig
+from neme.train import TrainConfig, train
 
 
 def test_lstm_on_basic_motions(tmp_path):

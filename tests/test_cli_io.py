@@ -15,7 +15,7 @@ from neme.io.labels import LabelStore
 from neme.recording import Segment
 
 sys.path.insert(0, str(Path(__file__).parent))
-from test_robometry import T0, make_log  # noqa: E402
+from test_robometry import T0, make_log
 
 
 def _sha(path: Path) -> str:

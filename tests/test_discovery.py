@@ -99,7 +99,7 @@ def test_the_first_install_in_search_order_wins(shared_robots, tmp_path):
 
 def test_nothing_set_finds_no_ergocub(tmp_path):
     assert ergocubs({}) == []
-    empty = {var: "" for var in MODEL_PATH_VARIABLES}
+    empty = dict.fromkeys(MODEL_PATH_VARIABLES, "")
     assert ergocubs(empty) == []
     assert ergocubs({"GAZEBO_MODEL_PATH": f"{tmp_path / 'missing'}:{tmp_path}"}) == []
 

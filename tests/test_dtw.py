@@ -210,8 +210,8 @@ def test_alignment_of_a_single_keypoint_and_its_errors():
         alignment(pred, ref)
     with pytest.raises(DTWError, match="out of range"):
         alignment(pred, ref, keypoint=2)
-    with pytest.raises(ValueError):
-        single.accumulated[0, 0] = 1.0  # read-only
+    with pytest.raises(ValueError, match="read-only"):
+        single.accumulated[0, 0] = 1.0
 
 
 # ------------------------------------------------------------------------- per class on the robot

@@ -16,8 +16,15 @@ from mcap_ros2.decoder import DecoderFactory
 
 from neme.io import RecordingExistsError
 from neme.io.atomic import TargetExistsError
-from neme.io.export import (METADATA_LABELS, TOPIC_LABELS, ExportError, boundary_events,
-                            export_labels, export_recording, read_exported_labels)
+from neme.io.export import (
+    METADATA_LABELS,
+    TOPIC_LABELS,
+    ExportError,
+    boundary_events,
+    export_labels,
+    export_recording,
+    read_exported_labels,
+)
 from neme.io.interchange import read_labels
 from neme.io.labels import LabelStore
 from neme.io.mcap import read_recording, write_recording

@@ -8,8 +8,16 @@ import pytest
 
 from neme.behaviours import BEHAVIOURS, NAMES
 from neme.dtw import DTWConventions, alignment
-from neme.figures import (MF1_CLASSES, FigureError, dtw_alignment_figure, mf1_bars, minmax_indices,
-                          model_selection_figure, policy_comparison_table, probabilities_figure)
+from neme.figures import (
+    MF1_CLASSES,
+    FigureError,
+    dtw_alignment_figure,
+    mf1_bars,
+    minmax_indices,
+    model_selection_figure,
+    policy_comparison_table,
+    probabilities_figure,
+)
 from neme.predict import Predictions
 from neme.recording import Segment
 from neme.scoring import AVERAGE, PolicyScores

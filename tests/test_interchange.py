@@ -11,8 +11,15 @@ import numpy as np
 import pytest
 
 from neme.io.atomic import TargetExistsError
-from neme.io.interchange import (FORMATS, LabelFormatError, detect_format, import_labels,
-                                 labelstudio_config, read_labels, write_labels)
+from neme.io.interchange import (
+    FORMATS,
+    LabelFormatError,
+    detect_format,
+    import_labels,
+    labelstudio_config,
+    read_labels,
+    write_labels,
+)
 from neme.io.labels import LabelStore, OverlapError
 from neme.io.mcap import write_recording
 from neme.recording import Recording, Segment

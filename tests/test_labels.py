@@ -12,9 +12,17 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from neme.io.labels import (CorruptLabelsError, LabelConflictError, LabelError,
-                            LabelMismatchError, LabelStore, OverlapError, labels_to_csv,
-                            labels_to_json, sidecar_path)
+from neme.io.labels import (
+    CorruptLabelsError,
+    LabelConflictError,
+    LabelError,
+    LabelMismatchError,
+    LabelStore,
+    OverlapError,
+    labels_to_csv,
+    labels_to_json,
+    sidecar_path,
+)
 from neme.io.mcap import write_recording
 from neme.recording import Recording, Segment
 

@@ -11,12 +11,16 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from mcap_ros2.writer import Writer as Ros2Writer
 
-from neme.io import (McapFormatError, MissingJointsError, MissingTopicError, NemeIOError,
-                     RecordingExistsError)
+from neme.io import (
+    McapFormatError,
+    MissingJointsError,
+    MissingTopicError,
+    NemeIOError,
+    RecordingExistsError,
+)
 from neme.io.cdr import MSGDEFS
 from neme.io.mcap import read_recording, recording_info, write_recording
-from neme.recording import (CURRENT_NAMES, JOINT_NAMES, LEG_JOINT_NAMES, Channel, Recording,
-                            Segment)
+from neme.recording import CURRENT_NAMES, JOINT_NAMES, LEG_JOINT_NAMES, Channel, Recording, Segment
 
 T0 = 1_700_000_000.0
 KEYPOINTS = ("head", "l_hand", "r_hand")

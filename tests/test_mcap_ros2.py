@@ -21,8 +21,7 @@ from mcap_ros2.decoder import DecoderFactory
 
 from neme.io.cdr import MSGDEFS
 from neme.io.mcap import write_recording
-from neme.recording import (CURRENT_NAMES, JOINT_NAMES, LEG_JOINT_NAMES, Channel, Recording,
-                            Segment)
+from neme.recording import CURRENT_NAMES, JOINT_NAMES, LEG_JOINT_NAMES, Channel, Recording, Segment
 
 T0 = 1_700_000_000.0
 RATE = 100.0

@@ -5,8 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from neme.metrics import (MetricsError, accuracy, classification_report, confusion_matrix,
-                          format_report, macro_f1, per_class_f1, per_class_recall)
+from neme.metrics import (
+    MetricsError,
+    accuracy,
+    classification_report,
+    confusion_matrix,
+    format_report,
+    macro_f1,
+    per_class_f1,
+    per_class_recall,
+)
 
 
 def test_hand_computed_case():

@@ -8,10 +8,21 @@ import numpy as np
 import pytest
 import torch
 
-from neme.models import (ARCHITECTURES, CheckpointError, ModelConfig, ModelConfigError,
-                         build_model, default_options, load_checkpoint, save_checkpoint)
-from neme.models.mamba import (selective_scan_parallel, selective_scan_recurrent,
-                               selective_scan_sequential)
+from neme.models import (
+    ARCHITECTURES,
+    CheckpointError,
+    ModelConfig,
+    ModelConfigError,
+    build_model,
+    default_options,
+    load_checkpoint,
+    save_checkpoint,
+)
+from neme.models.mamba import (
+    selective_scan_parallel,
+    selective_scan_recurrent,
+    selective_scan_sequential,
+)
 from neme.models.mamba2 import ssd_chunked, ssd_sequential
 from neme.models.xlstm import mlstm_parallel, mlstm_sequential
 

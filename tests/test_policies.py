@@ -12,9 +12,20 @@ import pytest
 from neme.io.mcap import read_recording
 from neme.io.rollouts import align_rollout, load_policy
 from neme.models import ModelConfig, build_model, save_checkpoint
-from neme.policies import (ObservationError, ObservationSpec, PolicyConfig, PolicyError,
-                           PolicyExistsError, XBGPolicy, build_baselines, keypoints_3d, observe,
-                           project_keypoints, rollout_policy, train_policy)
+from neme.policies import (
+    ObservationError,
+    ObservationSpec,
+    PolicyConfig,
+    PolicyError,
+    PolicyExistsError,
+    XBGPolicy,
+    build_baselines,
+    keypoints_3d,
+    observe,
+    project_keypoints,
+    rollout_policy,
+    train_policy,
+)
 from neme.recording import ACTION_NAMES, Channel, Recording
 from neme.synth import load_manifest
 

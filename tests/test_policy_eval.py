@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import NOISE, figures_in_html, noisy
 
 from neme.behaviours import NAMES
 from neme.cli import main
@@ -19,8 +20,6 @@ from neme.report import NO_TRIALS, ReportError, selection_table, table2, write_r
 from neme.scoring import AVERAGE, ScoringError, load_split_recordings, score_policy
 from neme.selection import select
 from neme.success import success_rates
-
-from conftest import NOISE, noisy
 
 FIGURE1 = Path(__file__).parent / "fixtures" / "figure1.csv"
 
@@ -125,8 +124,11 @@ def test_report_without_trial_log_says_so_and_leaves_sr_empty(scores, tmp_path):
     flat = pd.read_csv(tmp_path / "report" / "table2.csv")
     assert list(flat["policy"]) == ["oracle", "noisy"]
     assert "Handwave_mF1" in flat.columns and flat["Handwave_S"].isna().all()
-    html = (tmp_path / "report" / "figure1_noisy.html").read_text()
-    assert "DTW (cm)" in html and "SR ± std" not in html
+    [fig] = figures_in_html(tmp_path / "report" / "figure1_noisy.html")
+    names = {t.name for t in fig.data}
+    assert {"DTW (cm)", "mF1 (%)", "validation loss"} <= names
+    assert not any("SR" in n or "success" in n for n in names if n)   # no SR without trials
+    assert fig.layout.yaxis3.title.text == "DTW (cm)" and "no trial log" in fig.layout.title.text
 
 
 def test_report_shows_the_sr_band_from_a_trial_log(scores, tmp_path):
@@ -197,7 +199,17 @@ def test_cli_select_on_the_paper_figure1_table(capsys, tmp_path):
              if line.split() and line.split()[0] in ("val_loss", "dtw", "mF1")}
     assert picks == {"val_loss": ["epoch_01", "41.67"], "dtw": ["epoch_12", "8.40"],
                      "mF1": ["epoch_08", "5.00"]}
-    assert "SR ± std" in (tmp_path / "f.html").read_text()
+    [fig] = figures_in_html(tmp_path / "f.html")
+    band = next(t for t in fig.data if t.name == "SR band (sr_lower to sr_upper)")
+    sr = next(t for t in fig.data if t.name == "success rate (%)")
+    table = pd.read_csv(FIGURE1)
+    np.testing.assert_allclose(sr.y, table["sr"])
+    n = len(table)                                   # the band: upper bound forward, lower back
+    np.testing.assert_allclose(band.y[:n], table["sr_upper"])
+    np.testing.assert_allclose(band.y[n:], table["sr_lower"][::-1])
+    stars = {t.hovertemplate.split(" picks ")[0]: t.hovertemplate.split(" picks ")[1].split("<")[0]
+             for t in fig.data if t.hovertemplate and " picks " in t.hovertemplate}
+    assert stars["DTW (cm)"] == "epoch_12" and stars["mF1 (%)"] == "epoch_08"
 
 
 def test_cli_without_a_neme_checkpoint_says_how_to_make_one(root, tmp_path, capsys):

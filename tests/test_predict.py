@@ -10,7 +10,7 @@ import torch
 
 from neme.cli import main
 from neme.models import ModelConfig, build_model, save_checkpoint
-from neme.predict import (PredictionError, Predictor, predictions_path, read_predictions)
+from neme.predict import PredictionError, Predictor, predictions_path, read_predictions
 from neme.recording import ACTION_NAMES
 from neme.windows import Normalizer
 

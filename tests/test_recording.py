@@ -4,8 +4,15 @@ import numpy as np
 import pytest
 
 from neme.behaviours import BEHAVIOURS, NAMES, UnknownBehaviourError, behaviour, by_hotkey
-from neme.recording import (JOINT_NAMES, Recording, RecordingError, Segment, frame_labels,
-                            resample, segments_from_labels)
+from neme.recording import (
+    JOINT_NAMES,
+    Recording,
+    RecordingError,
+    Segment,
+    frame_labels,
+    resample,
+    segments_from_labels,
+)
 
 
 def _rec(n=1000, rate=100.0):
@@ -103,9 +110,8 @@ def test_slice_clips_segments():
 
 
 def test_channel_names_agree_with_the_robot_model():
-    from robot_model import ARM_TORQUE_JOINTS, CONTROLLED_JOINTS
-
     from neme.recording import CURRENT_NAMES
+    from robot_model import ARM_TORQUE_JOINTS, CONTROLLED_JOINTS
 
     assert JOINT_NAMES == CONTROLLED_JOINTS  # NeME's joints channel is what the kinematics take
     assert CURRENT_NAMES == ARM_TORQUE_JOINTS

@@ -10,14 +10,20 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from scipy import signal
-
 from robometry_writer import LogChannel, write_robot_log
+from scipy import signal
 
 from neme.io import NemeIOError, RecordingExistsError
 from neme.io.mcap import read_recording
-from neme.io.robometry import (ImportConfig, MissingChannelError, MissingElementsError,
-                               RobometryFormatError, import_mat, list_channels, read_mat)
+from neme.io.robometry import (
+    ImportConfig,
+    MissingChannelError,
+    MissingElementsError,
+    RobometryFormatError,
+    import_mat,
+    list_channels,
+    read_mat,
+)
 from neme.recording import CURRENT_NAMES, JOINT_NAMES, LEG_JOINT_NAMES
 
 T0 = 1_715_000_000.0

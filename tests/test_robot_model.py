@@ -85,7 +85,7 @@ def test_embedded_robot_stands_about_1_5_m_tall(embedded):
 @needs_shared
 def test_joint_names_limits_and_axes_equal_sn001(embedded, sn001):
     ours, real = embedded.model, sn001.model
-    names = [n for n in ours.names[1:]]
+    names = list(ours.names[1:])
     assert len(names) == 33
     for name in names:
         assert real.existJointName(name), name

@@ -13,10 +13,21 @@ from mcap_ros2.writer import Writer as Ros2Writer
 from neme.io import NemeIOError
 from neme.io.cdr import MSGDEFS
 from neme.io.mcap import read_recording, write_recording
-from neme.io.rollouts import (POLICIES_DIR, CheckpointInfo, PolicyError, Rollout,
-                              RolloutAlignmentError, RolloutError, align_rollout, list_policies,
-                              load_policy, natural_key, read_rollout, write_policy_manifest,
-                              write_rollout)
+from neme.io.rollouts import (
+    POLICIES_DIR,
+    CheckpointInfo,
+    PolicyError,
+    Rollout,
+    RolloutAlignmentError,
+    RolloutError,
+    align_rollout,
+    list_policies,
+    load_policy,
+    natural_key,
+    read_rollout,
+    write_policy_manifest,
+    write_rollout,
+)
 from neme.recording import ACTION_NAMES, JOINT_NAMES, Channel, Recording, Segment
 
 T0 = 1.7e9

@@ -12,8 +12,16 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from neme.selection import (CRITERIA, SelectionError, agreement, mmrv, pick, rank_policies,
-                            regret_at_1, select)
+from neme.selection import (
+    CRITERIA,
+    SelectionError,
+    agreement,
+    mmrv,
+    pick,
+    rank_policies,
+    regret_at_1,
+    select,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 FIGURE1 = Path(__file__).parent / "fixtures" / "figure1.csv"

@@ -12,8 +12,15 @@ import pytest
 from scipy import stats
 
 from neme.behaviours import UnknownBehaviourError
-from neme.success import (COLUMNS, TrialLogError, canonical_behaviour, read_trials,
-                          subject_bootstrap, success_rates, wilson_interval)
+from neme.success import (
+    COLUMNS,
+    TrialLogError,
+    canonical_behaviour,
+    read_trials,
+    subject_bootstrap,
+    success_rates,
+    wilson_interval,
+)
 
 HEADER = ",".join(COLUMNS)
 

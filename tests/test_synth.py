@@ -8,10 +8,19 @@ import numpy as np
 import pytest
 
 from neme.behaviours import NAMES
+from neme.errors import ConfigError
 from neme.recording import CURRENT_NAMES, JOINT_NAMES
-from neme.synth import (MAX_JOINT_ACCELERATION, MAX_JOINT_VELOCITY, SynthConfig, draw_subject,
-                        draw_subjects, generate_dataset, generate_session, load_manifest,
-                        split_subjects)
+from neme.synth import (
+    MAX_JOINT_ACCELERATION,
+    MAX_JOINT_VELOCITY,
+    SynthConfig,
+    draw_subject,
+    draw_subjects,
+    generate_dataset,
+    generate_session,
+    load_manifest,
+    split_subjects,
+)
 from neme.synth._robot import robot
 from neme.synth.config import LIMIT_MARGIN
 from neme.synth.currents import motor_currents
@@ -227,7 +236,7 @@ def test_splits_disjoint_by_subject():
     assert [len(sp[k]) for k in ("train", "validation", "test")] == [5, 1, 2]
     sets = [set(v) for v in sp.values()]
     assert sum(len(s) for s in sets) == 8 and len(set.union(*sets)) == 8
-    with pytest.raises(ValueError):
+    with pytest.raises(ConfigError, match="at least 3 subjects.*got 2"):
         split_subjects(subjects[:2], seed=0)
 
 
@@ -240,7 +249,7 @@ def test_difficulty_raises_noise_and_aborted_cues():
         h = rec.features(["human.head.x"])[:, 0]
         return np.std(np.diff(h))
     assert jitter(hard) > 2 * jitter(easy)
-    with pytest.raises(ValueError):
+    with pytest.raises(ConfigError, match=r"difficulty must be in \[0, 1.5\], got 2.0"):
         SynthConfig(difficulty=2.0)
 
 
@@ -303,6 +312,7 @@ def test_idle_fidgets_grow_with_difficulty():
 
 def test_confusable_pairs_closer_with_difficulty():
     import dataclasses
+
     from neme.synth.robot_motion import realise_event
     from neme.synth.scenario import Cue
     s = dataclasses.replace(draw_subject(1, seed=0), hold_close=1.0, rest_arm=0.8, wave_axis=1.0,

@@ -147,8 +147,8 @@ def test_bad_configs():
 
 
 def test_selection_picks_best_validation_accuracy():
-    rows = [dict(architecture="lstm", window=16, seed=0, val_accuracy=a, val_loss=l, slug=s)
-            for a, l, s in [(0.7, 0.5, "a"), (0.8, 0.9, "b"), (0.8, 0.6, "c"), (0.9, 0.1, "d")]]
+    rows = [dict(architecture="lstm", window=16, seed=0, val_accuracy=a, val_loss=v, slug=s)
+            for a, v, s in [(0.7, 0.5, "a"), (0.8, 0.9, "b"), (0.8, 0.6, "c"), (0.9, 0.1, "d")]]
     rows[3]["seed"] = 1                                    # not the selection seed
     rows.append(dict(architecture="mamba", window=16, seed=0, val_accuracy=0.2, val_loss=1, slug="m"))
     best = select(rows, seed=0)
@@ -156,6 +156,7 @@ def test_selection_picks_best_validation_accuracy():
     assert best[("mamba", 16)]["slug"] == "m"
 
 
+@pytest.mark.slow
 def test_sweep_is_resumable_and_tabulates(data, tmp_path):
     grid = Grid("test", architectures=("lstm",), layers=(1,), hidden=(8, 16), lr=(1e-3,),
                 sigma=(0.0,), windows=(8,), epochs=1, patience=1, stride=4, eval_stride=4)

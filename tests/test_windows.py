@@ -6,8 +6,15 @@ import numpy as np
 import pytest
 import torch
 
-from neme.windows import (LABEL_RULE, Normalizer, Series, WindowError, WindowSet, add_noise,
-                          window_ends)
+from neme.windows import (
+    LABEL_RULE,
+    Normalizer,
+    Series,
+    WindowError,
+    WindowSet,
+    add_noise,
+    window_ends,
+)
 
 LABELS = np.array([0, 0, 0, -1, 0, 1, 1, 1])
 

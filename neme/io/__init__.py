@@ -13,10 +13,11 @@ modules raise on purpose is a :class:`NemeIOError`.
 
 from __future__ import annotations
 
+from neme.errors import NemeError
 from neme.io.atomic import TargetExistsError
 
 
-class NemeIOError(Exception):
+class NemeIOError(NemeError):
     """Base class of the errors raised when a file cannot be read or written as asked."""
 
 

@@ -21,11 +21,14 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
-from typing import IO, Iterator
+from typing import IO
+
+from neme.errors import NemeError
 
 
-class TargetExistsError(FileExistsError):
+class TargetExistsError(NemeError, FileExistsError):
     """The target exists (or appeared while writing) and overwriting was not allowed."""
 
 

@@ -28,6 +28,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from neme.errors import NemeError
+
 SEPARATOR = "=" * 80
 
 _TIME = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
@@ -60,7 +62,7 @@ MSGDEFS: dict[str, str] = {
 _U32 = struct.Struct("<I")
 
 
-class CdrError(ValueError):
+class CdrError(NemeError, ValueError):
     """Bytes that are not the CDR message they claim to be."""
 
 

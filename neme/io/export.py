@@ -36,20 +36,26 @@ import heapq
 import json
 import os
 import struct
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Iterator, Sequence
 
 from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader
 from mcap.writer import CompressionType, Writer
 
-from neme.io import McapFormatError, NemeIOError, RecordingExistsError
-from neme.io import cdr
+from neme.errors import ConfigError
+from neme.io import McapFormatError, NemeIOError, RecordingExistsError, cdr
 from neme.io.atomic import TargetExistsError, atomic_file
 from neme.io.labels import FORMAT, FORMAT_VERSION, LabelState, LabelStore, check_overlaps
-from neme.io.mcap import (METADATA_NAME, STRING, TOPIC_GROUND_TRUTH, _open_reader, _to_ns,
-                          segment_boundaries)
+from neme.io.mcap import (
+    METADATA_NAME,
+    STRING,
+    TOPIC_GROUND_TRUTH,
+    _open_reader,
+    _to_ns,
+    segment_boundaries,
+)
 from neme.recording import Segment
 
 __all__ = ["TOPIC_LABELS", "METADATA_LABELS", "ExportError", "boundary_events",
@@ -145,7 +151,7 @@ def export_recording(recording_path: str | os.PathLike, out_path: str | os.PathL
     if not src.is_file():
         raise FileNotFoundError(f"no recording file {src}")
     if compression not in _COMPRESSION:
-        raise ValueError(f"compression must be one of {', '.join(_COMPRESSION)}, "
+        raise ConfigError(f"compression must be one of {', '.join(_COMPRESSION)}, "
                          f"not {compression!r}")
     if out.exists() and os.path.samefile(src, out) or out.resolve() == src.resolve():
         raise ExportError(f"refusing to export {src} over itself: source recordings are never "

@@ -44,18 +44,25 @@ import json
 import logging
 import os
 import xml.etree.ElementTree as ET
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any
 from xml.parsers import expat
 
 import numpy as np
 
 from neme.behaviours import BEHAVIOURS, NAMES, UnknownBehaviourError, behaviour
 from neme.io.atomic import TargetExistsError, atomic_file
-from neme.io.labels import (LabelError, LabelState, LabelStore, check_overlaps, labels_to_csv,
-                            labels_to_json)
+from neme.io.labels import (
+    LabelError,
+    LabelState,
+    LabelStore,
+    check_overlaps,
+    labels_to_csv,
+    labels_to_json,
+)
 from neme.recording import Recording, RecordingError, Segment, now_iso
 
 log = logging.getLogger(__name__)

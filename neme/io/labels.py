@@ -32,9 +32,9 @@ import hashlib
 import io
 import json
 import os
-from dataclasses import dataclass, field
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Sequence
 
 from neme.io import NemeIOError
 from neme.io.atomic import atomic_file
@@ -110,7 +110,7 @@ class LabelState:
                 "message": self.message, "segments": [s.to_dict() for s in self.segments]}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "LabelState":
+    def from_dict(cls, d: dict) -> LabelState:
         return cls(int(d["version"]), tuple(Segment.from_dict(s) for s in d.get("segments", [])),
                    d.get("saved_at", ""), d.get("author", ""), d.get("message", ""))
 

@@ -39,22 +39,37 @@ import json
 import logging
 import os
 import struct
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Mapping
 
 import numpy as np
 from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader, make_reader
 from mcap.writer import CompressionType, Writer
 
-from neme.io import (McapFormatError, MissingJointsError, MissingTopicError, NemeIOError,
-                     RecordingExistsError)
-from neme.io import cdr
+from neme.errors import ConfigError
+from neme.io import (
+    McapFormatError,
+    MissingJointsError,
+    MissingTopicError,
+    NemeIOError,
+    RecordingExistsError,
+    cdr,
+)
 from neme.io.atomic import TargetExistsError, atomic_file
-from neme.recording import (CANONICAL_RATE_HZ, CURRENT_NAMES, JOINT_NAMES, LEG_JOINT_NAMES,
-                            WALKING_NAMES, Channel, Recording, RecordingError, RecordingMeta,
-                            Segment, first_overlap)
+from neme.recording import (
+    CANONICAL_RATE_HZ,
+    CURRENT_NAMES,
+    JOINT_NAMES,
+    LEG_JOINT_NAMES,
+    WALKING_NAMES,
+    Channel,
+    Recording,
+    RecordingMeta,
+    Segment,
+    first_overlap,
+)
 from neme.recording import resample as _resample
 
 log = logging.getLogger(__name__)
@@ -291,7 +306,7 @@ def write_recording(path: str | os.PathLike, recording: Recording, *,
     """
     path = Path(path)
     if compression not in _COMPRESSION:
-        raise ValueError(f"compression must be one of 'zstd', 'lz4', 'none', not {compression!r}")
+        raise ConfigError(f"compression must be one of 'zstd', 'lz4', 'none', not {compression!r}")
     if path.exists() and not overwrite:
         raise RecordingExistsError(
             f"{path} already exists; source recordings are never rewritten. Choose another "
@@ -527,7 +542,7 @@ def _decode_uniform(raw: _Raw, schema_name: str):
     except (cdr.CdrError, KeyError):
         return None
     parts: list[dict[str, np.ndarray]] = []
-    for buf, st, ln, lt in raw.pieces:
+    for buf, st, ln, _lt in raw.pieces:
         if len(st) == 0:
             continue
         if np.any(ln != lay.size):

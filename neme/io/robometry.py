@@ -30,17 +30,26 @@ import fnmatch
 import logging
 import math
 import os
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterator, Sequence
 
 import h5py
 import numpy as np
 from scipy import signal
 
+from neme.errors import ConfigError
 from neme.io import NemeIOError, RecordingExistsError
-from neme.recording import (CANONICAL_RATE_HZ, CURRENT_NAMES, JOINT_NAMES, LEG_JOINT_NAMES,
-                            WALKING_NAMES, Channel, Recording, RecordingMeta)
+from neme.recording import (
+    CANONICAL_RATE_HZ,
+    CURRENT_NAMES,
+    JOINT_NAMES,
+    LEG_JOINT_NAMES,
+    WALKING_NAMES,
+    Channel,
+    Recording,
+    RecordingMeta,
+)
 
 log = logging.getLogger(__name__)
 
@@ -117,23 +126,23 @@ class ImportConfig:
 
     def __post_init__(self) -> None:
         if not (self.rate_hz > 0 and math.isfinite(self.rate_hz)):
-            raise ValueError(f"ImportConfig.rate_hz must be a positive number, not {self.rate_hz!r}")
+            raise ConfigError(f"ImportConfig.rate_hz must be a positive number, not {self.rate_hz!r}")
         if self.camera_stride is not None and (not isinstance(self.camera_stride, int)
                                                or self.camera_stride < 1):
-            raise ValueError(f"ImportConfig.camera_stride must be an integer >= 1 or None, "
+            raise ConfigError(f"ImportConfig.camera_stride must be an integer >= 1 or None, "
                              f"not {self.camera_stride!r}")
         if self.align not in _ALIGN:
-            raise ValueError(f"ImportConfig.align must be one of {_ALIGN}, not {self.align!r}")
+            raise ConfigError(f"ImportConfig.align must be one of {_ALIGN}, not {self.align!r}")
         if self.current_lowpass_hz is not None and not self.current_lowpass_hz > 0:
-            raise ValueError(f"ImportConfig.current_lowpass_hz must be > 0 or None, "
+            raise ConfigError(f"ImportConfig.current_lowpass_hz must be > 0 or None, "
                              f"not {self.current_lowpass_hz!r}")
         if self.current_filter_order < 1:
-            raise ValueError("ImportConfig.current_filter_order must be >= 1")
+            raise ConfigError("ImportConfig.current_filter_order must be >= 1")
         if self.walking_elements is not None and len(self.walking_elements) != 3:
-            raise ValueError("ImportConfig.walking_elements names 3 elements (forward, lateral, "
+            raise ConfigError("ImportConfig.walking_elements names 3 elements (forward, lateral, "
                              f"yaw rate), not {self.walking_elements!r}")
         if self.chunk_rows < 1:
-            raise ValueError("ImportConfig.chunk_rows must be >= 1")
+            raise ConfigError("ImportConfig.chunk_rows must be >= 1")
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)

@@ -41,9 +41,9 @@ import os
 import re
 import types
 import zipfile
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -310,7 +310,7 @@ def align_rollout(rollout: Rollout, recording: Recording, *,
     else:
         tol = float(tolerance_s)
         if not (math.isfinite(tol) and tol >= 0):
-            raise ValueError(f"tolerance_s must be a finite number >= 0, not {tolerance_s!r}")
+            raise RolloutError(f"tolerance_s must be a finite number >= 0, not {tolerance_s!r}")
     n_ro, n_rec = len(t_ro), len(t_rec)
     t0 = float(t_rec[0])
 
@@ -980,7 +980,7 @@ def write_policy_manifest(directory: str | os.PathLike, name: str,
     root = Path(directory)
     clash = sorted(set(meta) & {"format", "version", "name", "checkpoints"})
     if clash:
-        raise ValueError(f"write_policy_manifest: {', '.join(clash)} cannot be given as extra keys")
+        raise PolicyError(f"write_policy_manifest: {', '.join(clash)} cannot be given as extra keys")
     entries = [c.to_dict() if isinstance(c, CheckpointInfo) else dict(c) for c in checkpoints]
     doc = {"format": POLICY_FORMAT, "version": POLICY_VERSION, "name": name, **meta,
            "checkpoints": entries}

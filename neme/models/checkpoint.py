@@ -39,6 +39,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from neme.errors import NemeError
 from neme.models.registry import ModelConfig, ModelConfigError, build_model
 
 WEIGHTS = "model.safetensors"
@@ -49,7 +50,7 @@ VERSION = 1
 PICKLE_SUFFIXES = (".pt", ".pth", ".pkl", ".pickle", ".ckpt", ".bin", ".joblib", ".npy", ".npz")
 
 
-class CheckpointError(ValueError):
+class CheckpointError(NemeError, ValueError):
     """A checkpoint directory that cannot be saved or loaded; the message says why."""
 
 
@@ -176,7 +177,7 @@ def load_checkpoint(directory: str | os.PathLike) -> tuple[nn.Module, ModelConfi
                               "save was interrupted); re-save the checkpoint")
     try:
         state = load(blob)
-    except Exception as exc:  # noqa: BLE001 - safetensors raises its own error types
+    except Exception as exc:
         raise CheckpointError(f"{directory / WEIGHTS} is not a safetensors file: {exc}") from exc
     try:
         model = _fresh_model(config)

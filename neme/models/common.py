@@ -25,6 +25,13 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from neme.errors import NemeError
+
+
+class ModelConfigError(NemeError, ValueError):
+    """A model configuration that cannot be built; the message says which field and why."""
+
+
 POOLINGS = ("last", "mean")
 
 
@@ -42,7 +49,7 @@ class SequenceClassifier(nn.Module):
     def __init__(self, input_dim: int, hidden: int, num_classes: int, pooling: str = "last"):
         super().__init__()
         if pooling not in POOLINGS:
-            raise ValueError(f"pooling={pooling!r} is not one of {POOLINGS}")
+            raise ModelConfigError(f"pooling={pooling!r} is not one of {POOLINGS}")
         self.pooling = pooling
         self.input_proj = nn.Linear(input_dim, hidden)
         self.norm = nn.LayerNorm(hidden)
@@ -56,7 +63,7 @@ class SequenceClassifier(nn.Module):
         """(B, L, F) windows -> (B, L', h) per-time-step outputs of the last block
         (L' = L; the transformer puts its CLS token first, L' = 1 + L)."""
         if x.dim() != 3 or x.shape[-1] != self.input_proj.in_features:
-            raise ValueError(f"expected windows of shape (batch, length, "
+            raise ModelConfigError(f"expected windows of shape (batch, length, "
                              f"{self.input_proj.in_features}), got {tuple(x.shape)}")
         return self.encode(self.input_proj(x))
 
@@ -87,7 +94,7 @@ def make_norm(kind: str, dim: int) -> nn.Module:
         return RMSNorm(dim)
     if kind == "layer":
         return nn.LayerNorm(dim)
-    raise ValueError(f"norm={kind!r} is not one of ('rms', 'layer')")
+    raise ModelConfigError(f"norm={kind!r} is not one of ('rms', 'layer')")
 
 
 class CausalConv1d(nn.Module):

@@ -38,7 +38,13 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from neme.models.common import CausalConv1d, SequenceClassifier, init_dt_bias, make_norm
+from neme.models.common import (
+    CausalConv1d,
+    ModelConfigError,
+    SequenceClassifier,
+    init_dt_bias,
+    make_norm,
+)
 
 #: Architecture options (``ModelConfig.options``) and their defaults.
 DEFAULTS: dict = {
@@ -116,7 +122,7 @@ class MambaMixer(nn.Module):
                  dt_init_floor: float = 1e-4, scan: str = "recurrent"):
         super().__init__()
         if scan not in _SCANS:
-            raise ValueError(f"mamba scan={scan!r} is not one of {tuple(_SCANS)}")
+            raise ModelConfigError(f"mamba scan={scan!r} is not one of {tuple(_SCANS)}")
         self.scan = scan
         inner = expand * hidden
         self.dt_rank = dt_rank or math.ceil(hidden / 16)

@@ -29,8 +29,14 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from neme.models.common import (CausalConv1d, RMSNorm, SequenceClassifier, init_dt_bias,
-                                make_norm)
+from neme.models.common import (
+    CausalConv1d,
+    ModelConfigError,
+    RMSNorm,
+    SequenceClassifier,
+    init_dt_bias,
+    make_norm,
+)
 
 #: Architecture options (``ModelConfig.options``) and their defaults.
 DEFAULTS: dict = {
@@ -115,10 +121,10 @@ class Mamba2Mixer(nn.Module):
         inner = expand * hidden
         if inner % headdim:
             valid = [d for d in range(1, inner + 1) if inner % d == 0]
-            raise ValueError(f"mamba2 headdim={headdim} does not divide d_inner={inner} "
+            raise ModelConfigError(f"mamba2 headdim={headdim} does not divide d_inner={inner} "
                              f"(= expand * hidden); valid headdims: {valid}")
         if scan not in ("chunked", "sequential"):
-            raise ValueError(f"mamba2 scan={scan!r} is not one of ('chunked', 'sequential')")
+            raise ModelConfigError(f"mamba2 scan={scan!r} is not one of ('chunked', 'sequential')")
         self.inner, self.d_state, self.headdim = inner, d_state, headdim
         self.heads = inner // headdim
         self.chunk_size, self.scan = chunk_size, scan

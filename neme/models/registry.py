@@ -19,14 +19,16 @@ refused, so a typo cannot silently train the default model.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import torch
 from torch import nn
 
 from neme.fields import check_fields
 from neme.models import lstm, mamba, mamba2, transformer, xlstm
+from neme.models.common import ModelConfigError
 
 _MODULES = {"lstm": lstm, "transformer": transformer, "xlstm": xlstm, "mamba": mamba,
             "mamba2": mamba2}
@@ -38,10 +40,6 @@ ARCHITECTURES: tuple[str, ...] = tuple(_MODULES)
 PAPER_HIDDEN: tuple[int, ...] = (16, 64, 128)
 PAPER_LAYERS: tuple[int, ...] = (1, 3, 5)
 PAPER_WINDOWS: tuple[int, ...] = (16, 32, 64)
-
-
-class ModelConfigError(ValueError):
-    """A model configuration that cannot be built; the message says which field and why."""
 
 
 def default_options(architecture: str) -> dict[str, Any]:
@@ -101,7 +99,7 @@ class ModelConfig:
         """The module defaults updated with ``options``."""
         return {**_MODULES[self.architecture].DEFAULTS, **self.options}
 
-    def replace(self, **changes: Any) -> "ModelConfig":
+    def replace(self, **changes: Any) -> ModelConfig:
         """A copy with some fields changed (``dataclasses.replace``)."""
         return dataclasses.replace(self, **changes)
 
@@ -113,7 +111,7 @@ class ModelConfig:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "ModelConfig":
+    def from_dict(cls, d: dict[str, Any]) -> ModelConfig:
         """Inverse of :meth:`to_dict`; unknown keys are refused with the valid ones listed."""
         check_fields(cls, d, ModelConfigError)
         d = dict(d)

@@ -23,7 +23,7 @@ import math
 import torch
 from torch import nn
 
-from neme.models.common import SequenceClassifier
+from neme.models.common import ModelConfigError, SequenceClassifier
 
 #: Architecture options (``ModelConfig.options``) and their defaults.
 DEFAULTS: dict = {
@@ -65,7 +65,7 @@ class TransformerClassifier(SequenceClassifier):
         self.pooling = pooling
         heads = default_heads(hidden) if heads is None else heads
         if hidden % heads:
-            raise ValueError(f"heads={heads} does not divide hidden={hidden}")
+            raise ModelConfigError(f"heads={heads} does not divide hidden={hidden}")
         self.max_len = max_len
         self.cls_token = nn.Parameter(torch.randn(1, 1, hidden) * 0.02)
         if positional == "learned":
@@ -74,7 +74,7 @@ class TransformerClassifier(SequenceClassifier):
             self.register_buffer("pos_embedding", sinusoidal_embeddings(max_len + 1, hidden)[None],
                                  persistent=False)
         else:
-            raise ValueError(f"positional={positional!r} is not one of ('learned', 'sinusoidal')")
+            raise ModelConfigError(f"positional={positional!r} is not one of ('learned', 'sinusoidal')")
         layer = nn.TransformerEncoderLayer(hidden, heads, dim_feedforward=ff_mult * hidden,
                                            dropout=dropout, activation=activation,
                                            batch_first=True, norm_first=True)
@@ -83,7 +83,7 @@ class TransformerClassifier(SequenceClassifier):
     def encode(self, h: torch.Tensor) -> torch.Tensor:
         """(B, L, h) -> (B, 1 + L, h): position 0 is the CLS token's output."""
         if h.shape[1] > self.max_len:
-            raise ValueError(f"window of {h.shape[1]} frames is longer than max_len="
+            raise ModelConfigError(f"window of {h.shape[1]} frames is longer than max_len="
                              f"{self.max_len} positional embeddings; rebuild with a larger "
                              "window (ModelConfig.window) or options['max_len']")
         h = torch.cat([self.cls_token.expand(h.shape[0], -1, -1), h], dim=1)

@@ -41,7 +41,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from neme.models.common import CausalConv1d, SequenceClassifier
+from neme.models.common import CausalConv1d, ModelConfigError, SequenceClassifier
 
 #: Architecture options (``ModelConfig.options``) and their defaults.
 DEFAULTS: dict = {
@@ -121,10 +121,10 @@ class MLSTMBlock(nn.Module):
         super().__init__()
         inner = int(round(proj_factor * hidden))
         if inner % heads:
-            raise ValueError(f"xLSTM heads={heads} does not divide the mLSTM width "
+            raise ModelConfigError(f"xLSTM heads={heads} does not divide the mLSTM width "
                              f"{inner} (= proj_factor_m * hidden)")
         if mode not in ("parallel", "sequential"):
-            raise ValueError(f"mlstm_mode={mode!r} is not one of ('parallel', 'sequential')")
+            raise ModelConfigError(f"mlstm_mode={mode!r} is not one of ('parallel', 'sequential')")
         self.heads, self.mode = heads, mode
         self.norm = nn.LayerNorm(hidden)
         self.up = nn.Linear(hidden, 2 * inner)
@@ -196,7 +196,7 @@ class SLSTMBlock(nn.Module):
                  ffn_factor: float = 4.0 / 3.0, dropout: float = 0.0):
         super().__init__()
         if hidden % heads:
-            raise ValueError(f"xLSTM slstm_heads={heads} does not divide hidden={hidden}")
+            raise ModelConfigError(f"xLSTM slstm_heads={heads} does not divide hidden={hidden}")
         self.heads = heads
         d = hidden // heads
         self.norm = nn.LayerNorm(hidden)
@@ -235,7 +235,7 @@ def block_pattern(pattern: str, layers: int) -> str:
         return "s" * layers
     if len(pattern) == layers and set(pattern) <= {"m", "s"}:
         return pattern
-    raise ValueError(f"xLSTM pattern={pattern!r} is not 'alternate', 'mlstm', 'slstm' or a "
+    raise ModelConfigError(f"xLSTM pattern={pattern!r} is not 'alternate', 'mlstm', 'slstm' or a "
                      f"string of {layers} letters m/s (one per layer)")
 
 

@@ -13,11 +13,25 @@ on the head camera's image plane, plus proprioception) and :mod:`neme.policies.x
 with a checkpoint per epoch, offline open-loop rollouts, the two baselines).
 """
 
-from neme.policies.observations import (VARIANTS, ObservationError, ObservationSpec,
-                                        keypoints_3d, observe, project_keypoints)
-from neme.policies.xbg import (BASELINES, PolicyConfig, PolicyError, PolicyExistsError,
-                               XBGPolicy, build_baselines, checkpoint_name, rollout_policy,
-                               train_policy)
+from neme.policies.observations import (
+                                        VARIANTS,
+                                        ObservationError,
+                                        ObservationSpec,
+                                        keypoints_3d,
+                                        observe,
+                                        project_keypoints,
+)
+from neme.policies.xbg import (
+                                        BASELINES,
+                                        PolicyConfig,
+                                        PolicyError,
+                                        PolicyExistsError,
+                                        XBGPolicy,
+                                        build_baselines,
+                                        checkpoint_name,
+                                        rollout_policy,
+                                        train_policy,
+)
 
 __all__ = ["BASELINES", "VARIANTS", "ObservationError", "ObservationSpec", "PolicyConfig",
            "PolicyError", "PolicyExistsError", "XBGPolicy", "build_baselines", "checkpoint_name",

@@ -47,11 +47,13 @@ own neck and camera-tilt joints in the proprioception. Extraction is a pure func
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
+from neme.errors import NemeError
 from neme.fields import check_fields
 from neme.recording import CURRENT_NAMES, JOINT_NAMES, Recording
 from neme.synth.human_motion import KEYPOINTS, ROBOT_HEAD_Z_M
@@ -66,7 +68,7 @@ VARIANTS: dict[str, str] = {
 HUMAN_CHANNEL = "human"
 
 
-class ObservationError(ValueError):
+class ObservationError(NemeError, ValueError):
     """A recording that does not hold what an observation needs (the message names both)."""
 
 
@@ -138,7 +140,7 @@ class ObservationSpec:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> "ObservationSpec":
+    def from_dict(cls, d: Mapping[str, Any]) -> ObservationSpec:
         check_fields(cls, d, ObservationError)
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 

@@ -57,9 +57,10 @@ import logging
 import os
 import shutil
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import torch
@@ -67,8 +68,15 @@ from torch import nn
 
 from neme.fields import check_fields
 from neme.io import rollouts as _rollouts
-from neme.io.rollouts import (MANIFEST, POLICIES_DIR, ROLLOUTS_DIR, Rollout, load_policy,
-                              write_policy_manifest, write_rollout)
+from neme.io.rollouts import (
+    MANIFEST,
+    POLICIES_DIR,
+    ROLLOUTS_DIR,
+    Rollout,
+    load_policy,
+    write_policy_manifest,
+    write_rollout,
+)
 from neme.models import ModelConfig, build_model, load_checkpoint, save_checkpoint
 from neme.policies.observations import VARIANTS, ObservationSpec, observe
 from neme.recording import ACTION_NAMES, CANONICAL_RATE_HZ, Recording
@@ -179,7 +187,7 @@ class PolicyConfig:
         return d
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> "PolicyConfig":
+    def from_dict(cls, d: Mapping[str, Any]) -> PolicyConfig:
         check_fields(cls, d, PolicyError)
         d = dict(d)
         if d.get("observation") is not None:
@@ -246,7 +254,7 @@ class _Windows:
 
     @classmethod
     def build(cls, episodes: Sequence[_Episode], config: PolicyConfig, obs_norm: Normalizer,
-              act_norm: Normalizer, stride: int = 1) -> "_Windows":
+              act_norm: Normalizer, stride: int = 1) -> _Windows:
         offsets = np.cumsum([0] + [len(e.actions) for e in episodes])
         ends = [off + np.arange(config.window - 1, len(e.actions) - config.horizon, stride)
                 for off, e in zip(offsets, episodes)]
@@ -434,7 +442,7 @@ class XBGPolicy:
     extra: Mapping[str, Any] = field(default_factory=dict)
 
     @classmethod
-    def from_checkpoint(cls, directory: str | os.PathLike) -> "XBGPolicy":
+    def from_checkpoint(cls, directory: str | os.PathLike) -> XBGPolicy:
         """Load ``checkpoints/epoch_NN`` of a policy folder (weights, observation, normalisers).
 
         >>> # XBGPolicy.from_checkpoint("data/demo/policies/xbg/checkpoints/epoch_08").horizon

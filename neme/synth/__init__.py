@@ -12,8 +12,13 @@ their styles, subject-wise splits, recording ids, seed, config, durations): see
 (:class:`SynthConfig`).
 """
 
-from neme.synth.config import (EPOCH_ISO, EPOCH_S, MAX_JOINT_ACCELERATION, MAX_JOINT_VELOCITY,
-                               SynthConfig)
+from neme.synth.config import (
+                               EPOCH_ISO,
+                               EPOCH_S,
+                               MAX_JOINT_ACCELERATION,
+                               MAX_JOINT_VELOCITY,
+                               SynthConfig,
+)
 from neme.synth.dataset import generate_dataset, load_manifest
 from neme.synth.human_motion import KEYPOINTS
 from neme.synth.session import generate_session

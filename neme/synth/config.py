@@ -39,8 +39,10 @@ about 85-90 %, 0 close to separable. See ``data/README.md`` for the measured tab
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Mapping
+
+from neme.errors import ConfigError
 
 #: Design bounds of the generated joint motion at 100 Hz (finite differences), in rad/s and
 #: rad/s^2; every transition and oscillation is sized to stay below them.
@@ -81,15 +83,15 @@ class SynthConfig:
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.difficulty <= 1.5:
-            raise ValueError(f"SynthConfig.difficulty must be in [0, 1.5], got {self.difficulty}")
+            raise ConfigError(f"SynthConfig.difficulty must be in [0, 1.5], got {self.difficulty}")
         if self.rate_hz <= 0:
-            raise ValueError(f"SynthConfig.rate_hz must be positive, got {self.rate_hz}")
+            raise ConfigError(f"SynthConfig.rate_hz must be positive, got {self.rate_hz}")
         unknown = set(self.events_per_hour) - set(DEFAULT_EVENTS_PER_HOUR)
         if unknown:
-            raise ValueError(f"SynthConfig.events_per_hour: unknown kinds {sorted(unknown)}; "
+            raise ConfigError(f"SynthConfig.events_per_hour: unknown kinds {sorted(unknown)}; "
                              f"known: {sorted(DEFAULT_EVENTS_PER_HOUR)}")
         if self.sessions_per_subject < 1:
-            raise ValueError("SynthConfig.sessions_per_subject must be >= 1")
+            raise ConfigError("SynthConfig.sessions_per_subject must be >= 1")
 
     def scaled(self, at_zero: float, at_one: float) -> float:
         """A quantity interpolated linearly in difficulty (``at_zero`` at 0, ``at_one`` at 1)."""
@@ -122,7 +124,7 @@ class SynthConfig:
         return d
 
     @classmethod
-    def from_dict(cls, d: Mapping) -> "SynthConfig":
+    def from_dict(cls, d: Mapping) -> SynthConfig:
         known = {f.name for f in dataclasses.fields(cls)}
         kw = {k: v for k, v in d.items() if k in known}
         if "split" in kw:

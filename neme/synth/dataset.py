@@ -23,9 +23,10 @@ from pathlib import Path
 import numpy as np
 
 from neme.behaviours import NAMES
+from neme.errors import ConfigError, NemeError
 from neme.io.atomic import atomic_file
 from neme.synth.config import EPOCH_ISO, MAX_JOINT_ACCELERATION, MAX_JOINT_VELOCITY, SynthConfig
-from neme.synth.session import generate_session, session_id
+from neme.synth.session import generate_session
 from neme.synth.subjects import Subject, draw_subjects, split_subjects
 
 log = logging.getLogger(__name__)
@@ -34,7 +35,7 @@ MANIFEST = "dataset.json"
 FORMAT = "neme-synth-dataset/1"
 
 
-class DatasetError(ValueError):
+class DatasetError(NemeError, ValueError):
     """A dataset folder or manifest that is missing or malformed."""
 
 
@@ -73,9 +74,9 @@ def generate_dataset(out_dir: str | os.PathLike, *, minutes: float = 64, subject
     """
     out = Path(out_dir)
     if subjects < 3:
-        raise ValueError(f"generate_dataset needs at least 3 subjects (train/validation/test), got {subjects}")
+        raise ConfigError(f"generate_dataset needs at least 3 subjects (train/validation/test), got {subjects}")
     if minutes <= 0:
-        raise ValueError(f"minutes must be positive, got {minutes}")
+        raise ConfigError(f"minutes must be positive, got {minutes}")
     if (out / MANIFEST).exists() or any((out / "recordings").glob("*.mcap")):
         raise DatasetError(f"{out} already holds a dataset: recordings are never overwritten; "
                            f"choose another folder or remove this one first")

@@ -29,8 +29,13 @@ from neme.recording import JOINT_NAMES, LEG_JOINT_NAMES
 from neme.synth.config import SynthConfig
 from neme.synth.scenario import Cue
 from neme.synth.subjects import Subject
-from neme.synth.trajectory import (Keyframes, Oscillation, capped_amplitude, envelope,
-                                   min_jerk_duration)
+from neme.synth.trajectory import (
+    Keyframes,
+    Oscillation,
+    capped_amplitude,
+    envelope,
+    min_jerk_duration,
+)
 
 J = {n: i for i, n in enumerate(JOINT_NAMES)}
 LEG = {n: i for i, n in enumerate(LEG_JOINT_NAMES)}
@@ -105,7 +110,7 @@ class WalkPlan:
     yaw_rate: float
     swing: float            # arm swing amplitude [rad] (0 when holding the payload)
 
-    def shifted(self, dt: float) -> "WalkPlan":
+    def shifted(self, dt: float) -> WalkPlan:
         return WalkPlan(self.t0 + dt, self.t_up + dt, self.t_down + dt, self.t1 + dt,
                         self.forward, self.lateral, self.yaw_rate, self.swing)
 
@@ -122,7 +127,7 @@ class PayloadPlan:
     mass_kg: float
     ramp: float = 0.4
 
-    def shifted(self, dt: float) -> "PayloadPlan":
+    def shifted(self, dt: float) -> PayloadPlan:
         return PayloadPlan(self.t_on + dt, self.t_off + dt, self.mass_kg, self.ramp)
 
 
@@ -295,7 +300,6 @@ def _pick(cue, s, rest, cfg, rng, chain: bool) -> EventMotion:
     walks, labels = [], []
     if not chain:
         t_off = t_on + 0.5 + s.hold_time_s * _u(rng, 0.75, 1.25) * s.timing
-        labels_end = None
     else:
         t_walk = t_on + 0.6 + _u(rng, 1.0, 2.5) * s.timing
         labels.append(("pick", 0.0, t_walk))

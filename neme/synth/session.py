@@ -21,8 +21,17 @@ from datetime import datetime, timezone
 import numpy as np
 from scipy import signal
 
-from neme.recording import (CURRENT_NAMES, JOINT_NAMES, LEG_JOINT_NAMES, WALKING_NAMES, Channel,
-                            Recording, RecordingMeta, Segment)
+from neme.errors import ConfigError
+from neme.recording import (
+    CURRENT_NAMES,
+    JOINT_NAMES,
+    LEG_JOINT_NAMES,
+    WALKING_NAMES,
+    Channel,
+    Recording,
+    RecordingMeta,
+    Segment,
+)
 from neme.synth import robot_motion as rm
 from neme.synth._robot import robot
 from neme.synth.config import EPOCH_S, LIMIT_MARGIN, SynthConfig
@@ -82,7 +91,7 @@ def generate_session(subject: Subject, *, minutes: float, seed: int,
     ``human`` (45: 15 keypoints x/y/z, m, root_link frame), at ``config.rate_hz``.
     """
     if minutes <= 0:
-        raise ValueError(f"minutes must be positive, got {minutes}")
+        raise ConfigError(f"minutes must be positive, got {minutes}")
     rate = config.rate_hz
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), subject.index, session]))
     n = int(round(minutes * 60.0 * rate))
@@ -250,7 +259,7 @@ def _annotate(segments: list[tuple[str, int, int]], rate: float, rng: np.random.
             d = abs(d)
         shifts[i] = d
     new = [b + int(round(sh * rate)) for b, sh in zip(bounds, shifts)]
-    for i, (name, a, b) in enumerate(segments):
+    for i, (_name, a, b) in enumerate(segments):
         floor = min(b - a, max(int(0.75 * (b - a)), int(3.0 * rate)))
         if new[i + 1] - new[i] < floor:
             for k in (i, i + 1):

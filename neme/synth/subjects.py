@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from neme.errors import ConfigError
 from neme.synth.config import SynthConfig
 
 
@@ -67,7 +68,7 @@ class Subject:
         return dataclasses.asdict(self)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Subject":
+    def from_dict(cls, d: dict) -> Subject:
         known = {f.name for f in dataclasses.fields(cls)}
         return cls(**{k: v for k, v in d.items() if k in known})
 
@@ -132,7 +133,7 @@ def split_subjects(subjects: list[Subject], *, seed: int,
     """
     n = len(subjects)
     if n < 3:
-        raise ValueError(f"need at least 3 subjects for train/validation/test splits, got {n}")
+        raise ConfigError(f"need at least 3 subjects for train/validation/test splits, got {n}")
     n_test = max(1, int(round(n * fractions[2])))
     n_val = max(1, int(round(n * fractions[1])))
     if n - n_test - n_val < 1:

@@ -81,13 +81,13 @@ class Keyframes:
         self.poses.append(np.asarray(pose, float).copy())
         return self.times[-1]
 
-    def shifted(self, offset: float) -> "Keyframes":
+    def shifted(self, offset: float) -> Keyframes:
         k = Keyframes(self.poses[0])
         k.times = [t + offset for t in self.times]
         k.poses = [p.copy() for p in self.poses]
         return k
 
-    def extend(self, other: "Keyframes") -> None:
+    def extend(self, other: Keyframes) -> None:
         """Append ``other``'s key poses (which must start at or after this one's end)."""
         for t, p in zip(other.times, other.poses):
             if t > self.times[-1] + 1e-9:

@@ -26,9 +26,9 @@ import argparse
 import logging
 import math
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 logger = logging.getLogger(__name__)
 
@@ -170,7 +170,7 @@ class Shape:
     material: str
     rpy: Vec3 = (0.0, 0.0, 0.0)
 
-    def mirrored(self) -> "Shape":
+    def mirrored(self) -> Shape:
         x, y, z = self.xyz
         r, p, w = self.rpy
         return Shape(self.kind, self.size, (x, -y, z), self.material, (-r, p, -w))
