@@ -127,8 +127,14 @@ class AnnotationSession:
         self._status_kind = "closed"
 
     # opening ----------------------------------------------------------------------------------
-    def open(self, root: DataRoot, recording_id: str, author: str, *,
-             start_from_ground_truth: bool = False) -> AnnotationSession:
+    def open(
+        self,
+        root: DataRoot,
+        recording_id: str,
+        author: str,
+        *,
+        start_from_ground_truth: bool = False,
+    ) -> AnnotationSession:
         """Open ``recording_id`` of ``root`` for ``author``; returns the session.
 
         Args:
@@ -144,8 +150,10 @@ class AnnotationSession:
             CorruptLabelsError, LabelMismatchError: the sidecar cannot be used (it is kept).
         """
         if not isinstance(author, str) or not author.strip():
-            raise AnnotationError("an author name is needed to annotate (it is saved with every "
-                                  "edit); got an empty one")
+            raise AnnotationError(
+                "an author name is needed to annotate (it is saved with every "
+                "edit); got an empty one"
+            )
         store = root.label_store(recording_id)
         rec = root.read(recording_id)
         state = store.load()
@@ -155,8 +163,11 @@ class AnnotationSession:
         self._take(state)
         self.history.reset(state.segments)
         if state.version:
-            self._set("opened", f"opened v{state.version}, saved {_when(state.saved_at)} by "
-                                f"{state.author or 'someone'}")
+            self._set(
+                "opened",
+                f"opened v{state.version}, saved {_when(state.saved_at)} by "
+                f"{state.author or 'someone'}",
+            )
         elif start_from_ground_truth and rec.segments:
             self._segments = tuple(rec.segments)
             self.history.reset(self._segments)
@@ -229,15 +240,17 @@ class AnnotationSession:
         if not math.isfinite(v) or v < -SLACK_S or v > end + SLACK_S:
             raise sg.SegmentEditError(
                 f"{what} {v} s is outside the recording (0 to {end:.1f} s); session times are "
-                "seconds from the first frame")
+                "seconds from the first frame"
+            )
         return self.t0 + v
 
     # saving ----------------------------------------------------------------------------------
     def _save(self, message: str, expected: int | None = None) -> bool:
         base = self._version if expected is None else expected
         try:
-            st = self.store.save(self._segments, author=self.author, expected_version=base,
-                                 message=message)
+            st = self.store.save(
+                self._segments, author=self.author, expected_version=base, message=message
+            )
         except LabelConflictError as e:
             try:
                 theirs = self.store.load()
@@ -246,11 +259,13 @@ class AnnotationSession:
                 who, when = "someone", ""
             self.conflict = Conflict(e.current_version, who, when, base)
             self._dirty = True
-            self._set("conflict",
-                      f"conflict: your edit is not saved: version {e.current_version} was saved "
-                      f"by {who} at {_when(when)} since you loaded version {base}; reload (take "
-                      "theirs; yours stays one undo away) or overwrite (save yours as a new "
-                      "version; theirs stays in the history)")
+            self._set(
+                "conflict",
+                f"conflict: your edit is not saved: version {e.current_version} was saved "
+                f"by {who} at {_when(when)} since you loaded version {base}; reload (take "
+                "theirs; yours stays one undo away) or overwrite (save yours as a new "
+                "version; theirs stays in the history)",
+            )
             return False
         except (LabelError, OSError) as e:
             self._dirty = True
@@ -291,35 +306,60 @@ class AnnotationSession:
     def add(self, start: float, end: float, behaviour: str) -> bool:
         """Add a segment (snapped to frames; the two times in either order)."""
         ts = self._require_open().timestamps
-        return self._edit(f"add {behaviour} [{_t(start)}, {_t(end)}) s", lambda s: sg.add(
-            s, self._abs(start, "start"), self._abs(end, "end"), behaviour, author=self.author,
-            timestamps=ts))
+        return self._edit(
+            f"add {behaviour} [{_t(start)}, {_t(end)}) s",
+            lambda s: sg.add(
+                s,
+                self._abs(start, "start"),
+                self._abs(end, "end"),
+                behaviour,
+                author=self.author,
+                timestamps=ts,
+            ),
+        )
 
     def set_bounds(self, index: int, start: float, end: float, *, snap: bool = True) -> bool:
         """Move or resize segment ``index``; ``snap=False`` keeps the exact numbers."""
         ts = self._require_open().timestamps
         message = f"move {self._desc(index)} to [{_t(start)}, {_t(end)}) s"
-        return self._edit(message, lambda s: sg.set_bounds(
-            s, index, self._abs(start, "start"), self._abs(end, "end"), author=self.author,
-            timestamps=ts if snap else None, origin=self.t0))
+        return self._edit(
+            message,
+            lambda s: sg.set_bounds(
+                s,
+                index,
+                self._abs(start, "start"),
+                self._abs(end, "end"),
+                author=self.author,
+                timestamps=ts if snap else None,
+                origin=self.t0,
+            ),
+        )
 
     def split(self, index: int, t: float) -> bool:
         """Cut segment ``index`` in two at ``t`` (snapped to a frame)."""
         ts = self._require_open().timestamps
-        return self._edit(f"split {self._desc(index)} at {_t(t)} s", lambda s: sg.split(
-            s, index, self._abs(t, "split time"), author=self.author, timestamps=ts))
+        return self._edit(
+            f"split {self._desc(index)} at {_t(t)} s",
+            lambda s: sg.split(
+                s, index, self._abs(t, "split time"), author=self.author, timestamps=ts
+            ),
+        )
 
     def merge(self, i: int, j: int, behaviour: str | None = None) -> bool:
         """Join segments ``i`` and ``j`` (adjacent, or with only unlabelled time between)."""
         self._require_open()
-        return self._edit(f"merge {self._desc(i)} and {self._desc(j)}", lambda s: sg.merge(
-            s, i, j, author=self.author, behaviour=behaviour, origin=self.t0))
+        return self._edit(
+            f"merge {self._desc(i)} and {self._desc(j)}",
+            lambda s: sg.merge(s, i, j, author=self.author, behaviour=behaviour, origin=self.t0),
+        )
 
     def relabel(self, index: int, behaviour: str) -> bool:
         """Give segment ``index`` the behaviour ``behaviour`` (e.g. from a hotkey)."""
         self._require_open()
-        return self._edit(f"relabel {self._desc(index)} as {behaviour}",
-                          lambda s: sg.relabel(s, index, behaviour, author=self.author))
+        return self._edit(
+            f"relabel {self._desc(index)} as {behaviour}",
+            lambda s: sg.relabel(s, index, behaviour, author=self.author),
+        )
 
     def delete(self, index: int) -> bool:
         """Remove segment ``index``."""
@@ -365,9 +405,13 @@ class AnnotationSession:
         self._take(state)
         self.history.push(state.segments)
         note = "; your unsaved edits are one undo away" if lost else ""
-        self._set("reloaded", f"reloaded v{state.version}, saved {_when(state.saved_at)} by "
-                              f"{state.author or 'someone'}{note}" if state.version else
-                  f"reloaded: nothing saved for this recording{note}")
+        self._set(
+            "reloaded",
+            f"reloaded v{state.version}, saved {_when(state.saved_at)} by "
+            f"{state.author or 'someone'}{note}"
+            if state.version
+            else f"reloaded: nothing saved for this recording{note}",
+        )
         return True
 
     def overwrite(self) -> bool:
@@ -378,8 +422,10 @@ class AnnotationSession:
             self._set("unchanged", f"nothing to overwrite: v{self._version} is saved")
             return False
         current = self.store.load()
-        return self._save(f"overwrite version {current.version} by {current.author or 'someone'}",
-                          expected=current.version)
+        return self._save(
+            f"overwrite version {current.version} by {current.author or 'someone'}",
+            expected=current.version,
+        )
 
     # model suggestions -----------------------------------------------------------------------
     def suggest(self, checkpoint: str | Path, *, min_confidence: float = 0.0) -> bool:
@@ -391,8 +437,12 @@ class AnnotationSession:
         try:
             preds = self.root.predictions(self.recording_id, checkpoint)
             self.suggestions = sg.suggestions_from_probabilities(
-                rec.timestamps, preds.probabilities, preds.classes,
-                min_confidence=min_confidence, checkpoint=name)
+                rec.timestamps,
+                preds.probabilities,
+                preds.classes,
+                min_confidence=min_confidence,
+                checkpoint=name,
+            )
         except (ValueError, LookupError, OSError) as e:
             self._set("error", f"error: no suggestions from {name}: {e}")
             return False
@@ -411,14 +461,24 @@ class AnnotationSession:
         if not self.suggestions:
             self._set("refused", "refused: no suggestions to accept; run NeME first")
             return False
-        where = ("everywhere" if start is None and end is None else
-                 f"in [{_t(start) if start is not None else 'start'}, "
-                 f"{_t(end) if end is not None else 'end'}) s")
+        where = (
+            "everywhere"
+            if start is None and end is None
+            else f"in [{_t(start) if start is not None else 'start'}, "
+            f"{_t(end) if end is not None else 'end'}) s"
+        )
         message = f"accept suggestions of {self.suggestion_source} {where}"
-        ok = self._edit(message, lambda s: sg.accept(
-            s, self.suggestions, None if start is None else self._abs(start, "start"),
-            None if end is None else self._abs(end, "end"), author=self.author,
-            timestamps=rec.timestamps))
+        ok = self._edit(
+            message,
+            lambda s: sg.accept(
+                s,
+                self.suggestions,
+                None if start is None else self._abs(start, "start"),
+                None if end is None else self._abs(end, "end"),
+                author=self.author,
+                timestamps=rec.timestamps,
+            ),
+        )
         if not ok and self._status_kind == "unchanged":
             self._set("unchanged", f"nothing to accept {where}: it is labelled already")
         return ok
@@ -430,8 +490,9 @@ class AnnotationSession:
         self._require_open()
         fmt = str(fmt).lower().lstrip(".")
         if fmt not in EXPORT_FORMATS:
-            raise AnnotationError(f"cannot export labels as {fmt!r}; formats: "
-                                  f"{', '.join(EXPORT_FORMATS)}")
+            raise AnnotationError(
+                f"cannot export labels as {fmt!r}; formats: {', '.join(EXPORT_FORMATS)}"
+            )
         if self._export_dir is None or not self._export_dir.is_dir():
             self._export_dir = Path(tempfile.mkdtemp(prefix="neme-labels-"))
         path = self._export_dir / f"{_safe_name(self.recording_id)}.labels.{fmt}"
@@ -440,10 +501,20 @@ class AnnotationSession:
 
     def _seg_dict(self, k: int, s: Segment) -> dict:
         b = behaviour(s.behaviour)
-        return {"index": k, "start": s.start_s - self.t0, "end": s.end_s - self.t0,
-                "start_s": s.start_s, "end_s": s.end_s, "behaviour": s.behaviour,
-                "label": b.label, "colour": b.colour, "source": s.source, "author": s.author,
-                "created": s.created, "confidence": s.confidence}
+        return {
+            "index": k,
+            "start": s.start_s - self.t0,
+            "end": s.end_s - self.t0,
+            "start_s": s.start_s,
+            "end_s": s.end_s,
+            "behaviour": s.behaviour,
+            "label": b.label,
+            "colour": b.colour,
+            "source": s.source,
+            "author": s.author,
+            "created": s.created,
+            "confidence": s.confidence,
+        }
 
     def as_payload(self) -> dict:
         """Everything the annotation UI draws, JSON-ready.
@@ -457,25 +528,47 @@ class AnnotationSession:
         ``suggestion_source``, ``disagreements`` (``[start, end]`` from the first frame) and
         ``behaviours`` (``name, label, colour, hotkey``).
         """
-        behaviours = [{"name": b.name, "label": b.label, "colour": b.colour, "hotkey": b.hotkey}
-                      for b in BEHAVIOURS]
+        behaviours = [
+            {"name": b.name, "label": b.label, "colour": b.colour, "hotkey": b.hotkey}
+            for b in BEHAVIOURS
+        ]
         if self.recording is None:
-            return {"recording_id": "", "status": self._status, "status_kind": self._status_kind,
-                    "segments": [], "suggestions": [], "disagreements": [],
-                    "behaviours": behaviours}
+            return {
+                "recording_id": "",
+                "status": self._status,
+                "status_kind": self._status_kind,
+                "segments": [],
+                "suggestions": [],
+                "disagreements": [],
+                "behaviours": behaviours,
+            }
         rec, t0 = self.recording, self.t0
         c = self.conflict
-        dis = sg.disagreements(rec.timestamps, self._segments, self.suggestions) \
-            if self.suggestions else []
+        dis = (
+            sg.disagreements(rec.timestamps, self._segments, self.suggestions)
+            if self.suggestions
+            else []
+        )
         return {
-            "recording_id": self.recording_id, "author": self.author, "t0": t0,
-            "duration_s": rec.duration_s, "frame_period_s": sg.frame_period(rec.timestamps),
-            "frames": len(rec), "version": self._version, "status": self._status,
-            "status_kind": self._status_kind, "dirty": self._dirty,
-            "conflict": None if c is None else {"their_version": c.their_version,
-                                                "their_author": c.their_author,
-                                                "their_saved_at": c.their_saved_at},
-            "can_undo": self.history.can_undo, "can_redo": self.history.can_redo,
+            "recording_id": self.recording_id,
+            "author": self.author,
+            "t0": t0,
+            "duration_s": rec.duration_s,
+            "frame_period_s": sg.frame_period(rec.timestamps),
+            "frames": len(rec),
+            "version": self._version,
+            "status": self._status,
+            "status_kind": self._status_kind,
+            "dirty": self._dirty,
+            "conflict": None
+            if c is None
+            else {
+                "their_version": c.their_version,
+                "their_author": c.their_author,
+                "their_saved_at": c.their_saved_at,
+            },
+            "can_undo": self.history.can_undo,
+            "can_redo": self.history.can_redo,
             "coverage": self.coverage,
             "segments": [self._seg_dict(k, s) for k, s in enumerate(self._segments)],
             "suggestions": [self._seg_dict(k, s) for k, s in enumerate(self.suggestions)],

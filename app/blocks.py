@@ -61,7 +61,7 @@ class _Tab:
         self.last_frame = -1
         self.info_key: tuple | None = None
         self.compare: dict | None = None
-        self.probabilities = None        # NeME Predictions of the open recording, once asked
+        self.probabilities = None  # NeME Predictions of the open recording, once asked
 
     def __deepcopy__(self, memo):
         return _Tab()
@@ -77,10 +77,20 @@ def _choices(data: DataRoot) -> list[tuple[str, str]]:
 
 def _segment_rows(session: AnnotationSession) -> pd.DataFrame:
     p = session.as_payload()
-    rows = [{"#": s["index"], "behaviour": s["behaviour"], "start (s)": round(s["start"], 2),
-             "end (s)": round(s["end"], 2), "source": s["source"], "author": s["author"]}
-            for s in p["segments"]]
-    return pd.DataFrame(rows, columns=["#", "behaviour", "start (s)", "end (s)", "source", "author"])
+    rows = [
+        {
+            "#": s["index"],
+            "behaviour": s["behaviour"],
+            "start (s)": round(s["start"], 2),
+            "end (s)": round(s["end"], 2),
+            "source": s["source"],
+            "author": s["author"],
+        }
+        for s in p["segments"]
+    ]
+    return pd.DataFrame(
+        rows, columns=["#", "behaviour", "start (s)", "end (s)", "source", "author"]
+    )
 
 
 def _status(session: AnnotationSession) -> str:
@@ -89,8 +99,13 @@ def _status(session: AnnotationSession) -> str:
     return f"{icon} {session.status}"
 
 
-def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | None = None,
-                 scene_host: str | None = None) -> gr.Blocks:
+def build_blocks(
+    data: DataRoot,
+    scenes: SceneManager,
+    *,
+    static_prefix: str | None = None,
+    scene_host: str | None = None,
+) -> gr.Blocks:
     """The Gradio page for ``data`` (see the module docstring); ``scene_host``: see
     :func:`app.proxy.scene_src`."""
     evaluation = EvaluationData(data.root)
@@ -107,11 +122,16 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
                 with gr.Tabs():
                     with gr.Tab("Annotate"):
                         with gr.Row():
-                            recording = gr.Dropdown(_choices(data), value=ids[0] if ids else None,
-                                                    label="Recording", scale=3,
-                                                    elem_id="neme-recording")
-                            author = gr.Textbox(value="annotator", label="Your name", scale=1,
-                                                elem_id="neme-author")
+                            recording = gr.Dropdown(
+                                _choices(data),
+                                value=ids[0] if ids else None,
+                                label="Recording",
+                                scale=3,
+                                elem_id="neme-recording",
+                            )
+                            author = gr.Textbox(
+                                value="annotator", label="Your name", scale=1, elem_id="neme-author"
+                            )
                             from_gt = gr.Checkbox(False, label="Start from ground truth")
                         status = gr.Markdown("", elem_id="neme-status")
                         timeline = make_timeline("timeline", static_base=static_prefix)
@@ -119,29 +139,39 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
                             undo = gr.Button("Undo", size="sm")
                             redo = gr.Button("Redo", size="sm")
                             reload_btn = gr.Button("Reload theirs", size="sm", visible=False)
-                            overwrite_btn = gr.Button("Save mine over theirs", size="sm",
-                                                      visible=False)
+                            overwrite_btn = gr.Button(
+                                "Save mine over theirs", size="sm", visible=False
+                            )
                         with gr.Accordion("Selected segment", open=True):
                             with gr.Row():
                                 sel_index = gr.Number(label="#", precision=0, interactive=False)
                                 sel_start = gr.Number(label="start (s)", elem_id="neme-sel-start")
                                 sel_end = gr.Number(label="end (s)", elem_id="neme-sel-end")
-                                sel_behaviour = gr.Dropdown([(b.label, b.name) for b in BEHAVIOURS],
-                                                            label="behaviour")
+                                sel_behaviour = gr.Dropdown(
+                                    [(b.label, b.name) for b in BEHAVIOURS], label="behaviour"
+                                )
                             with gr.Row():
                                 apply_btn = gr.Button("Apply", size="sm")
                                 split_btn = gr.Button("Split at cursor", size="sm")
                                 merge_btn = gr.Button("Merge with next", size="sm")
                                 delete_btn = gr.Button("Delete", size="sm", variant="stop")
-                        segments_table = gr.Dataframe(None, label="Segments",
-                                                      interactive=False, elem_id="neme-segments",
-                                                      max_height=240)
+                        segments_table = gr.Dataframe(
+                            None,
+                            label="Segments",
+                            interactive=False,
+                            elem_id="neme-segments",
+                            max_height=240,
+                        )
                         with gr.Accordion("NeME suggestions", open=False):
                             with gr.Row():
-                                neme_pick = gr.Dropdown(neme_names, value=neme_names[0] if neme_names
-                                                        else None, label="NeME checkpoint")
-                                min_conf = gr.Slider(0, 1, value=0.0, step=0.05,
-                                                     label="minimum confidence")
+                                neme_pick = gr.Dropdown(
+                                    neme_names,
+                                    value=neme_names[0] if neme_names else None,
+                                    label="NeME checkpoint",
+                                )
+                                min_conf = gr.Slider(
+                                    0, 1, value=0.0, step=0.05, label="minimum confidence"
+                                )
                                 suggest_btn = gr.Button("Suggest", size="sm")
                                 accept_all = gr.Button("Accept all", size="sm")
                                 accept_view = gr.Button("Accept in view", size="sm")
@@ -149,21 +179,33 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
                         with gr.Row():
                             export_json = gr.DownloadButton("Export JSON", size="sm")
                             export_csv = gr.DownloadButton("Export CSV", size="sm")
-                        gr.Dataframe(data.table(), label="Recordings",
-                                                        interactive=False, max_height=200)
+                        gr.Dataframe(
+                            data.table(), label="Recordings", interactive=False, max_height=200
+                        )
                     with gr.Tab("Compare policies"):
                         with gr.Row():
-                            pol_a = gr.Dropdown(policies, value=policies[0] if policies else None,
-                                                label="Policy A", elem_id="neme-policy-a")
+                            pol_a = gr.Dropdown(
+                                policies,
+                                value=policies[0] if policies else None,
+                                label="Policy A",
+                                elem_id="neme-policy-a",
+                            )
                             ck_a = gr.Dropdown([], label="Checkpoint A", elem_id="neme-ck-a")
-                            pol_b = gr.Dropdown(policies, value=policies[-1] if policies else None,
-                                                label="Policy B", elem_id="neme-policy-b")
+                            pol_b = gr.Dropdown(
+                                policies,
+                                value=policies[-1] if policies else None,
+                                label="Policy B",
+                                elem_id="neme-policy-b",
+                            )
                             ck_b = gr.Dropdown([], label="Checkpoint B", elem_id="neme-ck-b")
                         with gr.Row():
-                            cmp_recording = gr.Dropdown(evaluation.recordings() if policies else [],
-                                                        label="Test recording (3D)")
-                            compare_btn = gr.Button("Compare", variant="primary",
-                                                    elem_id="neme-compare")
+                            cmp_recording = gr.Dropdown(
+                                evaluation.recordings() if policies else [],
+                                label="Test recording (3D)",
+                            )
+                            compare_btn = gr.Button(
+                                "Compare", variant="primary", elem_id="neme-compare"
+                            )
                         cmp_notes = gr.Markdown("")
                         mf1_plot = gr.Plot(label="per-class mF1", elem_id="neme-mf1")
                         table2_html = gr.HTML(elem_id="neme-table2")
@@ -174,11 +216,16 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
                         with gr.Accordion("DTW alignment of a chunk", open=False):
                             with gr.Row():
                                 dtw_side = gr.Radio(["A", "B"], value="A", label="policy")
-                                keypoint = gr.Dropdown(evaluation.keypoints() if policies else [],
-                                                       value=(evaluation.keypoints() or [None])[-1]
-                                                       if policies else None, label="keypoint")
-                            chunks_table = gr.Dataframe(label="chunks (select one)",
-                                                        interactive=False, max_height=200)
+                                keypoint = gr.Dropdown(
+                                    evaluation.keypoints() if policies else [],
+                                    value=(evaluation.keypoints() or [None])[-1]
+                                    if policies
+                                    else None,
+                                    label="keypoint",
+                                )
+                            chunks_table = gr.Dataframe(
+                                label="chunks (select one)", interactive=False, max_height=200
+                            )
                             alignment_plot = gr.Plot(label="alignment")
             with gr.Column(scale=2):
                 scene_html = gr.HTML("<p>starting the 3D view…</p>", elem_id="neme-scene")
@@ -210,39 +257,80 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
         def annotation_outputs(s: AnnotationSession, t: _Tab, *, full: bool = False, ack=None):
             """Timeline update, status, table, conflict buttons, selected-segment fields."""
             if not s.is_open:
-                return (gr.skip(), "no recording open", None, gr.update(visible=False),
-                        gr.update(visible=False), None, None, None, None)
+                return (
+                    gr.skip(),
+                    "no recording open",
+                    None,
+                    gr.update(visible=False),
+                    gr.update(visible=False),
+                    None,
+                    None,
+                    None,
+                    None,
+                )
             if full:
                 rec = data.read(s.recording_id)
-                payload = timeline_payload(rec, s.segments, suggestions=s.suggestions or None,
-                                           probabilities=t.probabilities,
-                                           view=t.view, width_px=t.width_px,
-                                           visible_groups=t.lanes, selected=t.selected)
+                payload = timeline_payload(
+                    rec,
+                    s.segments,
+                    suggestions=s.suggestions or None,
+                    probabilities=t.probabilities,
+                    view=t.view,
+                    width_px=t.width_px,
+                    visible_groups=t.lanes,
+                    selected=t.selected,
+                )
                 update = timeline_update(payload)
             else:
-                update = timeline_update({"segments": segments_payload(
-                    s.segments, t0=s.t0, selected=t.selected, ack=ack)})
+                update = timeline_update(
+                    {
+                        "segments": segments_payload(
+                            s.segments, t0=s.t0, selected=t.selected, ack=ack
+                        )
+                    }
+                )
             conflict = s.status_kind == "conflict"
             sel = t.selected if t.selected is not None and t.selected < len(s.segments) else None
             seg = s.as_payload()["segments"][sel] if sel is not None else None
-            return (update, _status(s), _segment_rows(s), gr.update(visible=conflict),
-                    gr.update(visible=conflict), sel,
-                    None if seg is None else round(seg["start"], 3),
-                    None if seg is None else round(seg["end"], 3),
-                    None if seg is None else seg["behaviour"])
+            return (
+                update,
+                _status(s),
+                _segment_rows(s),
+                gr.update(visible=conflict),
+                gr.update(visible=conflict),
+                sel,
+                None if seg is None else round(seg["start"], 3),
+                None if seg is None else round(seg["end"], 3),
+                None if seg is None else seg["behaviour"],
+            )
 
-        ann_outputs = [timeline, status, segments_table, reload_btn, overwrite_btn, sel_index,
-                       sel_start, sel_end, sel_behaviour]
+        ann_outputs = [
+            timeline,
+            status,
+            segments_table,
+            reload_btn,
+            overwrite_btn,
+            sel_index,
+            sel_start,
+            sel_end,
+            sel_behaviour,
+        ]
 
         # --- page load: this tab's scene and the first recording --------------------------
         def on_load(rec_id, name, gt, s, t, request: gr.Request):
             scene_for(request)  # started before the iframe loads (viser retries only with focus)
             key = scenes.key(request.session_hash)
-            src = scene_src(key, request.headers.get("host", ""), scene_host=scene_host,
-                            scheme=request.headers.get("x-forwarded-proto", request.url.scheme))
-            iframe = (f'<div data-neme-cursor-endpoint="/scene-cursor/{key}">'
-                      f'<iframe src="{html.escape(src)}" title="3D view" allow="fullscreen" '
-                      'referrerpolicy="no-referrer"></iframe></div>')
+            src = scene_src(
+                key,
+                request.headers.get("host", ""),
+                scene_host=scene_host,
+                scheme=request.headers.get("x-forwarded-proto", request.url.scheme),
+            )
+            iframe = (
+                f'<div data-neme-cursor-endpoint="/scene-cursor/{key}">'
+                f'<iframe src="{html.escape(src)}" title="3D view" allow="fullscreen" '
+                'referrerpolicy="no-referrer"></iframe></div>'
+            )
             if request.username:
                 name = request.username
             if rec_id:
@@ -251,8 +339,11 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
                 t.selected = None
             return (iframe, name, s, t, *annotation_outputs(s, t, full=True))
 
-        demo.load(on_load, [recording, author, from_gt, session, tab],
-                  [scene_html, author, session, tab, *ann_outputs])
+        demo.load(
+            on_load,
+            [recording, author, from_gt, session, tab],
+            [scene_html, author, session, tab, *ann_outputs],
+        )
 
         def on_open(rec_id, name, gt, s, t, request: gr.Request):
             if not rec_id:
@@ -262,8 +353,9 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
             show(request, data.read(rec_id))
             return (s, t, *annotation_outputs(s, t, full=True))
 
-        recording.input(on_open, [recording, author, from_gt, session, tab],
-                        [session, tab, *ann_outputs])
+        recording.input(
+            on_open, [recording, author, from_gt, session, tab], [session, tab, *ann_outputs]
+        )
 
         def on_author(name, s):
             if s.is_open and name.strip():
@@ -283,12 +375,24 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
                 t.last_frame = scene.set_time(evt.t_s)
                 return (s, t, *[gr.skip()] * len(ann_outputs))
             if kind == "view":
-                t.view, t.width_px, t.lanes = evt.view, int(evt.width_px), list(evt.lanes or []) or None
+                t.view, t.width_px, t.lanes = (
+                    evt.view,
+                    int(evt.width_px),
+                    list(evt.lanes or []) or None,
+                )
                 rec = data.read(s.recording_id)
-                update = timeline_update({"view": view_payload(
-                    rec, suggestions=s.suggestions or None, probabilities=t.probabilities,
-                    view=t.view, width_px=t.width_px,
-                    visible_groups=t.lanes)})
+                update = timeline_update(
+                    {
+                        "view": view_payload(
+                            rec,
+                            suggestions=s.suggestions or None,
+                            probabilities=t.probabilities,
+                            view=t.view,
+                            width_px=t.width_px,
+                            visible_groups=t.lanes,
+                        )
+                    }
+                )
                 return (s, t, update, *[gr.skip()] * (len(ann_outputs) - 1))
             if kind == "select":
                 t.selected = evt.index
@@ -310,8 +414,13 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
                 s.redo()
             return (s, t, *annotation_outputs(s, t, ack=evt.seq))
 
-        timeline.change(on_timeline, [timeline, session, tab], [session, tab, *ann_outputs],
-                        trigger_mode="multiple", show_progress="hidden")
+        timeline.change(
+            on_timeline,
+            [timeline, session, tab],
+            [session, tab, *ann_outputs],
+            trigger_mode="multiple",
+            show_progress="hidden",
+        )
 
         # --- buttons and numeric fields -----------------------------------------------------
         def edit(op):
@@ -319,6 +428,7 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
                 if s.is_open:
                     op(s, t, idx, start, end, beh, request)
                 return (s, t, *annotation_outputs(s, t))
+
             return handler
 
         def _apply(s, t, idx, start, end, beh, request):
@@ -343,11 +453,16 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
                 t.selected = None
 
         edit_inputs = [session, tab, sel_index, sel_start, sel_end, sel_behaviour]
-        for btn, op in ((apply_btn, _apply), (split_btn, _split), (merge_btn, _merge),
-                        (delete_btn, _delete),
-                        (undo, lambda s, *a: s.undo()), (redo, lambda s, *a: s.redo()),
-                        (reload_btn, lambda s, *a: s.reload()),
-                        (overwrite_btn, lambda s, *a: s.overwrite())):
+        for btn, op in (
+            (apply_btn, _apply),
+            (split_btn, _split),
+            (merge_btn, _merge),
+            (delete_btn, _delete),
+            (undo, lambda s, *a: s.undo()),
+            (redo, lambda s, *a: s.redo()),
+            (reload_btn, lambda s, *a: s.reload()),
+            (overwrite_btn, lambda s, *a: s.overwrite()),
+        ):
             btn.click(edit(op), edit_inputs, [session, tab, *ann_outputs])
 
         def on_segment_row(s, t, evt: gr.SelectData):
@@ -371,8 +486,11 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
             fig = probabilities_figure(preds, {"labels": s.segments, "ground truth": rec.segments})
             return (s, t, fig, *annotation_outputs(s, t, full=True))
 
-        suggest_btn.click(on_suggest, [neme_pick, min_conf, session, tab],
-                          [session, tab, probabilities, *ann_outputs])
+        suggest_btn.click(
+            on_suggest,
+            [neme_pick, min_conf, session, tab],
+            [session, tab, probabilities, *ann_outputs],
+        )
 
         def on_accept(in_view):
             def handler(s, t):
@@ -382,6 +500,7 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
                     else:
                         s.accept_suggestions()
                 return (s, t, *annotation_outputs(s, t))
+
             return handler
 
         accept_all.click(on_accept(False), [session, tab], [session, tab, *ann_outputs])
@@ -390,6 +509,7 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
         def on_export(fmt):
             def handler(s):
                 return s.export(fmt) if s.is_open else None
+
             return handler
 
         export_json.click(on_export("json"), [session], [export_json])
@@ -405,6 +525,7 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
                     scene.pause()
                 else:
                     scene.step(action)
+
             return handler
 
         play.click(transport("play"), [speed], None, concurrency_limit=None)
@@ -428,15 +549,20 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
                 starts = [seg.start_s - s.t0 for seg in s.segments]
                 later = [x for x in starts if x > t_now + 1e-6]
                 earlier = [x for x in starts if x < t_now - 1e-6]
-                target = (min(later) if later else None) if direction > 0 else \
-                    (max(earlier) if earlier else None)
+                target = (
+                    (min(later) if later else None)
+                    if direction > 0
+                    else (max(earlier) if earlier else None)
+                )
                 if target is not None:
                     scene.pause()
                     scene.set_time(target)
+
             return handler
 
         prev_seg.click(jump(-1), [session], None, concurrency_limit=None)
         next_seg.click(jump(1), [session], None, concurrency_limit=None)
+
         def on_trail(sec, request: gr.Request):
             scene_for(request).set_trail(float(sec))
 
@@ -451,17 +577,24 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
             if key == t.info_key:
                 return t, gr.skip(), gr.skip()
             t.info_key = key
-            info = (f"frame {frame} / {scene.n_frames - 1} · t = {scene.time_s:.1f} s"
-                    + (" · playing" if scene.playing else "")
-                    + f" · {scene.robot.name} ({scene.robot.source} description)")
+            info = (
+                f"frame {frame} / {scene.n_frames - 1} · t = {scene.time_s:.1f} s"
+                + (" · playing" if scene.playing else "")
+                + f" · {scene.robot.name} ({scene.robot.source} description)"
+            )
             if frame == t.last_frame or scene.frame_source == "timeline":
-                t.last_frame = frame            # the timeline already shows it (it moved the cursor)
+                t.last_frame = frame  # the timeline already shows it (it moved the cursor)
                 return t, gr.skip(), info
             t.last_frame = frame
             return t, timeline_update({"cursor": cursor_payload(scene.time_s)}), info
 
-        timer.tick(on_tick, [tab], [tab, timeline, frame_info], concurrency_limit=None,
-                   show_progress="hidden")
+        timer.tick(
+            on_tick,
+            [tab],
+            [tab, timeline, frame_info],
+            concurrency_limit=None,
+            show_progress="hidden",
+        )
 
         # --- comparison ---------------------------------------------------------------------
         def checkpoints_of(policy):
@@ -482,21 +615,45 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
             t.last_frame = -1
             chunks = pd.DataFrame(evaluation.chunks(pa, ca, out["recording_id"]))
             notes = "  \n".join(out.get("notes") or [])
-            legend = (f"3D: teleoperated (centre), **{out['a']['label']}** and "
-                      f"**{out['b']['label']}** beside it, on {out['recording_id']}.")
-            return (t, out["mf1_figure"], out["table2_html"], out["summary"], out["figure1_a"],
-                    out["figure1_b"], chunks, f"{legend}  \n{notes}", out["recording_id"])
+            legend = (
+                f"3D: teleoperated (centre), **{out['a']['label']}** and "
+                f"**{out['b']['label']}** beside it, on {out['recording_id']}."
+            )
+            return (
+                t,
+                out["mf1_figure"],
+                out["table2_html"],
+                out["summary"],
+                out["figure1_a"],
+                out["figure1_b"],
+                chunks,
+                f"{legend}  \n{notes}",
+                out["recording_id"],
+            )
 
-        compare_btn.click(on_compare, [pol_a, ck_a, pol_b, ck_b, cmp_recording, tab],
-                          [tab, mf1_plot, table2_html, summary, fig1_a, fig1_b, chunks_table,
-                           cmp_notes, cmp_recording])
+        compare_btn.click(
+            on_compare,
+            [pol_a, ck_a, pol_b, ck_b, cmp_recording, tab],
+            [
+                tab,
+                mf1_plot,
+                table2_html,
+                summary,
+                fig1_a,
+                fig1_b,
+                chunks_table,
+                cmp_notes,
+                cmp_recording,
+            ],
+        )
 
         def on_chunk(side, kp, t, evt: gr.SelectData):
             if not t.compare:
                 return gr.skip()
             s = t.compare["a" if side == "A" else "b"]
-            return evaluation.alignment_figure(s["policy"], s["checkpoint"],
-                                               t.compare["recording_id"], int(evt.index[0]), kp)
+            return evaluation.alignment_figure(
+                s["policy"], s["checkpoint"], t.compare["recording_id"], int(evt.index[0]), kp
+            )
 
         chunks_table.select(on_chunk, [dtw_side, keypoint, tab], [alignment_plot])
 
@@ -504,8 +661,9 @@ def build_blocks(data: DataRoot, scenes: SceneManager, *, static_prefix: str | N
             if not t.compare:
                 return gr.skip()
             s = t.compare["a" if side == "A" else "b"]
-            return pd.DataFrame(evaluation.chunks(s["policy"], s["checkpoint"],
-                                                  t.compare["recording_id"]))
+            return pd.DataFrame(
+                evaluation.chunks(s["policy"], s["checkpoint"], t.compare["recording_id"])
+            )
 
         dtw_side.change(on_side, [dtw_side, tab], [chunks_table])
         demo.load(checkpoints_of, [pol_a], [ck_a])

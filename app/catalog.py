@@ -145,8 +145,9 @@ class DataRoot:
         DataRootError: ``root`` is not an existing folder.
     """
 
-    def __init__(self, root: str | os.PathLike, *, max_recordings: int = 4,
-                 max_predictions: int = 8) -> None:
+    def __init__(
+        self, root: str | os.PathLike, *, max_recordings: int = 4, max_predictions: int = 8
+    ) -> None:
         self.root = Path(root)
         if not self.root.is_dir():
             raise DataRootError(f"data root {self.root} does not exist or is not a folder")
@@ -179,10 +180,19 @@ class DataRoot:
             info = recording_info(path)
             meta = info.get("metadata") or {}
             span = _joint_span(path, info.get("joint_topic"))
-            start, dur = (span[0], span[1] - span[0]) if span else \
-                (float(info["start_s"]), float(info["duration_s"]))
-            out = _Info(str(meta.get("id") or path.stem), start, dur,
-                        str(meta.get("subject") or ""), str(meta.get("split") or ""), "")
+            start, dur = (
+                (span[0], span[1] - span[0])
+                if span
+                else (float(info["start_s"]), float(info["duration_s"]))
+            )
+            out = _Info(
+                str(meta.get("id") or path.stem),
+                start,
+                dur,
+                str(meta.get("subject") or ""),
+                str(meta.get("split") or ""),
+                "",
+            )
         except (NemeIOError, ValueError, OSError, KeyError) as e:
             out = _Info(path.stem, None, None, "", "", f"no summary: {e}")
         self._infos[path] = (key, out)
@@ -229,8 +239,9 @@ class DataRoot:
                     rid = f"{rid}~"
                 used.add(rid)
                 if rid != info.id:
-                    log.warning("%s: id %r is used by several recordings; listed as %r",
-                                p, info.id, rid)
+                    log.warning(
+                        "%s: id %r is used by several recordings; listed as %r", p, info.id, rid
+                    )
                 state, problem = self._label_state(p)
                 frames = _frames(info.duration_s)
                 progress = 0.0
@@ -238,10 +249,21 @@ class DataRoot:
                     grid = info.start_s + np.arange(frames) / CANONICAL_RATE_HZ
                     progress = coverage(state.segments, grid)
                 state = state or LabelState()
-                entries.append(RecordingEntry(
-                    rid, p, info.duration_s, frames, progress, state.author, state.saved_at,
-                    state.version, info.subject, info.split,
-                    "; ".join(x for x in (info.problem, problem) if x)))
+                entries.append(
+                    RecordingEntry(
+                        rid,
+                        p,
+                        info.duration_s,
+                        frames,
+                        progress,
+                        state.author,
+                        state.saved_at,
+                        state.version,
+                        info.subject,
+                        info.split,
+                        "; ".join(x for x in (info.problem, problem) if x),
+                    )
+                )
         return sorted(entries, key=lambda e: e.id)
 
     def ids(self) -> list[str]:
@@ -264,7 +286,8 @@ class DataRoot:
         shown = shown or "none (recordings/ holds no .mcap file)"
         raise UnknownRecordingError(
             f"no recording {recording_id!r} in {self.root}: recordings are chosen by id from "
-            f"the listing, never by path; known ids: {shown}")
+            f"the listing, never by path; known ids: {shown}"
+        )
 
     def path_of(self, recording_id: str) -> Path:
         """The file of the recording ``recording_id`` (only ids from :meth:`recordings`).
@@ -315,8 +338,11 @@ class DataRoot:
 
         try:
             doc = json.loads(path.read_text(encoding="utf-8"))
-            ok = (isinstance(doc, dict) and doc.get("format") == FORMAT
-                  and (doc.get("extra") or {}).get("kind", CHECKPOINT_KIND) == CHECKPOINT_KIND)
+            ok = (
+                isinstance(doc, dict)
+                and doc.get("format") == FORMAT
+                and (doc.get("extra") or {}).get("kind", CHECKPOINT_KIND) == CHECKPOINT_KIND
+            )
         except (OSError, ValueError):
             doc, ok = None, False
         out = doc if ok else None
@@ -336,7 +362,7 @@ class DataRoot:
             for cfg in sorted((self.root / "runs").glob("**/config.json")):
                 if self._config(cfg) is not None:
                     name = cfg.parent.relative_to(self.root).as_posix()
-                    name = name[:-len("/checkpoint")] if name.endswith("/checkpoint") else name
+                    name = name[: -len("/checkpoint")] if name.endswith("/checkpoint") else name
                     out.append((name, cfg.parent))
         return out
 
@@ -352,7 +378,8 @@ class DataRoot:
                 return p
         raise UnknownCheckpointError(
             f"no NeME checkpoint {name!r} in {self.root}; known: "
-            f"{', '.join(n for n, _ in found) or 'none (train one with neme train)'}")
+            f"{', '.join(n for n, _ in found) or 'none (train one with neme train)'}"
+        )
 
     def predictions(self, recording_id: str, checkpoint: str | Path):
         """NeME's per-frame probabilities (:class:`neme.predict.Predictions`) for a recording.
@@ -369,8 +396,12 @@ class DataRoot:
         cfg_path = folder / "config.json"
         cfg = self._config(cfg_path) or {}
         sha = (cfg.get("weights") or {}).get("sha256")
-        key = (recording_id, _stat_key(self.path_of(recording_id)), str(folder.resolve()),
-               _stat_key(cfg_path))
+        key = (
+            recording_id,
+            _stat_key(self.path_of(recording_id)),
+            str(folder.resolve()),
+            _stat_key(cfg_path),
+        )
         with self._lock:
             if key in self._preds:
                 self._preds.move_to_end(key)
@@ -380,8 +411,11 @@ class DataRoot:
         if sha and cached.is_file():
             try:
                 p = read_predictions(cached)
-                if (p.checkpoint.get("weights_sha256") == sha and len(p.timestamps) == len(rec)
-                        and np.allclose(p.timestamps, rec.timestamps, rtol=0, atol=1e-6)):
+                if (
+                    p.checkpoint.get("weights_sha256") == sha
+                    and len(p.timestamps) == len(rec)
+                    and np.allclose(p.timestamps, rec.timestamps, rtol=0, atol=1e-6)
+                ):
                     preds = p
             except (ValueError, OSError) as e:
                 log.warning("ignoring predictions file %s: %s", cached, e)
@@ -399,11 +433,29 @@ class DataRoot:
         progress (%), version, last editor, saved, problem."""
         import pandas as pd
 
-        rows = [{"id": e.id, "subject": e.subject, "split": e.split,
-                 "duration (s)": None if e.duration_s is None else round(e.duration_s, 1),
-                 "progress (%)": round(100.0 * e.progress, 1), "version": e.version,
-                 "last editor": e.last_editor, "saved": e.last_saved, "problem": e.problem}
-                for e in self.recordings()]
-        cols = ["id", "subject", "split", "duration (s)", "progress (%)", "version",
-                "last editor", "saved", "problem"]
+        rows = [
+            {
+                "id": e.id,
+                "subject": e.subject,
+                "split": e.split,
+                "duration (s)": None if e.duration_s is None else round(e.duration_s, 1),
+                "progress (%)": round(100.0 * e.progress, 1),
+                "version": e.version,
+                "last editor": e.last_editor,
+                "saved": e.last_saved,
+                "problem": e.problem,
+            }
+            for e in self.recordings()
+        ]
+        cols = [
+            "id",
+            "subject",
+            "split",
+            "duration (s)",
+            "progress (%)",
+            "version",
+            "last editor",
+            "saved",
+            "problem",
+        ]
         return pd.DataFrame(rows, columns=cols)

@@ -64,7 +64,9 @@ class EvaluationDataError(NemeError, ValueError):
 
 def _unknown(what: str, name: object, known) -> EvaluationDataError:
     known = list(known)
-    return EvaluationDataError(f"unknown {what} {name!r}; known: {', '.join(map(str, known)) or 'none'}")
+    return EvaluationDataError(
+        f"unknown {what} {name!r}; known: {', '.join(map(str, known)) or 'none'}"
+    )
 
 
 class _Memo:
@@ -134,8 +136,15 @@ class EvaluationData:
         kinematics: forward kinematics (default ergoCub, as the scores).
     """
 
-    def __init__(self, root: str | Path, *, neme: str | None = None, split: str = "test",
-                 conventions: DTWConventions | None = None, kinematics=None):
+    def __init__(
+        self,
+        root: str | Path,
+        *,
+        neme: str | None = None,
+        split: str = "test",
+        conventions: DTWConventions | None = None,
+        kinematics=None,
+    ):
         self.root = Path(root)
         self.split = split
         self.conventions = conventions or DTWConventions()
@@ -165,8 +174,15 @@ class EvaluationData:
         with self._lock:
             self._policies = None
             self._manifest = None
-        for memo in (self._recs, self._predictors, self._scores, self._success, self._rollouts,
-                     self._predictions, self._dtw):
+        for memo in (
+            self._recs,
+            self._predictors,
+            self._scores,
+            self._success,
+            self._rollouts,
+            self._predictions,
+            self._dtw,
+        ):
             memo.clear()
 
     def policies(self) -> list[str]:
@@ -206,8 +222,10 @@ class EvaluationData:
                 raise _unknown("NeME checkpoint", self._neme, known)
             return self._neme
         if not known:
-            raise EvaluationDataError(f"no NeME checkpoint in {self.root / NEME_DIR} (a folder "
-                                      "with config.json, written by `neme train`)")
+            raise EvaluationDataError(
+                f"no NeME checkpoint in {self.root / NEME_DIR} (a folder "
+                "with config.json, written by `neme train`)"
+            )
         return DEFAULT_NEME if DEFAULT_NEME in known else known[0]
 
     def _recording_paths(self) -> dict[str, Path]:
@@ -224,9 +242,11 @@ class EvaluationData:
                 if self.split not in splits:
                     raise _unknown("split", self.split, splits)
                 subjects = set(splits[self.split])
-                self._manifest = {r["id"]: self.root / r["path"]
-                                  for r in sorted(manifest["recordings"], key=lambda r: r["id"])
-                                  if r["subject"] in subjects}
+                self._manifest = {
+                    r["id"]: self.root / r["path"]
+                    for r in sorted(manifest["recordings"], key=lambda r: r["id"])
+                    if r["subject"] in subjects
+                }
             return self._manifest
 
     def recordings(self) -> list[str]:
@@ -267,20 +287,31 @@ class EvaluationData:
         name = neme or self.default_neme
         if name not in self.nemes():
             raise _unknown("NeME checkpoint", name, self.nemes())
-        return self._predictors.get(name, lambda: Predictor.from_checkpoint(self.root / NEME_DIR / name))
+        return self._predictors.get(
+            name, lambda: Predictor.from_checkpoint(self.root / NEME_DIR / name)
+        )
 
     def scores(self, policy: str, neme: str | None = None) -> PolicyScores:
         """Every checkpoint's scores of ``policy`` with ``neme`` (from the policy folder's cache;
         checkpoints missing from it are scored and added, which takes seconds each)."""
         pol = self.policy(policy)
         name = neme or self.default_neme
-        return self._scores.get((policy, name), lambda: score_policy(
-            pol, self.test_recordings(), self.predictor(name), kinematics=self.kinematics,
-            cache=True, progress=False))
+        return self._scores.get(
+            (policy, name),
+            lambda: score_policy(
+                pol,
+                self.test_recordings(),
+                self.predictor(name),
+                kinematics=self.kinematics,
+                cache=True,
+                progress=False,
+            ),
+        )
 
     def success(self) -> pd.DataFrame | None:
         """Success rates (:func:`neme.success.success_rates`) of every trial log under the root
         (each policy's ``trials.csv`` and ``<root>/trials.csv``); None when there is none."""
+
         def make():
             from neme.success import read_trials, success_rates
 
@@ -289,41 +320,59 @@ class EvaluationData:
                 paths.append(self.root / "trials.csv")
             frames = [read_trials(p) for p in dict.fromkeys(paths)]
             return success_rates(pd.concat(frames, ignore_index=True)) if frames else None
+
         return self._success.get("all", make)
 
     def rollout_recording(self, policy: str, checkpoint: str, recording_id: str) -> Recording:
         """The recording with the rollout's actions in place of its joints and walking command."""
         pol = self._checked(policy, checkpoint)
         rec = self.recording(recording_id)
-        return self._rollouts.get((policy, checkpoint, recording_id),
-                                  lambda: pol.load_rollout(checkpoint, recording_id).to_recording(rec))
+        return self._rollouts.get(
+            (policy, checkpoint, recording_id),
+            lambda: pol.load_rollout(checkpoint, recording_id).to_recording(rec),
+        )
 
     def rollout_joints(self, policy: str, checkpoint: str, recording_id: str) -> np.ndarray:
         """The rollout's joints (T, 21) [rad], one row per frame of the recording (3D ghosts)."""
         return self.rollout_recording(policy, checkpoint, recording_id).joints
 
-    def predictions(self, recording_id: str, neme: str | None = None, *,
-                    policy: str | None = None, checkpoint: str | None = None) -> Predictions:
+    def predictions(
+        self,
+        recording_id: str,
+        neme: str | None = None,
+        *,
+        policy: str | None = None,
+        checkpoint: str | None = None,
+    ) -> Predictions:
         """NeME's predictions on the recording's teleoperated actions, or, with ``policy`` and
         ``checkpoint``, on that checkpoint's rollout (what meta-evaluation reads)."""
         name = neme or self.default_neme
         if (policy is None) != (checkpoint is None):
-            raise EvaluationDataError("give both policy and checkpoint (a rollout), or neither "
-                                      "(the teleoperated recording)")
+            raise EvaluationDataError(
+                "give both policy and checkpoint (a rollout), or neither "
+                "(the teleoperated recording)"
+            )
         if policy is None:
             rec = self.recording(recording_id)
         else:
             rec = self.rollout_recording(policy, checkpoint, recording_id)
         predictor = self.predictor(name)
-        return self._predictions.get((recording_id, name, policy, checkpoint),
-                                     lambda: predictor.predict_recording(rec))
+        return self._predictions.get(
+            (recording_id, name, policy, checkpoint), lambda: predictor.predict_recording(rec)
+        )
 
     # ---------------------------------------------------------------- panels
 
-    def probabilities(self, recording_id: str, neme_name: str | None = None, *,
-                      policy: str | None = None, checkpoint: str | None = None,
-                      lanes: Mapping[str, Sequence[Segment]] | None = None,
-                      max_points: int = 4000):
+    def probabilities(
+        self,
+        recording_id: str,
+        neme_name: str | None = None,
+        *,
+        policy: str | None = None,
+        checkpoint: str | None = None,
+        lanes: Mapping[str, Sequence[Segment]] | None = None,
+        max_points: int = 4000,
+    ):
         """The NeME predictions panel: probabilities over time with the ground-truth lane.
 
         Example:
@@ -336,12 +385,23 @@ class EvaluationData:
         rec = self.recording(recording_id)
         source = "teleoperated" if policy is None else f"{policy} {checkpoint}"
         name = (preds.checkpoint or {}).get("name", neme_name or self.default_neme)
-        return probabilities_figure(preds, {"ground truth": list(rec.segments), **(lanes or {})},
-                                    max_points=max_points,
-                                    title=f"{recording_id} ({source}): {name} probabilities")
+        return probabilities_figure(
+            preds,
+            {"ground truth": list(rec.segments), **(lanes or {})},
+            max_points=max_points,
+            title=f"{recording_id} ({source}): {name} probabilities",
+        )
 
-    def compare(self, policy_a: str, checkpoint_a: str, policy_b: str, checkpoint_b: str,
-                recording_id: str | None = None, *, neme: str | None = None) -> dict:
+    def compare(
+        self,
+        policy_a: str,
+        checkpoint_a: str,
+        policy_b: str,
+        checkpoint_b: str,
+        recording_id: str | None = None,
+        *,
+        neme: str | None = None,
+    ) -> dict:
         """Everything the comparison panels show for two (policy, checkpoint) pairs.
 
         Example:
@@ -378,23 +438,35 @@ class EvaluationData:
         success = self.success()
         pinned = [_at_checkpoint(s, ck) for s, (_, ck) in zip(scores, sides)]
         t2 = table2(pinned, success, checkpoint="last")
-        notes = [f"{p}: {NO_TRIALS}" for p in dict.fromkeys(p for p, _ in sides)
-                 if not has_trials(success, p)]
+        notes = [
+            f"{p}: {NO_TRIALS}"
+            for p in dict.fromkeys(p for p, _ in sides)
+            if not has_trials(success, p)
+        ]
         unit = str(scores[0].dtw_conventions.get("unit", "cm"))
         same = policy_a == policy_b
-        figure1 = [model_selection_figure(s, success, [checkpoint_a, checkpoint_b] if same else [ck])
-                   for s, (_, ck) in zip(scores, sides)]
+        figure1 = [
+            model_selection_figure(s, success, [checkpoint_a, checkpoint_b] if same else [ck])
+            for s, (_, ck) in zip(scores, sides)
+        ]
         return {
             "a": {"policy": policy_a, "checkpoint": checkpoint_a, "label": labels[0]},
             "b": {"policy": policy_b, "checkpoint": checkpoint_b, "label": labels[1]},
-            "scores_a": ats[0], "scores_b": ats[1],
+            "scores_a": ats[0],
+            "scores_b": ats[1],
             "summary": _summary(ats, sides, labels),
-            "mf1_figure": mf1_bars({lab: at["mF1"] for lab, at in zip(labels, ats)}, MF1_CLASSES,
-                                   title="meta-F1 per class (%)"),
+            "mf1_figure": mf1_bars(
+                {lab: at["mF1"] for lab, at in zip(labels, ats)},
+                MF1_CLASSES,
+                title="meta-F1 per class (%)",
+            ),
             "table2": t2,
             "table2_html": policy_comparison_table(t2, notes, unit=unit),
-            "figure1_a": figure1[0], "figure1_b": figure1[1],
-            "recording_id": rid, "timestamps": rec.timestamps, "reference_joints": rec.joints,
+            "figure1_a": figure1[0],
+            "figure1_b": figure1[1],
+            "recording_id": rid,
+            "timestamps": rec.timestamps,
+            "reference_joints": rec.joints,
             "joints_a": self.rollout_joints(policy_a, checkpoint_a, rid),
             "joints_b": self.rollout_joints(policy_b, checkpoint_b, rid),
             "notes": notes,
@@ -403,9 +475,15 @@ class EvaluationData:
     def dtw(self, policy: str, checkpoint: str, recording_id: str) -> DTWResult:
         """Per-class DTW of one rollout against its recording (:func:`neme.dtw.class_dtw`)."""
         rec = self.recording(recording_id)
-        return self._dtw.get((policy, checkpoint, recording_id), lambda: class_dtw(
-            self.rollout_joints(policy, checkpoint, recording_id), rec, self.kinematics,
-            self.conventions))
+        return self._dtw.get(
+            (policy, checkpoint, recording_id),
+            lambda: class_dtw(
+                self.rollout_joints(policy, checkpoint, recording_id),
+                rec,
+                self.kinematics,
+                self.conventions,
+            ),
+        )
 
     def chunks(self, policy: str, checkpoint: str, recording_id: str) -> list[dict]:
         """The DTW chunks of a rollout (one per ground-truth segment of at least two frames).
@@ -419,10 +497,20 @@ class EvaluationData:
         """
         result = self.dtw(policy, checkpoint, recording_id)
         t0 = float(self.recording(recording_id).timestamps[0])
-        return [{"index": i, "behaviour": c.behaviour, "label": behaviour(c.behaviour).label,
-                 "start_s": c.start_s, "end_s": c.end_s, "start_rel_s": round(c.start_s - t0, 6),
-                 "end_rel_s": round(c.end_s - t0, 6), "frames": c.frames, "dtw": c.dtw}
-                for i, c in enumerate(result.chunks)]
+        return [
+            {
+                "index": i,
+                "behaviour": c.behaviour,
+                "label": behaviour(c.behaviour).label,
+                "start_s": c.start_s,
+                "end_s": c.end_s,
+                "start_rel_s": round(c.start_s - t0, 6),
+                "end_rel_s": round(c.end_s - t0, 6),
+                "frames": c.frames,
+                "dtw": c.dtw,
+            }
+            for i, c in enumerate(result.chunks)
+        ]
 
     def _keypoint_index(self, keypoint: str | int) -> int:
         names = self.keypoints()
@@ -434,8 +522,9 @@ class EvaluationData:
             raise _unknown("keypoint", keypoint, names)
         return names.index(keypoint)
 
-    def alignment(self, policy: str, checkpoint: str, recording_id: str, chunk_index: int,
-                  keypoint: str | int) -> ChunkAlignment:
+    def alignment(
+        self, policy: str, checkpoint: str, recording_id: str, chunk_index: int, keypoint: str | int
+    ) -> ChunkAlignment:
         """One keypoint's DTW alignment (:func:`neme.dtw.alignment`) in one chunk of a rollout.
 
         Example:
@@ -444,36 +533,61 @@ class EvaluationData:
         """
         chunks = self.chunks(policy, checkpoint, recording_id)
         if not isinstance(chunk_index, (int, np.integer)) or not 0 <= chunk_index < len(chunks):
-            raise EvaluationDataError(f"chunk index {chunk_index!r} is out of range: the rollout of "
-                                      f"{policy} {checkpoint} on {recording_id} has {len(chunks)} "
-                                      f"chunks (0..{len(chunks) - 1})")
+            raise EvaluationDataError(
+                f"chunk index {chunk_index!r} is out of range: the rollout of "
+                f"{policy} {checkpoint} on {recording_id} has {len(chunks)} "
+                f"chunks (0..{len(chunks) - 1})"
+            )
         chunk = chunks[int(chunk_index)]
         k = self._keypoint_index(keypoint)
         rec = self.recording(recording_id)
-        lo, hi = (int(x) for x in np.searchsorted(rec.timestamps, [chunk["start_s"], chunk["end_s"]],
-                                                  side="left"))
+        lo, hi = (
+            int(x)
+            for x in np.searchsorted(
+                rec.timestamps, [chunk["start_s"], chunk["end_s"]], side="left"
+            )
+        )
         pred_q = self.rollout_joints(policy, checkpoint, recording_id)[lo:hi]
         kp = self.kinematics.keypoints(np.concatenate([pred_q, rec.joints[lo:hi]]))[:, k]
-        pred_kp, ref_kp = kp[:hi - lo], kp[hi - lo:]
-        return ChunkAlignment(alignment(pred_kp, ref_kp, self.conventions), pred_kp, ref_kp,
-                              self.keypoints()[k], chunk, policy, checkpoint, recording_id)
+        pred_kp, ref_kp = kp[: hi - lo], kp[hi - lo :]
+        return ChunkAlignment(
+            alignment(pred_kp, ref_kp, self.conventions),
+            pred_kp,
+            ref_kp,
+            self.keypoints()[k],
+            chunk,
+            policy,
+            checkpoint,
+            recording_id,
+        )
 
-    def alignment_figure(self, policy: str, checkpoint: str, recording_id: str, chunk_index: int,
-                         keypoint: str | int):
+    def alignment_figure(
+        self, policy: str, checkpoint: str, recording_id: str, chunk_index: int, keypoint: str | int
+    ):
         """The DTW alignment panel: :func:`neme.figures.dtw_alignment_figure` of one chunk."""
         al = self.alignment(policy, checkpoint, recording_id, chunk_index, keypoint)
         c = al.chunk
-        title = (f"{policy} {checkpoint}, {recording_id} chunk {c['index']} ({c['label']}, "
-                 f"{c['start_rel_s']:.1f}–{c['end_rel_s']:.1f} s)")
-        return dtw_alignment_figure(al.alignment, al.pred_kp, al.ref_kp, title=title,
-                                    keypoint_name=al.keypoint)
+        title = (
+            f"{policy} {checkpoint}, {recording_id} chunk {c['index']} ({c['label']}, "
+            f"{c['start_rel_s']:.1f}–{c['end_rel_s']:.1f} s)"
+        )
+        return dtw_alignment_figure(
+            al.alignment, al.pred_kp, al.ref_kp, title=title, keypoint_name=al.keypoint
+        )
 
 
 def _at_checkpoint(scores: PolicyScores, checkpoint: str) -> PolicyScores:
     """``scores`` restricted to one checkpoint (so that table 2 shows that one)."""
     rows = scores.rows[scores.rows["checkpoint"] == checkpoint].reset_index(drop=True)
-    return PolicyScores(scores.policy, rows, scores.neme, scores.dtw_conventions,
-                        scores.recordings, scores.timing, scores.cache_path)
+    return PolicyScores(
+        scores.policy,
+        rows,
+        scores.neme,
+        scores.dtw_conventions,
+        scores.recordings,
+        scores.timing,
+        scores.cache_path,
+    )
 
 
 def _summary(ats: list[pd.DataFrame], sides, labels: list[str]) -> pd.DataFrame:

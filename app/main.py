@@ -49,8 +49,9 @@ class AppConfigError(NemeError, ValueError):
     """Bad launch options (auth spec, auth file, data root)."""
 
 
-def parse_auth(spec: str | None = None, file: str | os.PathLike | None = None
-               ) -> list[tuple[str, str]] | None:
+def parse_auth(
+    spec: str | None = None, file: str | os.PathLike | None = None
+) -> list[tuple[str, str]] | None:
     """Credentials from ``USER:PASS`` and/or a file of ``USER:PASS`` lines (``#`` comments).
 
     >>> parse_auth("ana:secret")
@@ -97,8 +98,13 @@ def require_login(api):
     return guard
 
 
-def create_app(data_root: str | os.PathLike, *, auth: Sequence[tuple[str, str]] | None = None,
-               max_scenes: int = 16, scene_host: str | None = None):
+def create_app(
+    data_root: str | os.PathLike,
+    *,
+    auth: Sequence[tuple[str, str]] | None = None,
+    max_scenes: int = 16,
+    scene_host: str | None = None,
+):
     """The FastAPI application serving everything (see the module docstring).
 
     ``scene_host``: the host name the page loads the 3D view from (``"same"``: the page's own;
@@ -123,10 +129,11 @@ def create_app(data_root: str | os.PathLike, *, auth: Sequence[tuple[str, str]] 
     @contextlib.asynccontextmanager
     async def lifespan(_api):
         yield
-        scenes.close_all()   # the viser servers of the tabs still open
+        scenes.close_all()  # the viser servers of the tabs still open
 
-    api = FastAPI(title="NeME workbench", docs_url=None, redoc_url=None, openapi_url=None,
-                  lifespan=lifespan)
+    api = FastAPI(
+        title="NeME workbench", docs_url=None, redoc_url=None, openapi_url=None, lifespan=lifespan
+    )
     guard = require_login(api) if auth else None
     api.include_router(scene_router(scenes))
     files = static_files()
@@ -151,33 +158,51 @@ def create_app(data_root: str | os.PathLike, *, auth: Sequence[tuple[str, str]] 
         return Response(status_code=204)
 
     blocks = build_blocks(data, scenes, static_prefix=STATIC_PREFIX, scene_host=scene_host)
-    gr.mount_gradio_app(api, blocks, path="/", auth=list(auth) if auth else None,
-                        footer_links=[], ssr_mode=False, css=CSS,
-                        run_history=False)   # the browser's event history slows every event
+    gr.mount_gradio_app(
+        api,
+        blocks,
+        path="/",
+        auth=list(auth) if auth else None,
+        footer_links=[],
+        ssr_mode=False,
+        css=CSS,
+        run_history=False,
+    )  # the browser's event history slows every event
     api.state.scenes = scenes
     api.state.data = data
 
     return api
 
 
-def serve(data_root: str | os.PathLike, *, host: str = "127.0.0.1", port: int = 7860,
-          auth: Sequence[tuple[str, str]] | None = None, build_demo_data: bool = True,
-          progress: bool = True, scene_host: str | None = None) -> None:
+def serve(
+    data_root: str | os.PathLike,
+    *,
+    host: str = "127.0.0.1",
+    port: int = 7860,
+    auth: Sequence[tuple[str, str]] | None = None,
+    build_demo_data: bool = True,
+    progress: bool = True,
+    scene_host: str | None = None,
+) -> None:
     """Run the app until interrupted; with no data at ``data_root``, build the demo data first."""
     import uvicorn
 
     root = Path(data_root)
-    if build_demo_data and not (root / "dataset.json").is_file() and not any(
-            (root / "recordings").glob("*.mcap")):
+    if (
+        build_demo_data
+        and not (root / "dataset.json").is_file()
+        and not any((root / "recordings").glob("*.mcap"))
+    ):
         from neme.demo import build_demo
 
         print(f"no data in {root}: building the demo data (a few minutes, once)")
         build_demo(root, progress=progress)
     if host not in ("127.0.0.1", "localhost", "::1") and not auth:
-        log.warning("serving on %s without --auth: anyone who can reach this port can edit "
-                    "labels", host)
+        log.warning(
+            "serving on %s without --auth: anyone who can reach this port can edit labels", host
+        )
     if host == "::1" and scene_host is None:
-        scene_host = "[::1]"   # only IPv6 loopback listens: "127.0.0.1" is not another name of it
+        scene_host = "[::1]"  # only IPv6 loopback listens: "127.0.0.1" is not another name of it
     api = create_app(root, auth=auth, scene_host=scene_host)
     print(f"NeME app on http://{host}:{port}/ (data {root})", flush=True)
     uvicorn.run(api, host=host, port=port, log_level="warning")

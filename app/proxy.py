@@ -54,24 +54,48 @@ log = logging.getLogger(__name__)
 
 #: Request headers passed to the viser server (everything else, cookies included, stays here).
 FORWARDED_REQUEST_HEADERS: tuple[str, ...] = (
-    "accept", "accept-encoding", "accept-language", "cache-control", "if-modified-since",
-    "if-none-match", "range", "user-agent",
+    "accept",
+    "accept-encoding",
+    "accept-language",
+    "cache-control",
+    "if-modified-since",
+    "if-none-match",
+    "range",
+    "user-agent",
 )
-_HOP_BY_HOP = frozenset({
-    "connection", "keep-alive", "proxy-authenticate", "proxy-authorization", "te", "trailer",
-    "trailers", "transfer-encoding", "upgrade",
-})
+_HOP_BY_HOP = frozenset(
+    {
+        "connection",
+        "keep-alive",
+        "proxy-authenticate",
+        "proxy-authorization",
+        "te",
+        "trailer",
+        "trailers",
+        "transfer-encoding",
+        "upgrade",
+    }
+)
 #: Close codes that may not be sent in a close frame (RFC 6455 7.4.1) and what is sent instead.
 _RESERVED_CLOSE = {1004: 1000, 1005: 1000, 1006: 1011, 1015: 1011}
 
 
 #: The other name of each loopback host: the page on one loads the 3D view from the other.
-LOOPBACK_TWINS: dict[str, str] = {"127.0.0.1": "localhost", "localhost": "127.0.0.1",
-                                  "[::1]": "localhost"}
+LOOPBACK_TWINS: dict[str, str] = {
+    "127.0.0.1": "localhost",
+    "localhost": "127.0.0.1",
+    "[::1]": "localhost",
+}
 
 
-def scene_src(key: str, page_host: str, *, scheme: str = "http", scene_host: str | None = None,
-              prefix: str = "/scene") -> str:
+def scene_src(
+    key: str,
+    page_host: str,
+    *,
+    scheme: str = "http",
+    scene_host: str | None = None,
+    prefix: str = "/scene",
+) -> str:
     """The URL the page loads a scene from, for a page served at ``page_host`` (``host[:port]``).
 
     A browser runs a frame from another *site* in its own process, so the 3D view's rendering
@@ -87,8 +111,10 @@ def scene_src(key: str, page_host: str, *, scheme: str = "http", scene_host: str
     ('/scene/K/', 'http://10.0.0.5:7860/scene/K/')
     """
     path = f"{prefix}/{key}/"
-    host, _, port = page_host.rpartition(":") if not page_host.endswith("]") else (page_host, "", "")
-    if not host or not port.isdigit():         # no port in the Host header
+    host, _, port = (
+        page_host.rpartition(":") if not page_host.endswith("]") else (page_host, "", "")
+    )
+    if not host or not port.isdigit():  # no port in the Host header
         host, port = page_host, ""
     other = scene_host if scene_host is not None else LOOPBACK_TWINS.get(host.lower())
     if not other or other == "same" or other.lower() == host.lower():
@@ -116,13 +142,15 @@ def _scene_of(manager: SceneManager, key: str) -> tuple[str, RobotScene] | None:
 def _scene_or_404(manager: SceneManager, key: str) -> tuple[str, RobotScene]:
     found = _scene_of(manager, key)
     if found is None:
-        raise HTTPException(status_code=404, detail="no such 3D scene",
-                            headers={"referrer-policy": "no-referrer"})
+        raise HTTPException(
+            status_code=404, detail="no such 3D scene", headers={"referrer-policy": "no-referrer"}
+        )
     return found
 
 
-def scene_router(manager: SceneManager, *, prefix: str = "/scene", timeout_s: float = 30.0
-                 ) -> APIRouter:
+def scene_router(
+    manager: SceneManager, *, prefix: str = "/scene", timeout_s: float = 30.0
+) -> APIRouter:
     """The routes serving ``manager``'s scenes under ``prefix`` (see the module docstring).
 
     Example::
@@ -142,18 +170,32 @@ def scene_router(manager: SceneManager, *, prefix: str = "/scene", timeout_s: fl
         _scene_or_404(manager, key)
         query = request.url.query
         # Relative, so it stays right behind a reverse proxy that adds a path prefix.
-        return RedirectResponse(f"{key}/" + (f"?{query}" if query else ""), status_code=307,
-                                headers={"referrer-policy": "no-referrer"})
+        return RedirectResponse(
+            f"{key}/" + (f"?{query}" if query else ""),
+            status_code=307,
+            headers={"referrer-policy": "no-referrer"},
+        )
 
-    @router.api_route(prefix + "/{key}/{path:path}", methods=["GET", "HEAD"], include_in_schema=False)
+    @router.api_route(
+        prefix + "/{key}/{path:path}", methods=["GET", "HEAD"], include_in_schema=False
+    )
     async def scene_http(key: str, path: str, request: Request) -> Response:
         session_id, scene = _scene_or_404(manager, key)
-        url = httpx.URL(scheme="http", host="127.0.0.1", port=scene.port, path="/" + path,
-                        query=request.url.query.encode("latin-1"))
-        headers = {k: v for k, v in request.headers.items() if k.lower() in FORWARDED_REQUEST_HEADERS}
+        url = httpx.URL(
+            scheme="http",
+            host="127.0.0.1",
+            port=scene.port,
+            path="/" + path,
+            query=request.url.query.encode("latin-1"),
+        )
+        headers = {
+            k: v for k, v in request.headers.items() if k.lower() in FORWARDED_REQUEST_HEADERS
+        }
         client = httpx.AsyncClient(timeout=timeout, follow_redirects=False)
         try:
-            upstream = await client.send(client.build_request("GET", url, headers=headers), stream=True)
+            upstream = await client.send(
+                client.build_request("GET", url, headers=headers), stream=True
+            )
         except httpx.HTTPError as exc:
             await client.aclose()
             log.warning("scene %s (port %d) did not answer: %s", session_id, scene.port, exc)
@@ -169,8 +211,12 @@ def scene_router(manager: SceneManager, *, prefix: str = "/scene", timeout_s: fl
         if request.method == "HEAD":
             await close()
             return Response(status_code=upstream.status_code, headers=out_headers)
-        return StreamingResponse(upstream.aiter_raw(), status_code=upstream.status_code,
-                                 headers=out_headers, background=BackgroundTask(close))
+        return StreamingResponse(
+            upstream.aiter_raw(),
+            status_code=upstream.status_code,
+            headers=out_headers,
+            background=BackgroundTask(close),
+        )
 
     async def scene_websocket(websocket: WebSocket, key: str) -> None:
         found = _scene_of(manager, key)
@@ -180,9 +226,14 @@ def scene_router(manager: SceneManager, *, prefix: str = "/scene", timeout_s: fl
         session_id, scene = found
         offered = [Subprotocol(p) for p in websocket.scope.get("subprotocols") or ()]
         try:
-            upstream = await ws_connect(f"ws://127.0.0.1:{scene.port}/", subprotocols=offered or None,
-                                        max_size=None, compression=None, open_timeout=timeout_s,
-                                        user_agent_header=None)
+            upstream = await ws_connect(
+                f"ws://127.0.0.1:{scene.port}/",
+                subprotocols=offered or None,
+                max_size=None,
+                compression=None,
+                open_timeout=timeout_s,
+                user_agent_header=None,
+            )
         except (OSError, InvalidHandshake, TimeoutError) as exc:
             log.warning("scene %s (port %d) refused the websocket: %s", session_id, scene.port, exc)
             await websocket.close(code=1011)
@@ -221,7 +272,9 @@ def scene_router(manager: SceneManager, *, prefix: str = "/scene", timeout_s: fl
         to_scene = asyncio.create_task(browser_to_scene())
         to_browser = asyncio.create_task(scene_to_browser())
         try:
-            done, _ = await asyncio.wait({to_scene, to_browser}, return_when=asyncio.FIRST_COMPLETED)
+            done, _ = await asyncio.wait(
+                {to_scene, to_browser}, return_when=asyncio.FIRST_COMPLETED
+            )
             finished = done.pop()
             try:
                 code, reason = finished.result()
@@ -248,4 +301,3 @@ def scene_router(manager: SceneManager, *, prefix: str = "/scene", timeout_s: fl
 
     router.add_api_websocket_route(prefix + "/{key}/{path:path}", scene_websocket_path)
     return router
-

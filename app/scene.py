@@ -66,7 +66,12 @@ CAMERA_POSITION = (2.6, 2.0, 1.75)
 
 #: Ghost colours (RGB), in the order ghosts are added.
 GHOST_COLOURS: tuple[tuple[int, int, int], ...] = (
-    (255, 140, 0), (0, 170, 190), (160, 80, 230), (60, 180, 75), (230, 50, 150), (50, 110, 240),
+    (255, 140, 0),
+    (0, 170, 190),
+    (160, 80, 230),
+    (60, 180, 75),
+    (230, 50, 150),
+    (50, 110, 240),
 )
 
 #: Lateral spacing of ghosts [m]: the k-th one stands at y = +-ceil(k / 2) * GHOST_SPACING_M.
@@ -74,10 +79,20 @@ GHOST_SPACING_M = 0.9
 
 #: Bones of the human skeleton, by keypoint name (pairs whose keypoints are absent are skipped).
 HUMAN_BONES: tuple[tuple[str, str], ...] = (
-    ("head", "neck"), ("neck", "l_shoulder"), ("neck", "r_shoulder"),
-    ("l_shoulder", "l_elbow"), ("l_elbow", "l_wrist"), ("r_shoulder", "r_elbow"),
-    ("r_elbow", "r_wrist"), ("neck", "pelvis"), ("pelvis", "l_hip"), ("pelvis", "r_hip"),
-    ("l_hip", "l_knee"), ("l_knee", "l_ankle"), ("r_hip", "r_knee"), ("r_knee", "r_ankle"),
+    ("head", "neck"),
+    ("neck", "l_shoulder"),
+    ("neck", "r_shoulder"),
+    ("l_shoulder", "l_elbow"),
+    ("l_elbow", "l_wrist"),
+    ("r_shoulder", "r_elbow"),
+    ("r_elbow", "r_wrist"),
+    ("neck", "pelvis"),
+    ("pelvis", "l_hip"),
+    ("pelvis", "r_hip"),
+    ("l_hip", "l_knee"),
+    ("l_knee", "l_ankle"),
+    ("r_hip", "r_knee"),
+    ("r_knee", "r_ankle"),
 )
 
 _CHUNK = 2048  # frames per forward-kinematics block (keeps the work arrays in cache)
@@ -158,8 +173,10 @@ def read_stl(path: str | Path) -> TriangleMesh:
             return _indexed(triangles["corners"])
     head = data[:512].lstrip().lower()
     if not head.startswith(b"solid"):
-        raise MeshFormatError(f"{path}: not an STL file (size {len(data)} bytes does not match a "
-                              "binary STL and it does not start with 'solid')")
+        raise MeshFormatError(
+            f"{path}: not an STL file (size {len(data)} bytes does not match a "
+            "binary STL and it does not start with 'solid')"
+        )
     text = data.decode("ascii", errors="replace")
     numbers = re.findall(r"vertex\s+(\S+)\s+(\S+)\s+(\S+)", text)
     try:
@@ -167,8 +184,9 @@ def read_stl(path: str | Path) -> TriangleMesh:
     except ValueError as exc:
         raise MeshFormatError(f"{path}: bad vertex coordinates in ASCII STL ({exc})") from None
     if len(corners) == 0 or len(corners) % 3:
-        raise MeshFormatError(f"{path}: ASCII STL with {len(corners)} vertices (expected a "
-                              "positive multiple of 3)")
+        raise MeshFormatError(
+            f"{path}: ASCII STL with {len(corners)} vertices (expected a positive multiple of 3)"
+        )
     return _indexed(corners.reshape(-1, 3, 3))
 
 
@@ -201,12 +219,16 @@ def load_mesh(path: str | Path) -> TriangleMesh:
         except ImportError:  # pragma: no cover - trimesh comes with viser
             raise MeshFormatError(f"{path}: reading {path.suffix} meshes needs trimesh") from None
         loaded = trimesh.load(path, force="mesh")
-        mesh = TriangleMesh(np.asarray(loaded.vertices, np.float32), np.asarray(loaded.faces, np.int32))
+        mesh = TriangleMesh(
+            np.asarray(loaded.vertices, np.float32), np.asarray(loaded.faces, np.int32)
+        )
     with _MESH_LOCK:
         return _MESH_CACHE.setdefault(key, mesh)
 
 
-def capsule_mesh(radius: float, half_length: float, segments: int = 24, rings: int = 6) -> TriangleMesh:
+def capsule_mesh(
+    radius: float, half_length: float, segments: int = 24, rings: int = 6
+) -> TriangleMesh:
     """A capsule along z (a cylinder of half-length ``half_length`` with hemispherical caps).
 
     Example::
@@ -220,12 +242,16 @@ def capsule_mesh(radius: float, half_length: float, segments: int = 24, rings: i
     theta = np.linspace(0.0, 2 * np.pi, segments, endpoint=False)
     r = np.array([p[0] for p in profile])[:, None]
     z = np.array([p[1] for p in profile])[:, None]
-    verts = np.stack([r * np.cos(theta), r * np.sin(theta), np.broadcast_to(z, r.shape[:1] + theta.shape)], -1)
+    verts = np.stack(
+        [r * np.cos(theta), r * np.sin(theta), np.broadcast_to(z, r.shape[:1] + theta.shape)], -1
+    )
     n_rings = len(profile)
     idx = np.arange(n_rings * segments).reshape(n_rings, segments)
     a, b = idx[:-1], np.roll(idx[:-1], -1, axis=1)
     c, d = idx[1:], np.roll(idx[1:], -1, axis=1)
-    faces = np.concatenate([np.stack([a, b, d], -1).reshape(-1, 3), np.stack([a, d, c], -1).reshape(-1, 3)])
+    faces = np.concatenate(
+        [np.stack([a, b, d], -1).reshape(-1, 3), np.stack([a, d, c], -1).reshape(-1, 3)]
+    )
     return TriangleMesh(verts.reshape(-1, 3).astype(np.float32), faces.astype(np.int32))
 
 
@@ -314,8 +340,10 @@ class RobotVisual:
         q = np.asarray(joints, dtype=np.float64)
         n = len(self.kinematics.joint_names)
         if q.ndim != 2 or q.shape[1] != n or len(q) == 0:
-            raise SceneError(f"joints have shape {q.shape}; expected (T, {n}) in the order "
-                             f"{', '.join(self.kinematics.joint_names)}")
+            raise SceneError(
+                f"joints have shape {q.shape}; expected (T, {n}) in the order "
+                f"{', '.join(self.kinematics.joint_names)}"
+            )
         if not np.all(np.isfinite(q)):
             raise SceneError("joints are not all finite")
         return q
@@ -369,12 +397,12 @@ class PoseTrack:
             if self._ready[b]:
                 return
             start = b * _CHUNK
-            q = self.joints[start:start + _CHUNK]
+            q = self.joints[start : start + _CHUNK]
             if len(self.visual.anchors):
                 M = self.visual.kinematics.poses(q, frames=self.visual.anchors)
                 p, w = _pose_to_pq(M)
-                self.positions[start:start + len(q)] = p
-                self.wxyz[start:start + len(q)] = w
+                self.positions[start : start + len(q)] = p
+                self.wxyz[start : start + len(q)] = w
             self._ready[b] = True
 
     def frame(self, i: int) -> tuple[np.ndarray, np.ndarray]:
@@ -425,7 +453,9 @@ def robot_visual(robot: RobotModel) -> RobotVisual:
         if cached is not None and cached.robot is robot:
             return cached
     if robot.visual_model is None:
-        raise SceneError(f"robot {robot.name!r} was loaded without visuals; load it with visuals=True")
+        raise SceneError(
+            f"robot {robot.name!r} was loaded without visuals; load it with visuals=True"
+        )
     kin = Kinematics(robot)
     model = robot.model
     driven = {int(model.getJointId(n)) for n in kin.joint_names}
@@ -443,7 +473,9 @@ def robot_visual(robot: RobotModel) -> RobotVisual:
 
     geoms = list(robot.visual_model.geometryObjects)
     links = sorted({model.frames[g.parentFrame].name for g in geoms})
-    link_anchor = {link: anchor_of(model.frames[model.getFrameId(link)].parentJoint) for link in links}
+    link_anchor = {
+        link: anchor_of(model.frames[model.getFrameId(link)].parentJoint) for link in links
+    }
     anchor_names = sorted({a for a, _ in link_anchor.values()})
     names = list(dict.fromkeys(links + anchor_names))
     neutral = kin.poses(np.zeros((1, len(kin.joint_names))), frames=names)[0]
@@ -460,25 +492,39 @@ def robot_visual(robot: RobotModel) -> RobotVisual:
         mesh_path = str(g.meshPath) if getattr(g, "meshPath", "") else None
         if shape is None:
             if mesh_path is None or not Path(mesh_path).is_file():
-                log.warning("geometry %s (%s) of %s is neither a primitive nor a mesh file; not drawn",
-                            g.name, type(g.geometry).__name__, frame.name)
+                log.warning(
+                    "geometry %s (%s) of %s is neither a primitive nor a mesh file; not drawn",
+                    g.name,
+                    type(g.geometry).__name__,
+                    frame.name,
+                )
                 continue
             shape = ("mesh", ())
         p, w = _pose_to_pq(rel)
         rgba = tuple(float(c) for c in np.asarray(g.meshColor).reshape(-1)[:4])
-        parts.append(VisualPart(
-            g.name, frame.name, anchor, shape[0], shape[1],
-            mesh_path if shape[0] == "mesh" else None,
-            tuple(float(s) for s in np.asarray(g.meshScale).reshape(-1)[:3]),  # type: ignore[arg-type]
-            rgba if len(rgba) == 4 else (0.8, 0.8, 0.8, 1.0),  # type: ignore[arg-type]
-            p, w))
+        parts.append(
+            VisualPart(
+                g.name,
+                frame.name,
+                anchor,
+                shape[0],
+                shape[1],
+                mesh_path if shape[0] == "mesh" else None,
+                tuple(float(s) for s in np.asarray(g.meshScale).reshape(-1)[:3]),  # type: ignore[arg-type]
+                rgba if len(rgba) == 4 else (0.8, 0.8, 0.8, 1.0),  # type: ignore[arg-type]
+                p,
+                w,
+            )
+        )
     used = {p.anchor for p in parts}
     driven_anchors = {a for a, is_moving in link_anchor.values() if is_moving}
     moving = tuple(a for a in anchor_names if a in used and a in driven_anchors)
     fixed = {a: _pose_to_pq(pose[a]) for a in sorted(used) if a not in moving}
     root_height = ROOT_HEIGHT_M
     if model.existFrame("l_sole"):
-        root_height = float(-kin.poses(np.zeros((1, len(kin.joint_names))), frames=["l_sole"])[0, 0, 2, 3])
+        root_height = float(
+            -kin.poses(np.zeros((1, len(kin.joint_names))), frames=["l_sole"])[0, 0, 2, 3]
+        )
     visual = RobotVisual(robot, kin, tuple(parts), moving, fixed, root_height)
     with _VISUAL_LOCK:
         _VISUAL_CACHE[id(robot)] = visual
@@ -543,6 +589,7 @@ def default_robot() -> RobotModel:
         robot = load_ergocub(prefer_real=False)
     return robot
 
+
 _QUIET_LOCK = threading.Lock()
 _QUIET_DEPTH = 0
 
@@ -557,6 +604,7 @@ def _quiet_viser():
     global _QUIET_DEPTH
     try:
         import rich
+
         console = rich.get_console()
     except ImportError:  # pragma: no cover - rich comes with viser
         yield
@@ -632,13 +680,25 @@ class RobotScene:
             # software WebGL draws a frame in about two thirds of the time.
             scene.configure_environment_map(hdri=None)
             scene.configure_default_lights(enabled=True, cast_shadow=False)
-            scene.add_light_hemisphere("/lights/sky", sky_color=(255, 255, 255),
-                                       ground_color=(120, 120, 130), intensity=0.6)
-            scene.add_light_directional("/lights/key", color=(255, 255, 255), intensity=1.2,
-                                        wxyz=(0.88, 0.28, -0.36, 0.12))
-            scene.add_grid("/floor", width=8.0, height=8.0, plane="xy", cell_size=0.25,
-                           section_size=1.0, cell_color=(205, 205, 205),
-                           section_color=(150, 150, 150))
+            scene.add_light_hemisphere(
+                "/lights/sky",
+                sky_color=(255, 255, 255),
+                ground_color=(120, 120, 130),
+                intensity=0.6,
+            )
+            scene.add_light_directional(
+                "/lights/key", color=(255, 255, 255), intensity=1.2, wxyz=(0.88, 0.28, -0.36, 0.12)
+            )
+            scene.add_grid(
+                "/floor",
+                width=8.0,
+                height=8.0,
+                plane="xy",
+                cell_size=0.25,
+                section_size=1.0,
+                cell_color=(205, 205, 205),
+                section_color=(150, 150, 150),
+            )
             camera = self.server.initial_camera
             camera.fov = math.radians(50.0)
             camera.look_at = CAMERA_LOOK_AT
@@ -647,7 +707,9 @@ class RobotScene:
         self._gui = self._build_gui() if gui else None
         # The robot stands in its neutral pose until a recording is loaded.
         self._main = self.robot.name
-        self._add_robot_nodes(self._main, None, np.zeros(3), np.zeros((1, len(self.visual.kinematics.joint_names))))
+        self._add_robot_nodes(
+            self._main, None, np.zeros(3), np.zeros((1, len(self.visual.kinematics.joint_names)))
+        )
         self._show(0, notify=False)
 
     # ---------------------------------------------------------------- properties
@@ -718,7 +780,9 @@ class RobotScene:
         gui.main_panel.float(x=-10, y=10)  # top right, over the canvas (which keeps the full width)
         slider = gui.add_slider("Frame", min=0, max=1, step=1, initial_value=0, disabled=True)
         play = gui.add_button("Play", disabled=True)
-        speed = gui.add_dropdown("Speed", options=("0.25x", "0.5x", "1x", "2x", "4x", "8x"), initial_value="1x")
+        speed = gui.add_dropdown(
+            "Speed", options=("0.25x", "0.5x", "1x", "2x", "4x", "8x"), initial_value="1x"
+        )
 
         @slider.on_update
         def _(event) -> None:  # from the browser only; our own assignments have no client
@@ -739,22 +803,37 @@ class RobotScene:
 
         return slider, play, speed
 
-    def _add_robot_nodes(self, name: str, colour: tuple[int, int, int] | None, offset: np.ndarray,
-                         joints: np.ndarray) -> _Robot:
+    def _add_robot_nodes(
+        self, name: str, colour: tuple[int, int, int] | None, offset: np.ndarray, joints: np.ndarray
+    ) -> _Robot:
         scene = self.server.scene
         slug = f"/robots/r{next(self._slugs)}"
         visual = self.visual
         with self.server.atomic():
-            root = scene.add_frame(slug, show_axes=False,
-                                   position=tuple(offset + (0.0, 0.0, visual.root_height)))
+            root = scene.add_frame(
+                slug, show_axes=False, position=tuple(offset + (0.0, 0.0, visual.root_height))
+            )
             anchors = {a: scene.add_frame(f"{slug}/{a}", show_axes=False) for a in visual.anchors}
             for a, (p, w) in visual.fixed.items():
                 anchors[a] = scene.add_frame(f"{slug}/{a}", show_axes=False, position=p, wxyz=w)
-            parts = [self._add_part(f"{slug}/{part.anchor}/{part.name}", part, colour) for part in visual.parts]
-            label = scene.add_label(f"{slug}/label", name, position=(0.0, 0.0, 0.78),
-                                    font_screen_scale=0.8)
-        robot = _Robot(name, slug, colour, offset, root, [anchors[a] for a in visual.anchors],
-                       parts, label, PoseTrack(visual, joints))
+            parts = [
+                self._add_part(f"{slug}/{part.anchor}/{part.name}", part, colour)
+                for part in visual.parts
+            ]
+            label = scene.add_label(
+                f"{slug}/label", name, position=(0.0, 0.0, 0.78), font_screen_scale=0.8
+            )
+        robot = _Robot(
+            name,
+            slug,
+            colour,
+            offset,
+            root,
+            [anchors[a] for a in visual.anchors],
+            parts,
+            label,
+            PoseTrack(visual, joints),
+        )
         robot.set_track(robot.track)
         self._robots[name] = robot
         return robot
@@ -770,15 +849,24 @@ class RobotScene:
         if part.shape == "box":
             return scene.add_box(node, color=rgb, dimensions=part.size, opacity=opacity, **pose)
         if part.shape == "cylinder":
-            return scene.add_cylinder(node, radius=part.size[0], height=part.size[1], color=rgb,
-                                      opacity=opacity, **pose)
+            return scene.add_cylinder(
+                node, radius=part.size[0], height=part.size[1], color=rgb, opacity=opacity, **pose
+            )
         if part.shape == "sphere":
-            return scene.add_icosphere(node, radius=part.size[0], color=rgb, subdivisions=2,
-                                       opacity=opacity, **pose)
+            return scene.add_icosphere(
+                node, radius=part.size[0], color=rgb, subdivisions=2, opacity=opacity, **pose
+            )
         mesh = capsule_mesh(*part.size) if part.shape == "capsule" else load_mesh(part.mesh_path)  # type: ignore[arg-type]
-        return scene.add_mesh_simple(node, mesh.vertices, mesh.faces, color=rgb, opacity=opacity,
-                                     flat_shading=part.shape == "mesh",
-                                     scale=part.scale if part.shape == "mesh" else 1.0, **pose)
+        return scene.add_mesh_simple(
+            node,
+            mesh.vertices,
+            mesh.faces,
+            color=rgb,
+            opacity=opacity,
+            flat_shading=part.shape == "mesh",
+            scale=part.scale if part.shape == "mesh" else 1.0,
+            **pose,
+        )
 
     def _remove_robot_nodes(self, robot: _Robot) -> None:
         robot.track.cancelled.set()
@@ -807,7 +895,9 @@ class RobotScene:
         joints = visual.check_joints(recording.joints)
         times = np.asarray(recording.time, dtype=np.float64)
         if len(joints) != len(times):
-            raise SceneError(f"recording joints have {len(joints)} rows for {len(times)} timestamps")
+            raise SceneError(
+                f"recording joints have {len(joints)} rows for {len(times)} timestamps"
+            )
         self.pause()
         with self._lock:
             main = self._robots.pop(self._main)  # type: ignore[arg-type]
@@ -852,8 +942,10 @@ class RobotScene:
         With ghosts beside the loaded robot the view widens (every connected browser's camera
         and the one new browsers start with); back with the loaded robot alone, it returns.
         """
-        span = max((abs(float(r.offset[1])) + abs(float(r.offset[0])) for r in self._robots.values()),
-                   default=0.0)
+        span = max(
+            (abs(float(r.offset[1])) + abs(float(r.offset[0])) for r in self._robots.values()),
+            default=0.0,
+        )
         zoom = 1.0 + 0.6 * span
         if abs(zoom - self._camera_zoom) < 1e-6:
             return
@@ -887,8 +979,13 @@ class RobotScene:
                 return False
             time.sleep(0.01)
 
-    def add_robot(self, name: str, joints, colour: tuple[int, int, int] | None = None,
-                  offset: tuple[float, float, float] | None = None) -> None:
+    def add_robot(
+        self,
+        name: str,
+        joints,
+        colour: tuple[int, int, int] | None = None,
+        offset: tuple[float, float, float] | None = None,
+    ) -> None:
         """Draw a ghost robot (e.g. a policy's rollout) beside the loaded one, on the same clock.
 
         Example::
@@ -902,9 +999,11 @@ class RobotScene:
         self._check_open()
         q = self.visual.check_joints(getattr(joints, "joints", joints))
         if len(q) != self.n_frames:
-            raise SceneError(f"robot {name!r}: joints have shape {q.shape}; expected ({self.n_frames}, "
-                             f"{len(self.visual.kinematics.joint_names)}), one row per frame of the "
-                             "loaded recording")
+            raise SceneError(
+                f"robot {name!r}: joints have shape {q.shape}; expected ({self.n_frames}, "
+                f"{len(self.visual.kinematics.joint_names)}), one row per frame of the "
+                "loaded recording"
+            )
         if not name or name == self._main:
             raise SceneError(f"robot name {name!r} is empty or the loaded recording's own")
         with self._lock:
@@ -913,15 +1012,24 @@ class RobotScene:
             k = len(self._robots)  # ghosts already there + 1
             if colour is None:
                 used = {r.colour for r in self._robots.values()}
-                colour = next((c for c in GHOST_COLOURS if c not in used), GHOST_COLOURS[k % len(GHOST_COLOURS)])
+                colour = next(
+                    (c for c in GHOST_COLOURS if c not in used),
+                    GHOST_COLOURS[k % len(GHOST_COLOURS)],
+                )
             if offset is None:
                 taken = {round(float(r.offset[1]), 3) for r in self._robots.values()}
-                slots = (s * math.ceil(j / 2) * GHOST_SPACING_M for j, s in
-                         zip(itertools.count(1), itertools.cycle((1.0, -1.0))))
+                slots = (
+                    s * math.ceil(j / 2) * GHOST_SPACING_M
+                    for j, s in zip(itertools.count(1), itertools.cycle((1.0, -1.0)))
+                )
                 y = next(v for v in slots if round(v, 3) not in taken)
                 offset = (0.0, y, 0.0)
-            robot = self._add_robot_nodes(name, tuple(int(c) for c in colour),  # type: ignore[arg-type]
-                                          np.asarray(offset, dtype=np.float64), q)
+            robot = self._add_robot_nodes(
+                name,
+                tuple(int(c) for c in colour),  # type: ignore[arg-type]
+                np.asarray(offset, dtype=np.float64),
+                q,
+            )
             if self._trail_s > 0 and self._trail_robots is not None and name in self._trail_robots:
                 self._build_trail(robot)
             with self.server.atomic():
@@ -934,10 +1042,14 @@ class RobotScene:
         self._check_open()
         with self._lock:
             if name == self._main:
-                raise SceneError(f"{name!r} is the loaded recording's robot; load another recording instead")
+                raise SceneError(
+                    f"{name!r} is the loaded recording's robot; load another recording instead"
+                )
             robot = self._robots.pop(name, None)
             if robot is None:
-                raise SceneError(f"no robot {name!r} in the scene; robots: {', '.join(self._robots)}")
+                raise SceneError(
+                    f"no robot {name!r} in the scene; robots: {', '.join(self._robots)}"
+                )
             self._remove_robot_nodes(robot)
         self._frame_robots()
 
@@ -951,7 +1063,9 @@ class RobotScene:
         with self._lock:
             r = self._get_robot(robot)
             if link not in self.visual.anchors:
-                raise SceneError(f"{link!r} is not a moving node; moving links: {', '.join(self.visual.anchors)}")
+                raise SceneError(
+                    f"{link!r} is not a moving node; moving links: {', '.join(self.visual.anchors)}"
+                )
             return r.anchors[self.visual.anchors.index(link)]
 
     def geometry_nodes(self, robot: str | None = None) -> dict[str, object]:
@@ -978,23 +1092,41 @@ class RobotScene:
     # ---------------------------------------------------------------- human
     def _add_human(self, names: Sequence[str], data: np.ndarray) -> None:
         columns = {n: k for k, n in enumerate(names)}
-        keypoints = [n[:-2] for n in names if n.endswith(".x") and n[:-2] + ".y" in columns
-                     and n[:-2] + ".z" in columns]
+        keypoints = [
+            n[:-2]
+            for n in names
+            if n.endswith(".x") and n[:-2] + ".y" in columns and n[:-2] + ".z" in columns
+        ]
         if not keypoints:
             log.warning("the human channel has no <keypoint>.x/.y/.z columns; skeleton not drawn")
             return
         cols = [columns[f"{k}.{a}"] for k in keypoints for a in "xyz"]
         points = np.ascontiguousarray(data[:, cols].reshape(len(data), len(keypoints), 3))
-        bones = np.array([(keypoints.index(a), keypoints.index(b)) for a, b in HUMAN_BONES
-                          if a in keypoints and b in keypoints], dtype=np.int64).reshape(-1, 2)
+        bones = np.array(
+            [
+                (keypoints.index(a), keypoints.index(b))
+                for a, b in HUMAN_BONES
+                if a in keypoints and b in keypoints
+            ],
+            dtype=np.int64,
+        ).reshape(-1, 2)
         scene = self.server.scene
         with self.server.atomic():
             scene.add_frame("/human", show_axes=False, position=(0.0, 0.0, self.visual.root_height))
-            cloud = scene.add_point_cloud("/human/joints", points=np.zeros((len(keypoints), 3), np.float32),
-                                          colors=(40, 90, 200), point_size=0.04, point_shape="circle",
-                                          precision="float32")
-            lines = scene.add_line_segments("/human/bones", points=np.zeros((max(len(bones), 1), 2, 3), np.float32),
-                                            colors=(70, 120, 220), thickness=0.02)
+            cloud = scene.add_point_cloud(
+                "/human/joints",
+                points=np.zeros((len(keypoints), 3), np.float32),
+                colors=(40, 90, 200),
+                point_size=0.04,
+                point_shape="circle",
+                precision="float32",
+            )
+            lines = scene.add_line_segments(
+                "/human/bones",
+                points=np.zeros((max(len(bones), 1), 2, 3), np.float32),
+                colors=(70, 120, 220),
+                thickness=0.02,
+            )
         self._human = (points, bones, cloud, lines)
 
     def _remove_human(self) -> None:
@@ -1022,8 +1154,12 @@ class RobotScene:
             lines.points = p[good]
 
     # ---------------------------------------------------------------- trails
-    def set_trail(self, seconds: float, keypoints: Sequence[str] | str | None = None,
-                  robots: Iterable[str] | None = None) -> None:
+    def set_trail(
+        self,
+        seconds: float,
+        keypoints: Sequence[str] | str | None = None,
+        robots: Iterable[str] | None = None,
+    ) -> None:
         """Draw the last ``seconds`` of some keypoints as fading lines; 0 removes the trails.
 
         Example::
@@ -1082,13 +1218,17 @@ class RobotScene:
         kin = Kinematics(self.robot, keypoint_frames=self._trail_keypoints)
         points = np.empty((len(robot.joints), len(self._trail_keypoints), 3), np.float32)
         for start in range(0, len(robot.joints), 8192):
-            points[start:start + 8192] = kin.keypoints(robot.joints[start:start + 8192])
+            points[start : start + 8192] = kin.keypoints(robot.joints[start : start + 8192])
         if robot.trail_node is not None:
             robot.trail_node.remove()  # type: ignore[attr-defined]
         robot.trail_points = points
         robot.trail_node = self.server.scene.add_line_segments(
-            f"{robot.slug}/trail", points=np.zeros((1, 2, 3), np.float32), colors=(0, 0, 0),
-            thickness=0.008, visible=False)
+            f"{robot.slug}/trail",
+            points=np.zeros((1, 2, 3), np.float32),
+            colors=(0, 0, 0),
+            thickness=0.008,
+            visible=False,
+        )
         robot.trail_shape = -1
 
     def _update_trail(self, robot: _Robot, i: int) -> None:
@@ -1099,7 +1239,7 @@ class RobotScene:
         if n <= 0:
             node.visible = False  # type: ignore[attr-defined]
             return
-        window = robot.trail_points[i - n:i + 1]  # (n + 1, K, 3)
+        window = robot.trail_points[i - n : i + 1]  # (n + 1, K, 3)
         segments = np.stack([window[:-1], window[1:]], axis=2)  # (n, K, 2, 3)
         node.points = np.ascontiguousarray(segments.transpose(1, 0, 2, 3).reshape(-1, 2, 3))  # type: ignore[attr-defined]
         if robot.trail_shape != n:  # colours fade from the floor's grey to the trail colour
@@ -1107,8 +1247,9 @@ class RobotScene:
             fade = np.linspace(0.15, 1.0, n + 1, dtype=np.float32)[:, None]
             ramp = (235 * (1 - fade) + colour * fade).astype(np.uint8)  # (n + 1, 3)
             pair = np.stack([ramp[:-1], ramp[1:]], axis=1)  # (n, 2, 3)
-            node.colors = np.ascontiguousarray(np.broadcast_to(pair, (len(self._trail_keypoints),) + pair.shape)
-                                               .reshape(-1, 2, 3))  # type: ignore[attr-defined]
+            node.colors = np.ascontiguousarray(
+                np.broadcast_to(pair, (len(self._trail_keypoints),) + pair.shape).reshape(-1, 2, 3)
+            )  # type: ignore[attr-defined]
             robot.trail_shape = n
         node.visible = True  # type: ignore[attr-defined]
 
@@ -1157,8 +1298,10 @@ class RobotScene:
                     self._update_trail(robot, i)
                 self._update_human(i)
                 now = time.monotonic()
-                if self._gui is not None and (source != "timeline" or now - self._gui_at >= GUI_SLIDER_S):
-                    self._gui[0].value = i   # the timeline shows the cursor while it is dragged
+                if self._gui is not None and (
+                    source != "timeline" or now - self._gui_at >= GUI_SLIDER_S
+                ):
+                    self._gui[0].value = i  # the timeline shows the cursor while it is dragged
                     self._gui_at = now
             callbacks = tuple(self._callbacks) if changed else ()
         for cb in callbacks:
@@ -1200,8 +1343,12 @@ class RobotScene:
                 self.set_frame(0)
             self._speed = float(speed)
             self._stop_play = threading.Event()
-            self._player = threading.Thread(target=self._run, args=(self._stop_play, float(speed)),
-                                            name=f"scene-{self._port}-play", daemon=True)
+            self._player = threading.Thread(
+                target=self._run,
+                args=(self._stop_play, float(speed)),
+                name=f"scene-{self._port}-play",
+                daemon=True,
+            )
             self._player.start()
             if self._gui is not None:
                 self._gui[1].label = "Pause"
@@ -1294,29 +1441,36 @@ class SceneManager:
     :class:`SceneLimitError`. The robot model is loaded once and shared.
     """
 
-    def __init__(self, robot: RobotModel | None = None, *, max_scenes: int = 16,
-                 idle_minutes: float = 30.0, factory: Callable[[], RobotScene] | None = None,
-                 janitor_s: float | None = 60.0) -> None:
+    def __init__(
+        self,
+        robot: RobotModel | None = None,
+        *,
+        max_scenes: int = 16,
+        idle_minutes: float = 30.0,
+        factory: Callable[[], RobotScene] | None = None,
+        janitor_s: float | None = 60.0,
+    ) -> None:
         if max_scenes < 1:
             raise SceneError(f"max_scenes must be >= 1, not {max_scenes}")
         self._robot = robot
         self._fixed_robot = robot is not None
-        self._found = None                         # installed descriptions (searched once)
-        self._loaded: dict[str, RobotModel] = {}   # by URDF path
+        self._found = None  # installed descriptions (searched once)
+        self._loaded: dict[str, RobotModel] = {}  # by URDF path
         self._robot_lock = threading.Lock()
         self._factory = factory
         self.max_scenes = int(max_scenes)
         self.idle_s = float(idle_minutes) * 60.0
         self._scenes: dict[str, RobotScene] = {}
         self._touched: dict[str, float] = {}
-        self._keys: dict[str, str] = {}       # session id -> key
-        self._sessions: dict[str, str] = {}   # key -> session id
+        self._keys: dict[str, str] = {}  # session id -> key
+        self._sessions: dict[str, str] = {}  # key -> session id
         self._lock = threading.RLock()
         self._closing = threading.Event()
         self._janitor: threading.Thread | None = None
         if janitor_s is not None and janitor_s > 0:
-            self._janitor = threading.Thread(target=self._sweep, args=(float(janitor_s),),
-                                             name="scene-janitor", daemon=True)
+            self._janitor = threading.Thread(
+                target=self._sweep, args=(float(janitor_s),), name="scene-janitor", daemon=True
+            )
             self._janitor.start()
 
     @property
@@ -1358,8 +1512,10 @@ class SceneManager:
                 self._loaded[key] = robot
             why = choice.reason
             if robot.source == "embedded" and choice.source == "real":
-                why += ("; its meshes cannot be loaded, so the embedded model (SN001 kinematics, "
-                        "primitive visuals) is drawn")
+                why += (
+                    "; its meshes cannot be loaded, so the embedded model (SN001 kinematics, "
+                    "primitive visuals) is drawn"
+                )
             return robot, why
 
     def _new_scene(self) -> RobotScene:
@@ -1377,8 +1533,10 @@ class SceneManager:
             while len(self._scenes) >= self.max_scenes:
                 free = [s for s in self._scenes if self._scenes[s].n_clients == 0]
                 if not free:
-                    raise SceneLimitError(f"{len(self._scenes)} 3D scenes are open, each with a browser "
-                                          f"connected (max_scenes={self.max_scenes}); close a tab")
+                    raise SceneLimitError(
+                        f"{len(self._scenes)} 3D scenes are open, each with a browser "
+                        f"connected (max_scenes={self.max_scenes}); close a tab"
+                    )
                 self.close(min(free, key=lambda s: self._last_used(s)))
             scene = self._new_scene()
             self._scenes[session_id] = scene
@@ -1432,8 +1590,12 @@ class SceneManager:
         """Close the idle scenes (see the class docstring); returns their session ids."""
         now = time.monotonic() if now is None else now
         with self._lock:
-            idle = [s for s, scene in self._scenes.items()
-                    if scene.closed or (now - self._last_used(s) >= self.idle_s and scene.n_clients == 0)]
+            idle = [
+                s
+                for s, scene in self._scenes.items()
+                if scene.closed
+                or (now - self._last_used(s) >= self.idle_s and scene.n_clients == 0)
+            ]
             for s in idle:
                 self.close(s)
             return idle

@@ -163,13 +163,15 @@ class TimelineEvent:
 def _number(d: Mapping, name: str, kind: str) -> float:
     v = d.get(name)
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise TimelineEventError(f"{kind} event: {name!r} must be a finite number of seconds, "
-                                 f"not {v!r}")
+        raise TimelineEventError(
+            f"{kind} event: {name!r} must be a finite number of seconds, not {v!r}"
+        )
     return float(v)
 
 
-def _integer(d: Mapping, name: str, kind: str, *, optional: bool = False,
-             minimum: int = 0) -> int | None:
+def _integer(
+    d: Mapping, name: str, kind: str, *, optional: bool = False, minimum: int = 0
+) -> int | None:
     v = d.get(name)
     if v is None and optional:
         return None
@@ -209,8 +211,9 @@ def parse_event(value: Any) -> TimelineEvent | None:
         raise TimelineEventError(f"timeline event must be an object, not {type(value).__name__}")
     kind = value.get("type")
     if kind not in EVENT_FIELDS:
-        raise TimelineEventError(f"unknown timeline event type {kind!r}; known types: "
-                                 f"{', '.join(EVENT_TYPES)}")
+        raise TimelineEventError(
+            f"unknown timeline event type {kind!r}; known types: {', '.join(EVENT_TYPES)}"
+        )
     seq = _integer(value, "seq", kind)
     fields: dict[str, Any] = {}
     for name in EVENT_FIELDS[kind]:
@@ -228,16 +231,20 @@ def parse_event(value: Any) -> TimelineEvent | None:
         elif name == "lanes":
             lanes = value.get(name)
             if not isinstance(lanes, (list, tuple)) or not all(isinstance(k, str) for k in lanes):
-                raise TimelineEventError(f"{kind} event: 'lanes' must be a list of lane keys, "
-                                         f"not {lanes!r}")
+                raise TimelineEventError(
+                    f"{kind} event: 'lanes' must be a list of lane keys, not {lanes!r}"
+                )
             unknown = [k for k in lanes if k not in LANE_KEYS]
             if unknown:
-                raise TimelineEventError(f"{kind} event: unknown lane(s) {unknown}; lanes: "
-                                         f"{', '.join(LANE_KEYS)}")
+                raise TimelineEventError(
+                    f"{kind} event: unknown lane(s) {unknown}; lanes: {', '.join(LANE_KEYS)}"
+                )
             fields[name] = tuple(dict.fromkeys(lanes))
     if "start_s" in fields and fields["end_s"] <= fields["start_s"]:
-        raise TimelineEventError(f"{kind} event: end_s ({fields['end_s']} s) must be after "
-                                 f"start_s ({fields['start_s']} s)")
+        raise TimelineEventError(
+            f"{kind} event: end_s ({fields['end_s']} s) must be after "
+            f"start_s ({fields['start_s']} s)"
+        )
     return TimelineEvent(type=kind, seq=seq, **fields)  # type: ignore[arg-type]
 
 
@@ -327,17 +334,27 @@ def overview_payload(recording: Recording, *, width_px: int = 1200) -> dict:
         x = t[edges]
     else:
         act, x = speed, t
-    groups = [{"key": k, "title": title, "columns": list(cols)} for k, title, _, cols in _groups(rec)]
+    groups = [
+        {"key": k, "title": title, "columns": list(cols)} for k, title, _, cols in _groups(rec)
+    ]
     return {
-        "id": rec.meta.id, "subject": rec.meta.subject, "t0": float(rec.timestamps[0]),
-        "duration_s": round(_end_s(rec), 6), "frames": len(rec),
-        "frame_period_s": _frame_period(rec.timestamps), "rate_hz": rec.rate_hz if len(rec) > 1 else None,
-        "x": _floats(x, 3), "activity": _floats(act, 3), "activity_unit": "rad/s",
+        "id": rec.meta.id,
+        "subject": rec.meta.subject,
+        "t0": float(rec.timestamps[0]),
+        "duration_s": round(_end_s(rec), 6),
+        "frames": len(rec),
+        "frame_period_s": _frame_period(rec.timestamps),
+        "rate_hz": rec.rate_hz if len(rec) > 1 else None,
+        "x": _floats(x, 3),
+        "activity": _floats(act, 3),
+        "activity_unit": "rad/s",
         "groups": groups,
     }
 
 
-def _suggestion_arrays(rec: Recording, suggestions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _suggestion_arrays(
+    rec: Recording, suggestions: Any
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Suggestions as runs: start, end (s from the first frame), class id, confidence."""
     t0 = float(rec.timestamps[0])
     if hasattr(suggestions, "probabilities") and hasattr(suggestions, "timestamps"):
@@ -345,8 +362,10 @@ def _suggestion_arrays(rec: Recording, suggestions: Any) -> tuple[np.ndarray, np
         ts = np.asarray(suggestions.timestamps, dtype=np.float64)
         classes = tuple(getattr(suggestions, "classes", NAMES))
         if p.ndim != 2 or p.shape != (len(ts), len(classes)) or len(ts) == 0:
-            raise TimelineError(f"suggestions: probabilities of shape {p.shape} do not match "
-                                f"{len(ts)} timestamps x {len(classes)} classes")
+            raise TimelineError(
+                f"suggestions: probabilities of shape {p.shape} do not match "
+                f"{len(ts)} timestamps x {len(classes)} classes"
+            )
         ids = np.array([behaviour_id(c) for c in classes])[p.argmax(axis=1)]
         conf = p.max(axis=1)
         change = np.flatnonzero(np.diff(ids) != 0) + 1
@@ -358,7 +377,9 @@ def _suggestion_arrays(rec: Recording, suggestions: Any) -> tuple[np.ndarray, np
         return edges[starts], edges[stops], ids[starts], mean
     segs = list(suggestions)
     if segs and not all(isinstance(s, Segment) for s in segs):
-        raise TimelineError("suggestions must be predictions (timestamps, probabilities) or segments")
+        raise TimelineError(
+            "suggestions must be predictions (timestamps, probabilities) or segments"
+        )
     segs.sort(key=lambda s: s.start_s)
     a = np.array([s.start_s for s in segs], dtype=np.float64) - t0
     b = np.array([s.end_s for s in segs], dtype=np.float64) - t0
@@ -390,8 +411,10 @@ def _suggestion_runs(rec: Recording, suggestions: Any, lo: float, hi: float, buc
         csum = np.concatenate([[0.0], np.cumsum(conf[k])])
         rconf = (csum[stops] - csum[starts]) / np.maximum(stops - starts, 1)
         a, b, ids, conf = ra, rb, rid, rconf
-    runs = [[x0, x1, int(c), cf] for x0, x1, c, cf in
-            zip(_floats(a, 3), _floats(b, 3), ids.tolist(), _floats(conf, 3))]
+    runs = [
+        [x0, x1, int(c), cf]
+        for x0, x1, c, cf in zip(_floats(a, 3), _floats(b, 3), ids.tolist(), _floats(conf, 3))
+    ]
     return {"runs": runs, "sampled": sampled}
 
 
@@ -404,11 +427,14 @@ def _probabilities(rec: Recording, probabilities: Any, i0: int, i1: int, buckets
         p = np.asarray(probabilities, dtype=np.float64)
         ts, classes = rec.time, NAMES
         if p.ndim != 2 or len(p) != len(rec):
-            raise TimelineError(f"probabilities of shape {p.shape} do not match the recording's "
-                                f"{len(rec)} frames")
+            raise TimelineError(
+                f"probabilities of shape {p.shape} do not match the recording's {len(rec)} frames"
+            )
     if p.ndim != 2 or p.shape != (len(ts), len(classes)):
-        raise TimelineError(f"probabilities of shape {p.shape} do not match {len(ts)} "
-                            f"timestamps x {len(classes)} classes")
+        raise TimelineError(
+            f"probabilities of shape {p.shape} do not match {len(ts)} "
+            f"timestamps x {len(classes)} classes"
+        )
     for c in classes:
         behaviour_id(c)
     lo_t, hi_t = rec.time[i0], rec.time[i1 - 1]
@@ -420,13 +446,22 @@ def _probabilities(rec: Recording, probabilities: Any, i0: int, i1: int, buckets
         counts = np.diff(edges)[:, None]
         p = np.add.reduceat(p, edges[:-1], axis=0) / counts
         ts = np.add.reduceat(ts, edges[:-1]) / counts[:, 0]
-    return {"classes": list(classes), "x": _floats(ts, 3),
-            "p": [_floats(p[:, k], 3) for k in range(len(classes))]}
+    return {
+        "classes": list(classes),
+        "x": _floats(ts, 3),
+        "p": [_floats(p[:, k], 3) for k in range(len(classes))],
+    }
 
 
-def view_payload(recording: Recording, *, suggestions: Any = None, probabilities: Any = None,
-                 view: tuple[float, float] | None = None, width_px: int = 1200,
-                 visible_groups: Iterable[str] | None = None) -> dict:
+def view_payload(
+    recording: Recording,
+    *,
+    suggestions: Any = None,
+    probabilities: Any = None,
+    view: tuple[float, float] | None = None,
+    width_px: int = 1200,
+    visible_groups: Iterable[str] | None = None,
+) -> dict:
     """The data of the visible window (plus :data:`MARGIN_FRACTION` each side) at screen resolution.
 
     >>> import numpy as np
@@ -483,9 +518,17 @@ def view_payload(recording: Recording, *, suggestions: Any = None, probabilities
         ch = rec.channels[chan]
         data = ch.data[i0:i1][:, [ch.names.index(c) for c in cols]]
         td, yd = decimate_for_display(ts, data, 2 * buckets)
-        lanes.append({"key": key, "title": title, "unit": ch.unit, "x": _floats(td, 3),
-                      "series": [{"name": c, "y": _floats(yd[:, k], 4)} for k, c in enumerate(cols)],
-                      "points": int(len(td)), "decimated": bool(len(td) < len(ts))})
+        lanes.append(
+            {
+                "key": key,
+                "title": title,
+                "unit": ch.unit,
+                "x": _floats(td, 3),
+                "series": [{"name": c, "y": _floats(yd[:, k], 4)} for k, c in enumerate(cols)],
+                "points": int(len(td)),
+                "decimated": bool(len(td) < len(ts)),
+            }
+        )
     probs = None
     if probabilities is not None:
         available.append({"key": PROBABILITIES_LANE, "title": "NeME probabilities"})
@@ -494,14 +537,26 @@ def view_payload(recording: Recording, *, suggestions: Any = None, probabilities
         else:
             hidden.append(PROBABILITIES_LANE)
     sugg = None if suggestions is None else _suggestion_runs(rec, suggestions, lo, hi, buckets)
-    return {"start_s": round(a, 6), "end_s": round(b, 6), "data_start_s": round(lo, 6),
-            "data_end_s": round(hi, 6), "width_px": w, "t0": float(rec.timestamps[0]),
-            "recording_id": rec.meta.id, "lanes": lanes, "available": available, "hidden": hidden,
-            "suggestions": sugg, "probabilities": probs, "behaviours": list(NAMES)}
+    return {
+        "start_s": round(a, 6),
+        "end_s": round(b, 6),
+        "data_start_s": round(lo, 6),
+        "data_end_s": round(hi, 6),
+        "width_px": w,
+        "t0": float(rec.timestamps[0]),
+        "recording_id": rec.meta.id,
+        "lanes": lanes,
+        "available": available,
+        "hidden": hidden,
+        "suggestions": sugg,
+        "probabilities": probs,
+        "behaviours": list(NAMES),
+    }
 
 
-def segments_payload(segments: Iterable[Segment], *, t0: float, selected: int | None = None,
-                     ack: int | None = None) -> dict:
+def segments_payload(
+    segments: Iterable[Segment], *, t0: float, selected: int | None = None, ack: int | None = None
+) -> dict:
     """The labels for the segment track, in seconds from the first frame (``t0``: its clock time).
 
     ``selected`` is the index (in ``segments``' order, the order events refer to) of the
@@ -511,10 +566,16 @@ def segments_payload(segments: Iterable[Segment], *, t0: float, selected: int | 
     >>> segments_payload([Segment(101.0, 103.5, "shake")], t0=100.0, selected=0, ack=4)["items"]
     [{'start_s': 1.0, 'end_s': 3.5, 'behaviour': 'shake', 'source': 'human', 'confidence': None}]
     """
-    items = [{"start_s": round(s.start_s - t0, 6), "end_s": round(s.end_s - t0, 6),
-              "behaviour": s.behaviour, "source": s.source,
-              "confidence": None if s.confidence is None else round(float(s.confidence), 3)}
-             for s in segments]
+    items = [
+        {
+            "start_s": round(s.start_s - t0, 6),
+            "end_s": round(s.end_s - t0, 6),
+            "behaviour": s.behaviour,
+            "source": s.source,
+            "confidence": None if s.confidence is None else round(float(s.confidence), 3),
+        }
+        for s in segments
+    ]
     if selected is not None and not 0 <= selected < len(items):
         selected = None
     return {"items": items, "selected": selected, "ack": ack}
@@ -536,11 +597,19 @@ def cursor_payload(t_s: float | None, *, follow: bool = True) -> dict:
     return {"t_s": t_s, "follow": bool(follow)}
 
 
-def timeline_payload(recording: Recording, segments: Iterable[Segment], *, suggestions: Any = None,
-                     probabilities: Any = None, view: tuple[float, float] | None = None,
-                     width_px: int = 1200, visible_groups: Iterable[str] | None = None,
-                     cursor_s: float | None = None, selected: int | None = None,
-                     ack: int | None = None) -> dict:
+def timeline_payload(
+    recording: Recording,
+    segments: Iterable[Segment],
+    *,
+    suggestions: Any = None,
+    probabilities: Any = None,
+    view: tuple[float, float] | None = None,
+    width_px: int = 1200,
+    visible_groups: Iterable[str] | None = None,
+    cursor_s: float | None = None,
+    selected: int | None = None,
+    ack: int | None = None,
+) -> dict:
     """Everything the timeline draws for ``recording``: the four props (:data:`PROPS`).
 
     >>> # on opening a recording:
@@ -553,8 +622,14 @@ def timeline_payload(recording: Recording, segments: Iterable[Segment], *, sugge
     t0 = float(recording.timestamps[0])
     return {
         "overview": overview_payload(recording, width_px=width_px),
-        "view": view_payload(recording, suggestions=suggestions, probabilities=probabilities,
-                             view=view, width_px=width_px, visible_groups=visible_groups),
+        "view": view_payload(
+            recording,
+            suggestions=suggestions,
+            probabilities=probabilities,
+            view=view,
+            width_px=width_px,
+            visible_groups=visible_groups,
+        ),
         "segments": segments_payload(segments, t0=t0, selected=selected, ack=ack),
         "cursor": cursor_payload(cursor_s),
     }
@@ -590,7 +665,9 @@ def encode_props(payload: Mapping[str, Any]) -> dict[str, str | None]:
     """
     unknown = set(payload) - set(PROPS)
     if unknown:
-        raise TimelineError(f"unknown timeline prop(s) {sorted(unknown)}; props: {', '.join(PROPS)}")
+        raise TimelineError(
+            f"unknown timeline prop(s) {sorted(unknown)}; props: {', '.join(PROPS)}"
+        )
     out: dict[str, str | None] = {}
     for k, v in payload.items():
         try:
@@ -610,8 +687,11 @@ def static_files() -> dict[str, Path]:
     import plotly
 
     plotly_js = Path(plotly.__file__).resolve().parent / "package_data" / "plotly.min.js"
-    files = {"plotly.min.js": plotly_js, "timeline.js": STATIC_DIR / "timeline.js",
-             "timeline.css": STATIC_DIR / "timeline.css"}
+    files = {
+        "plotly.min.js": plotly_js,
+        "timeline.js": STATIC_DIR / "timeline.js",
+        "timeline.css": STATIC_DIR / "timeline.css",
+    }
     missing = [str(p) for p in files.values() if not p.is_file()]
     if missing:
         raise FileNotFoundError(f"timeline static file(s) missing: {', '.join(missing)}")
@@ -637,26 +717,33 @@ def allow_static_files() -> dict[str, Path]:
 def _js_on_load(config: dict) -> str:
     # No prop name may appear quoted here: gradio would take it for a custom event.
     cfg = json.dumps(config, separators=(",", ":"))
-    return ("(function(element, props, watch){\n"
-            f"var cfg = {cfg};\n"
-            "var W = window.__nemeTimeline = window.__nemeTimeline || {scripts: {}, state: {}};\n"
-            "var root = ((window.gradio_config && window.gradio_config.root) || '').replace(/\\/$/, '');\n"
-            "function url(name){ return cfg.base === null ? root + '/gradio_api/file=' + cfg.paths[name]"
-            " : cfg.base + '/' + name; }\n"
-            "function load(name, tag){ var u = url(name); if (!W.scripts[u]) { W.scripts[u] = new Promise("
-            "function(ok, fail){ var n = document.createElement(tag); if (tag === 'link') { n.rel = 'stylesheet';"
-            " n.href = u; } else { n.src = u; } n.onload = function(){ ok(); }; n.onerror = function(){"
-            " fail(new Error('cannot load ' + u)); }; document.head.appendChild(n); }); } return W.scripts[u]; }\n"
-            "Promise.all([load('timeline.css', 'link'), window.Plotly ? null : load('plotly.min.js', 'script')])"
-            ".then(function(){ return window.NemeTimeline ? null : load('timeline.js', 'script'); })"
-            ".then(function(){ window.NemeTimeline.mount(element, props, watch, cfg); })"
-            ".catch(function(e){ console.error(e); element.textContent = 'The timeline could not load: '"
-            " + e.message; });\n"
-            "})(element, props, watch);")
+    return (
+        "(function(element, props, watch){\n"
+        f"var cfg = {cfg};\n"
+        "var W = window.__nemeTimeline = window.__nemeTimeline || {scripts: {}, state: {}};\n"
+        "var root = ((window.gradio_config && window.gradio_config.root) || '').replace(/\\/$/, '');\n"
+        "function url(name){ return cfg.base === null ? root + '/gradio_api/file=' + cfg.paths[name]"
+        " : cfg.base + '/' + name; }\n"
+        "function load(name, tag){ var u = url(name); if (!W.scripts[u]) { W.scripts[u] = new Promise("
+        "function(ok, fail){ var n = document.createElement(tag); if (tag === 'link') { n.rel = 'stylesheet';"
+        " n.href = u; } else { n.src = u; } n.onload = function(){ ok(); }; n.onerror = function(){"
+        " fail(new Error('cannot load ' + u)); }; document.head.appendChild(n); }); } return W.scripts[u]; }\n"
+        "Promise.all([load('timeline.css', 'link'), window.Plotly ? null : load('plotly.min.js', 'script')])"
+        ".then(function(){ return window.NemeTimeline ? null : load('timeline.js', 'script'); })"
+        ".then(function(){ window.NemeTimeline.mount(element, props, watch, cfg); })"
+        ".catch(function(e){ console.error(e); element.textContent = 'The timeline could not load: '"
+        " + e.message; });\n"
+        "})(element, props, watch);"
+    )
 
 
-def make_timeline(elem_id: str = "timeline", *, static_base: str | None = None,
-                  initial: Mapping[str, Any] | None = None, **kwargs: Any):
+def make_timeline(
+    elem_id: str = "timeline",
+    *,
+    static_base: str | None = None,
+    initial: Mapping[str, Any] | None = None,
+    **kwargs: Any,
+):
     """The timeline component: a ``gr.HTML`` whose JavaScript draws the props with plotly.js.
 
     >>> timeline = make_timeline("timeline", static_base="/neme-static")  # inside gr.Blocks  # doctest: +SKIP
@@ -689,13 +776,26 @@ def make_timeline(elem_id: str = "timeline", *, static_base: str | None = None,
         paths = {}
         static_base = static_base.rstrip("/")
     config = {
-        "elem_id": elem_id, "base": static_base, "paths": paths,
-        "behaviours": [{"name": b.name, "label": b.label, "colour": b.colour, "hotkey": b.hotkey}
-                       for b in BEHAVIOURS],
+        "elem_id": elem_id,
+        "base": static_base,
+        "paths": paths,
+        "behaviours": [
+            {"name": b.name, "label": b.label, "colour": b.colour, "hotkey": b.hotkey}
+            for b in BEHAVIOURS
+        ],
         "lane_keys": list(LANE_KEYS),
     }
     props: dict[str, str | None] = dict.fromkeys(PROPS)
     props.update(encode_props(initial or {}))
-    return gr.HTML(value=None, html_template='<div class="nt-host"></div>', css_template="",
-                   js_on_load=_js_on_load(config), elem_id=elem_id, apply_default_css=False,
-                   container=False, padding=False, **props, **kwargs)
+    return gr.HTML(
+        value=None,
+        html_template='<div class="nt-host"></div>',
+        css_template="",
+        js_on_load=_js_on_load(config),
+        elem_id=elem_id,
+        apply_default_css=False,
+        container=False,
+        padding=False,
+        **props,
+        **kwargs,
+    )

@@ -167,9 +167,16 @@ import numpy as np
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = [
-    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
-    "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
 ]
 SHORT_ID, LONG_ID = "five_min", "long"
 SHORT_FRAMES = 3000
@@ -208,14 +215,23 @@ def synthetic_recording(frames: int, seed: int, rid: str, limits) -> Recording: 
     walking = np.zeros((frames, 3))
     walk = (np.sin(2 * np.pi * rel / 600.0) > 0.8)[:, None]
     walking[:, :1] = 0.3 * walk
-    currents = 0.5 * np.sin(rel[:, None] * rng.uniform(0.05, 0.3, 8)) + 0.05 * rng.normal(size=(frames, 8))
+    currents = 0.5 * np.sin(rel[:, None] * rng.uniform(0.05, 0.3, 8)) + 0.05 * rng.normal(
+        size=(frames, 8)
+    )
     segments, s, k = [], 5.0, 0
     while s < rel[-1] - 40:
         d = rng.uniform(8, 30)
         segments.append(Segment(t[0] + s, t[0] + s + d, NAMES[k % len(NAMES)]))
         s, k = s + d + rng.uniform(2, 15), k + 1
-    return Recording.from_arrays(t, joints=joints, walking=walking, currents=currents,
-                                 segments=segments, id=rid, subject="s01")
+    return Recording.from_arrays(
+        t,
+        joints=joints,
+        walking=walking,
+        currents=currents,
+        segments=segments,
+        id=rid,
+        subject="s01",
+    )
 
 
 def build_root(root: Path, frames: int) -> dict:
@@ -230,8 +246,13 @@ def build_root(root: Path, frames: int) -> dict:
         made = time.perf_counter() - start
         start = time.perf_counter()
         path = write_recording(root / "recordings" / f"{rid}.mcap", rec, overwrite=True)
-        out[rid] = {"frames": n, "segments": len(rec.segments), "make_s": made,
-                    "write_s": time.perf_counter() - start, "mb": path.stat().st_size / 1e6}
+        out[rid] = {
+            "frames": n,
+            "segments": len(rec.segments),
+            "make_s": made,
+            "write_s": time.perf_counter() - start,
+            "mb": path.stat().st_size / 1e6,
+        }
     return out
 
 
@@ -246,7 +267,9 @@ def serve(app):
 
     sock = socket.socket()
     sock.bind(("127.0.0.1", 0))
-    server = uvicorn.Server(uvicorn.Config(app, log_level="warning"))  # lifespan starts Gradio's queue
+    server = uvicorn.Server(
+        uvicorn.Config(app, log_level="warning")
+    )  # lifespan starts Gradio's queue
     thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
     thread.start()
     while not server.started:
@@ -524,7 +547,9 @@ def wait_until(cond, timeout: float) -> bool:
     return False
 
 
-def open_round(page, scene, tracer: Tracer, offset_ms: float, frames: int, timeout_s: float) -> dict:
+def open_round(
+    page, scene, tracer: Tracer, offset_ms: float, frames: int, timeout_s: float
+) -> dict:
     """One timed switch from the short recording (cursor at 60 s) to the long one."""
     x, y = axis_point(page, 60.0)
     page.mouse.click(x, y)
@@ -534,8 +559,16 @@ def open_round(page, scene, tracer: Tracer, offset_ms: float, frames: int, timeo
     end_s, last_s = end_of(frames)
     frame = scene_frame(page)
     timeout_ms = timeout_s * 1000
-    page.evaluate(OPEN_PROBE_JS, {"id": LONG_ID, "end_s": end_s, "last_s": last_s,
-                                  "frames": frames, "timeout_ms": timeout_ms})
+    page.evaluate(
+        OPEN_PROBE_JS,
+        {
+            "id": LONG_ID,
+            "end_s": end_s,
+            "last_s": last_s,
+            "frames": frames,
+            "timeout_ms": timeout_ms,
+        },
+    )
     frame.evaluate(OPEN_SCENE_PROBE_JS, {"frames": frames})
     choose(page, LONG_ID)
     page.wait_for_function("window.__open && window.__open.done", timeout=timeout_ms + 30_000)
@@ -543,8 +576,12 @@ def open_round(page, scene, tracer: Tracer, offset_ms: float, frames: int, timeo
     sel = r["sel"]
     r["pose"] = r["slider"] = None
     if sel is not None:  # the 3D view's parts, in its frame (the same clock: epoch ms)
-        frame.wait_for_function(OPEN_SCENE_DONE_JS, arg={"sel": sel, "timeout_ms": timeout_ms},
-                                timeout=timeout_ms + 30_000, polling=10)
+        frame.wait_for_function(
+            OPEN_SCENE_DONE_JS,
+            arg={"sel": sel, "timeout_ms": timeout_ms},
+            timeout=timeout_ms + 30_000,
+            polling=10,
+        )
         r["slider"] = frame.evaluate("window.__openScene.slider")
         r["pose"] = frame.evaluate("(t) => window.__pose.firstChangeAfter(t)", sel)
     frame.evaluate("window.__openScene.stop()")
@@ -590,9 +627,14 @@ def measure(page, drive, *, pixels: bool = False, tail_s: float = 1.5) -> dict:
     w = frame.evaluate("([a, b]) => window.__pose.window(a, b)", [a, b])
     span = (b - a) / 1000
     lag = None if w["last"] is None or w["last"] < a else max(0.0, (w["last"] - b) / 1000)
-    return {"sent_per_s": None if sent is None else sent / seconds,
-            "renders_per_s": w["renders"] / span, "poses_per_s": w["poses"] / span,
-            "lag_s": lag, "all_poses": w["all_poses"], "images": w["images"]}
+    return {
+        "sent_per_s": None if sent is None else sent / seconds,
+        "renders_per_s": w["renders"] / span,
+        "poses_per_s": w["poses"] / span,
+        "lag_s": lag,
+        "all_poses": w["all_poses"],
+        "images": w["images"],
+    }
 
 
 def paced(step, seconds: float, rate_hz: float | None) -> int:
@@ -648,8 +690,16 @@ POINTER_DRAG_JS = """(o) => new Promise((resolve) => {
 })"""
 
 
-def timeline_drag(page, scene, frames: int, seconds: float, stats: list, requests: CursorRequests,
-                  *, pointer: bool = False):
+def timeline_drag(
+    page,
+    scene,
+    frames: int,
+    seconds: float,
+    stats: list,
+    requests: CursorRequests,
+    *,
+    pointer: bool = False,
+):
     """Hold the mouse on the time axis and sweep it across the view (a 2 s back-and-forth).
 
     The press and release are Playwright's mouse; the moves are Playwright mouse moves (each
@@ -687,10 +737,18 @@ def timeline_drag(page, scene, frames: int, seconds: float, stats: list, request
         page.mouse.up()
         elapsed = time.perf_counter() - start
         seq1 = page.evaluate(seq)
-        stats.append({"moves_per_s": moves / elapsed, "events_per_s": (seq1 - seq0) / elapsed,
-                      "requests0": sent0, "elapsed_s": elapsed, "shown": shown,
-                      "callback": callback})
+        stats.append(
+            {
+                "moves_per_s": moves / elapsed,
+                "events_per_s": (seq1 - seq0) / elapsed,
+                "requests0": sent0,
+                "elapsed_s": elapsed,
+                "shown": shown,
+                "callback": callback,
+            }
+        )
         return None
+
     return drive
 
 
@@ -706,9 +764,18 @@ def server_parts(root: Path, robot, width_px: int, rounds: int) -> dict:
     from app.scene import RobotScene
     from app.timeline import encode_props, timeline_payload
 
-    times: dict[str, list[float]] = {k: [] for k in (
-        "read_first", "read_cached", "session_open", "payload", "encode", "scene_load",
-        "scene_poses")}
+    times: dict[str, list[float]] = {
+        k: []
+        for k in (
+            "read_first",
+            "read_cached",
+            "session_open",
+            "payload",
+            "encode",
+            "scene_load",
+            "scene_poses",
+        )
+    }
     size = 0
     scene = RobotScene(robot)
     try:
@@ -759,13 +826,22 @@ def median_or_none(values):
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--frames", type=int, default=108_000, help="long recording's frames (10 Hz)")
+    parser.add_argument(
+        "--frames", type=int, default=108_000, help="long recording's frames (10 Hz)"
+    )
     parser.add_argument("--rounds", type=int, default=3, help="timed opens of the long recording")
     parser.add_argument("--seconds", type=float, default=5.0, help="duration of each scrubbing run")
-    parser.add_argument("--repeat", type=int, default=3, help="runs of each scrubbing driver (median)")
-    parser.add_argument("--no-run-history", action="store_true",
-                        help="set GRADIO_RUN_HISTORY=false before the app is built")
-    parser.add_argument("--keep", default=None, help="build the data root in this folder and keep it")
+    parser.add_argument(
+        "--repeat", type=int, default=3, help="runs of each scrubbing driver (median)"
+    )
+    parser.add_argument(
+        "--no-run-history",
+        action="store_true",
+        help="set GRADIO_RUN_HISTORY=false before the app is built",
+    )
+    parser.add_argument(
+        "--keep", default=None, help="build the data root in this folder and keep it"
+    )
     args = parser.parse_args()
     if args.no_run_history:
         os.environ["GRADIO_RUN_HISTORY"] = "false"
@@ -786,8 +862,10 @@ def main() -> None:
     written = build_root(root, args.frames)
     print("data root (writing it is not part of a target):")
     for rid, w in written.items():
-        print(f"  {rid + '.mcap':<14}{w['frames']:>8,} frames at 10 Hz, {w['segments']:>3} ground-truth "
-              f"segments, written in {w['write_s']:.2f} s ({w['mb']:.1f} MB)")
+        print(
+            f"  {rid + '.mcap':<14}{w['frames']:>8,} frames at 10 Hz, {w['segments']:>3} ground-truth "
+            f"segments, written in {w['write_s']:.2f} s ({w['mb']:.1f} MB)"
+        )
 
     api = create_app(root)
     scenes, data = api.state.scenes, api.state.data
@@ -798,18 +876,27 @@ def main() -> None:
     tracer.wrap(blocks, "timeline_payload", "payload")
     server, thread, port = serve(api)
     try:
-        with sync_playwright() as p, tempfile.TemporaryDirectory(prefix="neme-chromium-") as profile:
+        with (
+            sync_playwright() as p,
+            tempfile.TemporaryDirectory(prefix="neme-chromium-") as profile,
+        ):
             context = p.chromium.launch_persistent_context(
-                profile, executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True,
-                viewport={"width": 1500, "height": 1000})
+                profile,
+                executable_path=CHROMIUM,
+                args=CHROMIUM_ARGS,
+                headless=True,
+                viewport={"width": 1500, "height": 1000},
+            )
             page = context.new_page()
             errors: list[str] = []
             page.on("pageerror", lambda e: errors.append(str(e)))
             requests = CursorRequests(page)
             agent = re.search(r"Chrome/(\d+)", page.evaluate("navigator.userAgent"))
-            print(f"Chromium {agent.group(1) if agent else '?'} (SwiftShader WebGL), "
-                  f"{os.cpu_count()} CPUs; Gradio {gradio.__version__}, run history "
-                  f"{'?' if history is None else 'on' if history else 'off'}")
+            print(
+                f"Chromium {agent.group(1) if agent else '?'} (SwiftShader WebGL), "
+                f"{os.cpu_count()} CPUs; Gradio {gradio.__version__}, run history "
+                f"{'?' if history is None else 'on' if history else 'off'}"
+            )
 
             # --- the page opens on the short recording
             start = time.perf_counter()
@@ -817,16 +904,21 @@ def main() -> None:
             wait_timeline(page, SHORT_FRAMES)
             drawn = time.perf_counter() - start
             frame = scene_frame(page)
-            frame.wait_for_function("window.__pose.window(0, 1e300).all_renders > 0",
-                                    timeout=20_000, polling=20)
+            frame.wait_for_function(
+                "window.__pose.window(0, 1e300).all_renders > 0", timeout=20_000, polling=20
+            )
             rendering = time.perf_counter() - start
             scene = scenes.find(scenes.sessions[0])
             time.sleep(1.5)
             width = int(page.evaluate("window.__nemeTimeline.state.timeline.api.stats().width"))
             offset = clock_offset_ms(page)
-            print(f"page open on {SHORT_ID}: timeline drawn after {drawn:.2f} s, 3D view rendering "
-                  f"after {rendering:.2f} s")
-            print(f"  frame info: {frame_info(page)!r}\n  (the scene has {scene.n_frames:,} frames)")
+            print(
+                f"page open on {SHORT_ID}: timeline drawn after {drawn:.2f} s, 3D view rendering "
+                f"after {rendering:.2f} s"
+            )
+            print(
+                f"  frame info: {frame_info(page)!r}\n  (the scene has {scene.n_frames:,} frames)"
+            )
 
             # --- open and draw the long recording
             rounds, back = [], []
@@ -836,26 +928,45 @@ def main() -> None:
                     back.append(back_to_short(page, scene))
             tracer.restore()
             cols = ("handler", "load", "payload", "props", "timeline", "pose", "slider", "info")
-            heads = ("handler", "3D load", "payload", "props", "timeline", "3D pose", "slider",
-                     "info")
-            print(f"\nopen and draw {LONG_ID} ({args.frames:,} frames): seconds from the click on "
-                  f"the option")
+            heads = (
+                "handler",
+                "3D load",
+                "payload",
+                "props",
+                "timeline",
+                "3D pose",
+                "slider",
+                "info",
+            )
+            print(
+                f"\nopen and draw {LONG_ID} ({args.frames:,} frames): seconds from the click on "
+                f"the option"
+            )
             print(f"  {'round':<15}" + "".join(f"{h:>9}" for h in heads) + f"{'plotly':>9}")
             for k, r in enumerate(rounds):
                 name = f"{k + 1} " + ("(file read)" if k == 0 else "(cached)")
-                print(f"  {name:<15}" + "".join(f"{fmt_s(r[c]):>9}" for c in cols)
-                      + f"{r['plot_ms'] or 0:>6.0f} ms")
+                print(
+                    f"  {name:<15}"
+                    + "".join(f"{fmt_s(r[c]):>9}" for c in cols)
+                    + f"{r['plot_ms'] or 0:>6.0f} ms"
+                )
             med = {c: median_or_none([r[c] for r in rounds]) for c in cols}
             print(f"  {'median':<15}" + "".join(f"{fmt_s(med[c]):>9}" for c in cols))
             live = median_or_none([r["payload_ms"] for r in rounds])
-            print("  (info: the frame line under the 3D view; plotly: Plotly.react of the timeline "
-                  "in the page;\n   -: not seen within 10 s)")
+            print(
+                "  (info: the frame line under the 3D view; plotly: Plotly.react of the timeline "
+                "in the page;\n   -: not seen within 10 s)"
+            )
             if live is not None:
-                print(f"  timeline_payload took {live:.0f} ms in the server during the opens (median)")
+                print(
+                    f"  timeline_payload took {live:.0f} ms in the server during the opens (median)"
+                )
             if back:
                 info, n = back[-1]
-                print(f"  frame info after switching back to {SHORT_ID} from frame 0 of {LONG_ID}:\n"
-                      f"  {info!r} (the scene has {n:,} frames)")
+                print(
+                    f"  frame info after switching back to {SHORT_ID} from frame 0 of {LONG_ID}:\n"
+                    f"  {info!r} (the scene has {n:,} frames)"
+                )
 
             # the page stays on the long recording for the scrubbing
             wait_timeline(page, args.frames)
@@ -868,7 +979,7 @@ def main() -> None:
             random_frames = rng.integers(0, args.frames, 20_000)
             poses = scene.visual.anchor_poses(data.read(LONG_ID).joints[random_frames[:2000]])
             secs = args.seconds
-            drags: list[dict] = []          # the drag drivers' own counts
+            drags: list[dict] = []  # the drag drivers' own counts
             pointer_drags: list[dict] = []
             drivers = [
                 ("idle", lambda: (time.sleep(min(2.0, secs)), None)[1]),
@@ -877,15 +988,21 @@ def main() -> None:
                 ("scene.set_frame", set_frame_loop(scene, random_frames, secs)),
                 ("scene.set_frame 20/s", set_frame_loop(scene, random_frames, secs, 20.0)),
                 ("timeline drag", timeline_drag(page, scene, args.frames, secs, drags, requests)),
-                ("timeline drag, 60 Hz pointer", timeline_drag(
-                    page, scene, args.frames, secs, pointer_drags, requests, pointer=True)),
+                (
+                    "timeline drag, 60 Hz pointer",
+                    timeline_drag(
+                        page, scene, args.frames, secs, pointer_drags, requests, pointer=True
+                    ),
+                ),
             ]
             runs: dict[str, list[dict]] = {name: [] for name, _ in drivers}
             hidden: list[dict] = []  # the drag with the 3D view hidden (visibility: hidden)
-            show_3d = "(v) => { document.querySelector('#neme-scene iframe').style.visibility = v; }"
+            show_3d = (
+                "(v) => { document.querySelector('#neme-scene iframe').style.visibility = v; }"
+            )
 
             def unhook() -> None:  # the drags' frame callbacks and requests, once all are in
-                page.wait_for_timeout(10)   # Playwright delivers the request events
+                page.wait_for_timeout(10)  # Playwright delivers the request events
                 for d in drags + pointer_drags + hidden:
                     if d.get("callback") is not None:
                         scene.remove_frame_callback(d["callback"])
@@ -904,8 +1021,10 @@ def main() -> None:
                 page.evaluate(show_3d, "")
                 time.sleep(1.0)
             check = measure(page, direct_loop(scene, poses, min(3.0, secs)), pixels=True)
-            size = page.evaluate("(() => { const f = document.querySelector('#neme-scene iframe');"
-                                 " return [f.clientWidth, f.clientHeight]; })()")
+            size = page.evaluate(
+                "(() => { const f = document.querySelector('#neme-scene iframe');"
+                " return [f.clientWidth, f.clientHeight]; })()"
+            )
             if errors:
                 print(f"page errors: {errors[:3]}")
             context.close()
@@ -919,51 +1038,69 @@ def main() -> None:
         return median_or_none([r[key] for r in runs[name]])
 
     base, base20 = med_of("direct viser", "poses_per_s"), med_of("direct viser 20/s", "poses_per_s")
-    print(f"\nscrubbing {LONG_ID}: median of {args.repeat} runs of {secs:g} s per driver "
-          f"(3D view {size[0]} x {size[1]} px)")
-    print(f"  {'driver':<30}{'sent/s':>8}{'renders/s':>10}{'poses/s':>9}{'/direct':>9}"
-          f"{'/direct 20/s':>13}{'last pose':>11}")
+    print(
+        f"\nscrubbing {LONG_ID}: median of {args.repeat} runs of {secs:g} s per driver "
+        f"(3D view {size[0]} x {size[1]} px)"
+    )
+    print(
+        f"  {'driver':<30}{'sent/s':>8}{'renders/s':>10}{'poses/s':>9}{'/direct':>9}"
+        f"{'/direct 20/s':>13}{'last pose':>11}"
+    )
     own = {"timeline drag": drags, "timeline drag, 60 Hz pointer": pointer_drags}
     for name, _ in drivers:
         sent, poses_s = med_of(name, "sent_per_s"), med_of(name, "poses_per_s")
         if name in own:
             sent = median_or_none([d.get("requests_per_s") for d in own[name]])
         lag = med_of(name, "lag_s")
-        print(f"  {name:<30}{'-' if sent is None else f'{sent:,.1f}':>8}"
-              f"{med_of(name, 'renders_per_s'):>10.1f}{poses_s:>9.1f}"
-              f"{f'{poses_s / base:.2f}x' if base else '-':>9}"
-              f"{f'{poses_s / base20:.2f}x' if base20 else '-':>13}"
-              f"{'-' if lag is None else f'+{lag * 1000:.0f} ms':>11}")
-    for label, ds, what in (("timeline drag", drags, "mouse moves"),
-                            ("timeline drag, 60 Hz pointer", pointer_drags, "pointer events"),
-                            ("timeline drag, 3D view hidden", hidden, "mouse moves")):
+        print(
+            f"  {name:<30}{'-' if sent is None else f'{sent:,.1f}':>8}"
+            f"{med_of(name, 'renders_per_s'):>10.1f}{poses_s:>9.1f}"
+            f"{f'{poses_s / base:.2f}x' if base else '-':>9}"
+            f"{f'{poses_s / base20:.2f}x' if base20 else '-':>13}"
+            f"{'-' if lag is None else f'+{lag * 1000:.0f} ms':>11}"
+        )
+    for label, ds, what in (
+        ("timeline drag", drags, "mouse moves"),
+        ("timeline drag, 60 Hz pointer", pointer_drags, "pointer events"),
+        ("timeline drag, 3D view hidden", hidden, "mouse moves"),
+    ):
         shown = median_or_none([len(d["shown"]) / d["elapsed_s"] for d in ds])
-        print(f"  {label}: {median_or_none([d['moves_per_s'] for d in ds]):.1f} {what}/s taken, "
-              f"{median_or_none([d.get('requests_per_s') for d in ds]):.1f} cursor requests/s "
-              f"sent,\n    {median_or_none([d['events_per_s'] for d in ds]):.1f} Gradio events/s, "
-              f"{shown:.1f} frames/s shown")
-    print(f"  pixel check (direct viser, canvas read after each render): {check['images']} "
-          f"distinct images\n  for {check['all_poses']} distinct poses")
-    print("  (sent/s: updates the driver made, for the drags the cursor requests the page sent;\n"
-          "   Gradio events: the timeline's events (its seq; during a drag only the last position);\n"
-          "   frames shown: cursor positions the scene showed (server side, scene.on_frame);\n"
-          "   renders/s, poses/s: in the 3D view while it ran; last pose: drawn after the stop)")
+        print(
+            f"  {label}: {median_or_none([d['moves_per_s'] for d in ds]):.1f} {what}/s taken, "
+            f"{median_or_none([d.get('requests_per_s') for d in ds]):.1f} cursor requests/s "
+            f"sent,\n    {median_or_none([d['events_per_s'] for d in ds]):.1f} Gradio events/s, "
+            f"{shown:.1f} frames/s shown"
+        )
+    print(
+        f"  pixel check (direct viser, canvas read after each render): {check['images']} "
+        f"distinct images\n  for {check['all_poses']} distinct poses"
+    )
+    print(
+        "  (sent/s: updates the driver made, for the drags the cursor requests the page sent;\n"
+        "   Gradio events: the timeline's events (its seq; during a drag only the last position);\n"
+        "   frames shown: cursor positions the scene showed (server side, scene.on_frame);\n"
+        "   renders/s, poses/s: in the 3D view while it ran; last pose: drawn after the stop)"
+    )
 
     parts = server_parts(root, scenes.robot, width, args.rounds)
     print(f"\nserver side, in-process (median of {args.rounds}; timeline {width} px wide)")
-    rows = [("DataRoot.read, first (MCAP read, resample)", parts["read_first"]),
-            ("DataRoot.read, cached", parts["read_cached"]),
-            ("AnnotationSession.open (cached read)", parts["session_open"]),
-            ("timeline_payload", parts["payload"]),
-            (f"props to JSON ({parts['payload_kb']:.0f} kB)", parts["encode"]),
-            ("RobotScene.load (returns)", parts["scene_load"]),
-            ("RobotScene.load + poses of every frame", parts["scene_poses"])]
+    rows = [
+        ("DataRoot.read, first (MCAP read, resample)", parts["read_first"]),
+        ("DataRoot.read, cached", parts["read_cached"]),
+        ("AnnotationSession.open (cached read)", parts["session_open"]),
+        ("timeline_payload", parts["payload"]),
+        (f"props to JSON ({parts['payload_kb']:.0f} kB)", parts["encode"]),
+        ("RobotScene.load (returns)", parts["scene_load"]),
+        ("RobotScene.load + poses of every frame", parts["scene_poses"]),
+    ]
     for name, v in rows:
         print(f"  {name:<44}{v * 1000:9.1f} ms")
     handler = parts["session_open"] + parts["payload"] + parts["encode"] + parts["scene_load"]
     if med["timeline"] is not None:
-        print(f"  handler work on a cached open: {handler * 1000:.0f} ms of the "
-              f"{med['timeline'] * 1000:.0f} ms until the timeline is drawn")
+        print(
+            f"  handler work on a cached open: {handler * 1000:.0f} ms of the "
+            f"{med['timeline'] * 1000:.0f} ms until the timeline is drawn"
+        )
     print("target: open and draw < 2 s; scrubbing >= 20 poses/s")
     if tmp is not None:
         tmp.cleanup()

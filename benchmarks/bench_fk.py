@@ -24,7 +24,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=20000, help="number of random configurations")
     parser.add_argument("--urdf", default=None, help="URDF to use (default: the embedded ergoCub)")
-    parser.add_argument("--repeat", type=int, default=3, help="best of N runs for the batched version")
+    parser.add_argument(
+        "--repeat", type=int, default=3, help="best of N runs for the batched version"
+    )
     args = parser.parse_args()
 
     robot = load_urdf(args.urdf or embedded_urdf(), visuals=False)
@@ -32,7 +34,9 @@ def main() -> None:
     model = kin.model
     idx = [model.joints[model.getJointId(n)].idx_q for n in kin.joint_names]
     rng = np.random.default_rng(0)
-    q = rng.uniform(model.lowerPositionLimit[idx], model.upperPositionLimit[idx], (args.frames, len(idx)))
+    q = rng.uniform(
+        model.lowerPositionLimit[idx], model.upperPositionLimit[idx], (args.frames, len(idx))
+    )
 
     kin.keypoints(q[:100])  # warm up
     batched_s = np.inf
@@ -46,9 +50,13 @@ def main() -> None:
     loop_s = time.perf_counter() - start
 
     error = float(np.abs(batched - looped).max())
-    print(f"model: {robot.name} ({robot.urdf.name}), {args.frames} frames, {len(kin.keypoint_frames)} keypoints")
+    print(
+        f"model: {robot.name} ({robot.urdf.name}), {args.frames} frames, {len(kin.keypoint_frames)} keypoints"
+    )
     print(f"pinocchio per-frame loop: {args.frames / loop_s:12,.0f} frames/s  ({loop_s:.3f} s)")
-    print(f"batched numpy keypoints : {args.frames / batched_s:12,.0f} frames/s  ({batched_s:.3f} s)")
+    print(
+        f"batched numpy keypoints : {args.frames / batched_s:12,.0f} frames/s  ({batched_s:.3f} s)"
+    )
     print(f"ratio batched / loop    : {loop_s / batched_s:12.1f} x")
     print(f"max |difference|        : {error:.3e} m")
 

@@ -43,8 +43,9 @@ def _rate(step, batch: int, seconds: float) -> float:
     return n * batch / elapsed
 
 
-def train_rate(model: nn.Module, window: int, features: int, seconds: float,
-               batch: int = 256) -> float:
+def train_rate(
+    model: nn.Module, window: int, features: int, seconds: float, batch: int = 256
+) -> float:
     model.train()
     x = torch.randn(batch, window, features)
     y = torch.randint(0, 7, (batch,))
@@ -54,17 +55,20 @@ def train_rate(model: nn.Module, window: int, features: int, seconds: float,
         opt.zero_grad(set_to_none=True)
         nn.functional.cross_entropy(model(x), y).backward()
         opt.step()
+
     return _rate(step, batch, seconds)
 
 
-def infer_rate(model: nn.Module, window: int, features: int, seconds: float,
-               batch: int = 4096) -> float:
+def infer_rate(
+    model: nn.Module, window: int, features: int, seconds: float, batch: int = 4096
+) -> float:
     model.eval()
     x = torch.randn(batch, window, features)
 
     def step():
         with torch.inference_mode():
             model(x)
+
     return _rate(step, batch, seconds)
 
 
@@ -81,32 +85,45 @@ def main() -> None:
     torch.manual_seed(0)
     variants: list[tuple[str, nn.Module]] = [("bare nn.LSTM (baseline)", BareLSTM(F, h, 7))]
     for name, arch, options in [
-            ("lstm", "lstm", {}), ("transformer", "transformer", {}),
-            ("xlstm (mLSTM, parallel)", "xlstm", {}),
-            ("xlstm (mLSTM, sequential ref)", "xlstm", {"mlstm_mode": "sequential"}),
-            ("xlstm (sLSTM block)", "xlstm", {"pattern": "slstm"}),
-            ("mamba (recurrent scan)", "mamba", {}),
-            ("mamba (parallel scan)", "mamba", {"scan": "parallel"}),
-            ("mamba (sequential ref)", "mamba", {"scan": "sequential"}),
-            ("mamba2 (SSD chunked)", "mamba2", {}),
-            ("mamba2 (sequential ref)", "mamba2", {"scan": "sequential"})]:
-        variants.append((name, build_model(ModelConfig(arch, hidden=h, layers=1, window=L,
-                                                       options=options), seed=0)))
+        ("lstm", "lstm", {}),
+        ("transformer", "transformer", {}),
+        ("xlstm (mLSTM, parallel)", "xlstm", {}),
+        ("xlstm (mLSTM, sequential ref)", "xlstm", {"mlstm_mode": "sequential"}),
+        ("xlstm (sLSTM block)", "xlstm", {"pattern": "slstm"}),
+        ("mamba (recurrent scan)", "mamba", {}),
+        ("mamba (parallel scan)", "mamba", {"scan": "parallel"}),
+        ("mamba (sequential ref)", "mamba", {"scan": "sequential"}),
+        ("mamba2 (SSD chunked)", "mamba2", {}),
+        ("mamba2 (sequential ref)", "mamba2", {"scan": "sequential"}),
+    ]:
+        variants.append(
+            (
+                name,
+                build_model(
+                    ModelConfig(arch, hidden=h, layers=1, window=L, options=options), seed=0
+                ),
+            )
+        )
     best = {name: [0.0, 0.0] for name, _ in variants}
     for r in range(args.rounds):
         for name, model in variants:
             best[name][0] = max(best[name][0], train_rate(model, L, F, args.seconds))
             best[name][1] = max(best[name][1], infer_rate(model, L, F, args.seconds))
         print(f"  round {r + 1}/{args.rounds} done", flush=True)
-    rows = [(name, sum(p.numel() for p in model.parameters()), *best[name])
-            for name, model in variants]
+    rows = [
+        (name, sum(p.numel() for p in model.parameters()), *best[name]) for name, model in variants
+    ]
     base_tr, base_inf = rows[0][2], rows[0][3]
     print(f"\nh={h} layers=1 L={L} F={F} threads={args.threads} torch {torch.__version__}")
-    print(f"{'model':32s} {'params':>8s} {'train win/s':>12s} {'x LSTM':>7s} "
-          f"{'infer win/s':>12s} {'x LSTM':>7s}")
+    print(
+        f"{'model':32s} {'params':>8s} {'train win/s':>12s} {'x LSTM':>7s} "
+        f"{'infer win/s':>12s} {'x LSTM':>7s}"
+    )
     for name, params, tr, inf in rows:
-        print(f"{name:32s} {params:8d} {tr:12.0f} {tr / base_tr:7.2f} {inf:12.0f} "
-              f"{inf / base_inf:7.2f}")
+        print(
+            f"{name:32s} {params:8d} {tr:12.0f} {tr / base_tr:7.2f} {inf:12.0f} "
+            f"{inf / base_inf:7.2f}"
+        )
 
 
 if __name__ == "__main__":

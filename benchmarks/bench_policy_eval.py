@@ -89,7 +89,8 @@ def data_complete(root: Path) -> str | None:
         except PolicyError:
             return f"policies/{name}"
         if len(policy.checkpoints) != CHECKPOINTS or not all(
-                policy.rollout_paths(ck.name) for ck in policy.checkpoints):
+            policy.rollout_paths(ck.name) for ck in policy.checkpoints
+        ):
             return f"policies/{name} with {CHECKPOINTS} checkpoints and their rollouts"
     return None
 
@@ -108,8 +109,14 @@ def build_data(root: Path, say) -> None:
     build_baselines(root, root, progress=False)
     say(f"  policies xbg, xbg_rgb    {time.perf_counter() - t:7.1f} s")
     t = time.perf_counter()
-    config = TrainConfig(ModelConfig("lstm", hidden=64, layers=1, window=32), lr=1e-3, sigma=0.01,
-                         window=32, stride=2, eval_stride=4)
+    config = TrainConfig(
+        ModelConfig("lstm", hidden=64, layers=1, window=32),
+        lr=1e-3,
+        sigma=0.01,
+        window=32,
+        stride=2,
+        eval_stride=4,
+    )
     train(config, root, root / "neme" / NEME_NAME, progress=False)
     say(f"  NeME {NEME_NAME}            {time.perf_counter() - t:7.1f} s")
     say(f"  built in {time.perf_counter() - start:.1f} s (not part of the timings)")
@@ -124,15 +131,21 @@ def score_once(root: Path) -> dict:
     policies = list_policies(root)
     recordings = load_split_recordings(root, "test")
     read_recordings = time.perf_counter() - start
-    scores = score_policies(policies, recordings, root / "neme" / NEME_NAME, cache=False, progress=False)
+    scores = score_policies(
+        policies, recordings, root / "neme" / NEME_NAME, cache=False, progress=False
+    )
     total = time.perf_counter() - start
     parts = {"recordings_s": read_recordings}
     for key in ("read_s", "neme_s", "fk_s", "dtw_s"):
         parts[key] = float(sum(s.timing[key] for s in scores))
     parts["other_s"] = total - sum(parts.values())
-    return {"total_s": total, **parts, "scored": int(sum(s.timing["scored"] for s in scores)),
-            "policies": {s.policy: int(s.timing["scored"]) for s in scores},
-            "recordings": {s.policy: list(s.recordings) for s in scores}}
+    return {
+        "total_s": total,
+        **parts,
+        "scored": int(sum(s.timing["scored"] for s in scores)),
+        "policies": {s.policy: int(s.timing["scored"]) for s in scores},
+        "recordings": {s.policy: list(s.recordings) for s in scores},
+    }
 
 
 def median_of(fn, repeat: int):
@@ -157,7 +170,10 @@ def collect_chunks(policy, checkpoint: str, recordings: dict, kin) -> tuple[list
         kp_pred, kp_ref = kin.keypoints(q_pred), kin.keypoints(rec.joints)
         mask = np.zeros(len(rec), dtype=bool)
         for seg in rec.segments:
-            lo, hi = (int(x) for x in np.searchsorted(rec.timestamps, [seg.start_s, seg.end_s], side="left"))
+            lo, hi = (
+                int(x)
+                for x in np.searchsorted(rec.timestamps, [seg.start_s, seg.end_s], side="left")
+            )
             if hi - lo < MIN_CHUNK_FRAMES:
                 continue
             chunks.append((kp_pred[lo:hi], kp_ref[lo:hi]))
@@ -196,18 +212,28 @@ def dtw_baseline(root: Path, repeat: int) -> dict:
         policy = load_policy(root / "policies" / name)
         checkpoint = policy.checkpoints[-1].name
         mine, fk_frames = collect_chunks(policy, checkpoint, recordings, kin)
-        per_policy[name] = {"checkpoint": checkpoint, "chunks": len(mine), "fk_frames": fk_frames,
-                            "cells": float(sum(len(p) * len(r) * p.shape[1] for p, r in mine))}
+        per_policy[name] = {
+            "checkpoint": checkpoint,
+            "chunks": len(mine),
+            "fk_frames": fk_frames,
+            "cells": float(sum(len(p) * len(r) * p.shape[1] for p, r in mine)),
+        }
         chunks += mine
         used.append(f"{name} {checkpoint}")
         reference.append(class_dtw_values(policy, checkpoint, recordings, kin))
     K = chunks[0][0].shape[1]
     cells = float(K * sum(len(p) * len(r) for p, r in chunks))
-    pairs = [(np.ascontiguousarray(p[:, k]), np.ascontiguousarray(r[:, k])) for p, r in chunks for k in range(K)]
+    pairs = [
+        (np.ascontiguousarray(p[:, k]), np.ascontiguousarray(r[:, k]))
+        for p, r in chunks
+        for k in range(K)
+    ]
     ref_frames = np.repeat([len(r) for _, r in chunks], K).astype(np.float64)
 
     def bare() -> np.ndarray:
-        return np.array([dtw_ndim.distance(a, b, use_c=True, inner_dist="euclidean") for a, b in pairs])
+        return np.array(
+            [dtw_ndim.distance(a, b, use_c=True, inner_dist="euclidean") for a, b in pairs]
+        )
 
     def ours() -> np.ndarray:
         return np.concatenate([keypoint_dtw(p, r, conv) for p, r in chunks])
@@ -219,16 +245,31 @@ def dtw_baseline(root: Path, repeat: int) -> dict:
     rel = float(np.max(np.abs(values - expected) / np.maximum(np.abs(expected), 1e-300)))
     class_values = np.concatenate(reference)
     same = class_values.shape == values.shape
-    rel_class = float(np.max(np.abs(values - class_values) / np.maximum(np.abs(class_values), 1e-300))) \
-        if same else float("inf")
+    rel_class = (
+        float(np.max(np.abs(values - class_values) / np.maximum(np.abs(class_values), 1e-300)))
+        if same
+        else float("inf")
+    )
     lengths = [len(r) for _, r in chunks]
-    return {"checkpoints": used, "chunks": len(chunks), "keypoints": K, "pairs": len(pairs),
-            "frames_min": int(min(lengths)), "frames_max": int(max(lengths)), "cells": cells,
-            "bare_s": t_bare, "neme_s": t_neme, "bare_cells_per_s": cells / t_bare,
-            "neme_cells_per_s": cells / t_neme, "speed_ratio_neme_over_bare": t_bare / t_neme,
-            "max_rel_diff": rel, "max_rel_diff_class_dtw": rel_class, "per_policy": per_policy,
-            "scale": conv.scale,
-            "implementation": implementation()}
+    return {
+        "checkpoints": used,
+        "chunks": len(chunks),
+        "keypoints": K,
+        "pairs": len(pairs),
+        "frames_min": int(min(lengths)),
+        "frames_max": int(max(lengths)),
+        "cells": cells,
+        "bare_s": t_bare,
+        "neme_s": t_neme,
+        "bare_cells_per_s": cells / t_bare,
+        "neme_cells_per_s": cells / t_neme,
+        "speed_ratio_neme_over_bare": t_bare / t_neme,
+        "max_rel_diff": rel,
+        "max_rel_diff_class_dtw": rel_class,
+        "per_policy": per_policy,
+        "scale": conv.scale,
+        "implementation": implementation(),
+    }
 
 
 def neme_baseline(root: Path, repeat: int) -> dict:
@@ -240,20 +281,30 @@ def neme_baseline(root: Path, repeat: int) -> dict:
     predictor = Predictor.from_checkpoint(root / "neme" / NEME_NAME)
     recordings = load_split_recordings(root, "test")
     features = [r.features(list(predictor.features)) for r in recordings]
-    predictor.predict_proba(features[0][:predictor.batch_size])  # warm up
+    predictor.predict_proba(features[0][: predictor.batch_size])  # warm up
     t_proba, _, _ = median_of(lambda: [predictor.predict_proba(x) for x in features], repeat)
     t_eval, _, _ = median_of(lambda: evaluate_recordings(predictor, recordings), repeat)
     frames = int(sum(len(r) for r in recordings))
-    return {"recordings": len(recordings), "frames": frames, "predict_proba_s": t_proba,
-            "evaluate_s": t_eval, "predict_frames_per_s": frames / t_proba,
-            "architecture": predictor.config.architecture, "hidden": predictor.config.hidden,
-            "window": predictor.window}
+    return {
+        "recordings": len(recordings),
+        "frames": frames,
+        "predict_proba_s": t_proba,
+        "evaluate_s": t_eval,
+        "predict_frames_per_s": frames / t_proba,
+        "architecture": predictor.config.architecture,
+        "hidden": predictor.config.hidden,
+        "window": predictor.window,
+    }
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--data", default="data/demo", help="data root (dataset, policies/, neme/lstm_L32)")
-    p.add_argument("--repeat", type=int, default=3, help="runs of each timing; the median is reported")
+    p.add_argument(
+        "--data", default="data/demo", help="data root (dataset, policies/, neme/lstm_L32)"
+    )
+    p.add_argument(
+        "--repeat", type=int, default=3, help="runs of each timing; the median is reported"
+    )
     p.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
     p.add_argument("--json", action="store_true", help="print one JSON dict instead of the table")
     args = p.parse_args()
@@ -266,6 +317,7 @@ def main() -> None:
     import neme.scoring
     import neme.synth  # noqa: F401  (dataset_split_paths reads dataset.json through it)
     import robot_model  # noqa: F401
+
     imports_s = time.perf_counter() - start
 
     if args.threads:
@@ -306,7 +358,9 @@ def main() -> None:
         "repeat": args.repeat,
         "total_s": total,
         "total_s_runs": [r["total_s"] for r in runs],
-        "parts_s": {k: run[k] for k in ("recordings_s", "read_s", "neme_s", "fk_s", "dtw_s", "other_s")},
+        "parts_s": {
+            k: run[k] for k in ("recordings_s", "read_s", "neme_s", "fk_s", "dtw_s", "other_s")
+        },
         "checkpoints": n_ck,
         "rollouts": rollouts,
         "frames": frames,
@@ -317,8 +371,11 @@ def main() -> None:
         "fk_frames_per_s": pipe_fk / run["fk_s"],
         "dtw_cells": pipe_cells,
         "dtw_cells_per_s": pipe_cells / run["dtw_s"],
-        "neme_baseline": {**nb, "meta_evaluation_per_checkpoint_s": run["neme_s"] / n_ck,
-                          "ratio_meta_over_evaluate": run["neme_s"] / n_ck / nb["evaluate_s"]},
+        "neme_baseline": {
+            **nb,
+            "meta_evaluation_per_checkpoint_s": run["neme_s"] / n_ck,
+            "ratio_meta_over_evaluate": run["neme_s"] / n_ck / nb["evaluate_s"],
+        },
         "dtw_baseline": dtw,
     }
     if args.json:
@@ -326,40 +383,70 @@ def main() -> None:
         return
 
     pols = " + ".join(f"{n} {c}" for n, c in run["policies"].items())
-    print(f"{result['data']}: {pols} checkpoints x {nb['recordings']} test recordings "
-          f"({rec_frames:,} frames per checkpoint)")
-    print(f"NeME {NEME_NAME} ({nb['architecture']} h={nb['hidden']} L={nb['window']}), "
-          f"{torch.get_num_threads()} torch threads, {dtw['implementation']}; imports {imports_s:.1f} s "
-          "(not timed)")
-    print(f"score_policies: {n_ck} checkpoints x {nb['recordings']} recordings = {rollouts} rollouts, "
-          f"{frames:,} frames; median of {args.repeat} "
-          f"({', '.join(f'{r:.2f}' for r in result['total_s_runs'])} s)")
-    rows = [("read recordings", run["recordings_s"], ""),
-            ("read rollouts", run["read_s"], ""),
-            ("NeME", run["neme_s"], f"{frames / run['neme_s']:>13,.0f} frames/s"),
-            ("FK", run["fk_s"], f"{pipe_fk / run['fk_s']:>13,.0f} frames/s"),
-            ("DTW", run["dtw_s"], f"{pipe_cells / run['dtw_s']:>13,.0f} cells/s"),
-            ("other", run["other_s"], ""),
-            ("total", total, f"{frames / total:>13,.0f} frames/s")]
+    print(
+        f"{result['data']}: {pols} checkpoints x {nb['recordings']} test recordings "
+        f"({rec_frames:,} frames per checkpoint)"
+    )
+    print(
+        f"NeME {NEME_NAME} ({nb['architecture']} h={nb['hidden']} L={nb['window']}), "
+        f"{torch.get_num_threads()} torch threads, {dtw['implementation']}; imports {imports_s:.1f} s "
+        "(not timed)"
+    )
+    print(
+        f"score_policies: {n_ck} checkpoints x {nb['recordings']} recordings = {rollouts} rollouts, "
+        f"{frames:,} frames; median of {args.repeat} "
+        f"({', '.join(f'{r:.2f}' for r in result['total_s_runs'])} s)"
+    )
+    rows = [
+        ("read recordings", run["recordings_s"], ""),
+        ("read rollouts", run["read_s"], ""),
+        ("NeME", run["neme_s"], f"{frames / run['neme_s']:>13,.0f} frames/s"),
+        ("FK", run["fk_s"], f"{pipe_fk / run['fk_s']:>13,.0f} frames/s"),
+        ("DTW", run["dtw_s"], f"{pipe_cells / run['dtw_s']:>13,.0f} cells/s"),
+        ("other", run["other_s"], ""),
+        ("total", total, f"{frames / total:>13,.0f} frames/s"),
+    ]
     print(f"  {'part':<16} {'s':>7} {'share':>6} {'ms/ckpt':>8}  throughput")
     for name, sec, rate in rows:
-        print(f"  {name:<16} {sec:7.3f} {sec / total:6.1%} {1e3 * sec / n_ck:8.1f}  {rate}".rstrip())
+        print(
+            f"  {name:<16} {sec:7.3f} {sec / total:6.1%} {1e3 * sec / n_ck:8.1f}  {rate}".rstrip()
+        )
     per_meta = result["neme_baseline"]["meta_evaluation_per_checkpoint_s"]
-    print(f"NeME baseline, the teleoperated actions of the {nb['recordings']} recordings "
-          f"({nb['frames']:,} frames), median of {args.repeat}:")
-    print(f"  predict_proba            {1e3 * nb['predict_proba_s']:8.1f} ms  "
-          f"{nb['predict_frames_per_s']:>11,.0f} frames/s")
-    print(f"  evaluate_recordings      {1e3 * nb['evaluate_s']:8.1f} ms  (neme evaluate, files already read)")
-    print(f"  meta-evaluation / ckpt   {1e3 * per_meta:8.1f} ms  "
-          f"= {result['neme_baseline']['ratio_meta_over_evaluate']:.2f} x evaluate_recordings")
-    print(f"DTW baseline, the chunks of {' and '.join(dtw['checkpoints'])}, median of {args.repeat}:")
-    print(f"  {dtw['chunks']} chunks of {dtw['frames_min']}-{dtw['frames_max']} frames, {dtw['keypoints']} "
-          f"keypoints x 3-D: {dtw['pairs']} pairs, {dtw['cells']:,.0f} cells")
-    print(f"  bare dtw_ndim.distance   {dtw['bare_cells_per_s']:>14,.0f} cells/s  ({dtw['bare_s']:.3f} s)")
-    print(f"  neme.dtw.keypoint_dtw    {dtw['neme_cells_per_s']:>14,.0f} cells/s  ({dtw['neme_s']:.3f} s)")
+    print(
+        f"NeME baseline, the teleoperated actions of the {nb['recordings']} recordings "
+        f"({nb['frames']:,} frames), median of {args.repeat}:"
+    )
+    print(
+        f"  predict_proba            {1e3 * nb['predict_proba_s']:8.1f} ms  "
+        f"{nb['predict_frames_per_s']:>11,.0f} frames/s"
+    )
+    print(
+        f"  evaluate_recordings      {1e3 * nb['evaluate_s']:8.1f} ms  (neme evaluate, files already read)"
+    )
+    print(
+        f"  meta-evaluation / ckpt   {1e3 * per_meta:8.1f} ms  "
+        f"= {result['neme_baseline']['ratio_meta_over_evaluate']:.2f} x evaluate_recordings"
+    )
+    print(
+        f"DTW baseline, the chunks of {' and '.join(dtw['checkpoints'])}, median of {args.repeat}:"
+    )
+    print(
+        f"  {dtw['chunks']} chunks of {dtw['frames_min']}-{dtw['frames_max']} frames, {dtw['keypoints']} "
+        f"keypoints x 3-D: {dtw['pairs']} pairs, {dtw['cells']:,.0f} cells"
+    )
+    print(
+        f"  bare dtw_ndim.distance   {dtw['bare_cells_per_s']:>14,.0f} cells/s  ({dtw['bare_s']:.3f} s)"
+    )
+    print(
+        f"  neme.dtw.keypoint_dtw    {dtw['neme_cells_per_s']:>14,.0f} cells/s  ({dtw['neme_s']:.3f} s)"
+    )
     print(f"  ratio neme / bare        {dtw['speed_ratio_neme_over_bare']:14.2f} x  (cells/s)")
-    print(f"  max relative difference  {dtw['max_rel_diff']:14.3e}  (bare x {dtw['scale']:g} / reference frames)")
-    print(f"  against class_dtw        {dtw['max_rel_diff_class_dtw']:14.3e}  (same chunks, per keypoint)")
+    print(
+        f"  max relative difference  {dtw['max_rel_diff']:14.3e}  (bare x {dtw['scale']:g} / reference frames)"
+    )
+    print(
+        f"  against class_dtw        {dtw['max_rel_diff_class_dtw']:14.3e}  (same chunks, per keypoint)"
+    )
 
 
 if __name__ == "__main__":

@@ -53,14 +53,22 @@ def main() -> None:
     model = build_model(config, seed=0)
     norm = Normalizer.fit(x)
     with tempfile.TemporaryDirectory() as d:
-        save_checkpoint(d, model, config, {"features": list(ACTION_NAMES), "window": L,
-                                           "normalisation": norm.to_dict(),
-                                           "behaviours": [f"c{i}" for i in range(7)]})
+        save_checkpoint(
+            d,
+            model,
+            config,
+            {
+                "features": list(ACTION_NAMES),
+                "window": L,
+                "normalisation": norm.to_dict(),
+                "behaviours": [f"c{i}" for i in range(7)],
+            },
+        )
         predictor = Predictor.from_checkpoint(d, batch_size=args.batch)
         fast = Predictor.from_checkpoint(d, batch_size=args.batch, precision="bfloat16")
-    predictor.predict_proba(x[:args.batch])  # warm-up
+    predictor.predict_proba(x[: args.batch])  # warm-up
     t_pred = best_of(lambda: predictor.predict_proba(x), args.repeats)
-    fast.predict_proba(x[:args.batch])
+    fast.predict_proba(x[: args.batch])
     t_fast = best_of(lambda: fast.predict_proba(x), args.repeats)
     err = float(np.abs(fast.predict_proba(x[:4096]) - predictor.predict_proba(x[:4096])).max())
 
@@ -71,7 +79,7 @@ def main() -> None:
     def bare():
         with torch.inference_mode():
             for a in range(0, T, args.batch):
-                lstm(windows[a:a + args.batch].contiguous())
+                lstm(windows[a : a + args.batch].contiguous())
 
     bare()
     t_bare = best_of(bare, args.repeats)
@@ -81,8 +89,10 @@ def main() -> None:
     print(f"  bare nn.LSTM    {T / t_bare:>12,.0f} windows/s")
     print(f"  ratio predict / bare = {t_bare / t_pred:.2f}, bf16 / bare = {t_bare / t_fast:.2f}")
     best = T / min(t_pred, t_fast)
-    print(f"  target >= 50,000 windows/s: {'met' if best >= 50_000 else 'NOT met'} "
-          f"(best {best:,.0f}; the machine's other load counts: run it on an idle machine)")
+    print(
+        f"  target >= 50,000 windows/s: {'met' if best >= 50_000 else 'NOT met'} "
+        f"(best {best:,.0f}; the machine's other load counts: run it on an idle machine)"
+    )
 
 
 if __name__ == "__main__":

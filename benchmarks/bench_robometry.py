@@ -42,8 +42,16 @@ def write_log(path: Path, minutes: float, compression: str | None, seed: int = 0
     from neme.recording import JOINT_NAMES, LEG_JOINT_NAMES
 
     rng = np.random.default_rng(seed)
-    names = [*JOINT_NAMES, *LEG_JOINT_NAMES, "l_thumb_add", "l_index_add", "r_thumb_add",
-             "r_index_add", "l_hand_fingers", "r_hand_fingers"]
+    names = [
+        *JOINT_NAMES,
+        *LEG_JOINT_NAMES,
+        "l_thumb_add",
+        "l_index_add",
+        "r_thumb_add",
+        "r_index_add",
+        "l_hand_fingers",
+        "r_hand_fingers",
+    ]
     names = [names[i] for i in rng.permutation(len(names))]
     n = int(minutes * 60 * 100)
     tj = T0 + np.arange(n) / 100.0 + rng.uniform(-3e-4, 3e-4, n)
@@ -60,15 +68,34 @@ def write_log(path: Path, minutes: float, compression: str | None, seed: int = 0
         LogChannel("walking::command", tj, walk, ("vx", "vy", "wz")),
         LogChannel("camera::realsense::rgb", tc, np.arange(nc), ("frame_index",), mclass="uint32"),
     ]
-    for s in ("l_arm_ft", "r_arm_ft", "l_leg_ft", "r_leg_ft", "l_foot_front_ft", "l_foot_rear_ft",
-              "r_foot_front_ft", "r_foot_rear_ft"):
-        chans.append(LogChannel(f"FTs::{s}", tj, rng.normal(size=(n, 6)),
-                                ("f_x", "f_y", "f_z", "mu_x", "mu_y", "mu_z")))
+    for s in (
+        "l_arm_ft",
+        "r_arm_ft",
+        "l_leg_ft",
+        "r_leg_ft",
+        "l_foot_front_ft",
+        "l_foot_rear_ft",
+        "r_foot_front_ft",
+        "r_foot_rear_ft",
+    ):
+        chans.append(
+            LogChannel(
+                f"FTs::{s}",
+                tj,
+                rng.normal(size=(n, 6)),
+                ("f_x", "f_y", "f_z", "mu_x", "mu_y", "mu_z"),
+            )
+        )
     write_robot_log(path, chans, description_list=names, compression=compression)
 
 
-READ = ("joints_state/positions", "joints_state/velocities", "motors_state/currents",
-        "walking/command", "camera/realsense/rgb")
+READ = (
+    "joints_state/positions",
+    "joints_state/velocities",
+    "motors_state/currents",
+    "walking/command",
+    "camera/realsense/rgb",
+)
 
 
 def baseline(path: Path) -> tuple[float, int]:
@@ -106,18 +133,31 @@ print(base, hwm())
 
 def child_rss(path: Path, out: Path) -> tuple[int, int]:
     """(peak RSS after the imports, peak RSS after import_mat) of a fresh process, bytes."""
-    r = subprocess.run([sys.executable, "-c", _CHILD, str(path), str(out)], check=True,
-                       capture_output=True, text=True, cwd=REPO)
+    r = subprocess.run(
+        [sys.executable, "-c", _CHILD, str(path), str(out)],
+        check=True,
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+    )
     base, peak = (int(x) for x in r.stdout.split())
     return base, peak
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--file", help="an existing robot-logger .mat to import (otherwise one is written)")
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument(
+        "--file", help="an existing robot-logger .mat to import (otherwise one is written)"
+    )
     ap.add_argument("--minutes", type=float, default=30.0)
-    ap.add_argument("--compression", choices=("none", "gzip"), default="none",
-                    help="how the written log stores its datasets (the logger's enable_compression)")
+    ap.add_argument(
+        "--compression",
+        choices=("none", "gzip"),
+        default="none",
+        help="how the written log stores its datasets (the logger's enable_compression)",
+    )
     args = ap.parse_args()
 
     from neme.io.robometry import import_mat, read_mat
@@ -131,12 +171,14 @@ def main() -> None:
         t0 = time.perf_counter()
         write_log(path, args.minutes, None if args.compression == "none" else args.compression)
         tw = time.perf_counter() - t0
-        print(f"fixture writer: {args.minutes:g} min log ({int(args.minutes * 6000):,} joint samples, "
-              f"{int(args.minutes * 1800):,} camera frames, {args.compression}) "
-              f"{path.stat().st_size / 1e6:.0f} MB in {tw:.2f} s")
+        print(
+            f"fixture writer: {args.minutes:g} min log ({int(args.minutes * 6000):,} joint samples, "
+            f"{int(args.minutes * 1800):,} camera frames, {args.compression}) "
+            f"{path.stat().st_size / 1e6:.0f} MB in {tw:.2f} s"
+        )
     size = path.stat().st_size
 
-    baseline(path)                                        # warm the page cache for both
+    baseline(path)  # warm the page cache for both
     t_base, nbytes = baseline(path)
 
     t0 = time.perf_counter()
@@ -154,21 +196,33 @@ def main() -> None:
     tracemalloc.stop()
     rss_base, rss_peak = child_rss(path, tdir / "out2")
 
-    print(f"file: {size / 1e6:.0f} MB; datasets the import reads: {nbytes / 1e6:.0f} MB; "
-          f"-> {len(rec):,} frames at {rec.rate_hz:g} Hz ({rec.meta.extra['import']['time_base']} "
-          f"time base), MCAP {mcap.stat().st_size / 1e6:.1f} MB")
+    print(
+        f"file: {size / 1e6:.0f} MB; datasets the import reads: {nbytes / 1e6:.0f} MB; "
+        f"-> {len(rec):,} frames at {rec.rate_hz:g} Hz ({rec.meta.extra['import']['time_base']} "
+        f"time base), MCAP {mcap.stat().st_size / 1e6:.1f} MB"
+    )
     print(f"  baseline h5py ds[()] of those datasets : {t_base:7.3f} s")
-    print(f"  neme read_mat                          : {t_read:7.3f} s   ratio read_mat / baseline "
-          f"= {t_read / t_base:5.2f}x")
-    print(f"  neme import_mat (read + MCAP write)    : {t_import:7.3f} s   ratio import_mat / baseline "
-          f"= {t_import / t_base:5.2f}x")
-    print(f"  peak numpy memory of read_mat (tracemalloc): {peak_np / 1e6:6.1f} MB "
-          f"= {peak_np / size:.2f} x file, {peak_np / nbytes:.2f} x datasets read")
-    print(f"  peak RSS of a fresh import_mat process : {rss_peak / 1e6:6.1f} MB "
-          f"(+{(rss_peak - rss_base) / 1e6:.1f} MB over the imports alone) "
-          f"= {(rss_peak - rss_base) / size:.2f} x file")
-    print(f"  this process's max RSS (writer included): "
-          f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
+    print(
+        f"  neme read_mat                          : {t_read:7.3f} s   ratio read_mat / baseline "
+        f"= {t_read / t_base:5.2f}x"
+    )
+    print(
+        f"  neme import_mat (read + MCAP write)    : {t_import:7.3f} s   ratio import_mat / baseline "
+        f"= {t_import / t_base:5.2f}x"
+    )
+    print(
+        f"  peak numpy memory of read_mat (tracemalloc): {peak_np / 1e6:6.1f} MB "
+        f"= {peak_np / size:.2f} x file, {peak_np / nbytes:.2f} x datasets read"
+    )
+    print(
+        f"  peak RSS of a fresh import_mat process : {rss_peak / 1e6:6.1f} MB "
+        f"(+{(rss_peak - rss_base) / 1e6:.1f} MB over the imports alone) "
+        f"= {(rss_peak - rss_base) / size:.2f} x file"
+    )
+    print(
+        f"  this process's max RSS (writer included): "
+        f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB"
+    )
     tmp.cleanup()
 
 

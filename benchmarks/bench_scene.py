@@ -34,9 +34,16 @@ from neme.recording import Recording
 from robot_model import load_ergocub
 
 CHROMIUM_ARGS = [
-    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
-    "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
 ]
 
 
@@ -51,7 +58,9 @@ def synthetic_recording(robot, frames: int, seed: int = 0) -> Recording:
     t = np.arange(frames) / 10.0
     phase = np.sin(t[:, None] * rng.uniform(0.05, 0.5, len(idx)) + rng.uniform(0, 6, len(idx)))
     q = lo + (hi - lo) * (0.5 + 0.45 * phase)
-    return Recording.from_arrays(t, joints=q, walking=np.zeros((frames, 3)), currents=np.zeros((frames, 8)))
+    return Recording.from_arrays(
+        t, joints=q, walking=np.zeros((frames, 3)), currents=np.zeros((frames, 8))
+    )
 
 
 def scrub(scene: RobotScene, frames: np.ndarray) -> float:
@@ -95,12 +104,20 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=108_000, help="recording length (10 Hz)")
     parser.add_argument("--calls", type=int, default=2000, help="set_frame calls per measurement")
-    parser.add_argument("--robot", default=None, help="a real ergoCub (folder holding ergoCub/), e.g. "
-                        "../shared/robots; default the embedded description")
+    parser.add_argument(
+        "--robot",
+        default=None,
+        help="a real ergoCub (folder holding ergoCub/), e.g. "
+        "../shared/robots; default the embedded description",
+    )
     parser.add_argument("--no-browser", action="store_true", help="skip the connected-browser runs")
     args = parser.parse_args()
 
-    robot = (load_ergocub("ergoCubSN002", path=args.robot) if args.robot else load_ergocub(prefer_real=False))
+    robot = (
+        load_ergocub("ergoCubSN002", path=args.robot)
+        if args.robot
+        else load_ergocub(prefer_real=False)
+    )
     rec = synthetic_recording(robot, args.frames)
     rng = np.random.default_rng(1)
     frames = rng.integers(0, args.frames, args.calls)
@@ -116,9 +133,13 @@ def main() -> None:
     loaded = time.perf_counter() - start
     nodes = len(scene.visual.anchors)
     mb = args.frames * nodes * 7 * 4 / 1e6
-    print(f"robot {robot.name} ({robot.source}): {len(scene.visual.parts)} visuals on {nodes} moving nodes")
-    print(f"scene build {built:.2f} s; load of {args.frames} frames returns in {returned:.3f} s, "
-          f"all poses computed after {loaded:.2f} s ({args.frames / loaded:,.0f} frames/s, {mb:.0f} MB)")
+    print(
+        f"robot {robot.name} ({robot.source}): {len(scene.visual.parts)} visuals on {nodes} moving nodes"
+    )
+    print(
+        f"scene build {built:.2f} s; load of {args.frames} frames returns in {returned:.3f} s, "
+        f"all poses computed after {loaded:.2f} s ({args.frames / loaded:,.0f} frames/s, {mb:.0f} MB)"
+    )
     fresh = synthetic_recording(robot, args.frames, seed=2)
     scene.load(fresh)
     start = time.perf_counter()
@@ -131,7 +152,7 @@ def main() -> None:
     scrub(scene, frames[:100])  # warm up
     rows = [("no browser", scrub(scene, frames), baseline(scene, rec.joints, frames))]
 
-    have_browser = (not args.no_browser and Path("/usr/bin/chromium").is_file())
+    have_browser = not args.no_browser and Path("/usr/bin/chromium").is_file()
     try:
         from playwright.sync_api import sync_playwright
     except ImportError:
@@ -144,8 +165,12 @@ def main() -> None:
         server, thread, port = serve(app)
         with sync_playwright() as p, tempfile.TemporaryDirectory() as profile:
             context = p.chromium.launch_persistent_context(
-                profile, executable_path="/usr/bin/chromium", args=CHROMIUM_ARGS, headless=True,
-                viewport={"width": 900, "height": 640})
+                profile,
+                executable_path="/usr/bin/chromium",
+                args=CHROMIUM_ARGS,
+                headless=True,
+                viewport={"width": 900, "height": 640},
+            )
             page = context.new_page()
             page.goto(f"http://127.0.0.1:{port}/scene/{scenes.key('bench')}/")
             page.wait_for_selector("canvas", timeout=30_000)
@@ -153,7 +178,9 @@ def main() -> None:
             while scene.n_clients == 0 and time.monotonic() < deadline:
                 time.sleep(0.1)
             time.sleep(2.0)  # first render (software WebGL)
-            rows.append(("browser connected", scrub(scene, frames), baseline(scene, rec.joints, frames)))
+            rows.append(
+                ("browser connected", scrub(scene, frames), baseline(scene, rec.joints, frames))
+            )
             context.close()
         server.should_exit = True
         thread.join()

@@ -10,8 +10,17 @@ Example:
 from neme.behaviours import BEHAVIOURS, Behaviour, behaviour
 from neme.recording import Channel, Recording, RecordingMeta, Segment
 
-__all__ = ["BEHAVIOURS", "Behaviour", "behaviour", "Channel", "Recording", "RecordingMeta",
-           "Segment", "read_recording", "write_recording"]
+__all__ = [
+    "BEHAVIOURS",
+    "Behaviour",
+    "behaviour",
+    "Channel",
+    "Recording",
+    "RecordingMeta",
+    "Segment",
+    "read_recording",
+    "write_recording",
+]
 __version__ = "0.1.0"
 
 
@@ -19,5 +28,6 @@ def __getattr__(name: str):
     # The MCAP readers import optional heavy modules; load them on first use.
     if name in ("read_recording", "write_recording"):
         from neme.io import mcap as _mcap
+
         return getattr(_mcap, name)
     raise AttributeError(name)

@@ -41,18 +41,31 @@ class UsageError(NemeError, ValueError):
 
 
 #: Errors about the user's own files: their message names the file.
-_FILE_ERRORS = (FileNotFoundError, FileExistsError, PermissionError, IsADirectoryError,
-                NotADirectoryError)
+_FILE_ERRORS = (
+    FileNotFoundError,
+    FileExistsError,
+    PermissionError,
+    IsADirectoryError,
+    NotADirectoryError,
+)
 
 
 def _cmd_synth(args: argparse.Namespace) -> int:
     from neme.synth import SynthConfig, generate_dataset
 
-    config = SynthConfig(difficulty=args.difficulty) if args.difficulty is not None else SynthConfig()
+    config = (
+        SynthConfig(difficulty=args.difficulty) if args.difficulty is not None else SynthConfig()
+    )
     t0 = time.perf_counter()
-    out = generate_dataset(Path(args.out), minutes=args.minutes, subjects=args.subjects,
-                           seed=args.seed, config=config, progress=not args.quiet,
-                           workers=args.workers)
+    out = generate_dataset(
+        Path(args.out),
+        minutes=args.minutes,
+        subjects=args.subjects,
+        seed=args.seed,
+        config=config,
+        progress=not args.quiet,
+        workers=args.workers,
+    )
     print(f"wrote {out} in {time.perf_counter() - t0:.1f} s")
     print(_dataset_summary(Path(args.out)))
     return 0
@@ -77,11 +90,13 @@ def _recording_summary(path: Path) -> str:
     rec = read_recording(path)
     joint_msgs = info["topics"].get(info.get("joint_topic") or "", {}).get("messages", 0)
     native = joint_msgs / info["duration_s"] if info.get("duration_s") else float("nan")
-    lines = [f"{path.name}: id {rec.meta.id!r}, robot {rec.meta.robot}, subject {rec.meta.subject or '-'}, "
-             f"source {rec.meta.source or '-'}, {info['size_bytes'] / 1e6:.1f} MB",
-             f"  duration {rec.duration_s:.1f} s; recorded at {native:.3g} Hz, read at {rec.rate_hz:g} Hz "
-             f"({len(rec)} frames)",
-             "  channels:"]
+    lines = [
+        f"{path.name}: id {rec.meta.id!r}, robot {rec.meta.robot}, subject {rec.meta.subject or '-'}, "
+        f"source {rec.meta.source or '-'}, {info['size_bytes'] / 1e6:.1f} MB",
+        f"  duration {rec.duration_s:.1f} s; recorded at {native:.3g} Hz, read at {rec.rate_hz:g} Hz "
+        f"({len(rec)} frames)",
+        "  channels:",
+    ]
     for name, ch in rec.channels.items():
         lines.append(f"    {name:<16} {ch.data.shape[1]:>3} columns  [{ch.unit}]")
     lines.append("  joints: " + ", ".join(rec.channels["joints"].names))
@@ -97,14 +112,18 @@ def _dataset_summary(root: Path) -> str:
     from neme.synth import load_manifest
 
     manifest = load_manifest(root)
-    lines = [f"dataset {root}: {len(manifest['recordings'])} recordings, "
-             f"{sum(r['duration_s'] for r in manifest['recordings']) / 60:.1f} minutes, "
-             f"seed {manifest['seed']}"]
+    lines = [
+        f"dataset {root}: {len(manifest['recordings'])} recordings, "
+        f"{sum(r['duration_s'] for r in manifest['recordings']) / 60:.1f} minutes, "
+        f"seed {manifest['seed']}"
+    ]
     for split in ("train", "validation", "test"):
         subjects = manifest["splits"].get(split, [])
         recs = [r for r in manifest["recordings"] if r["subject"] in subjects]
-        lines.append(f"  {split:<10} subjects {', '.join(subjects):<28} recordings {len(recs):>3}, "
-                     f"{sum(r['duration_s'] for r in recs) / 60:6.1f} min")
+        lines.append(
+            f"  {split:<10} subjects {', '.join(subjects):<28} recordings {len(recs):>3}, "
+            f"{sum(r['duration_s'] for r in recs) / 60:6.1f} min"
+        )
     totals: dict[str, list[float]] = {}
     for r in manifest["recordings"]:
         for name, (count, secs) in r.get("behaviours", {}).items():
@@ -148,34 +167,61 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from neme.models import ModelConfig
     from neme.train import TrainConfig, train
 
-    config = TrainConfig(ModelConfig(args.arch, hidden=args.hidden, layers=args.layers,
-                                     dropout=args.dropout, window=args.window),
-                         lr=args.lr, epochs=args.epochs, patience=args.patience,
-                         batch_size=args.batch_size, sigma=args.sigma, window=args.window,
-                         stride=args.stride, eval_stride=args.eval_stride,
-                         boundary=args.boundary, seed=args.seed,
-                         weight_decay=args.weight_decay)
-    result = train(config, Path(args.dataset), Path(args.out), progress=not args.quiet,
-                   threads=args.threads)
+    config = TrainConfig(
+        ModelConfig(
+            args.arch,
+            hidden=args.hidden,
+            layers=args.layers,
+            dropout=args.dropout,
+            window=args.window,
+        ),
+        lr=args.lr,
+        epochs=args.epochs,
+        patience=args.patience,
+        batch_size=args.batch_size,
+        sigma=args.sigma,
+        window=args.window,
+        stride=args.stride,
+        eval_stride=args.eval_stride,
+        boundary=args.boundary,
+        seed=args.seed,
+        weight_decay=args.weight_decay,
+    )
+    result = train(
+        config, Path(args.dataset), Path(args.out), progress=not args.quiet, threads=args.threads
+    )
     for split in ("validation", "test"):
         m = result.metrics[split]
-        print(f"{split:<10} accuracy {m['accuracy']:.3f}  macro-F1 {m['macro_f1']:.3f}  "
-              f"({m['n']} windows)")
-    print(f"best epoch {result.best_epoch} of {result.epochs_run}; checkpoint {result.checkpoint} "
-          f"({result.seconds:.1f} s)")
+        print(
+            f"{split:<10} accuracy {m['accuracy']:.3f}  macro-F1 {m['macro_f1']:.3f}  "
+            f"({m['n']} windows)"
+        )
+    print(
+        f"best epoch {result.best_epoch} of {result.epochs_run}; checkpoint {result.checkpoint} "
+        f"({result.seconds:.1f} s)"
+    )
     return 0
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from neme.sweep import run_sweep
 
-    result = run_sweep(Path(args.dataset), Path(args.out), grid=args.grid, seeds=args.seeds,
-                       workers=args.workers, progress=not args.quiet,
-                       architectures=args.arch, windows=args.windows,
-                       results_dir=Path(args.results) if args.results else None)
+    result = run_sweep(
+        Path(args.dataset),
+        Path(args.out),
+        grid=args.grid,
+        seeds=args.seeds,
+        workers=args.workers,
+        progress=not args.quiet,
+        architectures=args.arch,
+        windows=args.windows,
+        results_dir=Path(args.results) if args.results else None,
+    )
     print(result.table_markdown)
-    print(f"{len(result.rows)} finished runs ({result.trained} trained now) in "
-          f"{result.seconds:.0f} s; wrote " + ", ".join(str(p) for p in result.files.values()))
+    print(
+        f"{len(result.rows)} finished runs ({result.trained} trained now) in "
+        f"{result.seconds:.0f} s; wrote " + ", ".join(str(p) for p in result.files.values())
+    )
     return 0
 
 
@@ -187,9 +233,12 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         paths += dataset_split_paths(Path(args.dataset), args.split)
     if not paths:
         raise EvaluationError("give recordings, or --dataset DIR [--split test]")
-    result = evaluate_checkpoint(Path(args.checkpoint), paths,
-                                 labels="sidecar" if args.labels else "ground_truth",
-                                 stride=args.stride)
+    result = evaluate_checkpoint(
+        Path(args.checkpoint),
+        paths,
+        labels="sidecar" if args.labels else "ground_truth",
+        stride=args.stride,
+    )
     print(json.dumps(result.to_dict(), indent=2) if args.json else result.format())
     return 0
 
@@ -198,11 +247,17 @@ def _cmd_predict(args: argparse.Namespace) -> int:
     from neme.predict import predict_file
 
     t0 = time.perf_counter()
-    preds, path = predict_file(Path(args.checkpoint), Path(args.recording),
-                               Path(args.out) if args.out else None, precision=args.precision)
+    preds, path = predict_file(
+        Path(args.checkpoint),
+        Path(args.recording),
+        Path(args.out) if args.out else None,
+        precision=args.precision,
+    )
     counts = {c: int((preds.predicted == i).sum()) for i, c in enumerate(preds.classes)}
-    print(f"wrote {path}: {len(preds.timestamps)} frames in {time.perf_counter() - t0:.1f} s; "
-          "frames per predicted behaviour: " + ", ".join(f"{c} {n}" for c, n in counts.items()))
+    print(
+        f"wrote {path}: {len(preds.timestamps)} frames in {time.perf_counter() - t0:.1f} s; "
+        "frames per predicted behaviour: " + ", ".join(f"{c} {n}" for c, n in counts.items())
+    )
     return 0
 
 
@@ -216,7 +271,8 @@ def _neme_checkpoint(args: argparse.Namespace) -> Path:
     if not (path / "config.json").is_file():
         raise EvaluationError(
             f"no NeME checkpoint at {path}; train one with `neme train --dataset {args.data} "
-            f"--out {Path(args.data) / DEFAULT_NEME} --arch lstm --window 32` or pass --neme DIR")
+            f"--out {Path(args.data) / DEFAULT_NEME} --arch lstm --window 32` or pass --neme DIR"
+        )
     return path
 
 
@@ -225,9 +281,11 @@ def _policies(args: argparse.Namespace):
 
     found = list_policies(Path(args.data))
     if not found:
-        raise PolicyError(f"no policies in {Path(args.data) / 'policies'}; make the baselines "
-                          f"with `neme policy train --dataset {args.data}` or add a policy folder "
-                          "(see data/README.md)")
+        raise PolicyError(
+            f"no policies in {Path(args.data) / 'policies'}; make the baselines "
+            f"with `neme policy train --dataset {args.data}` or add a policy folder "
+            "(see data/README.md)"
+        )
     wanted = getattr(args, "policy", None) or []
     if isinstance(wanted, str):
         wanted = [wanted]
@@ -235,8 +293,10 @@ def _policies(args: argparse.Namespace):
         by_name = {p.name: p for p in found}
         missing = [w for w in wanted if w not in by_name]
         if missing:
-            raise PolicyError(f"no policy {', '.join(missing)} in {Path(args.data) / 'policies'}; "
-                              f"policies: {', '.join(by_name)}")
+            raise PolicyError(
+                f"no policy {', '.join(missing)} in {Path(args.data) / 'policies'}; "
+                f"policies: {', '.join(by_name)}"
+            )
         found = [by_name[w] for w in wanted]
     return found
 
@@ -245,8 +305,14 @@ def _scores(args: argparse.Namespace, policies):
     from neme.scoring import load_split_recordings, score_policies
 
     recordings = load_split_recordings(Path(args.data), args.split)
-    return score_policies(policies, recordings, _neme_checkpoint(args), stride=args.stride,
-                          cache=not args.no_cache, progress=not args.quiet)
+    return score_policies(
+        policies,
+        recordings,
+        _neme_checkpoint(args),
+        stride=args.stride,
+        cache=not args.no_cache,
+        progress=not args.quiet,
+    )
 
 
 def _trials(args: argparse.Namespace, policies):
@@ -287,20 +353,30 @@ def _cmd_import(args: argparse.Namespace) -> int:
         print("\n".join(list_channels(args.file)))
         return 0
     config = ImportConfig()
-    changes = {k: v for k, v in (("joints", args.joints_channel), ("currents", args.currents_channel),
-                                 ("walking", args.walking_channel), ("camera", args.camera_channel))
-               if v}
+    changes = {
+        k: v
+        for k, v in (
+            ("joints", args.joints_channel),
+            ("currents", args.currents_channel),
+            ("walking", args.walking_channel),
+            ("camera", args.camera_channel),
+        )
+        if v
+    }
     if changes:
         config = dataclasses.replace(config, **changes)
     t0 = time.perf_counter()
-    out = import_mat(args.file, Path(args.out), config, overwrite=args.overwrite,
-                     progress=not args.quiet)
+    out = import_mat(
+        args.file, Path(args.out), config, overwrite=args.overwrite, progress=not args.quiet
+    )
     from neme.io.mcap import read_recording
 
     rec = read_recording(out)
     choice = robot_for_log(rec.meta.robot or None)
-    print(f"wrote {out}: {len(rec)} frames at {rec.rate_hz:g} Hz ({rec.duration_s:.1f} s) in "
-          f"{time.perf_counter() - t0:.1f} s; robot {rec.meta.robot or '?'}: {choice.reason}")
+    print(
+        f"wrote {out}: {len(rec)} frames at {rec.rate_hz:g} Hz ({rec.duration_s:.1f} s) in "
+        f"{time.perf_counter() - t0:.1f} s; robot {rec.meta.robot or '?'}: {choice.reason}"
+    )
     return 0
 
 
@@ -312,9 +388,12 @@ def _cmd_export(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     written = []
     if not args.labels_only:
-        written.append(export_recording(rec, out / f"{rec.stem}.labelled.mcap",
-                                        overwrite=args.overwrite))
-    written += export_labels(rec, out, formats=tuple(args.formats), overwrite=args.overwrite).values()
+        written.append(
+            export_recording(rec, out / f"{rec.stem}.labelled.mcap", overwrite=args.overwrite)
+        )
+    written += export_labels(
+        rec, out, formats=tuple(args.formats), overwrite=args.overwrite
+    ).values()
     print("wrote " + ", ".join(str(p) for p in written))
     return 0
 
@@ -322,10 +401,13 @@ def _cmd_export(args: argparse.Namespace) -> int:
 def _cmd_import_labels(args: argparse.Namespace) -> int:
     from neme.io.interchange import import_labels
 
-    state = import_labels(Path(args.recording), Path(args.labels), author=args.author,
-                          fmt=args.format)
-    print(f"{args.recording}: labels version {state.version} ({len(state.segments)} segments) "
-          f"from {args.labels}")
+    state = import_labels(
+        Path(args.recording), Path(args.labels), author=args.author, fmt=args.format
+    )
+    print(
+        f"{args.recording}: labels version {state.version} ({len(state.segments)} segments) "
+        f"from {args.labels}"
+    )
     return 0
 
 
@@ -339,9 +421,14 @@ def _cmd_robots(args: argparse.Namespace) -> int:
 def _cmd_app(args: argparse.Namespace) -> int:
     from app.main import parse_auth, serve
 
-    serve(Path(args.data), host=args.host, port=args.port,
-          auth=parse_auth(args.auth, args.auth_file), progress=not args.quiet,
-          scene_host=args.scene_host)
+    serve(
+        Path(args.data),
+        host=args.host,
+        port=args.port,
+        auth=parse_auth(args.auth, args.auth_file),
+        progress=not args.quiet,
+        scene_host=args.scene_host,
+    )
     return 0
 
 
@@ -349,11 +436,20 @@ def _cmd_policy_train(args: argparse.Namespace) -> int:
     from neme.policies import build_baselines
 
     t0 = time.perf_counter()
-    out = build_baselines(Path(args.dataset), Path(args.out or args.dataset),
-                          progress=not args.quiet, epochs=args.epochs, seed=args.seed,
-                          names=tuple(args.names), overwrite=args.overwrite)
-    print("baseline policies: " + ", ".join(f"{n} ({p})" for n, p in out.items())
-          + f" in {time.perf_counter() - t0:.0f} s")
+    out = build_baselines(
+        Path(args.dataset),
+        Path(args.out or args.dataset),
+        progress=not args.quiet,
+        epochs=args.epochs,
+        seed=args.seed,
+        names=tuple(args.names),
+        overwrite=args.overwrite,
+    )
+    print(
+        "baseline policies: "
+        + ", ".join(f"{n} ({p})" for n, p in out.items())
+        + f" in {time.perf_counter() - t0:.0f} s"
+    )
     return 0
 
 
@@ -361,22 +457,31 @@ def _cmd_policy_list(args: argparse.Namespace) -> int:
     for p in _policies(args):
         cks = p.checkpoints
         rolled = sum(1 for c in cks if p.rollout_paths(c.name))
-        print(f"{p.name:<16} {len(cks):>3} checkpoints ({cks[0].name if cks else '-'} .. "
-              f"{cks[-1].name if cks else '-'}), rollouts for {rolled}; "
-              f"trial log: {p.trials_path() or 'none'}")
+        print(
+            f"{p.name:<16} {len(cks):>3} checkpoints ({cks[0].name if cks else '-'} .. "
+            f"{cks[-1].name if cks else '-'}), rollouts for {rolled}; "
+            f"trial log: {p.trials_path() or 'none'}"
+        )
     return 0
 
 
 def _format_scores(scores) -> str:
     cols = [c for c in ("checkpoint", "val_loss", "mA", "mF1", "dtw") if c in scores.rows.columns]
     table = scores.per_checkpoint()[cols]
-    lines = [f"{scores.policy}: {len(table)} checkpoints on {len(scores.recordings)} recordings "
-             "(table-2 average of wave, shake, pick, still; mA, mF1 in %, DTW in "
-             f"{scores.dtw_conventions.get('unit', '')})"]
-    lines += ["  " + line for line in table.to_string(index=False, float_format=lambda v: f"{v:.3f}").splitlines()]
+    lines = [
+        f"{scores.policy}: {len(table)} checkpoints on {len(scores.recordings)} recordings "
+        "(table-2 average of wave, shake, pick, still; mA, mF1 in %, DTW in "
+        f"{scores.dtw_conventions.get('unit', '')})"
+    ]
+    lines += [
+        "  " + line
+        for line in table.to_string(index=False, float_format=lambda v: f"{v:.3f}").splitlines()
+    ]
     t = scores.timing
-    lines.append(f"  scored {t['scored']}, from cache {t['cached']}; time: read {t['read_s']:.1f} s, "
-                 f"NeME {t['neme_s']:.1f} s, FK {t['fk_s']:.1f} s, DTW {t['dtw_s']:.1f} s")
+    lines.append(
+        f"  scored {t['scored']}, from cache {t['cached']}; time: read {t['read_s']:.1f} s, "
+        f"NeME {t['neme_s']:.1f} s, FK {t['fk_s']:.1f} s, DTW {t['dtw_s']:.1f} s"
+    )
     return "\n".join(lines)
 
 
@@ -384,9 +489,21 @@ def _cmd_score(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     all_scores = _scores(args, _policies(args))
     if args.json:
-        print(json.dumps([{"policy": s.policy, "neme": s.neme, "dtw": s.dtw_conventions,
-                           "timing": s.timing, "rows": json.loads(s.rows.to_json(orient="records"))}
-                          for s in all_scores], indent=1))
+        print(
+            json.dumps(
+                [
+                    {
+                        "policy": s.policy,
+                        "neme": s.neme,
+                        "dtw": s.dtw_conventions,
+                        "timing": s.timing,
+                        "rows": json.loads(s.rows.to_json(orient="records")),
+                    }
+                    for s in all_scores
+                ],
+                indent=1,
+            )
+        )
         return 0
     for s in all_scores:
         print(_format_scores(s))
@@ -409,7 +526,9 @@ def _cmd_select(args: argparse.Namespace) -> int:
         if args.plot:
             from neme.report import criteria_figure
 
-            criteria_figure(table, Path(args.table).stem).write_html(args.plot, include_plotlyjs=True)
+            criteria_figure(table, Path(args.table).stem).write_html(
+                args.plot, include_plotlyjs=True
+            )
             print(f"wrote {args.plot}")
         return 0
     if not args.data:
@@ -434,8 +553,9 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
     policies = _policies(args)
     all_scores = _scores(args, policies)
-    result = write_report(Path(args.out), all_scores, _trials(args, policies),
-                          checkpoint=args.checkpoint)
+    result = write_report(
+        Path(args.out), all_scores, _trials(args, policies), checkpoint=args.checkpoint
+    )
     print(markdown_table(result.table2))
     for n in result.notes:
         print(n)
@@ -444,8 +564,11 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def _scoring_args(s: argparse.ArgumentParser, data_required: bool = True) -> None:
-    s.add_argument("--data", required=data_required,
-                   help="data root: dataset.json, recordings/, policies/, neme/")
+    s.add_argument(
+        "--data",
+        required=data_required,
+        help="data root: dataset.json, recordings/, policies/, neme/",
+    )
     s.add_argument("--policy", nargs="+", help="policies to use (default: all)")
     s.add_argument("--neme", help=f"NeME checkpoint (default: <data>/{DEFAULT_NEME})")
     s.add_argument("--split", default="test", choices=("train", "validation", "test"))
@@ -455,14 +578,21 @@ def _scoring_args(s: argparse.ArgumentParser, data_required: bool = True) -> Non
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="neme", description="NeME workbench: recordings, training, "
-                                "meta-evaluation of humanoid policies.")
+    p = argparse.ArgumentParser(
+        prog="neme",
+        description="NeME workbench: recordings, training, meta-evaluation of humanoid policies.",
+    )
     p.add_argument("-v", "--verbose", action="store_true", help="log at debug level")
-    p.add_argument("--debug", action="store_true",
-                   help="show the traceback of an error too (a user error is one line otherwise)")
+    p.add_argument(
+        "--debug",
+        action="store_true",
+        help="show the traceback of an error too (a user error is one line otherwise)",
+    )
     sub = p.add_subparsers(dest="command", required=True)
 
-    s = sub.add_parser("synth", help="generate the synthetic HRI dataset (MCAP recordings + splits)")
+    s = sub.add_parser(
+        "synth", help="generate the synthetic HRI dataset (MCAP recordings + splits)"
+    )
     s.add_argument("--out", required=True, help="output folder (recordings/ and dataset.json)")
     s.add_argument("--minutes", type=float, default=64.0, help="total minutes over all subjects")
     s.add_argument("--subjects", type=int, default=8, help="number of subjects (>= 3)")
@@ -472,75 +602,116 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_synth)
 
-    s = sub.add_parser("import", help="import a YARP robot-logger (robometry) .mat log as an "
-                       "MCAP recording at 10 Hz")
+    s = sub.add_parser(
+        "import",
+        help="import a YARP robot-logger (robometry) .mat log as an MCAP recording at 10 Hz",
+    )
     s.add_argument("file", help="the .mat file (MATLAB v7.3 / HDF5); it is only read")
-    s.add_argument("--out", default="data/imported/recordings",
-                   help="folder (or .mcap file) to write (default data/imported/recordings)")
+    s.add_argument(
+        "--out",
+        default="data/imported/recordings",
+        help="folder (or .mcap file) to write (default data/imported/recordings)",
+    )
     s.add_argument("--overwrite", action="store_true", help="replace an existing recording file")
     s.add_argument("--channels", action="store_true", help="list the log's channels and exit")
-    s.add_argument("--joints-channel", help="joint positions channel (default joints_state::positions)")
-    s.add_argument("--currents-channel", help="motor currents channel (default motors_state::currents)")
+    s.add_argument(
+        "--joints-channel", help="joint positions channel (default joints_state::positions)"
+    )
+    s.add_argument(
+        "--currents-channel", help="motor currents channel (default motors_state::currents)"
+    )
     s.add_argument("--walking-channel", help="walking command channel (default walking::command)")
     s.add_argument("--camera-channel", help="camera frames channel (default camera::*::rgb)")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_import)
 
-    s = sub.add_parser("export", help="a labelled recording as a new MCAP (labels as a topic "
-                       "and metadata) and its labels as CSV, JSON, Label Studio and ELAN files")
+    s = sub.add_parser(
+        "export",
+        help="a labelled recording as a new MCAP (labels as a topic "
+        "and metadata) and its labels as CSV, JSON, Label Studio and ELAN files",
+    )
     s.add_argument("recording", help="the recording (.mcap); it is only read")
     s.add_argument("--out", required=True, help="output folder")
-    s.add_argument("--formats", nargs="+", default=["csv", "json", "labelstudio", "eaf"],
-                   choices=("csv", "json", "labelstudio", "eaf"))
+    s.add_argument(
+        "--formats",
+        nargs="+",
+        default=["csv", "json", "labelstudio", "eaf"],
+        choices=("csv", "json", "labelstudio", "eaf"),
+    )
     s.add_argument("--labels-only", action="store_true", help="only the label files, no MCAP")
     s.add_argument("--overwrite", action="store_true", help="replace existing output files")
     s.set_defaults(func=_cmd_export)
 
-    s = sub.add_parser("import-labels", help="read labels (CSV, JSON, Label Studio, ELAN) into "
-                       "a recording's sidecar as a new version")
+    s = sub.add_parser(
+        "import-labels",
+        help="read labels (CSV, JSON, Label Studio, ELAN) into "
+        "a recording's sidecar as a new version",
+    )
     s.add_argument("recording", help="the recording (.mcap)")
     s.add_argument("labels", help="the labels file (.csv, .json, Label Studio .json, .eaf)")
     s.add_argument("--author", required=True, help="who imports (kept in the provenance)")
-    s.add_argument("--format", choices=("csv", "json", "labelstudio", "eaf"),
-                   help="default: from the file")
+    s.add_argument(
+        "--format", choices=("csv", "json", "labelstudio", "eaf"), help="default: from the file"
+    )
     s.set_defaults(func=_cmd_import_labels)
 
-    s = sub.add_parser("robots", help="the robot descriptions found through the model path "
-                       "variables, and which one is used")
+    s = sub.add_parser(
+        "robots",
+        help="the robot descriptions found through the model path variables, and which one is used",
+    )
     s.set_defaults(func=_cmd_robots)
 
-    s = sub.add_parser("app", help="the web app: annotate, 3D view, NeME overlay, compare "
-                       "policies (builds the demo data first if the data root is empty)")
+    s = sub.add_parser(
+        "app",
+        help="the web app: annotate, 3D view, NeME overlay, compare "
+        "policies (builds the demo data first if the data root is empty)",
+    )
     s.add_argument("--data", default="data/demo", help="data root (default data/demo)")
     s.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1)")
     s.add_argument("--port", type=int, default=7860)
     s.add_argument("--auth", help="USER:PASSWORD required to log in")
     s.add_argument("--auth-file", help="file of USER:PASSWORD lines")
-    s.add_argument("--scene-host", default=None,
-                   help="another name of this server to load the 3D view from, so the browser "
-                        "draws it in its own process (default: localhost for a page on 127.0.0.1 "
-                        "and back; 'same' for the page's own name)")
+    s.add_argument(
+        "--scene-host",
+        default=None,
+        help="another name of this server to load the 3D view from, so the browser "
+        "draws it in its own process (default: localhost for a page on 127.0.0.1 "
+        "and back; 'same' for the page's own name)",
+    )
     s.add_argument("--quiet", action="store_true", help="no progress bars")
     s.set_defaults(func=_cmd_app)
 
-    s = sub.add_parser("demo", help="build what the demo data lacks: dataset, NeME, baseline "
-                       "policies, their scores (each step skipped when done)")
+    s = sub.add_parser(
+        "demo",
+        help="build what the demo data lacks: dataset, NeME, baseline "
+        "policies, their scores (each step skipped when done)",
+    )
     s.add_argument("--data", default="data/demo", help="demo data root (default data/demo)")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_demo)
 
-    s = sub.add_parser("info", help="summarise a recording (channels, rate, joints, segments) or a dataset folder")
+    s = sub.add_parser(
+        "info", help="summarise a recording (channels, rate, joints, segments) or a dataset folder"
+    )
     s.add_argument("path")
     s.set_defaults(func=_cmd_info)
 
-    s = sub.add_parser("plot", help="interactive HTML plot of a recording (joint groups, segment bands)")
+    s = sub.add_parser(
+        "plot", help="interactive HTML plot of a recording (joint groups, segment bands)"
+    )
     s.add_argument("path")
     s.add_argument("--out", help="HTML file (default: <recording>.html in the current folder)")
-    s.add_argument("--labels", action="store_true", help="draw the sidecar labels instead of the ground truth")
-    s.add_argument("--max-points", type=int, default=4000, help="points per trace (min/max decimation)")
+    s.add_argument(
+        "--labels", action="store_true", help="draw the sidecar labels instead of the ground truth"
+    )
+    s.add_argument(
+        "--max-points", type=int, default=4000, help="points per trace (min/max decimation)"
+    )
     s.set_defaults(func=_cmd_plot)
 
-    s = sub.add_parser("train", help="train one NeME classifier on a dataset folder (checkpoint folder out)")
+    s = sub.add_parser(
+        "train", help="train one NeME classifier on a dataset folder (checkpoint folder out)"
+    )
     s.add_argument("--dataset", required=True, help="dataset folder (dataset.json + recordings/)")
     s.add_argument("--out", required=True, help="checkpoint folder to write")
     s.add_argument("--arch", default="lstm", help="lstm, transformer, xlstm, mamba, mamba2")
@@ -549,12 +720,20 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--dropout", type=float, default=0.0)
     s.add_argument("--window", type=int, default=32, help="window length L in frames at 10 Hz")
     s.add_argument("--stride", type=int, default=1, help="frames between training windows")
-    s.add_argument("--eval-stride", type=int, default=1, help="frames between validation/test windows")
-    s.add_argument("--boundary", default="keep", choices=("keep", "drop", "pure"),
-                   help="windows across a label boundary: keep (default), drop, pure")
+    s.add_argument(
+        "--eval-stride", type=int, default=1, help="frames between validation/test windows"
+    )
+    s.add_argument(
+        "--boundary",
+        default="keep",
+        choices=("keep", "drop", "pure"),
+        help="windows across a label boundary: keep (default), drop, pure",
+    )
     s.add_argument("--lr", type=float, default=1e-3)
     s.add_argument("--weight-decay", type=float, default=1e-2)
-    s.add_argument("--sigma", type=float, default=0.0, help="Gaussian input noise (normalised units)")
+    s.add_argument(
+        "--sigma", type=float, default=0.0, help="Gaussian input noise (normalised units)"
+    )
     s.add_argument("--epochs", type=int, default=30)
     s.add_argument("--patience", type=int, default=5)
     s.add_argument("--batch-size", type=int, default=256)
@@ -567,8 +746,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--dataset", required=True)
     s.add_argument("--out", required=True, help="sweep folder (runs/<slug>/, runs.csv)")
     s.add_argument("--grid", default="reduced", choices=("reduced", "paper"))
-    s.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2],
-                   help="the first selects the grid point, all are averaged")
+    s.add_argument(
+        "--seeds",
+        type=int,
+        nargs="+",
+        default=[0, 1, 2],
+        help="the first selects the grid point, all are averaged",
+    )
     s.add_argument("--workers", type=int, default=2, help="parallel processes (1 thread each)")
     s.add_argument("--arch", nargs="+", default=None, help="subset of architectures")
     s.add_argument("--windows", type=int, nargs="+", default=None, help="subset of window lengths")
@@ -576,33 +760,55 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_sweep)
 
-    s = sub.add_parser("evaluate", help="accuracy, macro-F1, per-class F1, confusion of a checkpoint")
+    s = sub.add_parser(
+        "evaluate", help="accuracy, macro-F1, per-class F1, confusion of a checkpoint"
+    )
     s.add_argument("checkpoint")
     s.add_argument("recordings", nargs="*", help="labelled recordings (.mcap)")
     s.add_argument("--dataset", help="evaluate the recordings of one split of this dataset")
     s.add_argument("--split", default="test", choices=("train", "validation", "test"))
-    s.add_argument("--labels", action="store_true", help="use the sidecar labels, not the ground truth")
+    s.add_argument(
+        "--labels", action="store_true", help="use the sidecar labels, not the ground truth"
+    )
     s.add_argument("--stride", type=int, default=1, help="frames between evaluated windows")
     s.add_argument("--json", action="store_true", help="JSON output")
     s.set_defaults(func=_cmd_evaluate)
 
-    s = sub.add_parser("predict", help="per-frame behaviour probabilities of a recording (CSV the app overlays)")
+    s = sub.add_parser(
+        "predict", help="per-frame behaviour probabilities of a recording (CSV the app overlays)"
+    )
     s.add_argument("checkpoint")
     s.add_argument("recording")
-    s.add_argument("--out", help="output file (default: <recording>.<checkpoint>.predictions.csv beside it)")
-    s.add_argument("--precision", default="auto", choices=("auto", "float32", "bfloat16"),
-                   help="auto (default): bfloat16 where the CPU has it natively (3-4x faster, "
-                        "probabilities within ~1e-2 of float32), else float32")
+    s.add_argument(
+        "--out", help="output file (default: <recording>.<checkpoint>.predictions.csv beside it)"
+    )
+    s.add_argument(
+        "--precision",
+        default="auto",
+        choices=("auto", "float32", "bfloat16"),
+        help="auto (default): bfloat16 where the CPU has it natively (3-4x faster, "
+        "probabilities within ~1e-2 of float32), else float32",
+    )
     s.set_defaults(func=_cmd_predict)
 
-    s = sub.add_parser("policy", help="baseline policies (XBG-like behaviour cloning) and policy folders")
+    s = sub.add_parser(
+        "policy", help="baseline policies (XBG-like behaviour cloning) and policy folders"
+    )
     psub = s.add_subparsers(dest="policy_command", required=True)
-    t = psub.add_parser("train", help="train xbg (full observation) and xbg_rgb (2D image keypoints), "
-                        "a checkpoint per epoch, and roll them out on the test split")
+    t = psub.add_parser(
+        "train",
+        help="train xbg (full observation) and xbg_rgb (2D image keypoints), "
+        "a checkpoint per epoch, and roll them out on the test split",
+    )
     t.add_argument("--dataset", required=True, help="dataset folder (dataset.json + recordings/)")
     t.add_argument("--out", help="data root that receives policies/ (default: the dataset folder)")
-    t.add_argument("--names", nargs="+", default=["xbg", "xbg_rgb"], choices=("xbg", "xbg_rgb"),
-                   help="xbg: full observation (3D keypoints); xbg_rgb: 2D image keypoints only")
+    t.add_argument(
+        "--names",
+        nargs="+",
+        default=["xbg", "xbg_rgb"],
+        choices=("xbg", "xbg_rgb"),
+        help="xbg: full observation (3D keypoints); xbg_rgb: 2D image keypoints only",
+    )
     t.add_argument("--overwrite", action="store_true", help="retrain policies that exist")
     t.add_argument("--epochs", type=int, default=12)
     t.add_argument("--seed", type=int, default=0)
@@ -612,26 +818,41 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--data", required=True)
     t.set_defaults(func=_cmd_policy_list)
 
-    s = sub.add_parser("score", help="NeME mA/mF1 and per-class DTW of every checkpoint of the policies")
+    s = sub.add_parser(
+        "score", help="NeME mA/mF1 and per-class DTW of every checkpoint of the policies"
+    )
     _scoring_args(s)
     s.add_argument("--json", action="store_true", help="JSON output")
     s.set_defaults(func=_cmd_score)
 
-    s = sub.add_parser("select", help="checkpoint picked by each criterion, regret@1, Spearman, "
-                       "Kendall, Pearson, MMRV against success rate; policy ranking")
+    s = sub.add_parser(
+        "select",
+        help="checkpoint picked by each criterion, regret@1, Spearman, "
+        "Kendall, Pearson, MMRV against success rate; policy ranking",
+    )
     _scoring_args(s, data_required=False)
-    s.add_argument("--trials", nargs="+", help="trial logs (CSV); each policy's trials.csv is read too")
-    s.add_argument("--table", help="a per-checkpoint CSV (checkpoint or epoch, sr, val_loss, dtw, "
-                   "mA, mF1) instead of scoring policies")
+    s.add_argument(
+        "--trials", nargs="+", help="trial logs (CSV); each policy's trials.csv is read too"
+    )
+    s.add_argument(
+        "--table",
+        help="a per-checkpoint CSV (checkpoint or epoch, sr, val_loss, dtw, "
+        "mA, mF1) instead of scoring policies",
+    )
     s.add_argument("--plot", help="with --table: write the criteria-over-checkpoints figure (HTML)")
     s.set_defaults(func=_cmd_select)
 
     s = sub.add_parser("report", help="table 2 (md, csv, html), figure 1 per policy, selection")
     _scoring_args(s)
     s.add_argument("--out", required=True, help="folder for the report files")
-    s.add_argument("--trials", nargs="+", help="trial logs (CSV); each policy's trials.csv is read too")
-    s.add_argument("--checkpoint", default="mF1",
-                   help="checkpoint shown per policy: a criterion (mF1, mA, dtw, val_loss), last, or a name")
+    s.add_argument(
+        "--trials", nargs="+", help="trial logs (CSV); each policy's trials.csv is read too"
+    )
+    s.add_argument(
+        "--checkpoint",
+        default="mF1",
+        help="checkpoint shown per policy: a criterion (mF1, mA, dtw, val_loss), last, or a name",
+    )
     s.set_defaults(func=_cmd_report)
     return p
 
@@ -644,8 +865,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     is a bug: its traceback shows. ``--debug`` shows the traceback in both cases.
     """
     args = build_parser().parse_args(argv)
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
-                        format="%(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
     from robot_model import RobotModelError
 
     try:

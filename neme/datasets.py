@@ -49,28 +49,41 @@ class PreparedData:
     def __post_init__(self) -> None:
         missing = [s for s in SPLITS if not self.splits.get(s)]
         if missing:
-            raise DatasetLoadError(f"dataset {self.identity.get('name', '')!r} has no series in "
-                                   f"split(s) {missing}; train/validation/test are all needed")
+            raise DatasetLoadError(
+                f"dataset {self.identity.get('name', '')!r} has no series in "
+                f"split(s) {missing}; train/validation/test are all needed"
+            )
         for name, series in self.splits.items():
             for s in series:
                 if s.features.shape[1] != len(self.features):
-                    raise DatasetLoadError(f"series {s.id!r} ({name}) has {s.features.shape[1]} "
-                                           f"features, expected {len(self.features)}")
+                    raise DatasetLoadError(
+                        f"series {s.id!r} ({name}) has {s.features.shape[1]} "
+                        f"features, expected {len(self.features)}"
+                    )
 
 
-def series_from_recording(rec: Recording, features: Sequence[str] = ACTION_NAMES,
-                          segments: Iterable[Segment] | None = None) -> Series:
+def series_from_recording(
+    rec: Recording,
+    features: Sequence[str] = ACTION_NAMES,
+    segments: Iterable[Segment] | None = None,
+) -> Series:
     """A recording's feature columns and per-frame labels (ground truth unless ``segments``)."""
-    return Series(rec.features(list(features)), rec.frame_labels(segments), id=rec.meta.id,
-                  subject=rec.meta.subject, timestamps=rec.timestamps)
+    return Series(
+        rec.features(list(features)),
+        rec.frame_labels(segments),
+        id=rec.meta.id,
+        subject=rec.meta.subject,
+        timestamps=rec.timestamps,
+    )
 
 
 def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def load_dataset(root: str | os.PathLike, features: Sequence[str] = ACTION_NAMES,
-                 progress: bool = False) -> PreparedData:
+def load_dataset(
+    root: str | os.PathLike, features: Sequence[str] = ACTION_NAMES, progress: bool = False
+) -> PreparedData:
     """Read every recording of a dataset folder (``dataset.json`` + ``recordings/``) at 10 Hz
     into train/validation/test series, the splits being the manifest's (by subject)."""
     from tqdm.auto import tqdm
@@ -90,7 +103,9 @@ def load_dataset(root: str | os.PathLike, features: Sequence[str] = ACTION_NAMES
         rec = read_recording(root / r["path"])
         splits[split].append(series_from_recording(rec, features))
     identity = {
-        "name": root.name, "root": str(root.resolve()), "seed": manifest.get("seed"),
+        "name": root.name,
+        "root": str(root.resolve()),
+        "seed": manifest.get("seed"),
         "manifest_sha256": _sha256(root / "dataset.json"),
         "subjects": {s: list(manifest["splits"].get(s, [])) for s in SPLITS},
         "recordings": {s: [x.id for x in splits[s]] for s in SPLITS},
@@ -101,12 +116,14 @@ def load_dataset(root: str | os.PathLike, features: Sequence[str] = ACTION_NAMES
 
 # --- UEA BasicMotions (shipped inside aeon) ---------------------------------------------------
 
+
 def _aeon_basic_motions(split: str) -> tuple[np.ndarray, np.ndarray]:
     try:
         from aeon.datasets import load_basic_motions
     except ImportError as exc:
-        raise DatasetLoadError("BasicMotions needs the aeon package (it ships the UEA files): "
-                               "pip install aeon") from exc
+        raise DatasetLoadError(
+            "BasicMotions needs the aeon package (it ships the UEA files): pip install aeon"
+        ) from exc
     x, y = load_basic_motions(split=split)
     return np.asarray(x, dtype=np.float64), np.asarray(y).astype(str)
 
@@ -130,15 +147,20 @@ def load_basic_motions(validation_per_class: int = 2, seed: int = 0) -> Prepared
         val_idx.update(rng.choice(idx, size=validation_per_class, replace=False).tolist())
 
     def series(x, y, prefix, idx):
-        return [Series(x[i].T, np.full(x.shape[2], cid[y[i]]), id=f"{prefix}{i:02d}")
-                for i in idx]
+        return [Series(x[i].T, np.full(x.shape[2], cid[y[i]]), id=f"{prefix}{i:02d}") for i in idx]
 
     train_idx = [i for i in range(len(y_tr)) if i not in val_idx]
-    splits = {"train": series(x_tr, y_tr, "train", train_idx),
-              "validation": series(x_tr, y_tr, "train", sorted(val_idx)),
-              "test": series(x_te, y_te, "test", range(len(y_te)))}
+    splits = {
+        "train": series(x_tr, y_tr, "train", train_idx),
+        "validation": series(x_tr, y_tr, "train", sorted(val_idx)),
+        "test": series(x_te, y_te, "test", range(len(y_te))),
+    }
     features = tuple(f"dim_{i}" for i in range(x_tr.shape[1]))
-    identity = {"name": "BasicMotions", "source": "UEA archive via aeon.datasets",
-                "validation_per_class": validation_per_class, "seed": seed,
-                "series": {s: [x.id for x in v] for s, v in splits.items()}}
+    identity = {
+        "name": "BasicMotions",
+        "source": "UEA archive via aeon.datasets",
+        "validation_per_class": validation_per_class,
+        "seed": seed,
+        "series": {s: [x.id for x in v] for s, v in splits.items()},
+    }
     return PreparedData(splits, features, classes, identity)

@@ -48,13 +48,27 @@ def demo_train_config():
     from neme.models import ModelConfig
     from neme.train import TrainConfig
 
-    return TrainConfig(ModelConfig("lstm", hidden=64, layers=1, window=32), lr=1e-3,
-                       sigma=0.01, window=32, stride=2, eval_stride=4, seed=0)
+    return TrainConfig(
+        ModelConfig("lstm", hidden=64, layers=1, window=32),
+        lr=1e-3,
+        sigma=0.01,
+        window=32,
+        stride=2,
+        eval_stride=4,
+        seed=0,
+    )
 
 
-def build_demo(root: str | os.PathLike = "data/demo", *, progress: bool = True,
-               minutes: float = 64, subjects: int = 8, seed: int = 0,
-               policy_epochs: int = 12, score: bool = True) -> DemoData:
+def build_demo(
+    root: str | os.PathLike = "data/demo",
+    *,
+    progress: bool = True,
+    minutes: float = 64,
+    subjects: int = 8,
+    seed: int = 0,
+    policy_epochs: int = 12,
+    score: bool = True,
+) -> DemoData:
     """Build whatever the demo data root lacks (see the module docstring)."""
     from neme.policies import build_baselines
     from neme.synth import generate_dataset
@@ -81,7 +95,11 @@ def build_demo(root: str | os.PathLike = "data/demo", *, progress: bool = True,
         from neme.scoring import load_split_recordings, score_policies
 
         t = time.perf_counter()
-        score_policies([load_policy(p) for p in policies.values()],
-                       load_split_recordings(root, "test"), neme_dir, progress=progress)
+        score_policies(
+            [load_policy(p) for p in policies.values()],
+            load_split_recordings(root, "test"),
+            neme_dir,
+            progress=progress,
+        )
         built["scores"] = time.perf_counter() - t
     return DemoData(root, neme_dir, policies, built)

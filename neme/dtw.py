@@ -88,7 +88,8 @@ def _backend() -> tuple[ModuleType, str]:
         dtaidistance = importlib.import_module("dtaidistance")
     except ImportError as exc:
         raise DTWBackendError(
-            f"neme.dtw needs dtaidistance and its C implementation: pip install '{_REQUIREMENT}'") from exc
+            f"neme.dtw needs dtaidistance and its C implementation: pip install '{_REQUIREMENT}'"
+        ) from exc
     version = str(getattr(dtaidistance, "__version__", "unknown"))
     try:
         dtw_cc = importlib.import_module("dtaidistance.dtw_cc")
@@ -97,7 +98,8 @@ def _backend() -> tuple[ModuleType, str]:
             f"dtaidistance {version} is installed without its C extension (dtaidistance.dtw_cc: {exc}); "
             f"the pure-Python fallback is too slow for per-class DTW. Reinstall a binary wheel for this "
             f"platform: pip install --force-reinstall --no-cache-dir '{_REQUIREMENT}' (building it from "
-            "source needs a C compiler)") from exc
+            "source needs a C compiler)"
+        ) from exc
     return dtw_cc, version
 
 
@@ -151,7 +153,11 @@ class DTWConventions:
 
     def __post_init__(self) -> None:
         if self.band is not None:
-            if isinstance(self.band, (bool, np.bool_)) or not isinstance(self.band, (int, np.integer)) or self.band < 0:
+            if (
+                isinstance(self.band, (bool, np.bool_))
+                or not isinstance(self.band, (int, np.integer))
+                or self.band < 0
+            ):
                 raise DTWError(f"band must be None or an integer >= 0 (frames), not {self.band!r}")
             object.__setattr__(self, "band", int(self.band))
         _one_of("normalisation", self.normalisation, NORMALISATIONS)
@@ -187,9 +193,12 @@ class DTWConventions:
             "path_length": "cost divided by the number of cells on the optimal warping path",
             "none": "cost not normalised (sum along the path)",
         }[self.normalisation]
-        band = ("none (no Sakoe-Chiba window)" if self.band is None else
-                f"Sakoe-Chiba radius {self.band} frames: -{self.band} <= j - i <= {self.band}, widened on one "
-                "side by the length difference")
+        band = (
+            "none (no Sakoe-Chiba window)"
+            if self.band is None
+            else f"Sakoe-Chiba radius {self.band} frames: -{self.band} <= j - i <= {self.band}, widened on one "
+            "side by the length difference"
+        )
         return {
             "local_distance": self.local_distance,
             "local_distance_definition": "3-D Euclidean distance between a keypoint's predicted and reference positions",
@@ -232,7 +241,9 @@ def _keypoint_array(name: str, value: np.ndarray, single: bool = False) -> np.nd
     if arr.ndim != 3 or arr.shape[2] != 3:
         raise DTWError(f"{name} has shape {arr.shape}; expected {expected} keypoint positions [m]")
     if arr.shape[0] == 0:
-        raise DTWError(f"{name} has no frames (shape {arr.shape}); a chunk needs at least one frame")
+        raise DTWError(
+            f"{name} has no frames (shape {arr.shape}); a chunk needs at least one frame"
+        )
     if arr.shape[1] == 0:
         raise DTWError(f"{name} has no keypoints (shape {arr.shape})")
     if not np.all(np.isfinite(arr)):
@@ -245,8 +256,10 @@ def _pair(pred: np.ndarray, ref: np.ndarray, single: bool = False) -> tuple[np.n
     p = _keypoint_array("pred", pred, single)
     r = _keypoint_array("ref", ref, single)
     if p.shape[1] != r.shape[1]:
-        raise DTWError(f"pred has {p.shape[1]} keypoints (shape {p.shape}) but ref has {r.shape[1]} "
-                       f"(shape {r.shape}); both must list the same keypoints")
+        raise DTWError(
+            f"pred has {p.shape[1]} keypoints (shape {p.shape}) but ref has {r.shape[1]} "
+            f"(shape {r.shape}); both must list the same keypoints"
+        )
     return p, r
 
 
@@ -266,13 +279,18 @@ def _raw_costs(p: np.ndarray, r: np.ndarray, conventions: DTWConventions) -> np.
     b = np.ascontiguousarray(r.transpose(1, 0, 2))
     # On equal lengths the diagonal is a valid path (inside any band), so its cost bounds the
     # optimum: the C code may prune every cell above it without changing the result.
-    bound = (np.linalg.norm(p - r, axis=2).sum(axis=0) * (1.0 + _PRUNE_MARGIN)
-             if p.shape[0] == r.shape[0] else None)
+    bound = (
+        np.linalg.norm(p - r, axis=2).sum(axis=0) * (1.0 + _PRUNE_MARGIN)
+        if p.shape[0] == r.shape[0]
+        else None
+    )
     out = np.empty(a.shape[0])
     for k in range(a.shape[0]):
         if bound is not None and bound[k] > 0.0:
             out[k] = dtw_cc.distance_ndim(a[k], b[k], **{**kwargs, "max_dist": float(bound[k])})
-            if not math.isfinite(out[k]):  # never expected; recompute unpruned rather than report inf
+            if not math.isfinite(
+                out[k]
+            ):  # never expected; recompute unpruned rather than report inf
                 out[k] = dtw_cc.distance_ndim(a[k], b[k], **kwargs)
         else:
             out[k] = dtw_cc.distance_ndim(a[k], b[k], **kwargs)
@@ -284,8 +302,13 @@ def _accumulated(a: np.ndarray, b: np.ndarray, conventions: DTWConventions) -> n
     _backend()
     from dtaidistance import dtw_ndim
 
-    _, acc = dtw_ndim.warping_paths(np.ascontiguousarray(a), np.ascontiguousarray(b),
-                                    window=conventions.window or None, inner_dist="euclidean", use_c=True)
+    _, acc = dtw_ndim.warping_paths(
+        np.ascontiguousarray(a),
+        np.ascontiguousarray(b),
+        window=conventions.window or None,
+        inner_dist="euclidean",
+        use_c=True,
+    )
     return np.asarray(acc, dtype=np.float64)
 
 
@@ -318,7 +341,9 @@ def _path_normalised(p: np.ndarray, r: np.ndarray, conventions: DTWConventions) 
     return out
 
 
-def keypoint_dtw(pred: np.ndarray, ref: np.ndarray, conventions: DTWConventions = DTWConventions()) -> np.ndarray:
+def keypoint_dtw(
+    pred: np.ndarray, ref: np.ndarray, conventions: DTWConventions = DTWConventions()
+) -> np.ndarray:
     """Normalised DTW of each keypoint (K,) [conventions.unit] between two chunks.
 
     Example::
@@ -338,7 +363,9 @@ def keypoint_dtw(pred: np.ndarray, ref: np.ndarray, conventions: DTWConventions 
     return raw * conventions.scale
 
 
-def chunk_dtw(pred: np.ndarray, ref: np.ndarray, conventions: DTWConventions = DTWConventions()) -> float:
+def chunk_dtw(
+    pred: np.ndarray, ref: np.ndarray, conventions: DTWConventions = DTWConventions()
+) -> float:
     """The chunk's DTW: :func:`keypoint_dtw` averaged over the keypoints [conventions.unit].
 
     Example::
@@ -375,8 +402,12 @@ class Alignment:
         return np.array(self.path, dtype=np.int64).reshape(-1, 2)
 
 
-def alignment(pred: np.ndarray, ref: np.ndarray, conventions: DTWConventions = DTWConventions(),
-              keypoint: int | None = None) -> Alignment:
+def alignment(
+    pred: np.ndarray,
+    ref: np.ndarray,
+    conventions: DTWConventions = DTWConventions(),
+    keypoint: int | None = None,
+) -> Alignment:
     """The cost matrices and optimal warping path of one keypoint.
 
     Example::
@@ -392,7 +423,9 @@ def alignment(pred: np.ndarray, ref: np.ndarray, conventions: DTWConventions = D
     K = p.shape[1]
     if keypoint is None:
         if K != 1:
-            raise DTWError(f"pred and ref hold {K} keypoints (shape {p.shape}); pass keypoint= to pick one")
+            raise DTWError(
+                f"pred and ref hold {K} keypoints (shape {p.shape}); pass keypoint= to pick one"
+            )
         keypoint = 0
     if not isinstance(keypoint, (int, np.integer)) or not -K <= keypoint < K:
         raise DTWError(f"keypoint {keypoint!r} is out of range for {K} keypoints")
@@ -463,9 +496,14 @@ class DTWResult:
     dtw_seconds: float = 0.0
 
     @classmethod
-    def from_chunks(cls, chunks: Iterable[ChunkDTW], conventions: Mapping[str, object],
-                    skipped: Iterable[SkippedChunk] = (), fk_seconds: float = 0.0,
-                    dtw_seconds: float = 0.0) -> DTWResult:
+    def from_chunks(
+        cls,
+        chunks: Iterable[ChunkDTW],
+        conventions: Mapping[str, object],
+        skipped: Iterable[SkippedChunk] = (),
+        fk_seconds: float = 0.0,
+        dtw_seconds: float = 0.0,
+    ) -> DTWResult:
         """Summarise chunks per class: the mean of each class's chunks, each counting once."""
         chunks = tuple(chunks)
         values: dict[str, list[float]] = {}
@@ -486,8 +524,10 @@ class DTWResult:
         """One row per chunk: recording, behaviour, start_s, end_s, frames, dtw."""
         import pandas as pd
 
-        return pd.DataFrame([{k: getattr(c, k) for k in _TABLE_COLUMNS} for c in self.chunks],
-                            columns=list(_TABLE_COLUMNS))
+        return pd.DataFrame(
+            [{k: getattr(c, k) for k in _TABLE_COLUMNS} for c in self.chunks],
+            columns=list(_TABLE_COLUMNS),
+        )
 
     def to_dict(self) -> dict[str, object]:
         """A JSON-ready summary: per class, counts, skipped chunks, conventions, timings."""
@@ -517,11 +557,16 @@ def combine(results: Iterable[DTWResult]) -> DTWResult:
     first = results[0].conventions
     for i, r in enumerate(results[1:], start=1):
         if r.conventions != first:
-            keys = sorted(k for k in set(first) | set(r.conventions) if first.get(k) != r.conventions.get(k))
-            raise DTWError(f"result {i} was computed with other conventions than result 0 (differing: "
-                           f"{', '.join(keys)}); DTW values are only comparable under one convention")
+            keys = sorted(
+                k for k in set(first) | set(r.conventions) if first.get(k) != r.conventions.get(k)
+            )
+            raise DTWError(
+                f"result {i} was computed with other conventions than result 0 (differing: "
+                f"{', '.join(keys)}); DTW values are only comparable under one convention"
+            )
     return DTWResult.from_chunks(
-        [c for r in results for c in r.chunks], first,
+        [c for r in results for c in r.chunks],
+        first,
         skipped=[s for r in results for s in r.skipped],
         fk_seconds=sum(r.fk_seconds for r in results),
         dtw_seconds=sum(r.dtw_seconds for r in results),
@@ -532,32 +577,46 @@ def _predicted_joints(predicted: np.ndarray, frames: int) -> np.ndarray:
     arr = np.asarray(predicted, dtype=np.float64)
     n = len(JOINT_NAMES)
     if arr.ndim != 2 or arr.shape[1] not in (n, n + 3):
-        raise DTWError(f"predicted has shape {arr.shape}; expected predicted actions (T, {n + 3}) "
-                       f"or predicted joints (T, {n})")
+        raise DTWError(
+            f"predicted has shape {arr.shape}; expected predicted actions (T, {n + 3}) "
+            f"or predicted joints (T, {n})"
+        )
     if arr.shape[0] != frames:
-        raise DTWError(f"predicted has {arr.shape[0]} frames but the reference recording has {frames}; "
-                       "predict one action per reference frame")
+        raise DTWError(
+            f"predicted has {arr.shape[0]} frames but the reference recording has {frames}; "
+            "predict one action per reference frame"
+        )
     return arr[:, :n]
 
 
 def _recorded_conventions(kinematics: Kinematics, conventions: DTWConventions) -> DTWConventions:
     if tuple(kinematics.joint_names) != JOINT_NAMES:
-        raise DTWError("the kinematics must take the 21 joints in the order of neme.recording.JOINT_NAMES; "
-                       f"it takes {len(kinematics.joint_names)}: {', '.join(kinematics.joint_names)}")
+        raise DTWError(
+            "the kinematics must take the 21 joints in the order of neme.recording.JOINT_NAMES; "
+            f"it takes {len(kinematics.joint_names)}: {', '.join(kinematics.joint_names)}"
+        )
     frames = tuple(kinematics.keypoint_frames)
     if conventions.keypoints and conventions.keypoints != frames:
-        raise DTWError(f"the conventions name keypoints {list(conventions.keypoints)} but the kinematics "
-                       f"computes {list(frames)}")
+        raise DTWError(
+            f"the conventions name keypoints {list(conventions.keypoints)} but the kinematics "
+            f"computes {list(frames)}"
+        )
     base = kinematics.base_frame or "world"
     if conventions.base_frame != base:
-        raise DTWError(f"the conventions ask for keypoints relative to {conventions.base_frame!r} but the "
-                       f"kinematics expresses them in {base!r}")
+        raise DTWError(
+            f"the conventions ask for keypoints relative to {conventions.base_frame!r} but the "
+            f"kinematics expresses them in {base!r}"
+        )
     return dataclasses.replace(conventions, keypoints=frames)
 
 
-def class_dtw(predicted: np.ndarray, reference: Recording, kinematics: Kinematics,
-              conventions: DTWConventions = DTWConventions(),
-              behaviours: Iterable[str] | None = None) -> DTWResult:
+def class_dtw(
+    predicted: np.ndarray,
+    reference: Recording,
+    kinematics: Kinematics,
+    conventions: DTWConventions = DTWConventions(),
+    behaviours: Iterable[str] | None = None,
+) -> DTWResult:
     """Per-class DTW of a predicted trajectory against a teleoperated recording.
 
     Example::
@@ -594,8 +653,16 @@ def class_dtw(predicted: np.ndarray, reference: Recording, kinematics: Kinematic
             continue
         lo, hi = (int(x) for x in np.searchsorted(t, [seg.start_s, seg.end_s], side="left"))
         if hi - lo < MIN_CHUNK_FRAMES:
-            skipped.append(SkippedChunk(rec_id, seg.behaviour, seg.start_s, seg.end_s, hi - lo,
-                                        f"fewer than {MIN_CHUNK_FRAMES} frames"))
+            skipped.append(
+                SkippedChunk(
+                    rec_id,
+                    seg.behaviour,
+                    seg.start_s,
+                    seg.end_s,
+                    hi - lo,
+                    f"fewer than {MIN_CHUNK_FRAMES} frames",
+                )
+            )
             continue
         spans.append((seg, lo, hi))
 
@@ -611,19 +678,42 @@ def class_dtw(predicted: np.ndarray, reference: Recording, kinematics: Kinematic
         start = time.perf_counter()
         kp = kinematics.keypoints(np.concatenate([q_pred[where], reference.joints[where]]))
         fk_seconds = time.perf_counter() - start
-        kp_pred, kp_ref = kp[:len(where)], kp[len(where):]
+        kp_pred, kp_ref = kp[: len(where)], kp[len(where) :]
         start = time.perf_counter()
         for seg, lo, hi in spans:
             rows = slice(row[lo], row[hi - 1] + 1)  # a chunk's frames are contiguous rows
             per_kp = keypoint_dtw(kp_pred[rows], kp_ref[rows], conv)
-            chunks.append(ChunkDTW(rec_id, seg.behaviour, float(seg.start_s), float(seg.end_s), hi - lo,
-                                   float(per_kp.mean()), tuple(float(v) for v in per_kp)))
+            chunks.append(
+                ChunkDTW(
+                    rec_id,
+                    seg.behaviour,
+                    float(seg.start_s),
+                    float(seg.end_s),
+                    hi - lo,
+                    float(per_kp.mean()),
+                    tuple(float(v) for v in per_kp),
+                )
+            )
         dtw_seconds = time.perf_counter() - start
     return DTWResult.from_chunks(chunks, conv.to_dict(), skipped, fk_seconds, dtw_seconds)
 
 
 __all__ = [
-    "PAPER_BEHAVIOURS", "NORMALISATIONS", "UNITS", "MIN_CHUNK_FRAMES",
-    "DTWError", "DTWBackendError", "DTWConventions", "Alignment", "ChunkDTW", "SkippedChunk",
-    "DTWResult", "implementation", "keypoint_dtw", "chunk_dtw", "alignment", "class_dtw", "combine",
+    "PAPER_BEHAVIOURS",
+    "NORMALISATIONS",
+    "UNITS",
+    "MIN_CHUNK_FRAMES",
+    "DTWError",
+    "DTWBackendError",
+    "DTWConventions",
+    "Alignment",
+    "ChunkDTW",
+    "SkippedChunk",
+    "DTWResult",
+    "implementation",
+    "keypoint_dtw",
+    "chunk_dtw",
+    "alignment",
+    "class_dtw",
+    "combine",
 ]

@@ -59,13 +59,19 @@ class EvaluationResult:
     labels: str = "ground_truth"
 
     def to_dict(self) -> dict:
-        return {"checkpoint": self.checkpoint, "labels": self.labels, "overall": self.report,
-                "recordings": self.per_recording}
+        return {
+            "checkpoint": self.checkpoint,
+            "labels": self.labels,
+            "overall": self.report,
+            "recordings": self.per_recording,
+        }
 
     def format(self) -> str:
-        lines = [f"checkpoint {self.checkpoint.get('name', '')} "
-                 f"({self.checkpoint.get('architecture', '')}, L={self.checkpoint.get('window')}); "
-                 f"labels: {self.labels}"]
+        lines = [
+            f"checkpoint {self.checkpoint.get('name', '')} "
+            f"({self.checkpoint.get('architecture', '')}, L={self.checkpoint.get('window')}); "
+            f"labels: {self.labels}"
+        ]
         for rid, r in self.per_recording.items():
             acc = "-" if r["accuracy"] is None else f"{r['accuracy']:.3f}"
             f1 = "-" if r["macro_f1"] is None else f"{r['macro_f1']:.3f}"
@@ -74,20 +80,24 @@ class EvaluationResult:
         return "\n".join(lines)
 
 
-def _label_windows(predictor: Predictor, rec: Recording, segments, stride: int
-                   ) -> tuple[np.ndarray, np.ndarray]:
+def _label_windows(
+    predictor: Predictor, rec: Recording, segments, stride: int
+) -> tuple[np.ndarray, np.ndarray]:
     labels = rec.frame_labels(segments)
-    ends = window_ends(labels, predictor.window, stride,
-                       predictor.extra.get("boundary", "keep"))
+    ends = window_ends(labels, predictor.window, stride, predictor.extra.get("boundary", "keep"))
     if len(ends) == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
     probs = predictor.predict_proba(rec.features(list(predictor.features)))
     return labels[ends], probs[ends].argmax(axis=1)
 
 
-def evaluate_recordings(predictor: Predictor, recordings: Sequence[Recording],
-                        segments: Sequence[Iterable] | None = None, stride: int = 1,
-                        labels: str = "ground_truth") -> EvaluationResult:
+def evaluate_recordings(
+    predictor: Predictor,
+    recordings: Sequence[Recording],
+    segments: Sequence[Iterable] | None = None,
+    stride: int = 1,
+    labels: str = "ground_truth",
+) -> EvaluationResult:
     """Score ``predictor`` on recordings (``segments[i]`` overrides recording i's ground truth)."""
     y_true, y_pred, per = [], [], {}
     for i, rec in enumerate(recordings):
@@ -97,10 +107,13 @@ def evaluate_recordings(predictor: Predictor, recordings: Sequence[Recording],
         per[rec.meta.id or f"recording{i}"] = classification_report(t, p, predictor.classes)
     t, p = np.concatenate(y_true), np.concatenate(y_pred)
     if len(t) == 0:
-        raise EvaluationError(f"no labelled window of {predictor.window} frames in "
-                              f"{len(recordings)} recording(s) (labels: {labels})")
-    return EvaluationResult(classification_report(t, p, predictor.classes), per,
-                            predictor.identity, labels)
+        raise EvaluationError(
+            f"no labelled window of {predictor.window} frames in "
+            f"{len(recordings)} recording(s) (labels: {labels})"
+        )
+    return EvaluationResult(
+        classification_report(t, p, predictor.classes), per, predictor.identity, labels
+    )
 
 
 @dataclass
@@ -130,8 +143,14 @@ class MetaEvaluation:
         return class_averages(self.report)
 
     def to_dict(self) -> dict:
-        return {"neme": self.neme, "mA": self.mA, "mF1": self.mF1, "averages": self.averages,
-                "overall": self.report, "recordings": self.per_recording}
+        return {
+            "neme": self.neme,
+            "mA": self.mA,
+            "mF1": self.mF1,
+            "averages": self.averages,
+            "overall": self.report,
+            "recordings": self.per_recording,
+        }
 
 
 def _mean(values) -> float | None:
@@ -142,14 +161,18 @@ def _mean(values) -> float | None:
 def class_averages(report: dict, classes: Sequence[str] = TABLE2_CLASSES) -> dict:
     """Mean mA and mF1 over ``classes`` (table 2) and over all classes of a report."""
     recall, f1 = report["per_class_recall"], report["per_class_f1"]
-    return {"mA_table2": _mean(recall.get(c) for c in classes),
-            "mF1_table2": _mean(f1.get(c) for c in classes),
-            "mA_all": _mean(recall.values()), "mF1_all": report["macro_f1"],
-            "accuracy": report["accuracy"]}
+    return {
+        "mA_table2": _mean(recall.get(c) for c in classes),
+        "mF1_table2": _mean(f1.get(c) for c in classes),
+        "mA_all": _mean(recall.values()),
+        "mF1_all": report["macro_f1"],
+        "accuracy": report["accuracy"],
+    }
 
 
-def meta_evaluate(predictor: Predictor, rollouts: Sequence, recordings: Sequence[Recording],
-                  stride: int = 1) -> MetaEvaluation:
+def meta_evaluate(
+    predictor: Predictor, rollouts: Sequence, recordings: Sequence[Recording], stride: int = 1
+) -> MetaEvaluation:
     """NeME on each rollout vs its recording's ground truth (see the module docstring).
 
     Example:
@@ -168,8 +191,12 @@ def meta_evaluate(predictor: Predictor, rollouts: Sequence, recordings: Sequence
     return MetaEvaluation(result.report, result.per_recording, result.checkpoint)
 
 
-def evaluate_checkpoint(checkpoint: str | os.PathLike, recordings: Sequence[str | os.PathLike],
-                        labels: str = "ground_truth", stride: int = 1) -> EvaluationResult:
+def evaluate_checkpoint(
+    checkpoint: str | os.PathLike,
+    recordings: Sequence[str | os.PathLike],
+    labels: str = "ground_truth",
+    stride: int = 1,
+) -> EvaluationResult:
     """Read recordings (10 Hz) and score the checkpoint on them."""
     from neme.io.labels import LabelStore
     from neme.io.mcap import read_recording
@@ -193,8 +220,12 @@ def dataset_split_paths(root: str | os.PathLike, split: str = "test") -> list[Pa
     root = Path(root)
     manifest = load_manifest(root)
     if split not in manifest["splits"]:
-        raise EvaluationError(f"dataset {root} has no split {split!r}; splits: "
-                              f"{', '.join(manifest['splits'])}")
+        raise EvaluationError(
+            f"dataset {root} has no split {split!r}; splits: {', '.join(manifest['splits'])}"
+        )
     subjects = set(manifest["splits"][split])
-    return [root / r["path"] for r in sorted(manifest["recordings"], key=lambda r: r["id"])
-            if r["subject"] in subjects]
+    return [
+        root / r["path"]
+        for r in sorted(manifest["recordings"], key=lambda r: r["id"])
+        if r["subject"] in subjects
+    ]

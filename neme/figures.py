@@ -50,7 +50,7 @@ if TYPE_CHECKING:  # pragma: no cover
 #: The classes of :func:`mf1_bars` by default: the paper's table 2 and their average.
 MF1_CLASSES: tuple[str, ...] = (*TABLE2_CLASSES, AVERAGE)
 _AXES = ("x", "y", "z")
-_MAX_LINKS = 150          # matched-frame lines drawn per coordinate in the alignment figure
+_MAX_LINKS = 150  # matched-frame lines drawn per coordinate in the alignment figure
 _NORMALISED = {"frames": "per frame", "path_length": "per path cell", "none": "total"}
 
 
@@ -90,9 +90,9 @@ def minmax_indices(y: np.ndarray, max_points: int) -> np.ndarray:
         return np.repeat(np.arange(n)[:, None], d, axis=1)
     inner = arr[1:-1]
     m = n - 2
-    width = -(-m // ((max_points - 2) // 2))    # samples per bucket
+    width = -(-m // ((max_points - 2) // 2))  # samples per bucket
     buckets = -(-m // width)
-    pad = buckets * width - m                   # the last bucket repeats its last sample
+    pad = buckets * width - m  # the last bucket repeats its last sample
     padded = np.concatenate([inner, np.repeat(inner[-1:], pad, axis=0)]) if pad else inner
     blocks = padded.reshape(buckets, width, d)
     start = (1 + np.arange(buckets) * width)[:, None]
@@ -127,16 +127,31 @@ def _lane_traces(lanes: Mapping[str, Sequence[Segment]], t0: float) -> list[go.S
             nan = np.full(len(group), np.nan)
             x = np.stack([start, end, end, start, start, nan], axis=1).ravel()
             y = np.tile([row - 0.4, row - 0.4, row + 0.4, row + 0.4, row - 0.4, np.nan], len(group))
-            traces.append(go.Scatter(x=x, y=y, mode="lines", fill="toself", fillcolor=b.colour,
-                                     line={"width": 0, "color": b.colour}, name=f"{lane}: {b.label}",
-                                     legendgroup=b.name, showlegend=False, hoveron="fills",
-                                     hoverinfo="name"))
+            traces.append(
+                go.Scatter(
+                    x=x,
+                    y=y,
+                    mode="lines",
+                    fill="toself",
+                    fillcolor=b.colour,
+                    line={"width": 0, "color": b.colour},
+                    name=f"{lane}: {b.label}",
+                    legendgroup=b.name,
+                    showlegend=False,
+                    hoveron="fills",
+                    hoverinfo="name",
+                )
+            )
     return traces
 
 
-def probabilities_figure(predictions: Predictions,
-                         segments: Sequence[Segment] | Mapping[str, Sequence[Segment]] | None = None,
-                         *, max_points: int = 4000, title: str | None = None) -> go.Figure:
+def probabilities_figure(
+    predictions: Predictions,
+    segments: Sequence[Segment] | Mapping[str, Sequence[Segment]] | None = None,
+    *,
+    max_points: int = 4000,
+    title: str | None = None,
+) -> go.Figure:
     """NeME's probabilities over time: one line per behaviour, segment lanes underneath.
 
     Example:
@@ -159,15 +174,18 @@ def probabilities_figure(predictions: Predictions,
     t = np.asarray(predictions.timestamps, dtype=np.float64)
     p = np.asarray(predictions.probabilities)
     if p.ndim != 2 or p.shape != (len(t), len(predictions.classes)):
-        raise FigureError(f"probabilities of shape {p.shape} do not match {len(t)} timestamps and "
-                          f"{len(predictions.classes)} classes")
+        raise FigureError(
+            f"probabilities of shape {p.shape} do not match {len(t)} timestamps and "
+            f"{len(predictions.classes)} classes"
+        )
     if len(t) == 0:
         raise FigureError("the predictions have no frames")
     t0 = float(t[0])
     lanes = _lanes(segments)
     if lanes:
-        fig = make_subplots(rows=2, cols=1, shared_xaxes=True, row_heights=[0.8, 0.2],
-                            vertical_spacing=0.04)
+        fig = make_subplots(
+            rows=2, cols=1, shared_xaxes=True, row_heights=[0.8, 0.2], vertical_spacing=0.04
+        )
         where = {"row": 1, "col": 1}
     else:
         fig, where = go.Figure(), {}
@@ -176,24 +194,43 @@ def probabilities_figure(predictions: Predictions,
     for k, name in enumerate(predictions.classes):
         b = behaviour(name)
         rows = idx[:, k]
-        fig.add_trace(go.Scattergl(x=x[rows], y=p[rows, k], mode="lines", name=b.label,
-                                   legendgroup=b.name, line={"color": b.colour, "width": 1.5},
-                                   hovertemplate=f"{b.label}: %{{y:.2f}} at %{{x:.1f}} s<extra></extra>"),
-                      **where)
+        fig.add_trace(
+            go.Scattergl(
+                x=x[rows],
+                y=p[rows, k],
+                mode="lines",
+                name=b.label,
+                legendgroup=b.name,
+                line={"color": b.colour, "width": 1.5},
+                hovertemplate=f"{b.label}: %{{y:.2f}} at %{{x:.1f}} s<extra></extra>",
+            ),
+            **where,
+        )
     for trace in _lane_traces(lanes, t0):
         fig.add_trace(trace, row=2, col=1)
     checkpoint = (predictions.checkpoint or {}).get("name", "NeME")
-    fig.update_layout(title=title or f"{predictions.recording_id or 'recording'}: {checkpoint} "
-                                     "probabilities", template="plotly_white", height=460,
-                      legend={"orientation": "h", "y": -0.15}, margin={"l": 60, "r": 20, "t": 60, "b": 40})
+    fig.update_layout(
+        title=title or f"{predictions.recording_id or 'recording'}: {checkpoint} probabilities",
+        template="plotly_white",
+        height=460,
+        legend={"orientation": "h", "y": -0.15},
+        margin={"l": 60, "r": 20, "t": 60, "b": 40},
+    )
     if lanes:
         fig.update_yaxes(title_text="probability", range=[0, 1.02], row=1, col=1)
-        fig.update_yaxes(tickvals=list(range(len(lanes))), ticktext=list(lanes),
-                         range=[-0.6, len(lanes) - 0.4], fixedrange=True, row=2, col=1)
+        fig.update_yaxes(
+            tickvals=list(range(len(lanes))),
+            ticktext=list(lanes),
+            range=[-0.6, len(lanes) - 0.4],
+            fixedrange=True,
+            row=2,
+            col=1,
+        )
         fig.update_xaxes(title_text="time (s)", row=2, col=1)
     else:
-        fig.update_layout(yaxis={"title": "probability", "range": [0, 1.02]},
-                          xaxis={"title": "time (s)"})
+        fig.update_layout(
+            yaxis={"title": "probability", "range": [0, 1.02]}, xaxis={"title": "time (s)"}
+        )
     return fig
 
 
@@ -211,9 +248,13 @@ def _value(entry, name: str, measure: str) -> float:
     return math.nan if v is None or pd.isna(v) else float(v)
 
 
-def mf1_bars(scores: Mapping[str, pd.Series | pd.DataFrame | Mapping[str, float | None]],
-             classes: Sequence[str] = MF1_CLASSES, *, measure: str = "mF1",
-             title: str | None = None) -> go.Figure:
+def mf1_bars(
+    scores: Mapping[str, pd.Series | pd.DataFrame | Mapping[str, float | None]],
+    classes: Sequence[str] = MF1_CLASSES,
+    *,
+    measure: str = "mF1",
+    title: str | None = None,
+) -> go.Figure:
     """Grouped bars of a measure per class, one bar group per class and one colour per entry.
 
     Example:
@@ -239,16 +280,26 @@ def mf1_bars(scores: Mapping[str, pd.Series | pd.DataFrame | Mapping[str, float 
     fig = go.Figure()
     for name, entry in scores.items():
         values = [_value(entry, c, measure) for c in classes]
-        fig.add_trace(go.Bar(name=str(name), x=labels, y=values,
-                             text=["–" if math.isnan(v) else f"{v:.1f}" for v in values],
-                             textposition="outside", cliponaxis=False,
-                             hovertemplate=(f"{html.escape(str(name))}<br>%{{x}}: %{{y:.1f}} %"
-                                            "<extra></extra>")))
-    fig.update_layout(barmode="group", template="plotly_white", height=420,
-                      title=title or f"{measure} per class (%)",
-                      yaxis={"title": f"{measure} (%)", "range": [0, 108]},
-                      legend={"orientation": "h", "y": -0.15},
-                      margin={"l": 60, "r": 20, "t": 60, "b": 40})
+        fig.add_trace(
+            go.Bar(
+                name=str(name),
+                x=labels,
+                y=values,
+                text=["–" if math.isnan(v) else f"{v:.1f}" for v in values],
+                textposition="outside",
+                cliponaxis=False,
+                hovertemplate=(f"{html.escape(str(name))}<br>%{{x}}: %{{y:.1f}} %<extra></extra>"),
+            )
+        )
+    fig.update_layout(
+        barmode="group",
+        template="plotly_white",
+        height=420,
+        title=title or f"{measure} per class (%)",
+        yaxis={"title": f"{measure} (%)", "range": [0, 108]},
+        legend={"orientation": "h", "y": -0.15},
+        margin={"l": 60, "r": 20, "t": 60, "b": 40},
+    )
     return fig
 
 
@@ -258,14 +309,22 @@ def mf1_bars(scores: Mapping[str, pd.Series | pd.DataFrame | Mapping[str, float 
 def _keypoint_track(name: str, kp: np.ndarray, frames: int) -> np.ndarray:
     arr = np.asarray(kp, dtype=np.float64)
     if arr.shape != (frames, 3):
-        raise FigureError(f"{name} has shape {arr.shape}; the alignment expects ({frames}, 3) "
-                          "positions of one keypoint [m]")
+        raise FigureError(
+            f"{name} has shape {arr.shape}; the alignment expects ({frames}, 3) "
+            "positions of one keypoint [m]"
+        )
     return arr
 
 
-def dtw_alignment_figure(alignment: Alignment, pred_kp: np.ndarray, ref_kp: np.ndarray, *,
-                         title: str | None = None, keypoint_name: str = "",
-                         max_cells: int = 250_000) -> go.Figure:
+def dtw_alignment_figure(
+    alignment: Alignment,
+    pred_kp: np.ndarray,
+    ref_kp: np.ndarray,
+    *,
+    title: str | None = None,
+    keypoint_name: str = "",
+    max_cells: int = 250_000,
+) -> go.Figure:
     """One keypoint's DTW: the accumulated cost with the warping path, and the aligned curves.
 
     Example:
@@ -303,45 +362,104 @@ def dtw_alignment_figure(alignment: Alignment, pred_kp: np.ndarray, ref_kp: np.n
     path = alignment.path_array
     step = max(1, math.ceil(math.sqrt(T * Tr / max(1, max_cells))))
     z = np.where(np.isfinite(acc), acc, np.nan)[::step, ::step]
-    fig = make_subplots(rows=3, cols=2, column_widths=[0.46, 0.54], horizontal_spacing=0.14,
-                        vertical_spacing=0.06, shared_xaxes=False,
-                        specs=[[{"rowspan": 3}, {}], [None, {}], [None, {}]])
-    fig.add_trace(go.Heatmap(z=z, x=np.arange(Tr)[::step], y=np.arange(T)[::step],
-                             colorscale="Viridis", name="accumulated cost",
-                             colorbar={"title": {"text": unit}, "x": 0.40, "len": 0.9},
-                             hovertemplate=("pred %{y}, ref %{x}: %{z:.3g} " + unit
-                                            + "<extra>accumulated cost</extra>")), row=1, col=1)
-    fig.add_trace(go.Scatter(x=path[:, 1], y=path[:, 0], mode="lines", name="warping path",
-                             line={"color": "#d62728", "width": 2},
-                             hovertemplate="pred %{y} ↔ ref %{x}<extra>warping path</extra>"),
-                  row=1, col=1)
+    fig = make_subplots(
+        rows=3,
+        cols=2,
+        column_widths=[0.46, 0.54],
+        horizontal_spacing=0.14,
+        vertical_spacing=0.06,
+        shared_xaxes=False,
+        specs=[[{"rowspan": 3}, {}], [None, {}], [None, {}]],
+    )
+    fig.add_trace(
+        go.Heatmap(
+            z=z,
+            x=np.arange(Tr)[::step],
+            y=np.arange(T)[::step],
+            colorscale="Viridis",
+            name="accumulated cost",
+            colorbar={"title": {"text": unit}, "x": 0.40, "len": 0.9},
+            hovertemplate=(
+                "pred %{y}, ref %{x}: %{z:.3g} " + unit + "<extra>accumulated cost</extra>"
+            ),
+        ),
+        row=1,
+        col=1,
+    )
+    fig.add_trace(
+        go.Scatter(
+            x=path[:, 1],
+            y=path[:, 0],
+            mode="lines",
+            name="warping path",
+            line={"color": "#d62728", "width": 2},
+            hovertemplate="pred %{y} ↔ ref %{x}<extra>warping path</extra>",
+        ),
+        row=1,
+        col=1,
+    )
     links = path[np.unique(np.linspace(0, len(path) - 1, min(len(path), _MAX_LINKS)).astype(int))]
     for c, axis in enumerate(_AXES):
         row = c + 1
         yp, yr = pred[:, c] * scale, ref[:, c] * scale
         nan = np.full(len(links), np.nan)
-        fig.add_trace(go.Scatter(x=np.stack([links[:, 0], links[:, 1], nan], 1).ravel(),
-                                 y=np.stack([yp[links[:, 0]], yr[links[:, 1]], nan], 1).ravel(),
-                                 mode="lines", line={"color": "rgba(120,120,120,0.35)", "width": 1},
-                                 hoverinfo="skip", showlegend=False, name=f"matches {axis}"),
-                      row=row, col=2)
-        fig.add_trace(go.Scatter(x=np.arange(T), y=yp, mode="lines", name="predicted",
-                                 legendgroup="predicted", showlegend=c == 0,
-                                 line={"color": "#1f77b4"}), row=row, col=2)
-        fig.add_trace(go.Scatter(x=np.arange(Tr), y=yr, mode="lines", name="teleoperated",
-                                 legendgroup="teleoperated", showlegend=c == 0,
-                                 line={"color": "#ff7f0e", "dash": "dash"}), row=row, col=2)
+        fig.add_trace(
+            go.Scatter(
+                x=np.stack([links[:, 0], links[:, 1], nan], 1).ravel(),
+                y=np.stack([yp[links[:, 0]], yr[links[:, 1]], nan], 1).ravel(),
+                mode="lines",
+                line={"color": "rgba(120,120,120,0.35)", "width": 1},
+                hoverinfo="skip",
+                showlegend=False,
+                name=f"matches {axis}",
+            ),
+            row=row,
+            col=2,
+        )
+        fig.add_trace(
+            go.Scatter(
+                x=np.arange(T),
+                y=yp,
+                mode="lines",
+                name="predicted",
+                legendgroup="predicted",
+                showlegend=c == 0,
+                line={"color": "#1f77b4"},
+            ),
+            row=row,
+            col=2,
+        )
+        fig.add_trace(
+            go.Scatter(
+                x=np.arange(Tr),
+                y=yr,
+                mode="lines",
+                name="teleoperated",
+                legendgroup="teleoperated",
+                showlegend=c == 0,
+                line={"color": "#ff7f0e", "dash": "dash"},
+            ),
+            row=row,
+            col=2,
+        )
         fig.update_yaxes(title_text=f"{axis} ({unit})", row=row, col=2)
     fig.update_xaxes(title_text="teleoperated frame", row=1, col=1)
     fig.update_yaxes(title_text="predicted frame", row=1, col=1)
     fig.update_xaxes(title_text="frame", row=3, col=2)
     head = " · ".join(part for part in (title, keypoint_name) if part)
-    summary = (f"DTW {alignment.normalised:.3g} {unit} {_NORMALISED.get(conv.normalisation, '')}"
-               f" (cost {alignment.cost:.3g} {unit}, path {len(path)} cells"
-               + (f", band {conv.band}" if conv.band is not None else "") + ")")
-    fig.update_layout(title=f"{head}: {summary}" if head else summary, template="plotly_white",
-                      height=520, legend={"orientation": "h", "y": -0.12},
-                      margin={"l": 60, "r": 20, "t": 60, "b": 40})
+    summary = (
+        f"DTW {alignment.normalised:.3g} {unit} {_NORMALISED.get(conv.normalisation, '')}"
+        f" (cost {alignment.cost:.3g} {unit}, path {len(path)} cells"
+        + (f", band {conv.band}" if conv.band is not None else "")
+        + ")"
+    )
+    fig.update_layout(
+        title=f"{head}: {summary}" if head else summary,
+        template="plotly_white",
+        height=520,
+        legend={"orientation": "h", "y": -0.12},
+        margin={"l": 60, "r": 20, "t": 60, "b": 40},
+    )
     return fig
 
 
@@ -352,15 +470,18 @@ def _checkpoint_x(table: pd.DataFrame, checkpoint: str) -> float:
     """The x of ``checkpoint`` in :func:`neme.report.criteria_figure` (epoch, else position)."""
     names = list(table["checkpoint"].astype(str))
     if checkpoint not in names:
-        raise FigureError(f"no checkpoint {checkpoint!r} in the table; checkpoints: {', '.join(names)}")
+        raise FigureError(
+            f"no checkpoint {checkpoint!r} in the table; checkpoints: {', '.join(names)}"
+        )
     i = names.index(checkpoint)
     if "epoch" in table and table["epoch"].notna().all():
         return float(table["epoch"].iloc[i])
     return float(i + 1)
 
 
-def model_selection_figure(scores: PolicyScores, success: pd.DataFrame | None = None,
-                           checkpoints: Sequence[str] = ()) -> go.Figure:
+def model_selection_figure(
+    scores: PolicyScores, success: pd.DataFrame | None = None, checkpoints: Sequence[str] = ()
+) -> go.Figure:
     """The paper's figure 1 of one policy (:func:`neme.report.figure1`), checkpoints marked.
 
     Example:
@@ -376,8 +497,12 @@ def model_selection_figure(scores: PolicyScores, success: pd.DataFrame | None = 
     fig = figure1(scores, success)
     table = selection_table(scores, success)
     for ck in dict.fromkeys(checkpoints):
-        fig.add_vline(x=_checkpoint_x(table, ck), line={"dash": "dot", "color": "#444", "width": 1},
-                      annotation_text=ck, annotation_position="top")
+        fig.add_vline(
+            x=_checkpoint_x(table, ck),
+            line={"dash": "dot", "color": "#444", "width": 1},
+            annotation_text=ck,
+            annotation_position="top",
+        )
     return fig
 
 
@@ -388,7 +513,9 @@ def _cell(v, digits: int) -> str:
     return "–" if v is None or pd.isna(v) else f"{v:.{digits}f}"
 
 
-def policy_comparison_table(t2: pd.DataFrame, notes: Sequence[str] = (), *, unit: str = "cm") -> str:
+def policy_comparison_table(
+    t2: pd.DataFrame, notes: Sequence[str] = (), *, unit: str = "cm"
+) -> str:
     """Table 2 (:func:`neme.report.table2`) as an HTML fragment styled only within itself.
 
     Example:
@@ -403,24 +530,40 @@ def policy_comparison_table(t2: pd.DataFrame, notes: Sequence[str] = (), *, unit
     scores' DTW conventions) and ``notes`` below.
     """
     classes = list(dict.fromkeys(c for c, _ in t2.columns))
-    head1 = "".join(f'<th colspan="{sum(1 for cc, _ in t2.columns if cc == c)}">{html.escape(c)}</th>'
-                    for c in classes)
+    head1 = "".join(
+        f'<th colspan="{sum(1 for cc, _ in t2.columns if cc == c)}">{html.escape(c)}</th>'
+        for c in classes
+    )
     head2 = "".join(f"<th>{html.escape(m)}</th>" for _, m in t2.columns)
     body = []
     for (policy, ck), row in t2.iterrows():
         cells = "".join(f"<td>{_cell(row[col], _DIGITS.get(col[1], 2))}</td>" for col in t2.columns)
-        body.append(f"<tr><th>{html.escape(str(policy))}</th><td>{html.escape(str(ck))}</td>{cells}</tr>")
+        body.append(
+            f"<tr><th>{html.escape(str(policy))}</th><td>{html.escape(str(ck))}</td>{cells}</tr>"
+        )
     foot = "".join(f"<p>{html.escape(n)}</p>" for n in notes)
-    style = (".neme-table2 table{border-collapse:collapse;font-family:sans-serif}"
-             ".neme-table2 td,.neme-table2 th{border:1px solid #ccc;padding:3px 7px;text-align:right}"
-             ".neme-table2 p{font-size:0.85em;margin:4px 0}")
-    return (f'<div class="neme-table2"><style>{style}</style><table><thead>'
-            f"<tr><th rowspan='2'>policy</th><th rowspan='2'>checkpoint</th>{head1}</tr>"
-            f"<tr>{head2}</tr></thead><tbody>{''.join(body)}</tbody></table>"
-            "<p>mA: meta-accuracy (recall of the class, %), mF1: meta-F1 (%), D: DTW on the 21 "
-            f"body points ({html.escape(unit)} per keypoint and time step), S: success rate (%).</p>"
-            f"{foot}</div>")
+    style = (
+        ".neme-table2 table{border-collapse:collapse;font-family:sans-serif}"
+        ".neme-table2 td,.neme-table2 th{border:1px solid #ccc;padding:3px 7px;text-align:right}"
+        ".neme-table2 p{font-size:0.85em;margin:4px 0}"
+    )
+    return (
+        f'<div class="neme-table2"><style>{style}</style><table><thead>'
+        f"<tr><th rowspan='2'>policy</th><th rowspan='2'>checkpoint</th>{head1}</tr>"
+        f"<tr>{head2}</tr></thead><tbody>{''.join(body)}</tbody></table>"
+        "<p>mA: meta-accuracy (recall of the class, %), mF1: meta-F1 (%), D: DTW on the 21 "
+        f"body points ({html.escape(unit)} per keypoint and time step), S: success rate (%).</p>"
+        f"{foot}</div>"
+    )
 
 
-__all__ = ["MF1_CLASSES", "FigureError", "minmax_indices", "probabilities_figure", "mf1_bars",
-           "dtw_alignment_figure", "model_selection_figure", "policy_comparison_table"]
+__all__ = [
+    "MF1_CLASSES",
+    "FigureError",
+    "minmax_indices",
+    "probabilities_figure",
+    "mf1_bars",
+    "dtw_alignment_figure",
+    "model_selection_figure",
+    "policy_comparison_table",
+]

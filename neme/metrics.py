@@ -41,8 +41,10 @@ def _arrays(y_true, y_pred, num_classes: int | None) -> tuple[np.ndarray, np.nda
         num_classes = int(max(t.max(initial=-1), p.max(initial=-1))) + 1
     for name, a in (("y_true", t), ("y_pred", p)):
         if len(a) and (a.min() < 0 or a.max() >= num_classes):
-            raise MetricsError(f"{name} holds class ids outside 0..{num_classes - 1} "
-                               f"(min {a.min()}, max {a.max()}); drop unlabelled (-1) items first")
+            raise MetricsError(
+                f"{name} holds class ids outside 0..{num_classes - 1} "
+                f"(min {a.min()}, max {a.max()}); drop unlabelled (-1) items first"
+            )
     return t, p, num_classes
 
 
@@ -109,12 +111,16 @@ def format_report(report: dict, title: str = "") -> str:
     names = report["classes"]
     fmt = lambda v: "   -" if v is None else f"{v:.3f}"
     lines = [title] if title else []
-    lines.append(f"windows {report['n']}   accuracy {fmt(report['accuracy'])}   "
-                 f"macro-F1 {fmt(report['macro_f1'])}")
+    lines.append(
+        f"windows {report['n']}   accuracy {fmt(report['accuracy'])}   "
+        f"macro-F1 {fmt(report['macro_f1'])}"
+    )
     width = max(10, *(len(n) for n in names))
     lines.append(f"  {'class':<{width}} {'F1':>6} {'support':>8}")
     for n in names:
-        lines.append(f"  {n:<{width}} {fmt(report['per_class_f1'][n]):>6} {report['support'][n]:>8}")
+        lines.append(
+            f"  {n:<{width}} {fmt(report['per_class_f1'][n]):>6} {report['support'][n]:>8}"
+        )
     short = [n[:6] for n in names]
     lines.append("  confusion (rows true, columns predicted):")
     lines.append("  " + " " * width + " " + " ".join(f"{s:>6}" for s in short))

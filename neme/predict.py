@@ -63,12 +63,17 @@ def checkpoint_identity(directory: str | os.PathLike, config: ModelConfig, extra
     directory = Path(directory)
     meta = json.loads((directory / "config.json").read_text())
     data = extra.get("data") or {}
-    return {"name": directory.resolve().name, "path": str(directory.resolve()),
-            "weights_sha256": (meta.get("weights") or {}).get("sha256"),
-            "architecture": config.architecture, "hidden": config.hidden,
-            "layers": config.layers, "window": int(extra.get("window", config.window)),
-            "features": list(extra.get("features", [])),
-            "data": {k: data.get(k) for k in ("name", "seed", "manifest_sha256") if k in data}}
+    return {
+        "name": directory.resolve().name,
+        "path": str(directory.resolve()),
+        "weights_sha256": (meta.get("weights") or {}).get("sha256"),
+        "architecture": config.architecture,
+        "hidden": config.hidden,
+        "layers": config.layers,
+        "window": int(extra.get("window", config.window)),
+        "features": list(extra.get("features", [])),
+        "data": {k: data.get(k) for k in ("name", "seed", "manifest_sha256") if k in data},
+    }
 
 
 @dataclass(frozen=True)
@@ -94,18 +99,28 @@ class Predictions:
         import pandas as pd
 
         p = self.probabilities.astype(np.float64)
-        df = pd.DataFrame({"t_s": self.timestamps,
-                           "predicted": np.asarray(self.classes, dtype=object)[self.predicted],
-                           "confidence": np.round(p.max(axis=1), 6)})
+        df = pd.DataFrame(
+            {
+                "t_s": self.timestamps,
+                "predicted": np.asarray(self.classes, dtype=object)[self.predicted],
+                "confidence": np.round(p.max(axis=1), 6),
+            }
+        )
         for i, name in enumerate(self.classes):
             df[f"p_{name}"] = np.round(p[:, i], 6)
         return df
 
     def header(self) -> dict:
-        return {"format": PREDICTIONS_FORMAT, "version": PREDICTIONS_VERSION,
-                "recording_id": self.recording_id, "classes": list(self.classes),
-                "frames": int(len(self.timestamps)), "checkpoint": self.checkpoint,
-                "causal": True, "padding": "first frame repeated L-1 times"}
+        return {
+            "format": PREDICTIONS_FORMAT,
+            "version": PREDICTIONS_VERSION,
+            "recording_id": self.recording_id,
+            "classes": list(self.classes),
+            "frames": int(len(self.timestamps)),
+            "checkpoint": self.checkpoint,
+            "causal": True,
+            "padding": "first frame repeated L-1 times",
+        }
 
     def write_csv(self, path: str | os.PathLike, overwrite: bool = True) -> Path:
         """Write the predictions file atomically; returns its path."""
@@ -126,10 +141,11 @@ def read_predictions(path: str | os.PathLike) -> Predictions:
         first = f.readline()
     prefix = f"# {PREDICTIONS_FORMAT} "
     if not first.startswith(prefix):
-        raise PredictionError(f"{path} is not a NeME predictions file (its first line should "
-                              f"start with {prefix!r})")
+        raise PredictionError(
+            f"{path} is not a NeME predictions file (its first line should start with {prefix!r})"
+        )
     try:
-        header = json.loads(first[len(prefix):])
+        header = json.loads(first[len(prefix) :])
     except json.JSONDecodeError as exc:
         raise PredictionError(f"{path}: bad header line: {exc}") from None
     df = pd.read_csv(path, skiprows=1)
@@ -138,8 +154,13 @@ def read_predictions(path: str | os.PathLike) -> Predictions:
     if missing:
         raise PredictionError(f"{path} lacks column(s) {missing}")
     probs = df[[f"p_{n}" for n in classes]].to_numpy(np.float32)
-    return Predictions(df["t_s"].to_numpy(np.float64), probs, classes, header.get("checkpoint", {}),
-                       header.get("recording_id", ""))
+    return Predictions(
+        df["t_s"].to_numpy(np.float64),
+        probs,
+        classes,
+        header.get("checkpoint", {}),
+        header.get("recording_id", ""),
+    )
 
 
 def predictions_path(recording_path: str | os.PathLike, checkpoint: str | os.PathLike) -> Path:
@@ -160,19 +181,28 @@ class Predictor:
     and in the predictions file's header.
     """
 
-    def __init__(self, model: nn.Module, config: ModelConfig, extra: dict,
-                 identity: dict | None = None, batch_size: int = 1024,
-                 precision: str = "float32"):
+    def __init__(
+        self,
+        model: nn.Module,
+        config: ModelConfig,
+        extra: dict,
+        identity: dict | None = None,
+        batch_size: int = 1024,
+        precision: str = "float32",
+    ):
         if precision == "auto":
             precision = "bfloat16" if bf16_supported() else "float32"
         if precision not in ("float32", "bfloat16"):
-            raise PredictionError(f"precision must be 'float32', 'bfloat16' or 'auto', not "
-                                  f"{precision!r}")
+            raise PredictionError(
+                f"precision must be 'float32', 'bfloat16' or 'auto', not {precision!r}"
+            )
         self.precision = precision
         for key in ("features", "normalisation", "behaviours", "window"):
             if key not in extra:
-                raise PredictionError(f"checkpoint lacks extra[{key!r}]: it was not written by "
-                                      "neme.train (retrain or re-save it with neme train)")
+                raise PredictionError(
+                    f"checkpoint lacks extra[{key!r}]: it was not written by "
+                    "neme.train (retrain or re-save it with neme train)"
+                )
         self.model = model.eval()
         self.config = config
         self.extra = extra
@@ -184,18 +214,27 @@ class Predictor:
         self.batch_size = int(batch_size)
 
     @classmethod
-    def from_checkpoint(cls, directory: str | os.PathLike, batch_size: int = 1024,
-                        precision: str = "float32") -> Predictor:
+    def from_checkpoint(
+        cls, directory: str | os.PathLike, batch_size: int = 1024, precision: str = "float32"
+    ) -> Predictor:
         model, config, extra = load_checkpoint(directory)
-        return cls(model, config, extra, checkpoint_identity(directory, config, extra), batch_size,
-                   precision)
+        return cls(
+            model,
+            config,
+            extra,
+            checkpoint_identity(directory, config, extra),
+            batch_size,
+            precision,
+        )
 
     def predict_proba(self, features: np.ndarray) -> np.ndarray:
         """Probabilities (T, C) for raw features (T, F); row t from the window ending at t."""
         x = np.asarray(features)
         if x.ndim != 2 or x.shape[1] != len(self.features):
-            raise PredictionError(f"features of shape {x.shape} do not match the checkpoint's "
-                                  f"{len(self.features)} features")
+            raise PredictionError(
+                f"features of shape {x.shape} do not match the checkpoint's "
+                f"{len(self.features)} features"
+            )
         if len(x) == 0:
             return np.zeros((0, len(self.classes)), np.float32)
         z = self.normalizer(x)
@@ -203,8 +242,11 @@ class Predictor:
         padded = torch.from_numpy(np.concatenate([np.repeat(z[:1], L - 1, axis=0), z]))
         windows = padded.unfold(0, L, 1).transpose(1, 2)  # (T, L, F) strided view
         out = torch.empty((len(x), len(self.classes)), dtype=torch.float32)
-        autocast = (torch.autocast("cpu", dtype=torch.bfloat16) if self.precision == "bfloat16"
-                    else contextlib.nullcontext())
+        autocast = (
+            torch.autocast("cpu", dtype=torch.bfloat16)
+            if self.precision == "bfloat16"
+            else contextlib.nullcontext()
+        )
         with torch.inference_mode(), autocast:
             for a in range(0, len(x), self.batch_size):
                 b = min(a + self.batch_size, len(x))
@@ -216,15 +258,24 @@ class Predictor:
         try:
             feats = recording.features(list(self.features))
         except ValueError as exc:
-            raise PredictionError(f"recording {recording.meta.id!r} lacks a checkpoint feature: "
-                                  f"{exc}") from exc
-        return Predictions(recording.timestamps, self.predict_proba(feats), self.classes,
-                           {**self.identity, "precision": self.precision}, recording.meta.id)
+            raise PredictionError(
+                f"recording {recording.meta.id!r} lacks a checkpoint feature: {exc}"
+            ) from exc
+        return Predictions(
+            recording.timestamps,
+            self.predict_proba(feats),
+            self.classes,
+            {**self.identity, "precision": self.precision},
+            recording.meta.id,
+        )
 
 
-def predict_file(checkpoint: str | os.PathLike, recording_path: str | os.PathLike,
-                 out: str | os.PathLike | None = None,
-                 precision: str = "auto") -> tuple[Predictions, Path]:
+def predict_file(
+    checkpoint: str | os.PathLike,
+    recording_path: str | os.PathLike,
+    out: str | os.PathLike | None = None,
+    precision: str = "auto",
+) -> tuple[Predictions, Path]:
     """Read a recording (10 Hz), predict every frame, write the predictions file
     (``precision="auto"``: bfloat16 where the CPU supports it natively, see :class:`Predictor`)."""
     from neme.io.mcap import read_recording
@@ -233,4 +284,3 @@ def predict_file(checkpoint: str | os.PathLike, recording_path: str | os.PathLik
     preds = predictor.predict_recording(read_recording(recording_path))
     path = Path(out) if out else predictions_path(recording_path, checkpoint)
     return preds, preds.write_csv(path)
-

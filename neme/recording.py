@@ -32,19 +32,36 @@ from neme.errors import NemeError
 CANONICAL_RATE_HZ = 10.0
 
 JOINT_NAMES: tuple[str, ...] = (
-    "neck_pitch", "neck_roll", "neck_yaw", "camera_tilt",
-    "torso_pitch", "torso_roll", "torso_yaw",
-    *(f"{side}_{j}" for side in ("l", "r") for j in (
-        "shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow",
-        "wrist_roll", "wrist_pitch", "wrist_yaw")),
+    "neck_pitch",
+    "neck_roll",
+    "neck_yaw",
+    "camera_tilt",
+    "torso_pitch",
+    "torso_roll",
+    "torso_yaw",
+    *(
+        f"{side}_{j}"
+        for side in ("l", "r")
+        for j in (
+            "shoulder_pitch",
+            "shoulder_roll",
+            "shoulder_yaw",
+            "elbow",
+            "wrist_roll",
+            "wrist_pitch",
+            "wrist_yaw",
+        )
+    ),
 )
 LEG_JOINT_NAMES: tuple[str, ...] = tuple(
-    f"{side}_{j}" for side in ("l", "r")
+    f"{side}_{j}"
+    for side in ("l", "r")
     for j in ("hip_pitch", "hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll")
 )
 WALKING_NAMES: tuple[str, ...] = ("forward", "lateral", "yaw_rate")
 CURRENT_NAMES: tuple[str, ...] = tuple(
-    f"{side}_{j}" for side in ("l", "r")
+    f"{side}_{j}"
+    for side in ("l", "r")
     for j in ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow")
 )
 ACTION_NAMES: tuple[str, ...] = JOINT_NAMES + tuple(f"walking_{n}" for n in WALKING_NAMES)
@@ -80,7 +97,8 @@ class Segment:
         if self.end_s <= self.start_s:
             raise RecordingError(
                 f"segment {self.behaviour!r} ends ({self.end_s:.3f} s) at or before it starts "
-                f"({self.start_s:.3f} s)")
+                f"({self.start_s:.3f} s)"
+            )
         if self.source not in ("human", "model"):
             raise RecordingError(f"segment source must be 'human' or 'model', not {self.source!r}")
 
@@ -115,7 +133,8 @@ class Channel:
         if self.data.ndim != 2 or self.data.shape[1] != len(self.names):
             raise RecordingError(
                 f"channel {self.name!r}: data of shape {self.data.shape} does not match its "
-                f"{len(self.names)} column names")
+                f"{len(self.names)} column names"
+            )
 
     def column(self, name: str) -> np.ndarray:
         try:
@@ -148,37 +167,56 @@ class Recording:
         t = np.asarray(self.timestamps, dtype=np.float64)
         object.__setattr__(self, "timestamps", t)
         if t.ndim != 1 or len(t) == 0:
-            raise RecordingError(f"recording {self.meta.id!r}: timestamps must be a non-empty 1-D array")
+            raise RecordingError(
+                f"recording {self.meta.id!r}: timestamps must be a non-empty 1-D array"
+            )
         if len(t) > 1 and not np.all(np.diff(t) > 0):
             bad = int(np.argmax(np.diff(t) <= 0))
             raise RecordingError(
                 f"recording {self.meta.id!r}: timestamps must increase strictly "
-                f"(frame {bad + 1} at {t[bad + 1]:.6f} s follows {t[bad]:.6f} s)")
+                f"(frame {bad + 1} at {t[bad + 1]:.6f} s follows {t[bad]:.6f} s)"
+            )
         for name, ch in self.channels.items():
             if len(ch.data) != len(t):
                 raise RecordingError(
                     f"recording {self.meta.id!r}: channel {name!r} has {len(ch.data)} samples "
-                    f"for {len(t)} timestamps")
+                    f"for {len(t)} timestamps"
+                )
         missing = [c for c in REQUIRED_CHANNELS if c not in self.channels]
         if missing:
             raise RecordingError(f"recording {self.meta.id!r} lacks channel(s) {missing}")
 
     # construction -------------------------------------------------------------------------
     @classmethod
-    def from_arrays(cls, timestamps: np.ndarray, *, joints: np.ndarray, walking: np.ndarray,
-                    currents: np.ndarray, extra: Mapping[str, Channel] | None = None,
-                    segments: Iterable[Segment] = (), id: str = "", subject: str = "",
-                    robot: str = "ergoCubSN001", source: str = "") -> Recording:
+    def from_arrays(
+        cls,
+        timestamps: np.ndarray,
+        *,
+        joints: np.ndarray,
+        walking: np.ndarray,
+        currents: np.ndarray,
+        extra: Mapping[str, Channel] | None = None,
+        segments: Iterable[Segment] = (),
+        id: str = "",
+        subject: str = "",
+        robot: str = "ergoCubSN001",
+        source: str = "",
+    ) -> Recording:
         """Build a recording from the three required arrays (T x 21, T x 3, T x 8)."""
         chans = {
             "joints": Channel("joints", JOINT_NAMES, np.asarray(joints, float), "rad"),
-            "walking": Channel("walking", WALKING_NAMES, np.asarray(walking, float), _UNITS["walking"]),
+            "walking": Channel(
+                "walking", WALKING_NAMES, np.asarray(walking, float), _UNITS["walking"]
+            ),
             "currents": Channel("currents", CURRENT_NAMES, np.asarray(currents, float), "A"),
         }
         chans.update(extra or {})
-        return cls(np.asarray(timestamps, float), chans,
-                   RecordingMeta(id=id, robot=robot, subject=subject, source=source),
-                   tuple(segments))
+        return cls(
+            np.asarray(timestamps, float),
+            chans,
+            RecordingMeta(id=id, robot=robot, subject=subject, source=source),
+            tuple(segments),
+        )
 
     def with_segments(self, segments: Iterable[Segment]) -> Recording:
         return dataclasses.replace(self, segments=tuple(sorted(segments, key=lambda s: s.start_s)))
@@ -232,7 +270,9 @@ class Recording:
                 continue
             ch, _, col = n.partition(".")
             if ch not in self.channels:
-                raise RecordingError(f"recording {self.meta.id!r} has no channel {ch!r} (feature {n!r})")
+                raise RecordingError(
+                    f"recording {self.meta.id!r} has no channel {ch!r} (feature {n!r})"
+                )
             cols.append(self.channels[ch].column(col))
         return np.stack(cols, axis=1)
 
@@ -246,10 +286,15 @@ class Recording:
     def slice(self, start: int, stop: int) -> Recording:
         """Frames ``[start, stop)`` with the segments clipped to them."""
         t = self.timestamps[start:stop]
-        chans = {k: dataclasses.replace(c, data=c.data[start:stop]) for k, c in self.channels.items()}
+        chans = {
+            k: dataclasses.replace(c, data=c.data[start:stop]) for k, c in self.channels.items()
+        }
         lo, hi = t[0], t[-1] + (1.0 / self.rate_hz if len(self) > 1 else 0.0)
-        segs = [dataclasses.replace(s, start_s=max(s.start_s, lo), end_s=min(s.end_s, hi))
-                for s in self.segments if s.end_s > lo and s.start_s < hi]
+        segs = [
+            dataclasses.replace(s, start_s=max(s.start_s, lo), end_s=min(s.end_s, hi))
+            for s in self.segments
+            if s.end_s > lo and s.start_s < hi
+        ]
         return Recording(t, chans, self.meta, tuple(segs))
 
 
@@ -276,9 +321,15 @@ def frame_labels(timestamps: np.ndarray, segments: Iterable[Segment]) -> np.ndar
     return out
 
 
-def segments_from_labels(timestamps: np.ndarray, labels: np.ndarray, *, source: str = "human",
-                         author: str = "", created: str = "",
-                         confidence: np.ndarray | None = None) -> list[Segment]:
+def segments_from_labels(
+    timestamps: np.ndarray,
+    labels: np.ndarray,
+    *,
+    source: str = "human",
+    author: str = "",
+    created: str = "",
+    confidence: np.ndarray | None = None,
+) -> list[Segment]:
     """Run-length segments from per-frame class ids (-1 = unlabelled, no segment).
 
     A run of frames i..j becomes ``[t_i, t_{j+1})`` (the last run ends one median frame
@@ -298,12 +349,15 @@ def segments_from_labels(timestamps: np.ndarray, labels: np.ndarray, *, source: 
             continue
         end = t[b] if b < len(t) else t[-1] + dt
         conf = float(np.mean(confidence[a:b])) if confidence is not None else None
-        out.append(Segment(float(t[a]), float(end), NAMES[int(lab[a])], source, author, created, conf))
+        out.append(
+            Segment(float(t[a]), float(end), NAMES[int(lab[a])], source, author, created, conf)
+        )
     return out
 
 
-def resample(rec: Recording, rate_hz: float = CANONICAL_RATE_HZ,
-             hold: Iterable[str] = ("walking",)) -> Recording:
+def resample(
+    rec: Recording, rate_hz: float = CANONICAL_RATE_HZ, hold: Iterable[str] = ("walking",)
+) -> Recording:
     """Resample every channel onto a uniform grid ``t0 + k / rate_hz`` within the recording.
 
     Continuous channels (joints, currents, skeletons...) are linearly interpolated; channels in
@@ -329,7 +383,11 @@ def resample(rec: Recording, rate_hz: float = CANONICAL_RATE_HZ,
 
 def _interp_columns(t: np.ndarray, data: np.ndarray, grid: np.ndarray) -> np.ndarray:
     """Linear interpolation of each column of ``data`` (vectorised over columns)."""
-    i = np.clip(np.searchsorted(t, grid, side="right") - 1, 0, len(t) - 2) if len(t) > 1 else np.zeros(len(grid), int)
+    i = (
+        np.clip(np.searchsorted(t, grid, side="right") - 1, 0, len(t) - 2)
+        if len(t) > 1
+        else np.zeros(len(grid), int)
+    )
     if len(t) == 1:
         return np.repeat(data[:1], len(grid), axis=0)
     w = ((grid - t[i]) / (t[i + 1] - t[i]))[:, None]

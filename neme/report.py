@@ -47,8 +47,9 @@ class ReportError(NemeError, ValueError):
     """A report that cannot be made (unknown checkpoint or criterion)."""
 
 
-def _sr_lookup(success: pd.DataFrame | None, policy: str, checkpoint: str,
-               epoch: int | None = None) -> dict[str, dict]:
+def _sr_lookup(
+    success: pd.DataFrame | None, policy: str, checkpoint: str, epoch: int | None = None
+) -> dict[str, dict]:
     """behaviour -> row of the success-rate table, for one policy checkpoint.
 
     A trial log names a checkpoint by its name (``epoch_08``) or by its epoch number (``8``).
@@ -78,9 +79,13 @@ def has_trials(success: pd.DataFrame | None, policy: str) -> bool:
     return success is not None and not success.empty and bool((success["policy"] == policy).any())
 
 
-def sr_per_checkpoint(success: pd.DataFrame | None, policy: str, checkpoints: Sequence[str],
-                      behaviour_name: str = "overall",
-                      epochs: Sequence[int | None] | None = None) -> pd.DataFrame:
+def sr_per_checkpoint(
+    success: pd.DataFrame | None,
+    policy: str,
+    checkpoints: Sequence[str],
+    behaviour_name: str = "overall",
+    epochs: Sequence[int | None] | None = None,
+) -> pd.DataFrame:
     """SR, its subject band and Wilson interval per checkpoint (NaN where none was measured)."""
     cols = ("sr", "subject_std", "wilson_lo", "wilson_hi", "trials")
     out = {c: [] for c in cols}
@@ -95,8 +100,9 @@ def sr_per_checkpoint(success: pd.DataFrame | None, policy: str, checkpoints: Se
 def selection_table(scores: PolicyScores, success: pd.DataFrame | None = None) -> pd.DataFrame:
     """One row per checkpoint: val_loss (if known), dtw, mA, mF1 (table-2 averages) and sr."""
     per = scores.per_checkpoint(AVERAGE)
-    sr = sr_per_checkpoint(success, scores.policy, list(per["checkpoint"]),
-                           epochs=list(per["epoch"]))
+    sr = sr_per_checkpoint(
+        success, scores.policy, list(per["checkpoint"]), epochs=list(per["epoch"])
+    )
     keep = [c for c in ("checkpoint", "epoch", "val_loss", "dtw", "mA", "mF1") if c in per.columns]
     table = per[keep].copy()
     table["sr"] = sr["sr"].to_numpy()
@@ -104,8 +110,9 @@ def selection_table(scores: PolicyScores, success: pd.DataFrame | None = None) -
     return table
 
 
-def chosen_checkpoint(scores: PolicyScores, success: pd.DataFrame | None = None,
-                      checkpoint: str = "mF1") -> str:
+def chosen_checkpoint(
+    scores: PolicyScores, success: pd.DataFrame | None = None, checkpoint: str = "mF1"
+) -> str:
     """The checkpoint a report shows for a policy: picked by a criterion, ``last``, or named."""
     from neme.selection import CRITERIA, pick
 
@@ -115,18 +122,23 @@ def chosen_checkpoint(scores: PolicyScores, success: pd.DataFrame | None = None,
         return names[-1]
     if checkpoint in CRITERIA:
         if checkpoint not in table.columns or table[checkpoint].isna().all():
-            raise ReportError(f"policy {scores.policy!r} has no {checkpoint!r} values to pick a "
-                              f"checkpoint with; choose another criterion or a checkpoint name")
+            raise ReportError(
+                f"policy {scores.policy!r} has no {checkpoint!r} values to pick a "
+                f"checkpoint with; choose another criterion or a checkpoint name"
+            )
         return names[pick(table[checkpoint].to_numpy(float), CRITERIA[checkpoint])]
     if checkpoint in names:
         return checkpoint
-    raise ReportError(f"unknown checkpoint or criterion {checkpoint!r} for policy "
-                      f"{scores.policy!r}; criteria: {', '.join(CRITERIA)}, 'last', or one of "
-                      f"{', '.join(names)}")
+    raise ReportError(
+        f"unknown checkpoint or criterion {checkpoint!r} for policy "
+        f"{scores.policy!r}; criteria: {', '.join(CRITERIA)}, 'last', or one of "
+        f"{', '.join(names)}"
+    )
 
 
-def table2(scores: Sequence[PolicyScores], success: pd.DataFrame | None = None,
-           checkpoint: str = "mF1") -> pd.DataFrame:
+def table2(
+    scores: Sequence[PolicyScores], success: pd.DataFrame | None = None, checkpoint: str = "mF1"
+) -> pd.DataFrame:
     """The paper's table 2: rows = policies, columns = (class, measure); see the module doc."""
     rows, index = [], []
     for s in scores:
@@ -162,7 +174,10 @@ _DIGITS = {"mA": 1, "mF1": 1, "D": 2, "S": 1}
 def markdown_table(t2: pd.DataFrame) -> str:
     """Table 2 as Markdown (one header row of ``class measure``)."""
     heads = ["policy", "checkpoint"] + [f"{c} {m}" for c, m in t2.columns]
-    lines = ["| " + " | ".join(heads) + " |", "|" + "|".join(["---"] * 2 + ["---:"] * len(t2.columns)) + "|"]
+    lines = [
+        "| " + " | ".join(heads) + " |",
+        "|" + "|".join(["---"] * 2 + ["---:"] * len(t2.columns)) + "|",
+    ]
     for (policy, ck), row in t2.iterrows():
         cells = [policy, ck] + [_fmt(row[col], _DIGITS[col[1]]) for col in t2.columns]
         lines.append("| " + " | ".join(cells) + " |")
@@ -179,14 +194,16 @@ def html_table(t2: pd.DataFrame, notes: Sequence[str] = ()) -> str:
         cells = "".join(f"<td>{_fmt(row[col], _DIGITS[col[1]])}</td>" for col in t2.columns)
         body.append(f"<tr><th>{html.escape(policy)}</th><td>{html.escape(ck)}</td>{cells}</tr>")
     foot = "".join(f"<p>{html.escape(n)}</p>" for n in notes)
-    return ("<!doctype html><html><head><meta charset='utf-8'><title>Table 2</title><style>"
-            "table{border-collapse:collapse;font-family:sans-serif}td,th{border:1px solid #ccc;"
-            "padding:3px 7px;text-align:right}</style></head><body><table><thead>"
-            f"<tr><th rowspan='2'>policy</th><th rowspan='2'>checkpoint</th>{head1}</tr>"
-            f"<tr>{head2}</tr></thead><tbody>{''.join(body)}</tbody></table>"
-            "<p>mA: meta-accuracy (recall of the class, %), mF1: meta-F1 (%), D: DTW on the 21 "
-            "body points (cm per keypoint and time step), S: success rate (%).</p>"
-            f"{foot}</body></html>")
+    return (
+        "<!doctype html><html><head><meta charset='utf-8'><title>Table 2</title><style>"
+        "table{border-collapse:collapse;font-family:sans-serif}td,th{border:1px solid #ccc;"
+        "padding:3px 7px;text-align:right}</style></head><body><table><thead>"
+        f"<tr><th rowspan='2'>policy</th><th rowspan='2'>checkpoint</th>{head1}</tr>"
+        f"<tr>{head2}</tr></thead><tbody>{''.join(body)}</tbody></table>"
+        "<p>mA: meta-accuracy (recall of the class, %), mF1: meta-F1 (%), D: DTW on the 21 "
+        "body points (cm per keypoint and time step), S: success rate (%).</p>"
+        f"{foot}</body></html>"
+    )
 
 
 def csv_table(t2: pd.DataFrame) -> str:
@@ -219,18 +236,29 @@ def criteria_figure(table: pd.DataFrame, title: str = "criteria over checkpoints
 
     from neme.selection import CRITERIA, pick
 
-    table = table.rename(columns={c: {"mf1": "mF1", "ma": "mA"}.get(c.lower(), c)
-                                  for c in table.columns}).reset_index(drop=True)
+    table = table.rename(
+        columns={c: {"mf1": "mF1", "ma": "mA"}.get(c.lower(), c) for c in table.columns}
+    ).reset_index(drop=True)
     n = len(table)
-    x = (table["epoch"].to_numpy() if "epoch" in table and table["epoch"].notna().all()
-         else np.arange(1, n + 1))
-    names = (list(table["checkpoint"].astype(str)) if "checkpoint" in table
-             else [f"epoch {e}" for e in x])
+    x = (
+        table["epoch"].to_numpy()
+        if "epoch" in table and table["epoch"].notna().all()
+        else np.arange(1, n + 1)
+    )
+    names = (
+        list(table["checkpoint"].astype(str))
+        if "checkpoint" in table
+        else [f"epoch {e}" for e in x]
+    )
     fig = go.Figure()
     axes = {"mF1": "y", "mA": "y", "sr": "y", "val_loss": "y2", "dtw": "y3"}
-    styles = {"mF1": ("mF1 (%)", "#1f77b4"), "mA": ("mA (%)", "#17becf"),
-              "val_loss": ("validation loss", "#7f7f7f"), "dtw": ("DTW (cm)", "#2ca02c"),
-              "sr": ("success rate (%)", "#d62728")}
+    styles = {
+        "mF1": ("mF1 (%)", "#1f77b4"),
+        "mA": ("mA (%)", "#17becf"),
+        "val_loss": ("validation loss", "#7f7f7f"),
+        "dtw": ("DTW (cm)", "#2ca02c"),
+        "sr": ("success rate (%)", "#d62728"),
+    }
     if "sr" in table and table["sr"].notna().any():
         if "sr_lower" in table and "sr_upper" in table:
             lo, hi, band = table["sr_lower"], table["sr_upper"], "SR band (sr_lower to sr_upper)"
@@ -241,30 +269,69 @@ def criteria_figure(table: pd.DataFrame, title: str = "criteria over checkpoints
         else:
             lo = hi = None
         if lo is not None:
-            fig.add_trace(go.Scatter(x=np.r_[x, x[::-1]], y=np.r_[hi, lo[::-1]], fill="toself",
-                                     fillcolor="rgba(214,39,40,0.15)", line={"width": 0},
-                                     hoverinfo="skip", name=band, yaxis="y"))
+            fig.add_trace(
+                go.Scatter(
+                    x=np.r_[x, x[::-1]],
+                    y=np.r_[hi, lo[::-1]],
+                    fill="toself",
+                    fillcolor="rgba(214,39,40,0.15)",
+                    line={"width": 0},
+                    hoverinfo="skip",
+                    name=band,
+                    yaxis="y",
+                )
+            )
     for key in ("mF1", "mA", "sr", "val_loss", "dtw"):
         if key not in table.columns or table[key].isna().all():
             continue
         label, colour = styles[key]
-        fig.add_trace(go.Scatter(x=x, y=table[key], mode="lines+markers", name=label,
-                                 yaxis=axes[key], line={"color": colour}, text=names,
-                                 hovertemplate="%{text}: %{y:.3g}<extra>" + label + "</extra>"))
+        fig.add_trace(
+            go.Scatter(
+                x=x,
+                y=table[key],
+                mode="lines+markers",
+                name=label,
+                yaxis=axes[key],
+                line={"color": colour},
+                text=names,
+                hovertemplate="%{text}: %{y:.3g}<extra>" + label + "</extra>",
+            )
+        )
         if key in CRITERIA:
             i = pick(table[key].to_numpy(float), CRITERIA[key])
-            fig.add_trace(go.Scatter(x=[x[i]], y=[table[key].iloc[i]], mode="markers",
-                                     marker={"symbol": "star", "size": 14, "color": colour},
-                                     yaxis=axes[key], showlegend=False,
-                                     hovertemplate=f"{label} picks {names[i]}<extra></extra>"))
+            fig.add_trace(
+                go.Scatter(
+                    x=[x[i]],
+                    y=[table[key].iloc[i]],
+                    mode="markers",
+                    marker={"symbol": "star", "size": 14, "color": colour},
+                    yaxis=axes[key],
+                    showlegend=False,
+                    hovertemplate=f"{label} picks {names[i]}<extra></extra>",
+                )
+            )
     fig.update_layout(
-        title=title, xaxis={"title": "epoch", "domain": [0, 0.86], "dtick": 1},
+        title=title,
+        xaxis={"title": "epoch", "domain": [0, 0.86], "dtick": 1},
         yaxis={"title": "mF1, mA, SR (%)"},
-        yaxis2={"title": "validation loss", "overlaying": "y", "side": "right",
-                "tickformat": ".3f"},
-        yaxis3={"title": "DTW (cm)", "overlaying": "y", "side": "right", "anchor": "free",
-                "position": 0.95, "tickformat": ".2f"},
-        legend={"orientation": "h", "y": -0.2}, template="plotly_white", height=480)
+        yaxis2={
+            "title": "validation loss",
+            "overlaying": "y",
+            "side": "right",
+            "tickformat": ".3f",
+        },
+        yaxis3={
+            "title": "DTW (cm)",
+            "overlaying": "y",
+            "side": "right",
+            "anchor": "free",
+            "position": 0.95,
+            "tickformat": ".2f",
+        },
+        legend={"orientation": "h", "y": -0.2},
+        template="plotly_white",
+        height=480,
+    )
     return fig
 
 
@@ -283,32 +350,52 @@ def _write(path: Path, text: str) -> Path:
     return path
 
 
-def write_report(out_dir: str | os.PathLike, scores: Sequence[PolicyScores],
-                 success: pd.DataFrame | None = None, checkpoint: str = "mF1",
-                 figures: bool = True) -> ReportFiles:
+def write_report(
+    out_dir: str | os.PathLike,
+    scores: Sequence[PolicyScores],
+    success: pd.DataFrame | None = None,
+    checkpoint: str = "mF1",
+    figures: bool = True,
+) -> ReportFiles:
     """Table 2 (md, csv, html), selection per policy (md, csv), figure 1 per policy (html),
     all scores (csv) and ``report.json`` (NeME identity, DTW conventions, checkpoints shown)."""
     from neme.selection import select
 
     for s in scores[1:]:
-        for what, a, b in (("DTW conventions", s.dtw_conventions, scores[0].dtw_conventions),
-                           ("NeME checkpoint", s.neme.get("weights_sha256"),
-                            scores[0].neme.get("weights_sha256"))):
+        for what, a, b in (
+            ("DTW conventions", s.dtw_conventions, scores[0].dtw_conventions),
+            ("NeME checkpoint", s.neme.get("weights_sha256"), scores[0].neme.get("weights_sha256")),
+        ):
             if a != b:
-                raise ReportError(f"policies {scores[0].policy!r} and {s.policy!r} were scored "
-                                  f"with different {what}; score them together to compare")
+                raise ReportError(
+                    f"policies {scores[0].policy!r} and {s.policy!r} were scored "
+                    f"with different {what}; score them together to compare"
+                )
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t2 = table2(scores, success, checkpoint)
     notes = [f"{s.policy}: {NO_TRIALS}" for s in scores if not has_trials(success, s.policy)]
-    notes += [f"{s.policy}: the trial log has checkpoint(s) {', '.join(bad)} that the policy "
-              "does not have (ignored)" for s in scores if (bad := unmatched_trials(success, s))]
+    notes += [
+        f"{s.policy}: the trial log has checkpoint(s) {', '.join(bad)} that the policy "
+        "does not have (ignored)"
+        for s in scores
+        if (bad := unmatched_trials(success, s))
+    ]
     files: dict[str, Path] = {}
-    how = (f"each policy at the checkpoint picked by {checkpoint}" if checkpoint != "last"
-           else "each policy at its last checkpoint")
-    md = [f"# Table 2: policies measured by NeME ({how})", "", markdown_table(t2), "",
-          "mA: meta-accuracy (recall of the class, %); mF1: meta-F1 (%); D: DTW on the 21 body "
-          "points (cm per keypoint and time step); S: success rate (%).", ""]
+    how = (
+        f"each policy at the checkpoint picked by {checkpoint}"
+        if checkpoint != "last"
+        else "each policy at its last checkpoint"
+    )
+    md = [
+        f"# Table 2: policies measured by NeME ({how})",
+        "",
+        markdown_table(t2),
+        "",
+        "mA: meta-accuracy (recall of the class, %); mF1: meta-F1 (%); D: DTW on the 21 body "
+        "points (cm per keypoint and time step); S: success rate (%).",
+        "",
+    ]
     md += [f"- {n}" for n in notes]
     files["table2.md"] = _write(out / "table2.md", "\n".join(md) + "\n")
     files["table2.csv"] = _write(out / "table2.csv", csv_table(t2))
@@ -324,17 +411,25 @@ def write_report(out_dir: str | os.PathLike, scores: Sequence[PolicyScores],
             files[f"figure1_{s.policy}.html"] = out / f"figure1_{s.policy}.html"
             with atomic_file(files[f"figure1_{s.policy}.html"], "w") as f:
                 f.write(figure1(s, success).to_html(include_plotlyjs=True, full_html=True))
-    files["selection.md"] = _write(out / "selection.md", "# Checkpoint selection\n\n" + "\n".join(sel_md))
-    files["selection.csv"] = _write(out / "selection.csv", pd.concat(sel_frames).to_csv(
-        index=False, lineterminator="\n"))
+    files["selection.md"] = _write(
+        out / "selection.md", "# Checkpoint selection\n\n" + "\n".join(sel_md)
+    )
+    files["selection.csv"] = _write(
+        out / "selection.csv", pd.concat(sel_frames).to_csv(index=False, lineterminator="\n")
+    )
     all_rows = pd.concat([s.rows.assign(policy=s.policy) for s in scores])
-    files["scores.csv"] = _write(out / "scores.csv", all_rows.to_csv(index=False, lineterminator="\n",
-                                                                     float_format="%.6g"))
-    meta = {"checkpoint_rule": checkpoint,
-            "shown": dict(t2.index),
-            "neme": scores[0].neme if scores else {},
-            "dtw_conventions": scores[0].dtw_conventions if scores else {},
-            "recordings": {s.policy: list(s.recordings) for s in scores},
-            "notes": notes}
-    files["report.json"] = _write(out / "report.json", json.dumps(meta, indent=2, default=str) + "\n")
+    files["scores.csv"] = _write(
+        out / "scores.csv", all_rows.to_csv(index=False, lineterminator="\n", float_format="%.6g")
+    )
+    meta = {
+        "checkpoint_rule": checkpoint,
+        "shown": dict(t2.index),
+        "neme": scores[0].neme if scores else {},
+        "dtw_conventions": scores[0].dtw_conventions if scores else {},
+        "recordings": {s.policy: list(s.recordings) for s in scores},
+        "notes": notes,
+    }
+    files["report.json"] = _write(
+        out / "report.json", json.dumps(meta, indent=2, default=str) + "\n"
+    )
     return ReportFiles(files, notes, t2)

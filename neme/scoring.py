@@ -81,8 +81,9 @@ class PolicyScores:
         df = self.rows[self.rows["checkpoint"] == checkpoint]
         if df.empty:
             known = ", ".join(dict.fromkeys(self.rows["checkpoint"]))
-            raise ScoringError(f"policy {self.policy!r} has no scored checkpoint {checkpoint!r}; "
-                               f"scored: {known}")
+            raise ScoringError(
+                f"policy {self.policy!r} has no scored checkpoint {checkpoint!r}; scored: {known}"
+            )
         return df.set_index("behaviour")
 
 
@@ -103,15 +104,23 @@ def _sha256_file(path: Path) -> str:
 
 
 def _recording_key(rec: Recording) -> list:
-    return [rec.meta.id, len(rec), round(float(rec.timestamps[0]), 6),
-            [[round(s.start_s, 6), round(s.end_s, 6), s.behaviour] for s in rec.segments]]
+    return [
+        rec.meta.id,
+        len(rec),
+        round(float(rec.timestamps[0]), 6),
+        [[round(s.start_s, 6), round(s.end_s, 6), s.behaviour] for s in rec.segments],
+    ]
 
 
-def _fingerprint(paths: dict[str, Path], recs: dict[str, Recording], conventions: dict,
-                 stride: int) -> str:
-    payload = {"rollouts": {rid: _sha256_file(p) for rid, p in sorted(paths.items())},
-               "recordings": [_recording_key(recs[rid]) for rid in sorted(paths)],
-               "dtw": conventions, "stride": stride}
+def _fingerprint(
+    paths: dict[str, Path], recs: dict[str, Recording], conventions: dict, stride: int
+) -> str:
+    payload = {
+        "rollouts": {rid: _sha256_file(p) for rid, p in sorted(paths.items())},
+        "recordings": [_recording_key(recs[rid]) for rid in sorted(paths)],
+        "dtw": conventions,
+        "stride": stride,
+    }
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 
@@ -120,15 +129,30 @@ def _rows(checkpoint, meta, dtw) -> list[dict]:
     pct = lambda v: None if v is None else 100.0 * v
     rows = []
     for name in NAMES:
-        rows.append({"behaviour": name, "mA": pct(meta.mA.get(name)), "mF1": pct(meta.mF1.get(name)),
-                     "dtw": dtw.per_class.get(name), "windows": meta.report["support"].get(name, 0),
-                     "chunks": int(dtw.counts.get(name, 0))})
+        rows.append(
+            {
+                "behaviour": name,
+                "mA": pct(meta.mA.get(name)),
+                "mF1": pct(meta.mF1.get(name)),
+                "dtw": dtw.per_class.get(name),
+                "windows": meta.report["support"].get(name, 0),
+                "chunks": int(dtw.counts.get(name, 0)),
+            }
+        )
+
     def avg(classes):
-        vals = lambda key: [r[key] for r in rows if r["behaviour"] in classes and r[key] is not None]
+        vals = lambda key: [
+            r[key] for r in rows if r["behaviour"] in classes and r[key] is not None
+        ]
         mean = lambda v: float(np.mean(v)) if v else None
-        return {"mA": mean(vals("mA")), "mF1": mean(vals("mF1")), "dtw": mean(vals("dtw")),
-                "windows": sum(r["windows"] for r in rows if r["behaviour"] in classes),
-                "chunks": sum(r["chunks"] for r in rows if r["behaviour"] in classes)}
+        return {
+            "mA": mean(vals("mA")),
+            "mF1": mean(vals("mF1")),
+            "dtw": mean(vals("dtw")),
+            "windows": sum(r["windows"] for r in rows if r["behaviour"] in classes),
+            "chunks": sum(r["chunks"] for r in rows if r["behaviour"] in classes),
+        }
+
     rows.append({"behaviour": AVERAGE, **avg(TABLE2_CLASSES)})
     everything = avg(NAMES)
     everything["mF1"] = pct(meta.report["macro_f1"])
@@ -145,15 +169,26 @@ def _read_cache(path: Path, neme: dict, conventions: dict) -> dict:
         data = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError):
         return {}  # a damaged cache is recomputed, never trusted
-    if (data.get("format") != SCORES_FORMAT or data.get("neme", {}).get("weights_sha256")
-            != neme.get("weights_sha256") or data.get("dtw") != conventions):
+    if (
+        data.get("format") != SCORES_FORMAT
+        or data.get("neme", {}).get("weights_sha256") != neme.get("weights_sha256")
+        or data.get("dtw") != conventions
+    ):
         return {}
     return data.get("checkpoints", {})
 
 
-def score_policy(policy, recordings: Sequence[Recording], neme, *, kinematics=None,
-                 conventions=None, stride: int = 1, cache: bool = True,
-                 progress: bool = True) -> PolicyScores:
+def score_policy(
+    policy,
+    recordings: Sequence[Recording],
+    neme,
+    *,
+    kinematics=None,
+    conventions=None,
+    stride: int = 1,
+    cache: bool = True,
+    progress: bool = True,
+) -> PolicyScores:
     """Score every checkpoint of ``policy`` (a :class:`neme.io.rollouts.Policy`).
 
     Args:
@@ -193,18 +228,24 @@ def score_policy(policy, recordings: Sequence[Recording], neme, *, kinematics=No
     for ck in policy.checkpoints:
         paths = policy.rollout_paths(ck.name)
         if not paths:
-            raise ScoringError(f"policy {policy.name!r} checkpoint {ck.name!r} has no rollouts "
-                               f"(expected files in {policy.root / 'rollouts' / ck.name})")
+            raise ScoringError(
+                f"policy {policy.name!r} checkpoint {ck.name!r} has no rollouts "
+                f"(expected files in {policy.root / 'rollouts' / ck.name})"
+            )
         unknown = sorted(set(paths) - set(by_id))
         if unknown:
-            raise ScoringError(f"policy {policy.name!r} checkpoint {ck.name!r} has rollouts for "
-                               f"recordings that are not being scored: {', '.join(unknown)} "
-                               f"(scored recordings: {', '.join(sorted(by_id)) or 'none'})")
+            raise ScoringError(
+                f"policy {policy.name!r} checkpoint {ck.name!r} has rollouts for "
+                f"recordings that are not being scored: {', '.join(unknown)} "
+                f"(scored recordings: {', '.join(sorted(by_id)) or 'none'})"
+            )
         if expected is not None and set(paths) != expected:
             diff = sorted(expected ^ set(paths))
-            raise ScoringError(f"policy {policy.name!r}: checkpoint {ck.name!r} has rollouts for "
-                               f"other recordings than {policy.checkpoints[0].name!r} "
-                               f"(differ in: {', '.join(diff)}); every checkpoint needs the same")
+            raise ScoringError(
+                f"policy {policy.name!r}: checkpoint {ck.name!r} has rollouts for "
+                f"other recordings than {policy.checkpoints[0].name!r} "
+                f"(differ in: {', '.join(diff)}); every checkpoint needs the same"
+            )
         expected = set(paths)
         plan.append((ck, paths))
 
@@ -233,14 +274,23 @@ def score_policy(policy, recordings: Sequence[Recording], neme, *, kinematics=No
         t1 = time.perf_counter()
         meta = meta_evaluate(predictor, rollouts, recs, stride)
         t2 = time.perf_counter()
-        results = [class_dtw(ro.to_recording(rec).joints, rec, kinematics, conventions)
-                   for ro, rec in zip(rollouts, recs)]
+        results = [
+            class_dtw(ro.to_recording(rec).joints, rec, kinematics, conventions)
+            for ro, rec in zip(rollouts, recs)
+        ]
         dtw = combine(results)
-        ck_timing = {"read_s": t1 - t0, "neme_s": t2 - t1,
-                     "fk_s": float(sum(r.fk_seconds for r in results)),
-                     "dtw_s": float(sum(r.dtw_seconds for r in results))}
-        entries[ck.name] = {"fingerprint": fp, "rows": _rows(ck, meta, dtw), "timing": ck_timing,
-                            "recordings": ids}
+        ck_timing = {
+            "read_s": t1 - t0,
+            "neme_s": t2 - t1,
+            "fk_s": float(sum(r.fk_seconds for r in results)),
+            "dtw_s": float(sum(r.dtw_seconds for r in results)),
+        }
+        entries[ck.name] = {
+            "fingerprint": fp,
+            "rows": _rows(ck, meta, dtw),
+            "timing": ck_timing,
+            "recordings": ids,
+        }
         for k, v in ck_timing.items():
             timing[k] += v
         timing["scored"] += 1
@@ -251,13 +301,20 @@ def score_policy(policy, recordings: Sequence[Recording], neme, *, kinematics=No
     columns = ["checkpoint", "epoch", "behaviour", "mA", "mF1", "dtw", "windows", "chunks"]
     df = pd.DataFrame(rows)
     df = df[columns + [c for c in df.columns if c not in columns]]
-    return PolicyScores(policy.name, df, neme_id, conv, tuple(sorted(expected or ())), timing,
-                        cache_path)
+    return PolicyScores(
+        policy.name, df, neme_id, conv, tuple(sorted(expected or ())), timing, cache_path
+    )
 
 
 def _write_cache(path: Path, policy: str, neme: dict, conventions: dict, entries: dict) -> None:
-    data = {"format": SCORES_FORMAT, "version": SCORES_VERSION, "policy": policy, "neme": neme,
-            "dtw": conventions, "checkpoints": entries}
+    data = {
+        "format": SCORES_FORMAT,
+        "version": SCORES_VERSION,
+        "policy": policy,
+        "neme": neme,
+        "dtw": conventions,
+        "checkpoints": entries,
+    }
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_file(path, "w") as f:
         f.write(json.dumps(data, indent=1, allow_nan=False) + "\n")

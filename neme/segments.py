@@ -107,8 +107,7 @@ def _time(t: float, what: str) -> float:
 
 def _author(author: str) -> str:
     if not isinstance(author, str) or not author.strip():
-        raise SegmentEditError("an author is needed for every edit (who made it), got "
-                               f"{author!r}")
+        raise SegmentEditError(f"an author is needed for every edit (who made it), got {author!r}")
     return author
 
 
@@ -129,19 +128,24 @@ def _at(segments: Sequence[Segment], index: int) -> Segment:
     return segments[int(index)]
 
 
-def _overlapping(segments: Sequence[Segment], start: float, end: float,
-                 skip: Iterable[int] = ()) -> int | None:
+def _overlapping(
+    segments: Sequence[Segment], start: float, end: float, skip: Iterable[int] = ()
+) -> int | None:
     """The index of the first segment (by start) overlapping ``[start, end)``, or None."""
     skip = set(skip)
-    hits = [i for i, s in enumerate(segments)
-            if i not in skip and s.start_s < end - EPS and start < s.end_s - EPS]
+    hits = [
+        i
+        for i, s in enumerate(segments)
+        if i not in skip and s.start_s < end - EPS and start < s.end_s - EPS
+    ]
     return min(hits, key=lambda i: segments[i].start_s) if hits else None
 
 
 def _human(seg: Segment, author: str, **changes) -> Segment:
     """``seg`` changed by a human: source human, the editor as author, created now."""
-    return dataclasses.replace(seg, **changes, source="human", author=author, created=now_iso(),
-                               confidence=None)
+    return dataclasses.replace(
+        seg, **changes, source="human", author=author, created=now_iso(), confidence=None
+    )
 
 
 def _bounds(start_s: float, end_s: float, timestamps: np.ndarray | None) -> tuple[float, float]:
@@ -155,7 +159,8 @@ def _refuse_empty(a: float, b: float, what: str, snapped: bool, origin: float) -
     if b - a <= EPS:
         how = " after snapping to frames" if snapped else ""
         raise SegmentEditError(
-            f"{what} {_span(a, b, origin)} is empty{how}; it must cover at least one frame")
+            f"{what} {_span(a, b, origin)} is empty{how}; it must cover at least one frame"
+        )
 
 
 # frames -------------------------------------------------------------------------------------
@@ -182,8 +187,9 @@ def frame_edges(timestamps: np.ndarray) -> np.ndarray:
 def _timestamps(timestamps: np.ndarray) -> np.ndarray:
     t = np.asarray(timestamps, dtype=np.float64)
     if t.ndim != 1 or len(t) == 0:
-        raise SegmentEditError(f"timestamps must be a non-empty 1-D array of frame times, got "
-                               f"shape {t.shape}")
+        raise SegmentEditError(
+            f"timestamps must be a non-empty 1-D array of frame times, got shape {t.shape}"
+        )
     return t
 
 
@@ -202,9 +208,18 @@ def snap(t: float, timestamps: np.ndarray) -> float:
 
 
 # edits --------------------------------------------------------------------------------------
-def add(segments: Sequence[Segment], start_s: float, end_s: float, behaviour: str, *,
-        author: str, source: str = "human", confidence: float | None = None,
-        timestamps: np.ndarray | None = None, origin: float | None = None) -> State:
+def add(
+    segments: Sequence[Segment],
+    start_s: float,
+    end_s: float,
+    behaviour: str,
+    *,
+    author: str,
+    source: str = "human",
+    confidence: float | None = None,
+    timestamps: np.ndarray | None = None,
+    origin: float | None = None,
+) -> State:
     """``segments`` plus a new segment ``[start_s, end_s)`` (the two times in either order).
 
     >>> add((), 3.0, 1.0, "wave", author="ana")[0].start_s
@@ -235,15 +250,30 @@ def add(segments: Sequence[Segment], start_s: float, end_s: float, behaviour: st
     if j is not None:
         raise SegmentEditError(
             f"new {name} {_span(a, b, o)} overlaps {_describe(segments[j], o)} (segment {j}); "
-            "shorten it or edit that segment first")
-    new = Segment(a, b, name, source, author, now_iso(),
-                  None if source == "human" or confidence is None else float(confidence))
+            "shorten it or edit that segment first"
+        )
+    new = Segment(
+        a,
+        b,
+        name,
+        source,
+        author,
+        now_iso(),
+        None if source == "human" or confidence is None else float(confidence),
+    )
     return _sorted([*segments, new])
 
 
-def set_bounds(segments: Sequence[Segment], index: int, start_s: float, end_s: float, *,
-               author: str, timestamps: np.ndarray | None = None,
-               origin: float | None = None) -> State:
+def set_bounds(
+    segments: Sequence[Segment],
+    index: int,
+    start_s: float,
+    end_s: float,
+    *,
+    author: str,
+    timestamps: np.ndarray | None = None,
+    origin: float | None = None,
+) -> State:
     """Move or resize segment ``index`` to ``[start_s, end_s)`` (exact numbers unless
     ``timestamps`` is given, then snapped to frames).
 
@@ -267,14 +297,22 @@ def set_bounds(segments: Sequence[Segment], index: int, start_s: float, end_s: f
     if j is not None:
         raise SegmentEditError(
             f"segment {index} ({seg.behaviour}) moved to {_span(a, b, o)} would overlap "
-            f"{_describe(segments[j], o)} (segment {j}); shorten it or edit that segment first")
+            f"{_describe(segments[j], o)} (segment {j}); shorten it or edit that segment first"
+        )
     out = list(segments)
     out[index] = _human(seg, author, start_s=a, end_s=b)
     return _sorted(out)
 
 
-def split(segments: Sequence[Segment], index: int, t: float, *, author: str,
-          timestamps: np.ndarray | None = None, origin: float | None = None) -> State:
+def split(
+    segments: Sequence[Segment],
+    index: int,
+    t: float,
+    *,
+    author: str,
+    timestamps: np.ndarray | None = None,
+    origin: float | None = None,
+) -> State:
     """Cut segment ``index`` at ``t`` into two of the same behaviour (``t`` snapped to frames
     when ``timestamps`` is given).
 
@@ -294,14 +332,22 @@ def split(segments: Sequence[Segment], index: int, t: float, *, author: str,
     if not seg.start_s + EPS < cut < seg.end_s - EPS:
         raise SegmentEditError(
             f"split at {_num(cut - o)} s is not strictly inside {_describe(seg, o)} "
-            f"(segment {index}); split inside it, at least one frame from either end")
+            f"(segment {index}); split inside it, at least one frame from either end"
+        )
     out = [s for i, s in enumerate(segments) if i != index]
     out += [_human(seg, author, end_s=cut), _human(seg, author, start_s=cut)]
     return _sorted(out)
 
 
-def merge(segments: Sequence[Segment], i: int, j: int, *, author: str,
-          behaviour: str | None = None, origin: float | None = None) -> State:
+def merge(
+    segments: Sequence[Segment],
+    i: int,
+    j: int,
+    *,
+    author: str,
+    behaviour: str | None = None,
+    origin: float | None = None,
+) -> State:
     """Join segments ``i`` and ``j`` into one from the earlier's start to the later's end.
 
     They must be adjacent or separated only by unlabelled time (which the merged segment then
@@ -322,13 +368,17 @@ def merge(segments: Sequence[Segment], i: int, j: int, *, author: str,
     first, second = _at(segments, i), _at(segments, j)
     (fi, first), (si, second) = sorted(((i, first), (j, second)), key=lambda p: p[1].start_s)
     name = _behaviour(behaviour) if behaviour is not None else first.behaviour
-    between = [k for k, s in enumerate(segments) if k not in (i, j)
-               and s.start_s >= first.end_s - EPS and s.end_s <= second.start_s + EPS]
+    between = [
+        k
+        for k, s in enumerate(segments)
+        if k not in (i, j) and s.start_s >= first.end_s - EPS and s.end_s <= second.start_s + EPS
+    ]
     if between:
         k = between[0]
         raise SegmentEditError(
             f"cannot merge {_describe(first, o)} (segment {fi}) and {_describe(second, o)} "
-            f"(segment {si}): {_describe(segments[k], o)} (segment {k}) lies between them")
+            f"(segment {si}): {_describe(segments[k], o)} (segment {k}) lies between them"
+        )
     out = [s for k, s in enumerate(segments) if k not in (i, j)]
     out.append(_human(first, author, end_s=second.end_s, behaviour=name))
     return _sorted(out)
@@ -391,9 +441,16 @@ def _subtract(a: float, b: float, taken: Sequence[Segment]) -> list[tuple[float,
     return pieces
 
 
-def accept(segments: Sequence[Segment], suggestions: Sequence[Segment],
-           start_s: float | None = None, end_s: float | None = None, *, author: str,
-           timestamps: np.ndarray | None = None, origin: float | None = None) -> State:
+def accept(
+    segments: Sequence[Segment],
+    suggestions: Sequence[Segment],
+    start_s: float | None = None,
+    end_s: float | None = None,
+    *,
+    author: str,
+    timestamps: np.ndarray | None = None,
+    origin: float | None = None,
+) -> State:
     """Take model suggestions within ``[start_s, end_s)`` (default: everywhere) into the labels,
     **filling unlabelled time only**.
 
@@ -425,12 +482,16 @@ def accept(segments: Sequence[Segment], suggestions: Sequence[Segment],
         raise SegmentEditError(f"the range {_span(lo, hi, o)} to accept suggestions in is empty")
     for s in suggestions:
         if s.source != "model":
-            raise SegmentEditError(f"suggestion {_describe(s, o)} is not a model suggestion "
-                                   f"(source {s.source!r}); only source='model' can be accepted")
+            raise SegmentEditError(
+                f"suggestion {_describe(s, o)} is not a model suggestion "
+                f"(source {s.source!r}); only source='model' can be accepted"
+            )
     pair = first_overlap(suggestions)
     if pair is not None:
-        raise SegmentEditError(f"suggestions {_describe(pair[0], o)} and {_describe(pair[1], o)} "
-                               "overlap; suggestions must be one behaviour at a time")
+        raise SegmentEditError(
+            f"suggestions {_describe(pair[0], o)} and {_describe(pair[1], o)} "
+            "overlap; suggestions must be one behaviour at a time"
+        )
     taken = _sorted(segments)
     t = None if timestamps is None else _timestamps(timestamps)
     created = now_iso()
@@ -442,15 +503,26 @@ def accept(segments: Sequence[Segment], suggestions: Sequence[Segment],
         for p, q in _subtract(a, b, taken):
             if t is not None and np.searchsorted(t, p) == np.searchsorted(t, q):
                 continue  # holds no frame
-            new.append(dataclasses.replace(
-                s, start_s=float(p), end_s=float(q), created=created,
-                author=f"{s.author or 'model'} (accepted by {author})"))
+            new.append(
+                dataclasses.replace(
+                    s,
+                    start_s=float(p),
+                    end_s=float(q),
+                    created=created,
+                    author=f"{s.author or 'model'} (accepted by {author})",
+                )
+            )
     return _sorted([*taken, *new])
 
 
-def suggestions_from_probabilities(timestamps: np.ndarray, probabilities: np.ndarray,
-                                   classes: Sequence[str], *, min_confidence: float = 0.0,
-                                   checkpoint: str = "") -> State:
+def suggestions_from_probabilities(
+    timestamps: np.ndarray,
+    probabilities: np.ndarray,
+    classes: Sequence[str],
+    *,
+    min_confidence: float = 0.0,
+    checkpoint: str = "",
+) -> State:
     """Model suggestions from per-frame probabilities: one segment per run of the argmax.
 
     A run of frames i..j becomes ``[t_i, t_{j+1})`` (the last run ends one frame period after
@@ -469,15 +541,18 @@ def suggestions_from_probabilities(timestamps: np.ndarray, probabilities: np.nda
     t = _timestamps(timestamps)
     p = np.asarray(probabilities, dtype=np.float64)
     if p.ndim != 2 or p.shape != (len(t), len(classes)):
-        raise SegmentEditError(f"probabilities of shape {p.shape} do not match {len(t)} "
-                               f"timestamps x {len(classes)} classes")
+        raise SegmentEditError(
+            f"probabilities of shape {p.shape} do not match {len(t)} "
+            f"timestamps x {len(classes)} classes"
+        )
     if not np.all(np.isfinite(p)):
         bad = int(np.argmax(~np.isfinite(p).all(axis=1)))
         raise SegmentEditError(f"probabilities of frame {bad} are not finite")
     ids = np.array([behaviour_id(_behaviour(c)) for c in classes], dtype=np.int64)
     k = p.argmax(axis=1)
-    segs = segments_from_labels(t, ids[k], source="model", author=checkpoint,
-                                created=now_iso(), confidence=p.max(axis=1))
+    segs = segments_from_labels(
+        t, ids[k], source="model", author=checkpoint, created=now_iso(), confidence=p.max(axis=1)
+    )
     return tuple(s for s in segs if s.confidence >= min_confidence)
 
 
@@ -489,8 +564,9 @@ def _runs(mask: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:
     return [(float(edges[a]), float(edges[b])) for a, b in zip(starts, stops)]
 
 
-def disagreements(timestamps: np.ndarray, labels: Sequence[Segment],
-                  suggestions: Sequence[Segment]) -> list[tuple[float, float]]:
+def disagreements(
+    timestamps: np.ndarray, labels: Sequence[Segment], suggestions: Sequence[Segment]
+) -> list[tuple[float, float]]:
     """Runs of frames ``(start_s, end_s)`` where a suggestion says another behaviour than the
     labels (or the frame is unlabelled); frames without a suggestion never disagree.
 
@@ -556,7 +632,7 @@ class EditHistory:
         if state == self._current:
             return
         self._past.append(self._current)
-        del self._past[:-self.limit]
+        del self._past[: -self.limit]
         self._current = state
         self._future.clear()
 

@@ -36,11 +36,22 @@ from scipy import stats
 
 from neme.errors import NemeError
 
-__all__ = ["CRITERIA", "CriterionResult", "Selection", "SelectionError", "agreement", "mmrv",
-           "pick", "rank_policies", "regret_at_1", "select"]
+__all__ = [
+    "CRITERIA",
+    "CriterionResult",
+    "Selection",
+    "SelectionError",
+    "agreement",
+    "mmrv",
+    "pick",
+    "rank_policies",
+    "regret_at_1",
+    "select",
+]
 
 CRITERIA: Mapping[str, str] = MappingProxyType(
-    {"val_loss": "lower", "dtw": "lower", "mA": "higher", "mF1": "higher"})
+    {"val_loss": "lower", "dtw": "lower", "mA": "higher", "mF1": "higher"}
+)
 """The paper's selection criteria: column name -> which direction is better."""
 
 DIRECTIONS = ("lower", "higher")
@@ -49,7 +60,7 @@ DIRECTIONS = ("lower", "higher")
 class UnknownCriterionError(NemeError, KeyError):
     """A criterion this selection does not have (the message lists the ones it has)."""
 
-    def __str__(self) -> str:            # KeyError would quote the message
+    def __str__(self) -> str:  # KeyError would quote the message
         return str(self.args[0]) if self.args else ""
 
 
@@ -187,12 +198,21 @@ def agreement(values, sr, direction: str) -> dict[str, Any]:
     tau, tau_p = _correlation(stats.kendalltau, pk, sk, variant="b")
     r, r_p = _correlation(stats.pearsonr, pk, sk)
     known = ~np.isnan(s)
-    return {"picked": chosen, "sr_at_pick": float(s[chosen]),
-            "best_sr": float(np.max(s[known])) if known.any() else math.nan,
-            "regret": regret_at_1(values, sr, direction) if known.any() else math.nan,
-            "spearman": rho, "spearman_p": rho_p, "kendall": tau, "kendall_p": tau_p,
-            "pearson": r, "pearson_p": r_p, "mmrv": mmrv(values, sr, direction),
-            "n": int(keep.sum()), "dropped": int((~keep).sum())}
+    return {
+        "picked": chosen,
+        "sr_at_pick": float(s[chosen]),
+        "best_sr": float(np.max(s[known])) if known.any() else math.nan,
+        "regret": regret_at_1(values, sr, direction) if known.any() else math.nan,
+        "spearman": rho,
+        "spearman_p": rho_p,
+        "kendall": tau,
+        "kendall_p": tau_p,
+        "pearson": r,
+        "pearson_p": r_p,
+        "mmrv": mmrv(values, sr, direction),
+        "n": int(keep.sum()),
+        "dropped": int((~keep).sum()),
+    }
 
 
 @dataclass(frozen=True)
@@ -243,32 +263,47 @@ class Selection:
         for result in self.criteria:
             if result.name == name:
                 return result
-        raise UnknownCriterionError(f"no criterion {name!r} in this selection "
-                       f"(has {', '.join(r.name for r in self.criteria)})")
+        raise UnknownCriterionError(
+            f"no criterion {name!r} in this selection "
+            f"(has {', '.join(r.name for r in self.criteria)})"
+        )
 
     def to_frame(self) -> pd.DataFrame:
         """One row per criterion with every field of :class:`CriterionResult` (None -> NaN)."""
         names = [f.name for f in fields(CriterionResult)]
-        frame = pd.DataFrame([[getattr(r, n) for n in names] for r in self.criteria],
-                             columns=names)
-        for column in ("sr", "regret", "spearman", "spearman_p", "kendall", "kendall_p",
-                       "pearson", "pearson_p", "mmrv"):
+        frame = pd.DataFrame([[getattr(r, n) for n in names] for r in self.criteria], columns=names)
+        for column in (
+            "sr",
+            "regret",
+            "spearman",
+            "spearman_p",
+            "kendall",
+            "kendall_p",
+            "pearson",
+            "pearson_p",
+            "mmrv",
+        ):
             frame[column] = pd.to_numeric(frame[column], errors="coerce").astype(np.float64)
         return frame
 
     def format(self) -> str:
         """A text table: per criterion its pick, value, SR there, regret, correlations, MMRV."""
+
         def num(value, digits: int = 2) -> str:
             return "-" if value is None else f"{value:.{digits}f}"
 
-        head = (f"{'criterion':<10} {'better':<6} {'pick':>10} {'value':>9} {'SR':>7} "
-                f"{'regret':>7} {'spearman':>9} {'kendall':>8} {'pearson':>8} {'MMRV':>7}")
+        head = (
+            f"{'criterion':<10} {'better':<6} {'pick':>10} {'value':>9} {'SR':>7} "
+            f"{'regret':>7} {'spearman':>9} {'kendall':>8} {'pearson':>8} {'MMRV':>7}"
+        )
         lines = [head, "-" * len(head)]
         for r in self.criteria:
-            lines.append(f"{r.name:<10} {r.direction:<6} {str(r.checkpoint):>10} "
-                         f"{r.value:>9.4g} {num(r.sr):>7} {num(r.regret):>7} "
-                         f"{num(r.spearman, 3):>9} {num(r.kendall, 3):>8} "
-                         f"{num(r.pearson, 3):>8} {num(r.mmrv):>7}")
+            lines.append(
+                f"{r.name:<10} {r.direction:<6} {str(r.checkpoint):>10} "
+                f"{r.value:>9.4g} {num(r.sr):>7} {num(r.regret):>7} "
+                f"{num(r.spearman, 3):>9} {num(r.kendall, 3):>8} "
+                f"{num(r.pearson, 3):>8} {num(r.mmrv):>7}"
+            )
         if self.has_sr:
             where = ", ".join(map(str, self.best_sr_checkpoints))
             lines.append(f"best SR {self.best_sr:.2f} at checkpoint {where}")
@@ -295,20 +330,28 @@ def _numeric(table: pd.DataFrame, column: str, label) -> np.ndarray:
     bad = values.isna() & raw.notna() & (raw.astype(str).str.strip() != "")
     if bad.any():
         where = [str(v) for v in table.loc[bad, label].tolist()[:5]] if label else []
-        raise SelectionError(f"column {column!r} has non-numeric value(s) "
-                             f"{raw[bad].tolist()[:5]!r} at checkpoint(s) {', '.join(where)}")
+        raise SelectionError(
+            f"column {column!r} has non-numeric value(s) "
+            f"{raw[bad].tolist()[:5]!r} at checkpoint(s) {', '.join(where)}"
+        )
     return values.to_numpy(dtype=np.float64)
 
 
 def _check_directions(criteria: Mapping[str, str]) -> None:
     for name, direction in criteria.items():
         if direction not in DIRECTIONS:
-            raise SelectionError(f"criterion {name!r} has direction {direction!r}; "
-                                 "use 'lower' or 'higher'")
+            raise SelectionError(
+                f"criterion {name!r} has direction {direction!r}; use 'lower' or 'higher'"
+            )
 
 
-def select(table: pd.DataFrame, *, sr: str = "sr", checkpoint: str = "checkpoint",
-           criteria: Mapping[str, str] = CRITERIA) -> Selection:
+def select(
+    table: pd.DataFrame,
+    *,
+    sr: str = "sr",
+    checkpoint: str = "checkpoint",
+    criteria: Mapping[str, str] = CRITERIA,
+) -> Selection:
     """Pick a checkpoint with every criterion present in ``table`` and compare with SR.
 
     Example:
@@ -330,15 +373,19 @@ def select(table: pd.DataFrame, *, sr: str = "sr", checkpoint: str = "checkpoint
     _check_directions(criteria)
     label = _find_column(table, checkpoint)
     if label is None:
-        raise SelectionError(f"table has no {checkpoint!r} column "
-                             f"(columns: {', '.join(map(str, table.columns))})")
+        raise SelectionError(
+            f"table has no {checkpoint!r} column (columns: {', '.join(map(str, table.columns))})"
+        )
     ids = table[label]
     if ids.duplicated().any():
-        raise SelectionError(f"checkpoint(s) {sorted(set(ids[ids.duplicated()].tolist()))!r} "
-                             f"appear more than once in column {label!r}")
+        raise SelectionError(
+            f"checkpoint(s) {sorted(set(ids[ids.duplicated()].tolist()))!r} "
+            f"appear more than once in column {label!r}"
+        )
     sr_column = _find_column(table, sr)
-    sr_values = (_numeric(table, sr_column, label) if sr_column is not None
-                 else np.full(len(table), np.nan))
+    sr_values = (
+        _numeric(table, sr_column, label) if sr_column is not None else np.full(len(table), np.nan)
+    )
     has_sr = bool(np.any(~np.isnan(sr_values)))
 
     results, missing = [], []
@@ -352,32 +399,56 @@ def select(table: pd.DataFrame, *, sr: str = "sr", checkpoint: str = "checkpoint
             missing.append(name)
             continue
         chosen = pick(values, direction)
-        base = dict(name=name, direction=direction, column=str(column), index=chosen,
-                    checkpoint=ids.iloc[chosen].item() if hasattr(ids.iloc[chosen], "item")
-                    else ids.iloc[chosen], value=float(values[chosen]))
+        base = dict(
+            name=name,
+            direction=direction,
+            column=str(column),
+            index=chosen,
+            checkpoint=ids.iloc[chosen].item()
+            if hasattr(ids.iloc[chosen], "item")
+            else ids.iloc[chosen],
+            value=float(values[chosen]),
+        )
         if has_sr:
             a = agreement(values, sr_values, direction)
-            base.update(sr=_none(a["sr_at_pick"]), regret=_none(a["regret"]),
-                        spearman=_none(a["spearman"]), spearman_p=_none(a["spearman_p"]),
-                        kendall=_none(a["kendall"]), kendall_p=_none(a["kendall_p"]),
-                        pearson=_none(a["pearson"]), pearson_p=_none(a["pearson_p"]),
-                        mmrv=_none(a["mmrv"]), n=a["n"], dropped=a["dropped"])
+            base.update(
+                sr=_none(a["sr_at_pick"]),
+                regret=_none(a["regret"]),
+                spearman=_none(a["spearman"]),
+                spearman_p=_none(a["spearman_p"]),
+                kendall=_none(a["kendall"]),
+                kendall_p=_none(a["kendall_p"]),
+                pearson=_none(a["pearson"]),
+                pearson_p=_none(a["pearson_p"]),
+                mmrv=_none(a["mmrv"]),
+                n=a["n"],
+                dropped=a["dropped"],
+            )
         results.append(CriterionResult(**base))
     if not results:
-        raise SelectionError(f"none of the criteria {', '.join(criteria)} has a value in the "
-                             f"table (columns: {', '.join(map(str, table.columns))})")
+        raise SelectionError(
+            f"none of the criteria {', '.join(criteria)} has a value in the "
+            f"table (columns: {', '.join(map(str, table.columns))})"
+        )
     checkpoints = tuple(v.item() if hasattr(v, "item") else v for v in ids.tolist())
     best, best_ids = None, ()
     if has_sr:
         best = float(np.nanmax(sr_values))
-        best_ids = tuple(checkpoints[i] for i in np.flatnonzero(
-            np.isclose(sr_values, best, rtol=0.0, atol=1e-9)))
+        best_ids = tuple(
+            checkpoints[i] for i in np.flatnonzero(np.isclose(sr_values, best, rtol=0.0, atol=1e-9))
+        )
     return Selection(tuple(results), checkpoints, has_sr, best, best_ids, tuple(missing))
 
 
-def rank_policies(rows: pd.DataFrame, *, by: str = "mF1", sr: str = "sr",
-                  policy: str = "policy", checkpoint: str = "checkpoint",
-                  criteria: Mapping[str, str] = CRITERIA) -> pd.DataFrame:
+def rank_policies(
+    rows: pd.DataFrame,
+    *,
+    by: str = "mF1",
+    sr: str = "sr",
+    policy: str = "policy",
+    checkpoint: str = "checkpoint",
+    criteria: Mapping[str, str] = CRITERIA,
+) -> pd.DataFrame:
     """Select each policy's checkpoint by ``by``, then rank the policies by ``by`` there.
 
     Example:
@@ -407,13 +478,13 @@ def rank_policies(rows: pd.DataFrame, *, by: str = "mF1", sr: str = "sr",
     for role, name in (("policy", policy), ("checkpoint", checkpoint), ("by", by)):
         found = _find_column(rows, name)
         if found is None:
-            raise SelectionError(f"rows have no {name!r} column "
-                                 f"(columns: {', '.join(map(str, rows.columns))})")
+            raise SelectionError(
+                f"rows have no {name!r} column (columns: {', '.join(map(str, rows.columns))})"
+            )
         columns[role] = found
     sr_column = _find_column(rows, sr)
     values = _numeric(rows, columns["by"], columns["checkpoint"])
-    sr_values = (_numeric(rows, sr_column, columns["checkpoint"]) if sr_column is not None
-                 else None)
+    sr_values = _numeric(rows, sr_column, columns["checkpoint"]) if sr_column is not None else None
     out = []
     for name, index in rows.groupby(columns["policy"], sort=False).indices.items():
         index = np.asarray(index)
@@ -421,8 +492,11 @@ def rank_policies(rows: pd.DataFrame, *, by: str = "mF1", sr: str = "sr",
             raise SelectionError(f"policy {name!r} has no {by!r} value")
         chosen = index[pick(values[index], direction)]
         ck = rows[columns["checkpoint"]].iloc[chosen]
-        entry = {"policy": name, "checkpoint": ck.item() if hasattr(ck, "item") else ck,
-                 by: float(values[chosen])}
+        entry = {
+            "policy": name,
+            "checkpoint": ck.item() if hasattr(ck, "item") else ck,
+            by: float(values[chosen]),
+        }
         if sr_values is not None:
             entry["sr"] = float(sr_values[chosen])
         out.append(entry)
@@ -434,8 +508,9 @@ def rank_policies(rows: pd.DataFrame, *, by: str = "mF1", sr: str = "sr",
         s = result["sr"].to_numpy()
         result["sr_rank"] = stats.rankdata(-s, method="min").astype(np.int64)
         attrs["spearman"], attrs["spearman_p"] = _correlation(stats.spearmanr, oriented, s)
-        attrs["kendall"], attrs["kendall_p"] = _correlation(stats.kendalltau, oriented, s,
-                                                            variant="b")
+        attrs["kendall"], attrs["kendall_p"] = _correlation(
+            stats.kendalltau, oriented, s, variant="b"
+        )
     result = result.sort_values("rank", kind="stable").reset_index(drop=True)
     result.attrs.update(attrs)
     return result

@@ -46,8 +46,15 @@ from scipy.special import ndtri
 from neme.behaviours import BEHAVIOURS, NAMES, UnknownBehaviourError
 from neme.errors import ConfigError, NemeError
 
-__all__ = ["COLUMNS", "TrialLogError", "canonical_behaviour", "read_trials", "success_rates",
-           "subject_bootstrap", "wilson_interval"]
+__all__ = [
+    "COLUMNS",
+    "TrialLogError",
+    "canonical_behaviour",
+    "read_trials",
+    "success_rates",
+    "subject_bootstrap",
+    "wilson_interval",
+]
 
 COLUMNS: tuple[str, ...] = ("policy", "checkpoint", "subject", "trial", "behaviour", "success")
 """The required columns of a trial log, in their canonical order."""
@@ -59,9 +66,15 @@ _INT = re.compile(r"[+-]?\d+")
 _MAX_LISTED = 10
 
 # The paper's alternative names, besides each behaviour's name and display label.
-_PAPER_ALIASES = {"handwave": "wave", "handshake": "shake", "payload reception": "pick",
-                  "receive payload": "pick", "walk with payload": "pick_walk",
-                  "still with payload": "pick_still", "standstill": "still"}
+_PAPER_ALIASES = {
+    "handwave": "wave",
+    "handshake": "shake",
+    "payload reception": "pick",
+    "receive payload": "pick",
+    "walk with payload": "pick_walk",
+    "still with payload": "pick_still",
+    "standstill": "still",
+}
 
 
 def _alias_key(text: str) -> str:
@@ -110,7 +123,8 @@ def canonical_behaviour(name: str) -> str:
     except KeyError:
         raise UnknownBehaviourError(
             f"unknown behaviour {name!r}; known behaviours: {', '.join(NAMES)} "
-            "(or their display names)") from None
+            "(or their display names)"
+        ) from None
 
 
 def _raise(path: str, problems: list[_Problem], what: str) -> None:
@@ -118,9 +132,12 @@ def _raise(path: str, problems: list[_Problem], what: str) -> None:
     more = len(problems) - _MAX_LISTED
     tail = f"\n  ... and {more} more" if more > 0 else ""
     lines = sorted({ln for p in problems for ln in (p.line, *p.also)})
-    raise TrialLogError(f"{path}: {what} on line(s) {', '.join(map(str, lines[:_MAX_LISTED]))}"
-                        f"{', ...' if len(lines) > _MAX_LISTED else ''}:\n{listed}{tail}",
-                        path, lines)
+    raise TrialLogError(
+        f"{path}: {what} on line(s) {', '.join(map(str, lines[:_MAX_LISTED]))}"
+        f"{', ...' if len(lines) > _MAX_LISTED else ''}:\n{listed}{tail}",
+        path,
+        lines,
+    )
 
 
 def _maybe_int(column: pd.Series) -> pd.Series:
@@ -153,8 +170,9 @@ def read_trials(path: str | os.PathLike) -> pd.DataFrame:
     try:
         handle = open(source, newline="", encoding="utf-8-sig")
     except OSError as exc:
-        raise TrialLogError(f"{source}: cannot open the trial log ({exc.strerror})",
-                            source) from exc
+        raise TrialLogError(
+            f"{source}: cannot open the trial log ({exc.strerror})", source
+        ) from exc
     with handle:
         reader = csv.reader(handle)
         header: list[str] | None = None
@@ -172,26 +190,36 @@ def read_trials(path: str | os.PathLike) -> pd.DataFrame:
                     header, header_line = [c.strip() for c in record], start
                     continue
                 if len(record) != len(header):
-                    problems.append(_Problem(start, f"{len(record)} fields, the header has "
-                                                    f"{len(header)}"))
+                    problems.append(
+                        _Problem(start, f"{len(record)} fields, the header has {len(header)}")
+                    )
                     continue
                 rows.append([c.strip() for c in record])
                 lines.append(start)
         except csv.Error as exc:
-            raise TrialLogError(f"{source}:{reader.line_num}: malformed CSV ({exc})", source,
-                                [reader.line_num]) from exc
+            raise TrialLogError(
+                f"{source}:{reader.line_num}: malformed CSV ({exc})", source, [reader.line_num]
+            ) from exc
     if header is None:
-        raise TrialLogError(f"{source}: empty trial log; expected the header "
-                            f"{','.join(COLUMNS)}", source)
+        raise TrialLogError(
+            f"{source}: empty trial log; expected the header {','.join(COLUMNS)}", source
+        )
     missing = [c for c in COLUMNS if c not in header]
     if missing:
-        raise TrialLogError(f"{source}:{header_line}: header lacks column(s) "
-                            f"{', '.join(missing)} (header: {','.join(header)}; expected "
-                            f"{','.join(COLUMNS)} plus any extra columns)", source, [header_line])
+        raise TrialLogError(
+            f"{source}:{header_line}: header lacks column(s) "
+            f"{', '.join(missing)} (header: {','.join(header)}; expected "
+            f"{','.join(COLUMNS)} plus any extra columns)",
+            source,
+            [header_line],
+        )
     repeated = sorted({c for c in header if header.count(c) > 1})
     if repeated:
-        raise TrialLogError(f"{source}:{header_line}: repeated column(s) {', '.join(repeated)}",
-                            source, [header_line])
+        raise TrialLogError(
+            f"{source}:{header_line}: repeated column(s) {', '.join(repeated)}",
+            source,
+            [header_line],
+        )
     if problems:
         _raise(source, problems, "wrong number of fields")
 
@@ -211,14 +239,21 @@ def read_trials(path: str | os.PathLike) -> pd.DataFrame:
             resolved[value] = canonical_behaviour(value)
         except UnknownBehaviourError:
             bad = (behaviour == value).to_numpy()
-            problems += [_Problem(int(ln), f"unknown behaviour {value!r} (known: "
-                                           f"{', '.join(NAMES)} or their display names)")
-                         for ln in line_of[bad]]
+            problems += [
+                _Problem(
+                    int(ln),
+                    f"unknown behaviour {value!r} (known: "
+                    f"{', '.join(NAMES)} or their display names)",
+                )
+                for ln in line_of[bad]
+            ]
 
     lowered = frame["success"].str.lower()
     bad = ~lowered.isin(_TRUE | _FALSE).to_numpy()
-    problems += [_Problem(int(ln), f"success is {value!r}, expected 1/0, true/false or yes/no")
-                 for ln, value in zip(line_of[bad], frame["success"].to_numpy()[bad])]
+    problems += [
+        _Problem(int(ln), f"success is {value!r}, expected 1/0, true/false or yes/no")
+        for ln, value in zip(line_of[bad], frame["success"].to_numpy()[bad])
+    ]
     if problems:
         problems.sort(key=lambda p: p.line)
         _raise(source, problems, "bad values")
@@ -234,9 +269,13 @@ def read_trials(path: str | os.PathLike) -> pd.DataFrame:
         for key, group in groups.groupby(list(_KEY), sort=False):
             described = " ".join(f"{c}={v}" for c, v in zip(_KEY, key))
             group_lines = group["_line"].tolist()
-            problems.append(_Problem(group_lines[0], f"the same trial on lines "
-                                     f"{', '.join(map(str, group_lines))}: {described}",
-                                     tuple(group_lines[1:])))
+            problems.append(
+                _Problem(
+                    group_lines[0],
+                    f"the same trial on lines {', '.join(map(str, group_lines))}: {described}",
+                    tuple(group_lines[1:]),
+                )
+            )
         problems.sort(key=lambda p: p.line)
         _raise(source, problems, "repeated trials")
 
@@ -270,8 +309,10 @@ def wilson_interval(successes, n, confidence: float = 0.95):
     k, m = np.broadcast_arrays(k, m)
     if np.any(m < 0) or np.any(k < 0) or np.any(k > m):
         bad = np.flatnonzero(((m < 0) | (k < 0) | (k > m)).ravel())[0]
-        raise ConfigError(f"wilson_interval needs 0 <= successes <= n; element {bad} has "
-                         f"successes={k.ravel()[bad]:g}, n={m.ravel()[bad]:g}")
+        raise ConfigError(
+            f"wilson_interval needs 0 <= successes <= n; element {bad} has "
+            f"successes={k.ravel()[bad]:g}, n={m.ravel()[bad]:g}"
+        )
     z = ndtri(0.5 + confidence / 2.0)
     with np.errstate(invalid="ignore", divide="ignore"):
         p = k / m
@@ -290,8 +331,9 @@ def _ratio(num: np.ndarray, den: np.ndarray) -> np.ndarray:
         return np.where(den > 0, 100.0 * num / np.where(den > 0, den, 1.0), np.nan)
 
 
-def subject_bootstrap(successes, trials, *, n_boot: int = 2000,
-                      seed: int | Sequence[int] | np.random.SeedSequence = 0) -> np.ndarray:
+def subject_bootstrap(
+    successes, trials, *, n_boot: int = 2000, seed: int | Sequence[int] | np.random.SeedSequence = 0
+) -> np.ndarray:
     """Subject-clustered bootstrap replicates of per-class success rates (percent).
 
     Example:
@@ -311,8 +353,10 @@ def subject_bootstrap(successes, trials, *, n_boot: int = 2000,
     s = np.asarray(successes, dtype=np.float64)
     n = np.asarray(trials, dtype=np.float64)
     if s.ndim != 2 or s.shape != n.shape:
-        raise ConfigError(f"successes and trials must be (subjects, classes) arrays of one shape, "
-                         f"got {s.shape} and {n.shape}")
+        raise ConfigError(
+            f"successes and trials must be (subjects, classes) arrays of one shape, "
+            f"got {s.shape} and {n.shape}"
+        )
     if s.shape[0] == 0:
         raise ConfigError("subject_bootstrap needs at least one subject")
     if int(n_boot) != n_boot or n_boot < 1:
@@ -354,15 +398,23 @@ def _success_column(trials: pd.DataFrame) -> np.ndarray:
     ok = lowered.isin(_TRUE | _FALSE).to_numpy()
     if not ok.all():
         rows = np.flatnonzero(~ok)
-        raise TrialLogError(f"trials table: success values {column.iloc[rows[:5]].tolist()!r} "
-                            f"in row(s) {rows[:_MAX_LISTED].tolist()} are not 1/0, true/false "
-                            "or yes/no", trials.attrs.get("source"))
+        raise TrialLogError(
+            f"trials table: success values {column.iloc[rows[:5]].tolist()!r} "
+            f"in row(s) {rows[:_MAX_LISTED].tolist()} are not 1/0, true/false "
+            "or yes/no",
+            trials.attrs.get("source"),
+        )
     return lowered.isin(_TRUE).to_numpy()
 
 
-def success_rates(trials: pd.DataFrame, *, n_boot: int = 2000, seed: int = 0,
-                  confidence: float = 0.95, classes: Iterable[str] | None = None
-                  ) -> pd.DataFrame:
+def success_rates(
+    trials: pd.DataFrame,
+    *,
+    n_boot: int = 2000,
+    seed: int = 0,
+    confidence: float = 0.95,
+    classes: Iterable[str] | None = None,
+) -> pd.DataFrame:
     """Success rates per (policy, checkpoint, behaviour) and overall, with intervals.
 
     Example:
@@ -402,9 +454,11 @@ def success_rates(trials: pd.DataFrame, *, n_boot: int = 2000, seed: int = 0,
     needed = ["policy", "checkpoint", "subject", "behaviour", "success"]
     missing = [c for c in needed if c not in trials.columns]
     if missing:
-        raise TrialLogError(f"trials table lacks column(s) {', '.join(missing)} "
-                            f"(has {', '.join(map(str, trials.columns))})",
-                            trials.attrs.get("source"))
+        raise TrialLogError(
+            f"trials table lacks column(s) {', '.join(missing)} "
+            f"(has {', '.join(map(str, trials.columns))})",
+            trials.attrs.get("source"),
+        )
     if not 0.0 < confidence < 1.0:
         raise ConfigError(f"confidence must be in (0, 1), got {confidence}")
     if int(n_boot) != n_boot or n_boot < 1:
@@ -412,13 +466,18 @@ def success_rates(trials: pd.DataFrame, *, n_boot: int = 2000, seed: int = 0,
     wanted = _resolve_classes(classes)
 
     success = _success_column(trials)
-    behaviour = trials["behaviour"].map({v: canonical_behaviour(v)
-                                         for v in pd.unique(trials["behaviour"])})
-    data = pd.DataFrame({"policy": trials["policy"].to_numpy(),
-                         "checkpoint": trials["checkpoint"].to_numpy(),
-                         "subject": trials["subject"].to_numpy(),
-                         "behaviour": behaviour.to_numpy(),
-                         "success": success.astype(np.float64)})
+    behaviour = trials["behaviour"].map(
+        {v: canonical_behaviour(v) for v in pd.unique(trials["behaviour"])}
+    )
+    data = pd.DataFrame(
+        {
+            "policy": trials["policy"].to_numpy(),
+            "checkpoint": trials["checkpoint"].to_numpy(),
+            "subject": trials["subject"].to_numpy(),
+            "behaviour": behaviour.to_numpy(),
+            "success": success.astype(np.float64),
+        }
+    )
     alpha = 100.0 * (1.0 - confidence) / 2.0
     out: list[dict] = []
     for (policy, checkpoint), group in data.groupby(["policy", "checkpoint"], sort=True):
@@ -437,11 +496,10 @@ def success_rates(trials: pd.DataFrame, *, n_boot: int = 2000, seed: int = 0,
 
         k_c, n_c = s.sum(axis=0), n.sum(axis=0)
         sr_c = _ratio(k_c, n_c)
-        per_subject = _ratio(s, n)                                   # (subjects, classes)
-        boot = subject_bootstrap(s, n, n_boot=n_boot,
-                                 seed=_group_seed(seed, policy, checkpoint))
+        per_subject = _ratio(s, n)  # (subjects, classes)
+        boot = subject_bootstrap(s, n, n_boot=n_boot, seed=_group_seed(seed, policy, checkpoint))
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)           # all-NaN slices -> NaN
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN slices -> NaN
             std_c = np.nanstd(per_subject, axis=0)
             lo_c, hi_c = np.nanpercentile(boot, [alpha, 100.0 - alpha], axis=0)
             complete = bool(np.all(n_c > 0))
@@ -455,21 +513,57 @@ def success_rates(trials: pd.DataFrame, *, n_boot: int = 2000, seed: int = 0,
                 overall_lo = overall_hi = np.nan
         w_lo, w_hi = wilson_interval(k_c, n_c, confidence)
         for i, name in enumerate(names):
-            out.append({"policy": policy, "checkpoint": checkpoint, "behaviour": name,
-                        "successes": int(k_c[i]), "trials": int(n_c[i]), "sr": sr_c[i],
-                        "sr_pooled": sr_c[i], "wilson_lo": 100.0 * w_lo[i],
-                        "wilson_hi": 100.0 * w_hi[i], "subjects": int((n[:, i] > 0).sum()),
-                        "subject_std": std_c[i], "boot_lo": lo_c[i], "boot_hi": hi_c[i]})
+            out.append(
+                {
+                    "policy": policy,
+                    "checkpoint": checkpoint,
+                    "behaviour": name,
+                    "successes": int(k_c[i]),
+                    "trials": int(n_c[i]),
+                    "sr": sr_c[i],
+                    "sr_pooled": sr_c[i],
+                    "wilson_lo": 100.0 * w_lo[i],
+                    "wilson_hi": 100.0 * w_hi[i],
+                    "subjects": int((n[:, i] > 0).sum()),
+                    "subject_std": std_c[i],
+                    "boot_lo": lo_c[i],
+                    "boot_hi": hi_c[i],
+                }
+            )
         k_all, n_all = float(k_c.sum()), float(n_c.sum())
         pooled_lo, pooled_hi = wilson_interval(k_all, n_all, confidence)
-        out.append({"policy": policy, "checkpoint": checkpoint, "behaviour": "overall",
-                    "successes": int(k_all), "trials": int(n_all), "sr": macro,
-                    "sr_pooled": float(_ratio(np.array(k_all), np.array(n_all))),
-                    "wilson_lo": 100.0 * pooled_lo, "wilson_hi": 100.0 * pooled_hi,
-                    "subjects": int((n.sum(axis=1) > 0).sum()), "subject_std": overall_std,
-                    "boot_lo": float(overall_lo), "boot_hi": float(overall_hi)})
-    columns = ["policy", "checkpoint", "behaviour", "successes", "trials", "sr", "sr_pooled",
-               "wilson_lo", "wilson_hi", "subjects", "subject_std", "boot_lo", "boot_hi"]
+        out.append(
+            {
+                "policy": policy,
+                "checkpoint": checkpoint,
+                "behaviour": "overall",
+                "successes": int(k_all),
+                "trials": int(n_all),
+                "sr": macro,
+                "sr_pooled": float(_ratio(np.array(k_all), np.array(n_all))),
+                "wilson_lo": 100.0 * pooled_lo,
+                "wilson_hi": 100.0 * pooled_hi,
+                "subjects": int((n.sum(axis=1) > 0).sum()),
+                "subject_std": overall_std,
+                "boot_lo": float(overall_lo),
+                "boot_hi": float(overall_hi),
+            }
+        )
+    columns = [
+        "policy",
+        "checkpoint",
+        "behaviour",
+        "successes",
+        "trials",
+        "sr",
+        "sr_pooled",
+        "wilson_lo",
+        "wilson_hi",
+        "subjects",
+        "subject_std",
+        "boot_lo",
+        "boot_hi",
+    ]
     result = pd.DataFrame(out, columns=columns)
     for column in columns[3:]:
         dtype = np.int64 if column in ("successes", "trials", "subjects") else np.float64

@@ -57,9 +57,25 @@ from neme.train import TrainConfig, train
 log = logging.getLogger(__name__)
 
 DONE = "done.json"
-RUN_COLUMNS = ("slug", "architecture", "window", "layers", "hidden", "lr", "sigma", "seed",
-               "epochs_run", "best_epoch", "val_loss", "val_accuracy", "val_macro_f1",
-               "test_accuracy", "test_macro_f1", "seconds", "cpu_seconds")
+RUN_COLUMNS = (
+    "slug",
+    "architecture",
+    "window",
+    "layers",
+    "hidden",
+    "lr",
+    "sigma",
+    "seed",
+    "epochs_run",
+    "best_epoch",
+    "val_loss",
+    "val_accuracy",
+    "val_macro_f1",
+    "test_accuracy",
+    "test_macro_f1",
+    "seconds",
+    "cpu_seconds",
+)
 
 
 class SweepError(NemeError, ValueError):
@@ -85,17 +101,35 @@ class Grid:
 
     def points(self) -> list[dict]:
         """The (layers, hidden, lr, sigma) points, in grid order."""
-        return [dict(layers=n, hidden=h, lr=lr, sigma=s)
-                for n, h, lr, s in itertools.product(self.layers, self.hidden, self.lr, self.sigma)]
+        return [
+            dict(layers=n, hidden=h, lr=lr, sigma=s)
+            for n, h, lr, s in itertools.product(self.layers, self.hidden, self.lr, self.sigma)
+        ]
 
-    def config(self, architecture: str, window: int, point: dict, seed: int,
-               features: Sequence[str] | None = None) -> TrainConfig:
+    def config(
+        self,
+        architecture: str,
+        window: int,
+        point: dict,
+        seed: int,
+        features: Sequence[str] | None = None,
+    ) -> TrainConfig:
         kw = {} if features is None else {"features": tuple(features)}
-        return TrainConfig(ModelConfig(architecture, hidden=point["hidden"], layers=point["layers"],
-                                       window=window),
-                           lr=point["lr"], epochs=self.epochs, patience=self.patience,
-                           batch_size=self.batch_size, sigma=point["sigma"], window=window,
-                           stride=self.stride, eval_stride=self.eval_stride, seed=seed, **kw)
+        return TrainConfig(
+            ModelConfig(
+                architecture, hidden=point["hidden"], layers=point["layers"], window=window
+            ),
+            lr=point["lr"],
+            epochs=self.epochs,
+            patience=self.patience,
+            batch_size=self.batch_size,
+            sigma=point["sigma"],
+            window=window,
+            stride=self.stride,
+            eval_stride=self.eval_stride,
+            seed=seed,
+            **kw,
+        )
 
     def size(self, seeds: int = 3) -> int:
         """Runs of a full sweep: every point once, then seeds - 1 more per (arch, L)."""
@@ -105,8 +139,16 @@ class Grid:
 
 GRIDS: dict[str, Grid] = {
     "paper": Grid("paper"),
-    "reduced": Grid("reduced", layers=(1,), hidden=(64,), lr=(1e-3,), sigma=(0.01,),
-                    epochs=12, patience=3, stride=4),
+    "reduced": Grid(
+        "reduced",
+        layers=(1,),
+        hidden=(64,),
+        lr=(1e-3,),
+        sigma=(0.01,),
+        epochs=12,
+        patience=3,
+        stride=4,
+    ),
 }
 
 
@@ -115,8 +157,10 @@ def run_slug(config: TrainConfig) -> str:
     d = config.to_dict()
     digest = hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:8]
     m = config.model
-    return (f"{m.architecture}-L{config.window}-n{m.layers}-h{m.hidden}-lr{config.lr:g}"
-            f"-s{config.sigma:g}-seed{config.seed}-{digest}")
+    return (
+        f"{m.architecture}-L{config.window}-n{m.layers}-h{m.hidden}-lr{config.lr:g}"
+        f"-s{config.sigma:g}-seed{config.seed}-{digest}"
+    )
 
 
 def is_finished(run_dir: str | os.PathLike) -> bool:
@@ -124,17 +168,36 @@ def is_finished(run_dir: str | os.PathLike) -> bool:
     return (run_dir / "checkpoint" / "config.json").is_file() and (run_dir / DONE).is_file()
 
 
-def _row(config: TrainConfig, slug: str, metrics: dict, best_epoch: int, epochs_run: int,
-         seconds: float, val_loss: float, cpu_seconds: float = float("nan")) -> dict:
+def _row(
+    config: TrainConfig,
+    slug: str,
+    metrics: dict,
+    best_epoch: int,
+    epochs_run: int,
+    seconds: float,
+    val_loss: float,
+    cpu_seconds: float = float("nan"),
+) -> dict:
     m = config.model
-    return {"slug": slug, "architecture": m.architecture, "window": config.window,
-            "layers": m.layers, "hidden": m.hidden, "lr": config.lr, "sigma": config.sigma,
-            "seed": config.seed, "epochs_run": epochs_run, "best_epoch": best_epoch,
-            "val_loss": val_loss, "val_accuracy": metrics["validation"]["accuracy"],
-            "val_macro_f1": metrics["validation"]["macro_f1"],
-            "test_accuracy": metrics["test"]["accuracy"],
-            "test_macro_f1": metrics["test"]["macro_f1"], "seconds": round(seconds, 3),
-            "cpu_seconds": round(cpu_seconds, 3)}
+    return {
+        "slug": slug,
+        "architecture": m.architecture,
+        "window": config.window,
+        "layers": m.layers,
+        "hidden": m.hidden,
+        "lr": config.lr,
+        "sigma": config.sigma,
+        "seed": config.seed,
+        "epochs_run": epochs_run,
+        "best_epoch": best_epoch,
+        "val_loss": val_loss,
+        "val_accuracy": metrics["validation"]["accuracy"],
+        "val_macro_f1": metrics["validation"]["macro_f1"],
+        "test_accuracy": metrics["test"]["accuracy"],
+        "test_macro_f1": metrics["test"]["macro_f1"],
+        "seconds": round(seconds, 3),
+        "cpu_seconds": round(cpu_seconds, 3),
+    }
 
 
 # process-pool worker state: the prepared data, sent once per worker by the initializer
@@ -157,11 +220,23 @@ def run_one(config: TrainConfig, data: PreparedData, run_dir: str | os.PathLike)
     cpu0 = time.process_time()
     result = train(config, data, run_dir / "checkpoint", progress=False, threads=1)
     best = result.history[result.best_epoch - 1]
-    row = _row(config, run_dir.name, result.metrics, result.best_epoch, result.epochs_run,
-               result.seconds, best["val_loss"], time.process_time() - cpu0)
+    row = _row(
+        config,
+        run_dir.name,
+        result.metrics,
+        result.best_epoch,
+        result.epochs_run,
+        result.seconds,
+        best["val_loss"],
+        time.process_time() - cpu0,
+    )
     with atomic_file(run_dir / DONE, "w") as f:
-        f.write(json.dumps({"row": row, "config": config.to_dict(),
-                            "history": result.history}, indent=1) + "\n")
+        f.write(
+            json.dumps(
+                {"row": row, "config": config.to_dict(), "history": result.history}, indent=1
+            )
+            + "\n"
+        )
     return row
 
 
@@ -173,8 +248,14 @@ def _worker(args: tuple[dict, str]) -> dict:
 _COST = {"lstm": 1.0, "transformer": 2.5, "mamba2": 3.0, "xlstm": 4.0, "mamba": 5.0}
 
 
-def _run_many(configs: list[TrainConfig], data: PreparedData, out: Path, workers: int,
-              progress: bool, desc: str) -> tuple[list[dict], int]:
+def _run_many(
+    configs: list[TrainConfig],
+    data: PreparedData,
+    out: Path,
+    workers: int,
+    progress: bool,
+    desc: str,
+) -> tuple[list[dict], int]:
     """Run configs (finished ones are skipped); returns rows and the number trained."""
     from tqdm.auto import tqdm
 
@@ -182,10 +263,15 @@ def _run_many(configs: list[TrainConfig], data: PreparedData, out: Path, workers
     rows = [json.loads((d / DONE).read_text())["row"] for c, d in todo if is_finished(d)]
     todo = [(c, d) for c, d in todo if not is_finished(d)]
     # longest first, so the pool does not end on one slow run
-    todo.sort(key=lambda cd: -_COST.get(cd[0].model.architecture, 3.0) * cd[0].window
-              * cd[0].model.layers * cd[0].model.hidden)
-    bar = tqdm(total=len(configs), initial=len(rows), desc=desc, unit="run",
-               disable=not progress)
+    todo.sort(
+        key=lambda cd: (
+            -_COST.get(cd[0].model.architecture, 3.0)
+            * cd[0].window
+            * cd[0].model.layers
+            * cd[0].model.hidden
+        )
+    )
+    bar = tqdm(total=len(configs), initial=len(rows), desc=desc, unit="run", disable=not progress)
     try:
         if workers <= 1 or len(todo) <= 1:
             import torch
@@ -200,8 +286,12 @@ def _run_many(configs: list[TrainConfig], data: PreparedData, out: Path, workers
         elif todo:
             import multiprocessing as mp
 
-            with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                                     initializer=_init_worker, initargs=(data,)) as pool:
+            with ProcessPoolExecutor(
+                max_workers=workers,
+                mp_context=mp.get_context("spawn"),
+                initializer=_init_worker,
+                initargs=(data,),
+            ) as pool:
                 futures = [pool.submit(_worker, (c.to_dict(), str(d))) for c, d in todo]
                 for fut in as_completed(futures):
                     rows.append(fut.result())
@@ -220,19 +310,29 @@ def select(rows: Iterable[dict], seed: int | None = None) -> dict[tuple[str, int
             continue
         key = (r["architecture"], int(r["window"]))
         cur = best.get(key)
-        if cur is None or (float(r["val_accuracy"]), -float(r["val_loss"])) > \
-                (float(cur["val_accuracy"]), -float(cur["val_loss"])):
+        if cur is None or (float(r["val_accuracy"]), -float(r["val_loss"])) > (
+            float(cur["val_accuracy"]),
+            -float(cur["val_loss"]),
+        ):
             best[key] = r
     return best
 
 
 def _point_of(row: dict) -> dict:
-    return {"layers": int(row["layers"]), "hidden": int(row["hidden"]), "lr": float(row["lr"]),
-            "sigma": float(row["sigma"])}
+    return {
+        "layers": int(row["layers"]),
+        "hidden": int(row["hidden"]),
+        "lr": float(row["lr"]),
+        "sigma": float(row["sigma"]),
+    }
 
 
-def table1(rows: Sequence[dict], selected: dict[tuple[str, int], dict],
-           architectures: Sequence[str], windows: Sequence[int]) -> list[dict]:
+def table1(
+    rows: Sequence[dict],
+    selected: dict[tuple[str, int], dict],
+    architectures: Sequence[str],
+    windows: Sequence[int],
+) -> list[dict]:
     """Mean and sample std over seeds of the selected points' test accuracy / macro-F1 (%)."""
     out = []
     for arch in architectures:
@@ -241,21 +341,40 @@ def table1(rows: Sequence[dict], selected: dict[tuple[str, int], dict],
             if sel is None:
                 continue
             p = _point_of(sel)
-            mine = [r for r in rows if r["architecture"] == arch and int(r["window"]) == L
-                    and _point_of(r) == p]
+            mine = [
+                r
+                for r in rows
+                if r["architecture"] == arch and int(r["window"]) == L and _point_of(r) == p
+            ]
             acc = np.array([float(r["test_accuracy"]) for r in mine]) * 100
             f1 = np.array([float(r["test_macro_f1"]) for r in mine]) * 100
-            sd = (lambda a: float(a.std(ddof=1)) if len(a) > 1 else None)
-            out.append({"architecture": arch, "window": L, **p,
-                        "seeds": " ".join(str(r["seed"]) for r in sorted(mine, key=lambda r: int(r["seed"]))),
-                        "n_seeds": len(mine), "val_accuracy_selection": float(sel["val_accuracy"]) * 100,
-                        "test_accuracy_mean": float(acc.mean()), "test_accuracy_std": sd(acc),
-                        "test_macro_f1_mean": float(f1.mean()), "test_macro_f1_std": sd(f1)})
+            sd = lambda a: float(a.std(ddof=1)) if len(a) > 1 else None
+            out.append(
+                {
+                    "architecture": arch,
+                    "window": L,
+                    **p,
+                    "seeds": " ".join(
+                        str(r["seed"]) for r in sorted(mine, key=lambda r: int(r["seed"]))
+                    ),
+                    "n_seeds": len(mine),
+                    "val_accuracy_selection": float(sel["val_accuracy"]) * 100,
+                    "test_accuracy_mean": float(acc.mean()),
+                    "test_accuracy_std": sd(acc),
+                    "test_macro_f1_mean": float(f1.mean()),
+                    "test_macro_f1_std": sd(f1),
+                }
+            )
     return out
 
 
-_DISPLAY = {"lstm": "LSTM", "transformer": "Transf.", "xlstm": "xLSTM", "mamba": "Mamba",
-            "mamba2": "Mamba2"}
+_DISPLAY = {
+    "lstm": "LSTM",
+    "transformer": "Transf.",
+    "xlstm": "xLSTM",
+    "mamba": "Mamba",
+    "mamba2": "Mamba2",
+}
 
 
 def table1_markdown(table: Sequence[dict], windows: Sequence[int], title: str = "") -> str:
@@ -277,9 +396,12 @@ def table1_markdown(table: Sequence[dict], windows: Sequence[int], title: str = 
                     cells.append(f"{r[f'{m}_mean']:.1f}" + ("" if std is None else f" ± {std:.1f}"))
         lines.append(f"| {_DISPLAY.get(a, a)} | " + " | ".join(cells) + " |")
     lines += ["", "Selected points (best validation accuracy of the selection seed):", ""]
-    lines += [f"- {_DISPLAY.get(r['architecture'], r['architecture'])} L={r['window']}: layers "
-              f"{r['layers']}, h {r['hidden']}, lr {r['lr']:g}, sigma {r['sigma']:g} "
-              f"(seeds {r['seeds']})" for r in table]
+    lines += [
+        f"- {_DISPLAY.get(r['architecture'], r['architecture'])} L={r['window']}: layers "
+        f"{r['layers']}, h {r['hidden']}, lr {r['lr']:g}, sigma {r['sigma']:g} "
+        f"(seeds {r['seeds']})"
+        for r in table
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -309,11 +431,17 @@ class SweepResult:
     files: dict[str, Path] = field(default_factory=dict)
 
 
-def run_sweep(data: PreparedData | str | os.PathLike, out_dir: str | os.PathLike,
-              grid: Grid | str = "reduced", seeds: Sequence[int] = (0, 1, 2), workers: int = 2,
-              progress: bool = True, architectures: Sequence[str] | None = None,
-              windows: Sequence[int] | None = None,
-              results_dir: str | os.PathLike | None = None) -> SweepResult:
+def run_sweep(
+    data: PreparedData | str | os.PathLike,
+    out_dir: str | os.PathLike,
+    grid: Grid | str = "reduced",
+    seeds: Sequence[int] = (0, 1, 2),
+    workers: int = 2,
+    progress: bool = True,
+    architectures: Sequence[str] | None = None,
+    windows: Sequence[int] | None = None,
+    results_dir: str | os.PathLike | None = None,
+) -> SweepResult:
     """Run (or resume) a sweep and write ``runs.csv``, ``table1.md`` and ``table1.csv``."""
     t0 = time.perf_counter()
     if isinstance(grid, str):
@@ -337,21 +465,33 @@ def run_sweep(data: PreparedData | str | os.PathLike, out_dir: str | os.PathLike
     phase1 = [grid.config(a, L, p, seeds[0], feats) for a, L in cells for p in grid.points()]
     rows, trained = _run_many(phase1, data, out, workers, progress, "sweep (selection seed)")
     selected = select(rows, seeds[0])
-    phase2 = [grid.config(a, L, _point_of(selected[(a, L)]), s, feats)
-              for a, L in cells for s in seeds[1:]]
+    phase2 = [
+        grid.config(a, L, _point_of(selected[(a, L)]), s, feats)
+        for a, L in cells
+        for s in seeds[1:]
+    ]
     rows2, trained2 = _run_many(phase2, data, out, workers, progress, "sweep (other seeds)")
-    all_rows = sorted(rows + rows2, key=lambda r: (archs.index(r["architecture"]),
-                                                   int(r["window"]), r["slug"]))
+    all_rows = sorted(
+        rows + rows2, key=lambda r: (archs.index(r["architecture"]), int(r["window"]), r["slug"])
+    )
     table = table1(all_rows, selected, archs, wins)
-    md = table1_markdown(table, wins, f"Table 1 ({grid.name} grid, dataset "
-                         f"{data.identity.get('name', '')}, seeds {seeds}): test accuracy A and "
-                         "macro-F1 (%), mean ± sample std over seeds")
+    md = table1_markdown(
+        table,
+        wins,
+        f"Table 1 ({grid.name} grid, dataset "
+        f"{data.identity.get('name', '')}, seeds {seeds}): test accuracy A and "
+        "macro-F1 (%), mean ± sample std over seeds",
+    )
     res_dir = Path(results_dir) if results_dir else out
-    files = {"runs": out / "runs.csv", "table_md": res_dir / "table1.md",
-             "table_csv": res_dir / "table1.csv"}
+    files = {
+        "runs": out / "runs.csv",
+        "table_md": res_dir / "table1.md",
+        "table_csv": res_dir / "table1.csv",
+    }
     _write_csv(files["runs"], all_rows, RUN_COLUMNS)
     _write_csv(files["table_csv"], table, list(table[0]) if table else ["architecture"])
     with atomic_file(files["table_md"], "w") as f:
         f.write(md)
-    return SweepResult(all_rows, selected, table, md, trained + trained2,
-                       time.perf_counter() - t0, files)
+    return SweepResult(
+        all_rows, selected, table, md, trained + trained2, time.perf_counter() - t0, files
+    )

@@ -97,12 +97,14 @@ class TrainConfig:
         if self.weight_decay < 0:
             raise TrainError(f"TrainConfig.weight_decay={self.weight_decay!r} must be >= 0")
         if self.boundary not in BOUNDARY_MODES:
-            raise TrainError(f"TrainConfig.boundary={self.boundary!r}; valid: "
-                             f"{', '.join(BOUNDARY_MODES)}")
+            raise TrainError(
+                f"TrainConfig.boundary={self.boundary!r}; valid: {', '.join(BOUNDARY_MODES)}"
+            )
 
     def model_config(self, num_features: int, num_classes: int) -> ModelConfig:
-        return self.model.replace(window=self.window, input_dim=num_features,
-                                  num_classes=num_classes)
+        return self.model.replace(
+            window=self.window, input_dim=num_features, num_classes=num_classes
+        )
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -183,20 +185,31 @@ def _prepare(config: TrainConfig, data: PreparedData) -> tuple[dict[str, WindowS
     raw = {}
     for split in ("train", "validation", "test"):
         stride = config.stride if split == "train" else config.eval_stride
-        raw[split] = WindowSet.from_series(data.splits[split], config.window, stride,
-                                           config.boundary)
+        raw[split] = WindowSet.from_series(
+            data.splits[split], config.window, stride, config.boundary
+        )
         if len(raw[split]) == 0:
-            raise TrainError(f"the {split} split has no labelled window of {config.window} "
-                             f"frames (boundary {config.boundary!r}); use a shorter window or "
-                             "more data")
+            raise TrainError(
+                f"the {split} split has no labelled window of {config.window} "
+                f"frames (boundary {config.boundary!r}); use a shorter window or "
+                "more data"
+            )
     # fitted on the training split only (all frames covered by a training window, once each)
-    norm = Normalizer.fit(WindowSet.from_series(data.splits["train"], config.window, 1,
-                                                config.boundary).covered_frames())
+    norm = Normalizer.fit(
+        WindowSet.from_series(
+            data.splits["train"], config.window, 1, config.boundary
+        ).covered_frames()
+    )
     return {k: w.normalized(norm) for k, w in raw.items()}, norm
 
 
-def train(config: TrainConfig, data: PreparedData | str | os.PathLike, out_dir: str | os.PathLike,
-          progress: bool = True, threads: int | None = 1) -> TrainResult:
+def train(
+    config: TrainConfig,
+    data: PreparedData | str | os.PathLike,
+    out_dir: str | os.PathLike,
+    progress: bool = True,
+    threads: int | None = 1,
+) -> TrainResult:
     """Train ``config`` on ``data`` (a dataset folder or :class:`PreparedData`), save the
     best-validation-loss weights as a checkpoint in ``out_dir`` and return the result.
 
@@ -209,32 +222,38 @@ def train(config: TrainConfig, data: PreparedData | str | os.PathLike, out_dir: 
     if not isinstance(data, PreparedData):
         data = load_dataset(data, config.features, progress=progress)
     if tuple(config.features) != tuple(data.features):
-        raise TrainError(f"TrainConfig.features ({len(config.features)}: "
-                         f"{list(config.features)[:3]}...) differ from the data's features "
-                         f"({len(data.features)}: {list(data.features)[:3]}...); pass "
-                         "features=data.features")
+        raise TrainError(
+            f"TrainConfig.features ({len(config.features)}: "
+            f"{list(config.features)[:3]}...) differ from the data's features "
+            f"({len(data.features)}: {list(data.features)[:3]}...); pass "
+            "features=data.features"
+        )
     model_config = config.model_config(len(data.features), len(data.classes))
     with deterministic_torch(threads):
         windows, norm = _prepare(config, data)
         gen = torch.Generator().manual_seed(config.seed)
         model = build_model(model_config, seed=config.seed)
-        opt = torch.optim.AdamW(model.parameters(), lr=config.lr,
-                                weight_decay=config.weight_decay)
+        opt = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
         loss_fn = nn.CrossEntropyLoss()
         tr = windows["train"]
         labels = torch.from_numpy(tr.labels)
         best_loss, best_state, best_epoch, bad = float("inf"), None, 0, 0
         history: list[dict] = []
         seconds: list[float] = []
-        bar = tqdm(range(1, config.epochs + 1), desc=f"train {model_config.architecture} "
-                   f"L={config.window}", unit="epoch", disable=not progress, leave=False)
+        bar = tqdm(
+            range(1, config.epochs + 1),
+            desc=f"train {model_config.architecture} L={config.window}",
+            unit="epoch",
+            disable=not progress,
+            leave=False,
+        )
         for epoch in bar:
             t0 = time.perf_counter()
             model.train()
             perm = torch.randperm(len(tr), generator=gen).numpy()
             total, count = 0.0, 0
             for a in range(0, len(perm), config.batch_size):
-                idx = perm[a:a + config.batch_size]
+                idx = perm[a : a + config.batch_size]
                 x = add_noise(torch.from_numpy(tr.batch(idx)), config.sigma, gen)
                 loss = loss_fn(model(x), labels[idx])
                 opt.zero_grad(set_to_none=True)
@@ -243,8 +262,13 @@ def train(config: TrainConfig, data: PreparedData | str | os.PathLike, out_dir: 
                 total += float(loss.detach()) * len(idx)
                 count += len(idx)
             val = evaluate_windows(model, windows["validation"], data.classes)
-            row = {"epoch": epoch, "train_loss": total / count, "val_loss": val["loss"],
-                   "val_accuracy": val["accuracy"], "val_macro_f1": val["macro_f1"]}
+            row = {
+                "epoch": epoch,
+                "train_loss": total / count,
+                "val_loss": val["loss"],
+                "val_accuracy": val["accuracy"],
+                "val_macro_f1": val["macro_f1"],
+            }
             history.append(row)
             seconds.append(time.perf_counter() - t0)
             if val["loss"] < best_loss:
@@ -252,18 +276,29 @@ def train(config: TrainConfig, data: PreparedData | str | os.PathLike, out_dir: 
                 best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
             else:
                 bad += 1
-            bar.set_postfix(loss=f"{row['train_loss']:.3f}", val_loss=f"{val['loss']:.3f}",
-                            val_acc=f"{val['accuracy']:.3f}", best=best_epoch)
+            bar.set_postfix(
+                loss=f"{row['train_loss']:.3f}",
+                val_loss=f"{val['loss']:.3f}",
+                val_acc=f"{val['accuracy']:.3f}",
+                best=best_epoch,
+            )
             log.debug("epoch %d: %s", epoch, row)
             if bad >= config.patience:
-                log.info("early stop at epoch %d: no validation-loss improvement for %d epochs "
-                         "(best epoch %d)", epoch, config.patience, best_epoch)
+                log.info(
+                    "early stop at epoch %d: no validation-loss improvement for %d epochs "
+                    "(best epoch %d)",
+                    epoch,
+                    config.patience,
+                    best_epoch,
+                )
                 break
         bar.close()
         model.load_state_dict(best_state)
         model.eval()
-        metrics = {split: evaluate_windows(model, windows[split], data.classes)
-                   for split in ("validation", "test")}
+        metrics = {
+            split: evaluate_windows(model, windows[split], data.classes)
+            for split in ("validation", "test")
+        }
     extra = {
         "kind": CHECKPOINT_KIND,
         "features": list(data.features),
@@ -287,5 +322,6 @@ def train(config: TrainConfig, data: PreparedData | str | os.PathLike, out_dir: 
     out = save_checkpoint(out_dir, model, model_config, extra)
     for row, s in zip(history, seconds):
         row["seconds"] = s
-    return TrainResult(Path(out), history, metrics, best_epoch, len(history),
-                       time.perf_counter() - t_start)
+    return TrainResult(
+        Path(out), history, metrics, best_epoch, len(history), time.perf_counter() - t_start
+    )

@@ -73,8 +73,9 @@ class Series:
         if x.ndim != 2:
             raise WindowError(f"series {self.id!r}: features must be (T, F), got shape {x.shape}")
         if y.shape != (len(x),):
-            raise WindowError(f"series {self.id!r}: labels of shape {y.shape} do not match "
-                              f"{len(x)} frames")
+            raise WindowError(
+                f"series {self.id!r}: labels of shape {y.shape} do not match {len(x)} frames"
+            )
         object.__setattr__(self, "features", x)
         object.__setattr__(self, "labels", y.astype(np.int64))
 
@@ -84,7 +85,9 @@ class Series:
 
 def _check(length: int, stride: int, boundary: str) -> None:
     if not isinstance(length, (int, np.integer)) or length < 1:
-        raise WindowError(f"window length must be a positive int, got {length!r} (paper: 16, 32, 64)")
+        raise WindowError(
+            f"window length must be a positive int, got {length!r} (paper: 16, 32, 64)"
+        )
     if not isinstance(stride, (int, np.integer)) or stride < 1:
         raise WindowError(f"window stride must be a positive int, got {stride!r}")
     if boundary not in BOUNDARY_MODES:
@@ -96,8 +99,9 @@ def _windowed_count(cum: np.ndarray, ends: np.ndarray, length: int) -> np.ndarra
     return cum[..., ends + 1] - cum[..., ends + 1 - length]
 
 
-def window_ends(labels: np.ndarray, length: int, stride: int = 1,
-                boundary: str = "keep") -> np.ndarray:
+def window_ends(
+    labels: np.ndarray, length: int, stride: int = 1, boundary: str = "keep"
+) -> np.ndarray:
     """Indices of the last frames of the windows kept in one series (see the module docstring).
 
     Vectorised: the boundary tests are differences of cumulative per-class counts.
@@ -150,13 +154,20 @@ class Normalizer:
         return ((np.asarray(x, dtype=np.float64) - self.mean) / self.std).astype(np.float32)
 
     def to_dict(self) -> dict:
-        return {"mean": [float(v) for v in self.mean], "std": [float(v) for v in self.std],
-                "std_floor": float(self.std_floor), "fitted_on": "train windows' frames"}
+        return {
+            "mean": [float(v) for v in self.mean],
+            "std": [float(v) for v in self.std],
+            "std_floor": float(self.std_floor),
+            "fitted_on": "train windows' frames",
+        }
 
     @classmethod
     def from_dict(cls, d: dict) -> Normalizer:
-        return cls(np.asarray(d["mean"], dtype=np.float64), np.asarray(d["std"], dtype=np.float64),
-                   float(d.get("std_floor", STD_FLOOR)))
+        return cls(
+            np.asarray(d["mean"], dtype=np.float64),
+            np.asarray(d["std"], dtype=np.float64),
+            float(d.get("std_floor", STD_FLOOR)),
+        )
 
 
 @dataclass(frozen=True)
@@ -173,8 +184,14 @@ class WindowSet:
     ids: tuple[str, ...] = field(default=())
 
     @classmethod
-    def from_series(cls, series: Sequence[Series], length: int, stride: int = 1,
-                    boundary: str = "keep", normalizer: Normalizer | None = None) -> WindowSet:
+    def from_series(
+        cls,
+        series: Sequence[Series],
+        length: int,
+        stride: int = 1,
+        boundary: str = "keep",
+        normalizer: Normalizer | None = None,
+    ) -> WindowSet:
         _check(length, stride, boundary)
         if not series:
             raise WindowError("no series to cut windows from")
@@ -191,8 +208,14 @@ class WindowSet:
         frames = np.concatenate([s.features for s in series]).astype(np.float32)
         if normalizer is not None:
             frames = normalizer(frames)
-        return cls(frames, np.concatenate(ends), np.concatenate(labels), np.concatenate(owner),
-                   int(length), tuple(s.id for s in series))
+        return cls(
+            frames,
+            np.concatenate(ends),
+            np.concatenate(labels),
+            np.concatenate(owner),
+            int(length),
+            tuple(s.id for s in series),
+        )
 
     def __len__(self) -> int:
         return len(self.ends)
@@ -210,8 +233,9 @@ class WindowSet:
 
     def normalized(self, normalizer: Normalizer) -> WindowSet:
         """The same windows over normalised frames (frames must be raw)."""
-        return WindowSet(normalizer(self.frames), self.ends, self.labels, self.series,
-                         self.length, self.ids)
+        return WindowSet(
+            normalizer(self.frames), self.ends, self.labels, self.series, self.length, self.ids
+        )
 
     def batch(self, index: np.ndarray) -> np.ndarray:
         """Windows ``index`` as a (B, L, F) float32 array (one gather)."""
@@ -221,11 +245,16 @@ class WindowSet:
     def windows(self) -> np.ndarray:
         """All windows as a (W, L, F) array, gathered from the strided view of the frames."""
         view = np.lib.stride_tricks.sliding_window_view(self.frames, self.length, axis=0)
-        return view[self.ends - self.length + 1].transpose(0, 2, 1) if len(self) else \
-            np.zeros((0, self.length, self.num_features), np.float32)
+        return (
+            view[self.ends - self.length + 1].transpose(0, 2, 1)
+            if len(self)
+            else np.zeros((0, self.length, self.num_features), np.float32)
+        )
 
 
-def add_noise(x: torch.Tensor, sigma: float, generator: torch.Generator | None = None) -> torch.Tensor:
+def add_noise(
+    x: torch.Tensor, sigma: float, generator: torch.Generator | None = None
+) -> torch.Tensor:
     """``x + N(0, sigma^2)`` (a new tensor); ``x`` itself when ``sigma == 0``."""
     if sigma < 0:
         raise WindowError(f"noise sigma must be >= 0, got {sigma}")
@@ -236,5 +265,7 @@ def add_noise(x: torch.Tensor, sigma: float, generator: torch.Generator | None =
 
 def class_counts(labels: Iterable[int], num_classes: int) -> np.ndarray:
     """Windows per class (length ``num_classes``)."""
-    return np.bincount(np.asarray(list(labels) if not isinstance(labels, np.ndarray) else labels,
-                                  dtype=np.int64), minlength=num_classes)
+    return np.bincount(
+        np.asarray(list(labels) if not isinstance(labels, np.ndarray) else labels, dtype=np.int64),
+        minlength=num_classes,
+    )

@@ -84,10 +84,15 @@ class FoundRobot:
         """
         with_visuals = visuals and self.has_meshes
         if visuals and not self.has_meshes:
-            logger.warning("%s: %d visual meshes do not resolve; loading %s without visuals",
-                           self.urdf, self.missing_meshes, self.name)
-        return load_urdf(self.urdf, [self.package_root], visuals=with_visuals, name=self.name,
-                         source="real")
+            logger.warning(
+                "%s: %d visual meshes do not resolve; loading %s without visuals",
+                self.urdf,
+                self.missing_meshes,
+                self.name,
+            )
+        return load_urdf(
+            self.urdf, [self.package_root], visuals=with_visuals, name=self.name, source="real"
+        )
 
 
 @dataclass(frozen=True)
@@ -143,18 +148,22 @@ def _mesh_uris(urdf: Path) -> list[str]:
     except (ET.ParseError, OSError) as exc:
         logger.warning("cannot read %s: %s", urdf, exc)
         return []
-    return [mesh.get("filename", "") for link in root.iter("link") for visual in link.iter("visual")
-            for mesh in visual.iter("mesh")]
+    return [
+        mesh.get("filename", "")
+        for link in root.iter("link")
+        for visual in link.iter("visual")
+        for mesh in visual.iter("mesh")
+    ]
 
 
 def _mesh_resolves(uri: str, urdf_dir: Path, roots: Sequence[Path]) -> bool:
     """Whether a mesh URI names an existing file (robotology ``package://``/``model://`` rules)."""
     for scheme in ("package://", "model://"):
         if uri.startswith(scheme):
-            rest = uri[len(scheme):]
+            rest = uri[len(scheme) :]
             return bool(rest) and any((root / rest).is_file() for root in roots)
     if uri.startswith("file://"):
-        return Path(uri[len("file://"):]).is_file()
+        return Path(uri[len("file://") :]).is_file()
     if "://" in uri or not uri:
         return False
     path = Path(uri)
@@ -179,13 +188,15 @@ def _icub_robots(seen: set[Path]) -> list[FoundRobot]:
             continue
         seen.add(urdf)
         missing = _missing_meshes(urdf, package_root, ())
-        found.append(FoundRobot(name, urdf, package_root, ICUB_MODELS, missing == 0,
-                                "icub-models", missing))
+        found.append(
+            FoundRobot(name, urdf, package_root, ICUB_MODELS, missing == 0, "icub-models", missing)
+        )
     return found
 
 
-def discover_robots(environ: Mapping[str, str] | None = None, *,
-                    include_icub: bool = True) -> list[FoundRobot]:
+def discover_robots(
+    environ: Mapping[str, str] | None = None, *, include_icub: bool = True
+) -> list[FoundRobot]:
     """Every installed robot description: ergoCubs on the model paths, then icub-models' iCubs.
 
     Example::
@@ -214,11 +225,21 @@ def discover_robots(environ: Mapping[str, str] | None = None, *,
             seen.add(resolved)
             # the folder that contains ergoCub/ (URIs are package://ergoCub/...); the unresolved
             # one if a symbolic link gave the package folder another name
-            package_root = resolved.parents[3] if resolved.parents[2].name == "ergoCub" \
-                else package.parent
+            package_root = (
+                resolved.parents[3] if resolved.parents[2].name == "ergoCub" else package.parent
+            )
             missing = _missing_meshes(resolved, package_root, all_roots)
-            found.append(FoundRobot(urdf.parent.name, resolved, package_root, variable,
-                                    missing == 0, "ergocub-software", missing))
+            found.append(
+                FoundRobot(
+                    urdf.parent.name,
+                    resolved,
+                    package_root,
+                    variable,
+                    missing == 0,
+                    "ergocub-software",
+                    missing,
+                )
+            )
     if include_icub:
         found.extend(_icub_robots(seen))
     logger.debug("discovered %d robot descriptions", len(found))
@@ -251,8 +272,12 @@ def _searched() -> str:
     return ", ".join(MODEL_PATH_VARIABLES)
 
 
-def robot_for_log(yarp_robot_name: str | None, environ: Mapping[str, str] | None = None, *,
-                  found: Sequence[FoundRobot] | None = None) -> RobotChoice:
+def robot_for_log(
+    yarp_robot_name: str | None,
+    environ: Mapping[str, str] | None = None,
+    *,
+    found: Sequence[FoundRobot] | None = None,
+) -> RobotChoice:
     """The description for a log recorded on ``yarp_robot_name``, with the reason.
 
     Example::
@@ -272,31 +297,52 @@ def robot_for_log(yarp_robot_name: str | None, environ: Mapping[str, str] | None
     target = requested or DEFAULT_ERGOCUB
     robots = list(found) if found is not None else discover_robots(environ)
     unnamed = "" if requested else "the log names no robot (no yarp_robot_name); "
-    match = next((r for r in robots if r.name == target), None) or \
-        next((r for r in robots if r.name.lower() == target.lower()), None)
+    match = next((r for r in robots if r.name == target), None) or next(
+        (r for r in robots if r.name.lower() == target.lower()), None
+    )
     if match is not None:
-        return RobotChoice(requested, match.name, match.urdf, "real", True,
-                           f"{unnamed}{match.name} found through {match.variable} ({match.urdf})",
-                           match)
+        return RobotChoice(
+            requested,
+            match.name,
+            match.urdf,
+            "real",
+            True,
+            f"{unnamed}{match.name} found through {match.variable} ({match.urdf})",
+            match,
+        )
     ergocubs = [r for r in robots if r.is_ergocub]
     if ergocubs:
         chosen = _closest(target, ergocubs)
         names = ", ".join(dict.fromkeys(r.name for r in ergocubs))
-        warning = (f"{unnamed}no description of {target} is installed; using the closest one, "
-                   f"{chosen.name} ({chosen.variable}): its kinematics may differ from the robot "
-                   "of the log")
+        warning = (
+            f"{unnamed}no description of {target} is installed; using the closest one, "
+            f"{chosen.name} ({chosen.variable}): its kinematics may differ from the robot "
+            "of the log"
+        )
         logger.warning("%s", warning)
-        return RobotChoice(requested, chosen.name, chosen.urdf, "real", False,
-                           f"{warning}. Installed ergoCubs: {names}", chosen, warning)
+        return RobotChoice(
+            requested,
+            chosen.name,
+            chosen.urdf,
+            "real",
+            False,
+            f"{warning}. Installed ergoCubs: {names}",
+            chosen,
+            warning,
+        )
     urdf = embedded_urdf()
-    reason = (f"{unnamed}no ergoCub description found through {_searched()}; using the "
-              f"embedded description ({urdf.name}: {DEFAULT_ERGOCUB} kinematics, primitive "
-              "visuals)")
+    reason = (
+        f"{unnamed}no ergoCub description found through {_searched()}; using the "
+        f"embedded description ({urdf.name}: {DEFAULT_ERGOCUB} kinematics, primitive "
+        "visuals)"
+    )
     warning = None
     if target.lower() != DEFAULT_ERGOCUB.lower():
-        warning = (f"the log is from {target} but only the embedded description "
-                   f"({DEFAULT_ERGOCUB} kinematics) is available; install ergocub-software and "
-                   f"make it visible through one of {_searched()}")
+        warning = (
+            f"the log is from {target} but only the embedded description "
+            f"({DEFAULT_ERGOCUB} kinematics) is available; install ergocub-software and "
+            f"make it visible through one of {_searched()}"
+        )
         logger.warning("%s", warning)
     return RobotChoice(requested, "ergoCub", urdf, "embedded", False, reason, None, warning)
 
@@ -344,13 +390,18 @@ def robots_table(found: Sequence[FoundRobot]) -> str:
     else:
         lines.append(f"No robot descriptions found (searched {_searched()} and icub-models).")
     if default is not None:
-        lines.append(f"* load_ergocub() loads {default.name} from {default.variable} "
-                     f"({'with' if default.has_meshes else 'without'} its meshes).")
+        lines.append(
+            f"* load_ergocub() loads {default.name} from {default.variable} "
+            f"({'with' if default.has_meshes else 'without'} its meshes)."
+        )
     else:
-        lines.append(f"load_ergocub() loads the embedded description: no {DEFAULT_ERGOCUB} "
-                     "installed.")
-    lines.append(f"Fallback: the embedded ergoCub description ({embedded}; {DEFAULT_ERGOCUB} "
-                 "kinematics, primitive visuals), used when no real one is found.")
+        lines.append(
+            f"load_ergocub() loads the embedded description: no {DEFAULT_ERGOCUB} installed."
+        )
+    lines.append(
+        f"Fallback: the embedded ergoCub description ({embedded}; {DEFAULT_ERGOCUB} "
+        "kinematics, primitive visuals), used when no real one is found."
+    )
     return "\n".join(lines) + "\n"
 
 

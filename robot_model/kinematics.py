@@ -30,17 +30,33 @@ logger = logging.getLogger(__name__)
 
 #: The 21 controlled joints of ergoCub's upper body, in the order of NeME's ``joints`` channel.
 CONTROLLED_JOINTS: tuple[str, ...] = (
-    "neck_pitch", "neck_roll", "neck_yaw", "camera_tilt",
-    "torso_pitch", "torso_roll", "torso_yaw",
-    *(f"{side}_{j}" for side in ("l", "r") for j in (
-        "shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow",
-        "wrist_roll", "wrist_pitch", "wrist_yaw",
-    )),
+    "neck_pitch",
+    "neck_roll",
+    "neck_yaw",
+    "camera_tilt",
+    "torso_pitch",
+    "torso_roll",
+    "torso_yaw",
+    *(
+        f"{side}_{j}"
+        for side in ("l", "r")
+        for j in (
+            "shoulder_pitch",
+            "shoulder_roll",
+            "shoulder_yaw",
+            "elbow",
+            "wrist_roll",
+            "wrist_pitch",
+            "wrist_yaw",
+        )
+    ),
 )
 
 #: The joints whose gravity torques matter for the arm motor currents (left, then right).
 ARM_TORQUE_JOINTS: tuple[str, ...] = tuple(
-    f"{side}_{j}" for side in ("l", "r") for j in ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow")
+    f"{side}_{j}"
+    for side in ("l", "r")
+    for j in ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow")
 )
 
 #: Frames holding a carried payload (half of its mass each).
@@ -102,8 +118,10 @@ class Kinematics:
         self._joint_ids = [self._joint_id(n) for n in self.joint_names]
         for name, jid in zip(self.joint_names, self._joint_ids):
             if model.joints[jid].nq != 1 or model.joints[jid].nv != 1:
-                raise KinematicsError(f"joint {name!r} has {model.joints[jid].nq} configuration values; "
-                                      "only 1-dof (revolute or prismatic) joints can be driven")
+                raise KinematicsError(
+                    f"joint {name!r} has {model.joints[jid].nq} configuration values; "
+                    "only 1-dof (revolute or prismatic) joints can be driven"
+                )
         self._joints = self._prepare_joints()
         if keypoint_frames is None:
             keypoint_frames = [self._child_link(jid) for jid in self._joint_ids]
@@ -123,13 +141,17 @@ class Kinematics:
     def _joint_id(self, name: str) -> int:
         if not self.model.existJointName(name):
             known = ", ".join(list(self.model.names)[1:])
-            raise KinematicsError(f"joint {name!r} is not in model {self.model.name!r}; its joints are: {known}")
+            raise KinematicsError(
+                f"joint {name!r} is not in model {self.model.name!r}; its joints are: {known}"
+            )
         return int(self.model.getJointId(name))
 
     def _frame_id(self, name: str) -> int:
         if not self.model.existFrame(name):
             links = ", ".join(f.name for f in self.model.frames if f.type == pin.FrameType.BODY)
-            raise KinematicsError(f"frame {name!r} is not in model {self.model.name!r}; its links are: {links}")
+            raise KinematicsError(
+                f"frame {name!r} is not in model {self.model.name!r}; its links are: {links}"
+            )
         return int(self.model.getFrameId(name))
 
     def _child_link(self, jid: int) -> str:
@@ -159,14 +181,28 @@ class Kinematics:
             linear, angular = motion[:3], motion[3:]
             prismatic = bool(np.linalg.norm(angular) < 1e-12)
             axis = linear if prismatic else angular
-            if abs(np.linalg.norm(axis) - 1.0) > 1e-9 or (not prismatic and np.linalg.norm(linear) > 1e-12):
-                raise KinematicsError(f"joint {name!r} ({jm.shortname()}) is neither a pure rotation nor a translation")
+            if abs(np.linalg.norm(axis) - 1.0) > 1e-9 or (
+                not prismatic and np.linalg.norm(linear) > 1e-12
+            ):
+                raise KinematicsError(
+                    f"joint {name!r} ({jm.shortname()}) is neither a pure rotation nor a translation"
+                )
             placement = model.jointPlacements[jid]
             A = np.asarray(placement.rotation)
             K = _skew(axis)
-            block = np.hstack([A, A @ K, A @ K @ K, np.asarray(placement.translation).reshape(3, 1)])
-            joints.append(_Joint(int(model.parents[jid]), columns.get(jid, -1), prismatic,
-                                 axis.copy(), block, float(neutral[jm.idx_q])))
+            block = np.hstack(
+                [A, A @ K, A @ K @ K, np.asarray(placement.translation).reshape(3, 1)]
+            )
+            joints.append(
+                _Joint(
+                    int(model.parents[jid]),
+                    columns.get(jid, -1),
+                    prismatic,
+                    axis.copy(),
+                    block,
+                    float(neutral[jm.idx_q]),
+                )
+            )
         return joints
 
     def _needed(self, frame_ids: Sequence[int], extra_joints: Sequence[int] = ()) -> list[int]:
@@ -191,15 +227,21 @@ class Kinematics:
         n = len(self.joint_names)
         if arr.ndim != 2 or arr.shape[1] != n:
             got = f"{arr.shape[-1]} columns" if arr.ndim == 2 else f"shape {np.shape(q)}"
-            raise KinematicsError(f"q has {got}; expected (T, {n}) with {n} joints: {', '.join(self.joint_names)}")
+            raise KinematicsError(
+                f"q has {got}; expected (T, {n}) with {n} joints: {', '.join(self.joint_names)}"
+            )
         if not np.all(np.isfinite(arr)):
             bad = np.argwhere(~np.isfinite(arr))[0]
-            raise KinematicsError(f"q is not finite at frame {bad[0]}, joint {self.joint_names[bad[1]]!r}")
+            raise KinematicsError(
+                f"q is not finite at frame {bad[0]}, joint {self.joint_names[bad[1]]!r}"
+            )
         return arr, single
 
     # ---------------------------------------------------------------- batched kinematics
 
-    def _joint_placements(self, q: np.ndarray, joint_ids: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+    def _joint_placements(
+        self, q: np.ndarray, joint_ids: Sequence[int]
+    ) -> tuple[np.ndarray, np.ndarray]:
         """World rotations (njoints, 3, 3, T) and translations (njoints, 3, T) of the given joints.
 
         Frames are the last, contiguous axis: every entry of every matrix is one length-T vector,
@@ -217,7 +259,11 @@ class Kinematics:
             assert j is not None
             theta = q[:, j.column] if j.column >= 0 else np.full(T, j.neutral)
             # X[i, c, t] = sum_k R_parent[i, k, t] block[k, c]: R_parent [A | A K | A K^2 | p0]
-            X = np.matmul(j.block.T, R[j.parent]) if j.parent else np.broadcast_to(j.block[:, :, None], (3, 10, T))
+            X = (
+                np.matmul(j.block.T, R[j.parent])
+                if j.parent
+                else np.broadcast_to(j.block[:, :, None], (3, 10, T))
+            )
             if j.prismatic:
                 R[jid] = X[:, 0:3]
                 p[jid] = X[:, 9] + p[j.parent] + theta * np.einsum("ijt,j->it", X[:, 0:3], j.axis)
@@ -228,7 +274,9 @@ class Kinematics:
                 np.add(X[:, 9], p[j.parent], out=p[jid])
         return R, p
 
-    def _frames(self, q: np.ndarray, frame_ids: Sequence[int], rotations: bool) -> tuple[np.ndarray | None, np.ndarray]:
+    def _frames(
+        self, q: np.ndarray, frame_ids: Sequence[int], rotations: bool
+    ) -> tuple[np.ndarray | None, np.ndarray]:
         """Positions (T, F, 3) and optionally rotations (T, F, 3, 3) of frames, in the base frame."""
         T = q.shape[0]
         out_p = np.empty((T, len(frame_ids), 3))
@@ -238,31 +286,46 @@ class Kinematics:
         base = self.model.frames[self._base_id] if self._base_id is not None else None
         base_moves = base is not None and base.parentJoint != 0
         # A base frame fixed to the world (e.g. root_link) is a constant change of coordinates.
-        base_inv = base.placement.inverse() if base is not None and not base_moves else pin.SE3.Identity()
+        base_inv = (
+            base.placement.inverse() if base is not None and not base_moves else pin.SE3.Identity()
+        )
         Rb0, pb0 = np.asarray(base_inv.rotation), np.asarray(base_inv.translation)
         for start in range(0, T, _CHUNK):
-            block = q[start:start + _CHUNK]
+            block = q[start : start + _CHUNK]
             t = block.shape[0]
             R, p = self._joint_placements(block, needed)
             if base_moves:  # (3, 3, t) and (3, t): the inverse of the base pose, per frame
                 assert base is not None
-                Rw = np.einsum("ijt,jk->ikt", R[base.parentJoint], np.asarray(base.placement.rotation))
-                pw = np.einsum("ijt,j->it", R[base.parentJoint], np.asarray(base.placement.translation)) + p[base.parentJoint]
+                Rw = np.einsum(
+                    "ijt,jk->ikt", R[base.parentJoint], np.asarray(base.placement.rotation)
+                )
+                pw = (
+                    np.einsum(
+                        "ijt,j->it", R[base.parentJoint], np.asarray(base.placement.translation)
+                    )
+                    + p[base.parentJoint]
+                )
                 Rb = np.swapaxes(Rw, 0, 1)
                 pb = -np.einsum("ijt,jt->it", Rb, pw)
             for k, frame in enumerate(frames):
                 Rj, pj = R[frame.parentJoint], p[frame.parentJoint]
-                pos = np.einsum("ijt,j->it", Rj, np.asarray(frame.placement.translation)) + pj  # (3, t) world
-                rot = np.einsum("ijt,jk->ikt", Rj, np.asarray(frame.placement.rotation)) if out_R is not None else None
+                pos = (
+                    np.einsum("ijt,j->it", Rj, np.asarray(frame.placement.translation)) + pj
+                )  # (3, t) world
+                rot = (
+                    np.einsum("ijt,jk->ikt", Rj, np.asarray(frame.placement.rotation))
+                    if out_R is not None
+                    else None
+                )
                 if base_moves:
                     pos = np.einsum("ijt,jt->it", Rb, pos) + pb
                     rot = np.einsum("ijt,jkt->ikt", Rb, rot) if rot is not None else None
                 elif base is not None:
                     pos = Rb0 @ pos + pb0[:, None]
                     rot = np.einsum("ij,jkt->ikt", Rb0, rot) if rot is not None else None
-                out_p[start:start + t, k] = pos.T
+                out_p[start : start + t, k] = pos.T
                 if out_R is not None:
-                    out_R[start:start + t, k] = np.moveaxis(rot, -1, 0)
+                    out_R[start : start + t, k] = np.moveaxis(rot, -1, 0)
         return out_R, out_p
 
     def keypoints(self, q: np.ndarray) -> np.ndarray:
@@ -322,13 +385,17 @@ class Kinematics:
         if payload.ndim == 0:
             payload = np.full(T, float(payload))
         if payload.shape != (T,):
-            raise KinematicsError(f"payload_kg has shape {payload.shape}; expected a number or ({T},), one per frame")
+            raise KinematicsError(
+                f"payload_kg has shape {payload.shape}; expected a number or ({T},), one per frame"
+            )
         if not np.all(np.isfinite(payload)) or np.any(payload < 0):
             raise KinematicsError("payload_kg must be finite and >= 0 (kilograms)")
         torque_ids = [self._joint_id(n) for n in joints]
         for name, jid in zip(joints, torque_ids):
             if self._joints[jid].prismatic:  # type: ignore[union-attr]
-                raise KinematicsError(f"joint {name!r} is prismatic; gravity_torques reports revolute joints")
+                raise KinematicsError(
+                    f"joint {name!r} is prismatic; gravity_torques reports revolute joints"
+                )
         payload_ids = [self._frame_id(n) for n in payload_frames]
         model = self.model
         bodies = sorted({b for jid in torque_ids for b in model.subtrees[jid]})
@@ -337,16 +404,20 @@ class Kinematics:
         mass = np.array([model.inertias[b].mass for b in range(model.njoints)])
         lever = np.array([np.asarray(model.inertias[b].lever) for b in range(model.njoints)])
         pay_parent = np.array([model.frames[f].parentJoint for f in payload_ids], dtype=int)
-        pay_local = np.array([np.asarray(model.frames[f].placement.translation) for f in payload_ids]).reshape(-1, 3)
+        pay_local = np.array(
+            [np.asarray(model.frames[f].placement.translation) for f in payload_ids]
+        ).reshape(-1, 3)
         share = 1.0 / max(len(payload_ids), 1)
         out = np.empty((T, len(torque_ids)))
         for start in range(0, T, _CHUNK):
-            block = arr[start:start + _CHUNK]
-            m_pay = payload[start:start + _CHUNK] * share  # (t,)
+            block = arr[start : start + _CHUNK]
+            m_pay = payload[start : start + _CHUNK] * share  # (t,)
             R, p = self._joint_placements(block, needed)
             t = block.shape[0]
             com = {b: np.einsum("ijt,j->it", R[b], lever[b]) + p[b] for b in bodies}  # (3, t) world
-            pay_pos = [np.einsum("ijt,j->it", R[j], v) + p[j] for j, v in zip(pay_parent, pay_local)]
+            pay_pos = [
+                np.einsum("ijt,j->it", R[j], v) + p[j] for j, v in zip(pay_parent, pay_local)
+            ]
             for k, jid in enumerate(torque_ids):
                 subtree = [int(b) for b in model.subtrees[jid]]
                 moment = sum(mass[b] * com[b] for b in subtree)  # sum of m c over the subtree
@@ -358,7 +429,7 @@ class Kinematics:
                 lever_arm = moment - total * p[jid]
                 axis = np.einsum("ijt,j->it", R[jid], self._joints[jid].axis)  # type: ignore[union-attr]
                 torque = np.cross(lever_arm, gravity, axis=0)
-                out[start:start + t, k] = -np.einsum("it,it->t", axis, torque)
+                out[start : start + t, k] = -np.einsum("it,it->t", axis, torque)
         return out[0] if single else out
 
     # ---------------------------------------------------------------- Pinocchio baselines
@@ -379,7 +450,11 @@ class Kinematics:
         for t in range(arr.shape[0]):
             pin.forwardKinematics(self.model, data, full[t])
             pin.updateFramePlacements(self.model, data)
-            base = data.oMf[self._base_id].inverse() if self._base_id is not None else pin.SE3.Identity()
+            base = (
+                data.oMf[self._base_id].inverse()
+                if self._base_id is not None
+                else pin.SE3.Identity()
+            )
             for k, fid in enumerate(self._keypoint_ids):
                 out[t, k] = (base * data.oMf[fid]).translation
         return out
@@ -401,7 +476,11 @@ class Kinematics:
         for t in range(arr.shape[0]):
             model = self.model.copy()
             for frame in frames:
-                point = pin.Inertia(payload[t] / len(frames), np.asarray(frame.placement.translation), np.zeros((3, 3)))
+                point = pin.Inertia(
+                    payload[t] / len(frames),
+                    np.asarray(frame.placement.translation),
+                    np.zeros((3, 3)),
+                )
                 model.appendBodyToJoint(frame.parentJoint, point, pin.SE3.Identity())
             data = model.createData()
             zero = np.zeros(model.nv)

@@ -180,7 +180,12 @@ def find_ergocub(
     relative = Path("ergoCub") / "robots" / robot / "model.urdf"
     if explicit is not None:
         base = Path(explicit).expanduser()
-        candidates = [base, base / "model.urdf", base / "robots" / robot / "model.urdf", base / relative]
+        candidates = [
+            base,
+            base / "model.urdf",
+            base / "robots" / robot / "model.urdf",
+            base / relative,
+        ]
         for candidate in candidates:
             if candidate.is_file():
                 return candidate.resolve()
@@ -247,7 +252,9 @@ def load_urdf(
     """
     path = Path(path).expanduser()
     if not path.is_file():
-        raise URDFNotFoundError(f"URDF file not found: {path}; check the path or use load_ergocub()")
+        raise URDFNotFoundError(
+            f"URDF file not found: {path}; check the path or use load_ergocub()"
+        )
     roots = tuple(Path(p).expanduser().resolve() for p in (package_dirs or ()))
     try:
         model = pin.buildModelFromUrdf(str(path))
@@ -261,8 +268,13 @@ def load_urdf(
         except (RuntimeError, ValueError) as exc:
             raise URDFParseError(f"Pinocchio could not load the visuals of {path}: {exc}") from exc
     robot_name = name or model.name or path.stem
-    logger.debug("loaded %s from %s (%d dof, %s visuals)", robot_name, path, model.nq,
-                 visual_model.ngeoms if visual_model is not None else "no")
+    logger.debug(
+        "loaded %s from %s (%d dof, %s visuals)",
+        robot_name,
+        path,
+        model.nq,
+        visual_model.ngeoms if visual_model is not None else "no",
+    )
     return RobotModel(robot_name, path.resolve(), model, visual_model, roots, source)
 
 
@@ -288,10 +300,16 @@ def load_ergocub(
     robot = robot or DEFAULT_ERGOCUB
     found = find_ergocub(robot, path) if (prefer_real or path is not None) else None
     if found is None:
-        logger.info("using the embedded ergoCub description (%s); no real %s found in %s",
-                    embedded_urdf().name, robot, ", ".join(MODEL_PATH_VARIABLES))
+        logger.info(
+            "using the embedded ergoCub description (%s); no real %s found in %s",
+            embedded_urdf().name,
+            robot,
+            ", ".join(MODEL_PATH_VARIABLES),
+        )
         return load_urdf(embedded_urdf(), visuals=visuals, name="ergoCub", source="embedded")
-    package_root = found.parents[3] if found.parent.parent.parent.name == "ergoCub" else found.parent
+    package_root = (
+        found.parents[3] if found.parent.parent.parent.name == "ergoCub" else found.parent
+    )
     logger.info("using the real %s description at %s", robot, found)
     try:
         return load_urdf(found, [package_root], visuals=visuals, name=robot, source="real")
@@ -310,7 +328,9 @@ def load_icub(name: str = "iCubGazeboV2_5", *, visuals: bool = True) -> RobotMod
     try:
         import icub_models
     except ImportError as exc:  # pragma: no cover - icub-models is a dependency of the tests
-        raise RobotModelError("load_icub needs the icub-models package: pip install icub-models") from exc
+        raise RobotModelError(
+            "load_icub needs the icub-models package: pip install icub-models"
+        ) from exc
     names = sorted(icub_models.get_robot_names())
     if name not in names:
         raise URDFNotFoundError(f"unknown iCub model {name!r}; icub-models has: {', '.join(names)}")

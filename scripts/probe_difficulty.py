@@ -38,6 +38,7 @@ C = len(NAMES)
 
 # --- data -----------------------------------------------------------------------------------
 
+
 def load_split(root: Path) -> dict[str, list[tuple[np.ndarray, np.ndarray]]]:
     """``{split: [(action (T, 24), labels (T,)), ...]}`` at 10 Hz from a synthetic dataset."""
     from neme.io.mcap import read_recording
@@ -51,8 +52,9 @@ def load_split(root: Path) -> dict[str, list[tuple[np.ndarray, np.ndarray]]]:
     return out
 
 
-def windows(recs: list[tuple[np.ndarray, np.ndarray]], L: int, stride: int
-            ) -> tuple[np.ndarray, np.ndarray]:
+def windows(
+    recs: list[tuple[np.ndarray, np.ndarray]], L: int, stride: int
+) -> tuple[np.ndarray, np.ndarray]:
     xs, ys = [], []
     for x, y in recs:
         if len(x) < L:
@@ -67,6 +69,7 @@ def windows(recs: list[tuple[np.ndarray, np.ndarray]], L: int, stride: int
 
 
 # --- model ----------------------------------------------------------------------------------
+
 
 def make_model(hidden: int = 64):
     import torch
@@ -93,12 +96,24 @@ def predict(model, x: np.ndarray, batch: int = 2048) -> np.ndarray:
     out = []
     with torch.no_grad():
         for i in range(0, len(x), batch):
-            out.append(model(torch.from_numpy(x[i:i + batch])).argmax(1).numpy())
+            out.append(model(torch.from_numpy(x[i : i + batch])).argmax(1).numpy())
     return np.concatenate(out)
 
 
-def train(xtr, ytr, xva, yva, *, seed: int, epochs: int, patience: int, noise: float,
-          lr: float = 1e-3, batch: int = 256, verbose: bool = False):
+def train(
+    xtr,
+    ytr,
+    xva,
+    yva,
+    *,
+    seed: int,
+    epochs: int,
+    patience: int,
+    noise: float,
+    lr: float = 1e-3,
+    batch: int = 256,
+    verbose: bool = False,
+):
     import torch
     from torch import nn
 
@@ -114,7 +129,7 @@ def train(xtr, ytr, xva, yva, *, seed: int, epochs: int, patience: int, noise: f
         model.train()
         perm = torch.from_numpy(rng.permutation(len(xt)))
         for i in range(0, len(perm), batch):
-            b = perm[i:i + batch]
+            b = perm[i : i + batch]
             xb = xt[b]
             if noise > 0:
                 xb = xb + noise * torch.randn_like(xb)
@@ -124,8 +139,10 @@ def train(xtr, ytr, xva, yva, *, seed: int, epochs: int, patience: int, noise: f
             opt.step()
         model.eval()
         with torch.no_grad():
-            vl = sum(lossf(model(xv[i:i + 2048]), yv[i:i + 2048]).item() * len(yv[i:i + 2048])
-                     for i in range(0, len(xv), 2048)) / len(xv)
+            vl = sum(
+                lossf(model(xv[i : i + 2048]), yv[i : i + 2048]).item() * len(yv[i : i + 2048])
+                for i in range(0, len(xv), 2048)
+            ) / len(xv)
         if verbose:
             va = float((predict(model, xva) == yva).mean())
             print(f"    epoch {ep + 1}: val loss {vl:.3f} acc {va:.3f}")
@@ -141,6 +158,7 @@ def train(xtr, ytr, xva, yva, *, seed: int, epochs: int, patience: int, noise: f
 
 
 # --- measures -------------------------------------------------------------------------------
+
 
 def confusion(y: np.ndarray, p: np.ndarray) -> np.ndarray:
     m = np.zeros((C, C), np.int64)
@@ -164,6 +182,7 @@ def print_confusion(m: np.ndarray) -> None:
 
 # --- main -----------------------------------------------------------------------------------
 
+
 def probe(root: Path, args, label: str) -> list[dict]:
     data = load_split(root)
     L = args.window
@@ -175,13 +194,24 @@ def probe(root: Path, args, label: str) -> list[dict]:
     xtr, xva, xte = [((x - mu) / sd).astype(np.float32) for x in (xtr, xva, xte)]
     still = NAMES.index("still")
     base = float((yte == still).mean())
-    print(f"  {label}: windows train {len(xtr)}, val {len(xva)}, test {len(xte)}; "
-          f"always-still baseline {100 * base:.1f} %")
+    print(
+        f"  {label}: windows train {len(xtr)}, val {len(xva)}, test {len(xte)}; "
+        f"always-still baseline {100 * base:.1f} %"
+    )
     results = []
     for run in range(args.runs):
         t0 = time.time()
-        model = train(xtr, ytr, xva, yva, seed=run, epochs=args.epochs, patience=args.patience,
-                      noise=args.noise, verbose=args.verbose)
+        model = train(
+            xtr,
+            ytr,
+            xva,
+            yva,
+            seed=run,
+            epochs=args.epochs,
+            patience=args.patience,
+            noise=args.noise,
+            verbose=args.verbose,
+        )
         p = predict(model, xte)
         m = confusion(yte, p)
         f = f1s(m)
@@ -189,8 +219,10 @@ def probe(root: Path, args, label: str) -> list[dict]:
         acc = float(np.trace(m) / m.sum())
         mf1 = float(f[present].mean())
         val_acc = float((predict(model, xva) == yva).mean())
-        print(f"  run {run}: test accuracy {100 * acc:.1f} %, macro-F1 {100 * mf1:.1f} % "
-              f"(validation accuracy {100 * val_acc:.1f} %; {time.time() - t0:.0f} s)")
+        print(
+            f"  run {run}: test accuracy {100 * acc:.1f} %, macro-F1 {100 * mf1:.1f} % "
+            f"(validation accuracy {100 * val_acc:.1f} %; {time.time() - t0:.0f} s)"
+        )
         print("    per-class F1: " + ", ".join(f"{n} {100 * v:.0f}" for n, v in zip(NAMES, f)))
         if not args.quiet:
             print_confusion(m)
@@ -200,21 +232,34 @@ def probe(root: Path, args, label: str) -> list[dict]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--difficulty", type=float, nargs="+", default=None,
-                    help="difficulties to probe (default: SynthConfig()'s default)")
+    ap.add_argument(
+        "--difficulty",
+        type=float,
+        nargs="+",
+        default=None,
+        help="difficulties to probe (default: SynthConfig()'s default)",
+    )
     ap.add_argument("--data-seeds", type=int, nargs="+", default=[0], help="dataset seeds")
     ap.add_argument("--runs", type=int, default=1, help="training runs (weight seeds) per dataset")
     ap.add_argument("--minutes", type=float, default=64)
     ap.add_argument("--subjects", type=int, default=8)
     ap.add_argument("--window", type=int, default=32, help="window length L (10 Hz frames)")
     ap.add_argument("--test-stride", type=int, default=2)
-    ap.add_argument("--train-stride", type=int, default=1,
-                    help="stride of the train windows (1 = every frame; 2-4 for a quicker probe)")
+    ap.add_argument(
+        "--train-stride",
+        type=int,
+        default=1,
+        help="stride of the train windows (1 = every frame; 2-4 for a quicker probe)",
+    )
     ap.add_argument("--epochs", type=int, default=12)
     ap.add_argument("--patience", type=int, default=3)
     ap.add_argument("--noise", type=float, default=0.01, help="Gaussian input noise sigma")
-    ap.add_argument("--dataset", type=Path, default=None,
-                    help="probe this existing dataset folder instead of generating")
+    ap.add_argument(
+        "--dataset",
+        type=Path,
+        default=None,
+        help="probe this existing dataset folder instead of generating",
+    )
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--quiet", action="store_true", help="no confusion matrices")
     ap.add_argument("--verbose", action="store_true", help="per-epoch validation")
@@ -235,11 +280,18 @@ def main() -> None:
             for ds in args.data_seeds:
                 with tempfile.TemporaryDirectory(prefix="neme-probe-") as tmp:
                     t0 = time.time()
-                    root = generate_dataset(Path(tmp) / "data", minutes=args.minutes,
-                                            subjects=args.subjects, seed=ds,
-                                            config=SynthConfig(difficulty=d), progress=False,
-                                            workers=args.workers)
-                    print(f"difficulty {d}, dataset seed {ds}: generated in {time.time() - t0:.1f} s")
+                    root = generate_dataset(
+                        Path(tmp) / "data",
+                        minutes=args.minutes,
+                        subjects=args.subjects,
+                        seed=ds,
+                        config=SynthConfig(difficulty=d),
+                        progress=False,
+                        workers=args.workers,
+                    )
+                    print(
+                        f"difficulty {d}, dataset seed {ds}: generated in {time.time() - t0:.1f} s"
+                    )
                     res += probe(root, args, f"difficulty {d} seed {ds}")
             summary.append((f"{d}", res))
 
@@ -250,8 +302,10 @@ def main() -> None:
         a = np.array([r["acc"] for r in res]) * 100
         f = np.array([r["f1"] for r in res]) * 100
         b = np.array([r["base"] for r in res]) * 100
-        print(f"| {name} | {a.mean():.1f} +- {a.std():.1f} % | {f.mean():.1f} +- {f.std():.1f} % | "
-              f"{b.mean():.1f} % |")
+        print(
+            f"| {name} | {a.mean():.1f} +- {a.std():.1f} % | {f.mean():.1f} +- {f.std():.1f} % | "
+            f"{b.mean():.1f} % |"
+        )
     for name, res in summary:
         pc = np.mean([r["per_class"] for r in res], axis=0) * 100
         print(f"per-class F1 at {name}: " + ", ".join(f"{n} {v:.0f}" for n, v in zip(NAMES, pc)))

@@ -15,9 +15,18 @@ SHARED_ROBOTS = REPO.parent / "shared" / "robots"
 #: Debian's Chromium (never a downloaded browser), None when absent, and the flags every
 #: browser test starts it with (software WebGL for the 3D view).
 CHROMIUM = "/usr/bin/chromium" if Path("/usr/bin/chromium").is_file() else shutil.which("chromium")
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                 "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+]
 
 
 def pytest_collection_modifyitems(config, items):
@@ -32,8 +41,12 @@ def chromium(playwright, prefix: str, width: int, height: int):
     """A Chromium context with a fresh profile (removed afterwards), from Playwright's sync API."""
     with tempfile.TemporaryDirectory(prefix=prefix) as profile:
         ctx = playwright.chromium.launch_persistent_context(
-            profile, executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True,
-            viewport={"width": width, "height": height})
+            profile,
+            executable_path=CHROMIUM,
+            args=CHROMIUM_ARGS,
+            headless=True,
+            viewport={"width": width, "height": height},
+        )
         try:
             yield ctx
         finally:
@@ -80,11 +93,18 @@ def write_policy(root: Path, name: str, recs, noise: dict[str, float]) -> Path:
     pdir = root / "policies" / name
     for k, (ck, sigma) in enumerate(noise.items()):
         for rec in recs:
-            write_rollout(pdir / "rollouts" / ck / f"{rec.meta.id}.npz",
-                          Rollout(rec.meta.id, rec.timestamps,
-                                  noisy(rec, sigma, k) if sigma else rec.action))
-    write_policy_manifest(pdir, name, [{"name": ck, "epoch": i + 1, "val_loss": VAL_LOSS.get(ck, 0.5)}
-                                       for i, ck in enumerate(noise)])
+            write_rollout(
+                pdir / "rollouts" / ck / f"{rec.meta.id}.npz",
+                Rollout(rec.meta.id, rec.timestamps, noisy(rec, sigma, k) if sigma else rec.action),
+            )
+    write_policy_manifest(
+        pdir,
+        name,
+        [
+            {"name": ck, "epoch": i + 1, "val_loss": VAL_LOSS.get(ck, 0.5)}
+            for i, ck in enumerate(noise)
+        ],
+    )
     return pdir
 
 
@@ -102,16 +122,31 @@ def eval_root(tmp_path_factory) -> Path:
     from neme.windows import Normalizer
 
     root = tmp_path_factory.mktemp("data_root")
-    generate_dataset(root, minutes=4, subjects=3, seed=5, progress=False, workers=1,
-                     config=SynthConfig(sessions_per_subject=2))
+    generate_dataset(
+        root,
+        minutes=4,
+        subjects=3,
+        seed=5,
+        progress=False,
+        workers=1,
+        config=SynthConfig(sessions_per_subject=2),
+    )
     recs = load_split_recordings(root, "test")
     assert len(recs) == 2
     actions = np.concatenate([r.action for r in recs])
     config = ModelConfig("lstm", hidden=16, window=8)
-    save_checkpoint(root / "neme" / "lstm_L32", build_model(config, seed=0), config,
-                    {"features": list(ACTION_NAMES), "window": 8, "behaviours": list(NAMES),
-                     "normalisation": Normalizer(actions.mean(0), actions.std(0) + 1e-3).to_dict(),
-                     "boundary": "keep"})
+    save_checkpoint(
+        root / "neme" / "lstm_L32",
+        build_model(config, seed=0),
+        config,
+        {
+            "features": list(ACTION_NAMES),
+            "window": 8,
+            "behaviours": list(NAMES),
+            "normalisation": Normalizer(actions.mean(0), actions.std(0) + 1e-3).to_dict(),
+            "boundary": "keep",
+        },
+    )
     write_policy(root, "oracle", recs, {"replay": 0.0})
     write_policy(root, "noisy", recs, NOISE)
     return root
@@ -132,7 +167,7 @@ def figures_in_html(path) -> list:
     while (at := text.find("Plotly.newPlot(", at)) >= 0:
         at += len("Plotly.newPlot(")
         args = []
-        for _ in range(3):                       # the div id, the data, the layout
+        for _ in range(3):  # the div id, the data, the layout
             while text[at] in " \n\r\t,":
                 at += 1
             value, at = decoder.raw_decode(text, at)

@@ -52,8 +52,15 @@ MAT_HEADER_BYTES = 128
 USER_BLOCK_BYTES = 512
 _REF = h5py.ref_dtype
 #: MATLAB numeric classes and their numpy types.
-MATLAB_CLASSES = {"double": "float64", "single": "float32", "uint64": "uint64", "uint32": "uint32",
-                  "int64": "int64", "int32": "int32", "uint8": "uint8"}
+MATLAB_CLASSES = {
+    "double": "float64",
+    "single": "float32",
+    "uint64": "uint64",
+    "uint32": "uint32",
+    "int64": "int64",
+    "int32": "int32",
+    "uint8": "uint8",
+}
 
 
 @dataclass
@@ -76,8 +83,10 @@ class LogChannel:
 def mat_header(text: str | None = None) -> bytes:
     """The 128-byte MATLAB v7.3 header: 116 bytes of text, 8 of subsystem offset, version, ``IM``."""
     if text is None:
-        text = ("MATLAB 7.3 MAT-file, Platform: GLNXA64, Created on: "
-                f"{time.strftime('%a %b %d %H:%M:%S %Y', time.gmtime(0))} HDF5 schema 1.00 .")
+        text = (
+            "MATLAB 7.3 MAT-file, Platform: GLNXA64, Created on: "
+            f"{time.strftime('%a %b %d %H:%M:%S %Y', time.gmtime(0))} HDF5 schema 1.00 ."
+        )
     raw = text.encode("ascii")[:116].ljust(116, b" ")
     return raw + b"\x00" * 8 + (0x0200).to_bytes(2, "little") + b"IM"
 
@@ -133,17 +142,21 @@ class _MatWriter:
         ds.attrs["MATLAB_int_decode"] = np.int32(2)
         return ds
 
-    def numeric(self, parent: h5py.Group, name: str, array: np.ndarray, mclass: str) -> h5py.Dataset:
+    def numeric(
+        self, parent: h5py.Group, name: str, array: np.ndarray, mclass: str
+    ) -> h5py.Dataset:
         """``array`` already in h5py (reversed MATLAB) order."""
         arr = np.ascontiguousarray(array, dtype=np.dtype(MATLAB_CLASSES[mclass]))
         chunks = self._chunks(arr.shape)
-        ds = parent.create_dataset(name, data=arr, chunks=chunks,
-                                   compression=self.compression if chunks else None)
+        ds = parent.create_dataset(
+            name, data=arr, chunks=chunks, compression=self.compression if chunks else None
+        )
         self._cls(ds, mclass)
         return ds
 
-    def cell_of_char(self, parent: h5py.Group, name: str, texts: Sequence[str],
-                     h5shape: tuple[int, int]) -> h5py.Dataset:
+    def cell_of_char(
+        self, parent: h5py.Group, name: str, texts: Sequence[str], h5shape: tuple[int, int]
+    ) -> h5py.Dataset:
         refs = np.empty(len(texts), dtype=_REF)
         for i, s in enumerate(texts):
             label = format(self._count, "x")
@@ -179,13 +192,19 @@ def _tree(channels: Sequence[LogChannel], empty: Sequence[str]) -> dict:
     return tree
 
 
-def write_robot_log(path: str | Path, channels: Sequence[LogChannel], *,
-                    root: str = "robot_logger_device",
-                    yarp_robot_name: str = "package://ergoCub/robots/ergoCubSN001/model.urdf",
-                    description_list: Sequence[str] | None = None,
-                    version: str | None = "0.1.1", empty_channels: Sequence[str] = (),
-                    units_of_measure: bool = True, compression: str | None = None,
-                    header_text: str | None = None) -> Path:
+def write_robot_log(
+    path: str | Path,
+    channels: Sequence[LogChannel],
+    *,
+    root: str = "robot_logger_device",
+    yarp_robot_name: str = "package://ergoCub/robots/ergoCubSN001/model.urdf",
+    description_list: Sequence[str] | None = None,
+    version: str | None = "0.1.1",
+    empty_channels: Sequence[str] = (),
+    units_of_measure: bool = True,
+    compression: str | None = None,
+    header_text: str | None = None,
+) -> Path:
     """Write a robot log ``.mat`` in the logger's layout; returns the path.
 
     ``empty_channels`` are created without samples (a struct without fields, as the logger
@@ -196,10 +215,14 @@ def write_robot_log(path: str | Path, channels: Sequence[LogChannel], *,
     tree = _tree(channels, empty_channels)
     with h5py.File(path, "w", userblock_size=USER_BLOCK_BYTES, libver="earliest") as f:
         w = _MatWriter(f, compression)
-        root_fields = (["description_list"] if description_list else []) + ["yarp_robot_name"] + list(tree)
+        root_fields = (
+            (["description_list"] if description_list else []) + ["yarp_robot_name"] + list(tree)
+        )
         g = w.struct(f, root, root_fields)
         if description_list:
-            w.cell_of_char(g, "description_list", list(description_list), (1, len(description_list)))
+            w.cell_of_char(
+                g, "description_list", list(description_list), (1, len(description_list))
+            )
         w.char(g, "yarp_robot_name", yarp_robot_name)
 
         def emit(parent: h5py.Group, name: str, node) -> None:
@@ -216,24 +239,29 @@ def write_robot_log(path: str | Path, channels: Sequence[LogChannel], *,
             data = np.asarray(ch.data)
             data = data.reshape(len(data), -1) if data.ndim != 2 else data
             if data.shape[0] != len(t):
-                raise ValueError(f"channel {ch.path!r}: {data.shape[0]} samples for {len(t)} timestamps")
+                raise ValueError(
+                    f"channel {ch.path!r}: {data.shape[0]} samples for {len(t)} timestamps"
+                )
             n = data.shape[1]
-            names = list(ch.elements_names) if ch.elements_names is not None else \
-                [f"element_{i}" for i in range(n)]
+            names = (
+                list(ch.elements_names)
+                if ch.elements_names is not None
+                else [f"element_{i}" for i in range(n)]
+            )
             if len(names) != n:
                 raise ValueError(f"channel {ch.path!r}: {len(names)} names for {n} elements")
             fields = ["data", "dimensions", "elements_names", "name", "timestamps"]
             if units_of_measure:
                 fields.insert(4, "units_of_measure")
             leaf = w.struct(parent, name, fields)
-            w.numeric(leaf, "data", data.reshape(len(t), 1, n), ch.mclass)      # MATLAB n x 1 x N
+            w.numeric(leaf, "data", data.reshape(len(t), 1, n), ch.mclass)  # MATLAB n x 1 x N
             w.numeric(leaf, "dimensions", np.array([[n, 1, len(t)]]), "uint64")  # MATLAB 3 x 1
             w.cell_of_char(leaf, "elements_names", names, (1, n))
             if units_of_measure:
                 units = list(ch.units) if ch.units is not None else ["n.d."] * n
                 w.cell_of_char(leaf, "units_of_measure", units, (1, n))
             w.char(leaf, "name", name)
-            w.numeric(leaf, "timestamps", t.reshape(1, -1), "double")            # MATLAB N x 1
+            w.numeric(leaf, "timestamps", t.reshape(1, -1), "double")  # MATLAB N x 1
 
         for k, v in tree.items():
             emit(g, k, v)

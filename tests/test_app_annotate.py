@@ -24,16 +24,24 @@ T0 = 1.7e9
 def _recording(rid: str, segments=()) -> Recording:
     t = T0 + np.arange(N) / 10.0
     rng = np.random.default_rng(0)
-    return Recording.from_arrays(t, joints=rng.normal(0, 0.1, (N, 21)), walking=np.zeros((N, 3)),
-                                 currents=np.zeros((N, 8)), id=rid, subject="s01",
-                                 segments=segments)
+    return Recording.from_arrays(
+        t,
+        joints=rng.normal(0, 0.1, (N, 21)),
+        walking=np.zeros((N, 3)),
+        currents=np.zeros((N, 8)),
+        id=rid,
+        subject="s01",
+        segments=segments,
+    )
 
 
 @pytest.fixture
 def root(tmp_path: Path) -> Path:
     (tmp_path / "recordings").mkdir()
-    gt = [Segment(T0 + 0.0, T0 + 8.0, "still", author="synthetic ground truth"),
-          Segment(T0 + 8.0, T0 + 20.0, "wave", author="synthetic ground truth")]
+    gt = [
+        Segment(T0 + 0.0, T0 + 8.0, "still", author="synthetic ground truth"),
+        Segment(T0 + 8.0, T0 + 20.0, "wave", author="synthetic ground truth"),
+    ]
     write_recording(tmp_path / "recordings" / "b.mcap", _recording("s02_session1", gt))
     write_recording(tmp_path / "recordings" / "a.mcap", _recording("s01_session1"))
     return tmp_path
@@ -44,8 +52,9 @@ def data(root: Path) -> DataRoot:
     return DataRoot(root)
 
 
-def open_session(data: DataRoot, author: str = "ana", rid: str = "s01_session1",
-                 **kw) -> AnnotationSession:
+def open_session(
+    data: DataRoot, author: str = "ana", rid: str = "s01_session1", **kw
+) -> AnnotationSession:
     return AnnotationSession().open(data, rid, author, **kw)
 
 
@@ -65,8 +74,15 @@ def test_catalog_lists_recordings_by_id_with_duration_and_no_progress(data: Data
 
 
 def test_recordings_are_chosen_by_id_never_by_path(data: DataRoot, root: Path) -> None:
-    for bad in ["../x", "/etc/passwd", str(root / "recordings" / "a.mcap"), "a.mcap", "a", "",
-                "recordings/a.mcap"]:
+    for bad in [
+        "../x",
+        "/etc/passwd",
+        str(root / "recordings" / "a.mcap"),
+        "a.mcap",
+        "a",
+        "",
+        "recordings/a.mcap",
+    ]:
         with pytest.raises(UnknownRecordingError) as e:
             data.path_of(bad)
         assert "s01_session1, s02_session1" in str(e.value)
@@ -159,8 +175,11 @@ def test_concurrent_sessions_conflict_and_nothing_is_lost(data: DataRoot, root: 
     assert bob.dirty and [x.behaviour for x in bob.segments] == ["pick"]  # kept in memory
     store = LabelStore(root / "recordings" / "a.mcap")
     assert [x.behaviour for x in store.load().segments] == ["wave"]  # nothing of ana's lost
-    assert bob.as_payload()["conflict"] == {"their_version": 1, "their_author": "ana",
-                                            "their_saved_at": store.load().saved_at}
+    assert bob.as_payload()["conflict"] == {
+        "their_version": 1,
+        "their_author": "ana",
+        "their_saved_at": store.load().saved_at,
+    }
     assert bob.overwrite()
     assert bob.version == 2 and not bob.dirty and bob.conflict is None
     hist = store.history()
@@ -194,8 +213,10 @@ def test_export_json_and_csv(data: DataRoot) -> None:
     j = s.export("json")
     assert j.name == "s01_session1.labels.json"
     items = json.loads(j.read_text())
-    assert [(d["behaviour"], d["author"], d["source"]) for d in items] == \
-        [("wave", "ana", "human"), ("pick_walk", "ana", "human")]
+    assert [(d["behaviour"], d["author"], d["source"]) for d in items] == [
+        ("wave", "ana", "human"),
+        ("pick_walk", "ana", "human"),
+    ]
     assert items[0]["start_s"] == s.segments[0].start_s
     c = s.export("CSV")
     assert c.name == "s01_session1.labels.csv"
@@ -230,8 +251,13 @@ def checkpoint(root: Path) -> Path:
     from neme.train import CHECKPOINT_KIND
 
     config = ModelConfig("lstm", hidden=8, window=4)
-    extra = {"kind": CHECKPOINT_KIND, "features": list(ACTION_NAMES), "behaviours": list(NAMES),
-             "window": 4, "normalisation": {"mean": [0.0] * 24, "std": [1.0] * 24}}
+    extra = {
+        "kind": CHECKPOINT_KIND,
+        "features": list(ACTION_NAMES),
+        "behaviours": list(NAMES),
+        "window": 4,
+        "normalisation": {"mean": [0.0] * 24, "std": [1.0] * 24},
+    }
     return save_checkpoint(root / "neme" / "tiny", build_model(config, seed=0), config, extra)
 
 
@@ -241,8 +267,7 @@ def test_accepted_suggestions_fill_gaps_only(data: DataRoot, checkpoint: Path) -
     assert s.accept_suggestions() is False and "no suggestions" in s.status
     s.add(4.0, 6.0, "wave")
     assert s.suggest("tiny"), s.status
-    assert s.suggestions and all(x.source == "model" and x.author == "tiny"
-                                 for x in s.suggestions)
+    assert s.suggestions and all(x.source == "model" and x.author == "tiny" for x in s.suggestions)
     assert s.root.predictions("s01_session1", "tiny") is s.root.predictions("s01_session1", "tiny")
     p = s.as_payload()
     assert p["suggestion_source"] == "tiny" and p["suggestions"]

@@ -62,17 +62,25 @@ def _event(**kw) -> str:
 def test_a_timeline_create_event_is_saved_with_its_author(page):
     handlers, data, scenes, demo = page
     s, t, rid = _open(handlers, data, demo, "tab-a", "ana")
-    out = handlers["on_timeline"](_event(type="create", seq=1, start_s=10.0, end_s=20.0,
-                                         behaviour="shake"), s, t, FakeRequest("tab-a"))
+    out = handlers["on_timeline"](
+        _event(type="create", seq=1, start_s=10.0, end_s=20.0, behaviour="shake"),
+        s,
+        t,
+        FakeRequest("tab-a"),
+    )
     s = out[0]
     saved = data.label_store(rid).load()
     assert [x.behaviour for x in saved.segments] == ["shake"] and saved.segments[0].author == "ana"
-    assert "saved" in out[3] and "v1" in out[3]                 # the status shown
+    assert "saved" in out[3] and "v1" in out[3]  # the status shown
     rows = out[4]
     assert list(rows["behaviour"]) == ["shake"]
     # an overlapping create is refused with a message, nothing saved
-    out = handlers["on_timeline"](_event(type="create", seq=2, start_s=15.0, end_s=25.0,
-                                         behaviour="wave"), s, t, FakeRequest("tab-a"))
+    out = handlers["on_timeline"](
+        _event(type="create", seq=2, start_s=15.0, end_s=25.0, behaviour="wave"),
+        s,
+        t,
+        FakeRequest("tab-a"),
+    )
     assert "overlaps" in out[3] and data.label_store(rid).load().version == 1
 
 
@@ -81,14 +89,22 @@ def test_a_second_tab_saving_first_makes_the_other_see_a_conflict(page):
     s1, t1, rid = _open(handlers, data, demo, "tab-b", "ana")
     s2, t2, _ = _open(handlers, data, demo, "tab-c", "ben")
     base = data.label_store(rid).load().version
-    handlers["on_timeline"](_event(type="create", seq=1, start_s=30.0, end_s=32.0, behaviour="pick"),
-                            s2, t2, FakeRequest("tab-c"))
-    out = handlers["on_timeline"](_event(type="create", seq=1, start_s=35.0, end_s=37.0,
-                                         behaviour="wave"), s1, t1, FakeRequest("tab-b"))
+    handlers["on_timeline"](
+        _event(type="create", seq=1, start_s=30.0, end_s=32.0, behaviour="pick"),
+        s2,
+        t2,
+        FakeRequest("tab-c"),
+    )
+    out = handlers["on_timeline"](
+        _event(type="create", seq=1, start_s=35.0, end_s=37.0, behaviour="wave"),
+        s1,
+        t1,
+        FakeRequest("tab-b"),
+    )
     assert "conflict" in out[3]
-    assert out[5]["visible"] and out[6]["visible"]             # reload / overwrite offered
+    assert out[5]["visible"] and out[6]["visible"]  # reload / overwrite offered
     state = data.label_store(rid).load()
-    assert state.version == base + 1 and state.author == "ben"   # ben's save kept
+    assert state.version == base + 1 and state.author == "ben"  # ben's save kept
 
 
 def test_the_cursor_poses_only_this_tabs_scene(page):
@@ -104,8 +120,9 @@ def test_the_cursor_poses_only_this_tabs_scene(page):
 def test_compare_returns_both_sides_mf1_and_ghosts_in_the_scene(page):
     handlers, data, scenes, demo = page
     _, tab = _states(demo)
-    out = handlers["on_compare"]("noisy", "epoch_01", "oracle", "replay", None, tab,
-                                 FakeRequest("tab-f"))
+    out = handlers["on_compare"](
+        "noisy", "epoch_01", "oracle", "replay", None, tab, FakeRequest("tab-f")
+    )
     figure = out[1]
     names = [tr.name for tr in figure.data]
     assert names == ["noisy epoch_01", "oracle replay"]
@@ -120,7 +137,7 @@ def test_each_tab_loads_its_scene_by_key_from_the_other_loopback_name(page):
     key = scenes.key("tab-g")
     assert f'src="http://localhost:7860/scene/{key}/"' in out[0]
     assert f'data-neme-cursor-endpoint="/scene-cursor/{key}"' in out[0]
-    assert "tab-g" not in out[0]                      # the session id is not what opens it
+    assert "tab-g" not in out[0]  # the session id is not what opens it
 
 
 def test_a_cursor_dragged_on_the_timeline_is_not_sent_back_to_it(page):
@@ -129,10 +146,10 @@ def test_a_cursor_dragged_on_the_timeline_is_not_sent_back_to_it(page):
     handlers, data, scenes, demo = page
     _, tab, _ = _open(handlers, data, demo, "tab-h", "ana")
     scene = scenes.get("tab-h")
-    scene.set_time(5.0, source="timeline")            # the drag, through the cursor endpoint
+    scene.set_time(5.0, source="timeline")  # the drag, through the cursor endpoint
     tick = handlers["on_tick"](tab, FakeRequest("tab-h"))
     assert tick[1] == gr.skip() and "frame 50 " in tick[2]
-    scene.set_frame(70)                               # the player, or viser's own slider
+    scene.set_frame(70)  # the player, or viser's own slider
     tick = handlers["on_tick"](tab, FakeRequest("tab-h"))
     assert tick[1] != gr.skip() and "frame 70 " in tick[2]
     assert f"{scene.robot.name} ({scene.robot.source} description)" in tick[2]  # what is drawn
@@ -147,7 +164,7 @@ def test_the_apps_shutdown_closes_every_tabs_scene(eval_root, tmp_path):
     shutil.copytree(eval_root, root)
     api = create_app(root)
     scenes = api.state.scenes
-    with TestClient(api):            # runs the application's lifespan: startup, then shutdown
+    with TestClient(api):  # runs the application's lifespan: startup, then shutdown
         scenes.get("tab-a")
         scenes.get("tab-b")
         assert len(scenes) == 2

@@ -60,8 +60,9 @@ def server(data_root):
     from app.main import create_app
 
     port = _free_port()
-    srv = uvicorn.Server(uvicorn.Config(create_app(data_root), host="127.0.0.1", port=port,
-                                        log_level="warning"))
+    srv = uvicorn.Server(
+        uvicorn.Config(create_app(data_root), host="127.0.0.1", port=port, log_level="warning")
+    )
     thread = threading.Thread(target=srv.run, daemon=True)
     thread.start()
     _wait(lambda: srv.started, "the app to start", 60)
@@ -81,9 +82,14 @@ def _open(context, url):
     page.errors = []  # type: ignore[attr-defined]
     page.on("pageerror", lambda e: page.errors.append(str(e)))
     page.goto(url)
-    _wait(lambda: page.evaluate("window.__nemeTimeline && window.__nemeTimeline.state.timeline"
-                                " ? window.__nemeTimeline.state.timeline.api.stats().points : 0"),
-          "the timeline to be drawn", 60)
+    _wait(
+        lambda: page.evaluate(
+            "window.__nemeTimeline && window.__nemeTimeline.state.timeline"
+            " ? window.__nemeTimeline.state.timeline.api.stats().points : 0"
+        ),
+        "the timeline to be drawn",
+        60,
+    )
     page.wait_for_selector(".nt-lane-title[data-lane='head']", timeout=30_000)
     return page
 
@@ -117,10 +123,13 @@ def _shot(page, name: str) -> None:
     if SHOTS:
         Path(SHOTS).mkdir(parents=True, exist_ok=True)
         # viser's notice that WebGL runs in software (true here, not on a user's GPU) is closed
-        notice = page.frame_locator("#neme-scene iframe").get_by_text("Software WebGL rendering detected")
+        notice = page.frame_locator("#neme-scene iframe").get_by_text(
+            "Software WebGL rendering detected"
+        )
         if notice.count():
             page.frame_locator("#neme-scene iframe").locator(
-                ".mantine-Notification-closeButton, button[aria-label*='lose']").first.click(timeout=5_000)
+                ".mantine-Notification-closeButton, button[aria-label*='lose']"
+            ).first.click(timeout=5_000)
             time.sleep(0.5)
         page.screenshot(path=str(Path(SHOTS) / name), full_page=False)
 
@@ -131,8 +140,9 @@ def _first_id(root: Path) -> str:
     return DataRoot(root).ids()[0]
 
 
-def test_a_segment_made_in_the_ui_is_saved_and_still_there_after_a_reload(server, context,
-                                                                          data_root):
+def test_a_segment_made_in_the_ui_is_saved_and_still_there_after_a_reload(
+    server, context, data_root
+):
     from app.catalog import DataRoot
 
     page = _open(context, server)
@@ -142,7 +152,7 @@ def test_a_segment_made_in_the_ui_is_saved_and_still_there_after_a_reload(server
     page.mouse.down()
     page.mouse.move(_x(page, 40.0), y, steps=10)
     page.mouse.up()
-    page.keyboard.press("1")                                    # hotkey 1 = wave
+    page.keyboard.press("1")  # hotkey 1 = wave
     _wait(lambda: "saved v1" in page.inner_text("#neme-status"), "the save to be shown")
     store = DataRoot(data_root).label_store(_first_id(data_root))
     saved = store.load()
@@ -178,9 +188,14 @@ def test_the_3d_view_shows_the_robot_and_follows_the_timeline_cursor(server, con
     axis = _stable_box(page, ".nt-main")
     page.mouse.click(_x(page, t), axis["y"] + axis["height"] - 10)
     frame_no = round(t * 10)
-    _wait(lambda: f"frame {frame_no} " in page.inner_text("#neme-frame")
-          or f"frame {frame_no - 1} " in page.inner_text("#neme-frame")
-          or f"frame {frame_no + 1} " in page.inner_text("#neme-frame"), "the scene to follow")
+    _wait(
+        lambda: (
+            f"frame {frame_no} " in page.inner_text("#neme-frame")
+            or f"frame {frame_no - 1} " in page.inner_text("#neme-frame")
+            or f"frame {frame_no + 1} " in page.inner_text("#neme-frame")
+        ),
+        "the scene to follow",
+    )
 
     def changed():
         img = _image(canvas)
@@ -201,10 +216,11 @@ def test_each_tab_has_its_own_scene_and_cursor(server, context):
     axis = _stable_box(one, ".nt-main")
     one.mouse.click(_x(one, 30.0), axis["y"] + axis["height"] - 10)
     _wait(lambda: "frame 0 " not in one.inner_text("#neme-frame"), "tab one's scene to move")
-    time.sleep(1.0)                                   # several timer ticks of tab two
+    time.sleep(1.0)  # several timer ticks of tab two
     assert "frame 0 " in two.inner_text("#neme-frame")
-    assert one.locator("#neme-scene iframe").get_attribute("src") != \
-        two.locator("#neme-scene iframe").get_attribute("src")
+    assert one.locator("#neme-scene iframe").get_attribute("src") != two.locator(
+        "#neme-scene iframe"
+    ).get_attribute("src")
     one.close()
     two.close()
 
@@ -215,7 +231,7 @@ def test_comparing_two_policies_shows_their_mf1(server, context, data_root):
     page = _open(context, server)
     page.get_by_role("tab", name="Compare policies").click()
     page.wait_for_selector("#neme-compare", timeout=20_000)
-    time.sleep(1.0)   # checkpoint lists filled on load
+    time.sleep(1.0)  # checkpoint lists filled on load
     page.click("#neme-compare")
     page.wait_for_selector("#neme-mf1 .main-svg", timeout=60_000)
     expected = EvaluationData(data_root).compare("noisy", "epoch_03", "oracle", "replay")
@@ -223,11 +239,18 @@ def test_comparing_two_policies_shows_their_mf1(server, context, data_root):
     for side in ("scores_a", "scores_b"):
         value = expected[side].loc["average", "mF1"]
         assert f"{value:.1f}" in text, (value, text[:400])
-    assert "noisy" in page.inner_text("#neme-table2") and "oracle" in page.inner_text("#neme-table2")
-    table, scene = page.locator("#neme-table2").bounding_box(), page.locator("#neme-scene").bounding_box()
+    assert "noisy" in page.inner_text("#neme-table2") and "oracle" in page.inner_text(
+        "#neme-table2"
+    )
+    table, scene = (
+        page.locator("#neme-table2").bounding_box(),
+        page.locator("#neme-scene").bounding_box(),
+    )
     assert table["x"] + table["width"] <= scene["x"] + 1, (table, scene)
-    assert page.evaluate("getComputedStyle(document.querySelector('#neme-table2')).overflowX") \
-        in ("auto", "scroll")                                 # a wide table scrolls, never overlaps
+    assert page.evaluate("getComputedStyle(document.querySelector('#neme-table2')).overflowX") in (
+        "auto",
+        "scroll",
+    )  # a wide table scrolls, never overlaps
     _shot(page, "compare.png")
     assert not page.errors, page.errors
     page.close()
@@ -240,8 +263,14 @@ def test_every_route_is_behind_the_login_when_auth_is_set(eval_root, context):
     from app.main import create_app
 
     port = _free_port()
-    srv = uvicorn.Server(uvicorn.Config(create_app(eval_root, auth=[("ana", "pw")]),
-                                        host="127.0.0.1", port=port, log_level="warning"))
+    srv = uvicorn.Server(
+        uvicorn.Config(
+            create_app(eval_root, auth=[("ana", "pw")]),
+            host="127.0.0.1",
+            port=port,
+            log_level="warning",
+        )
+    )
     thread = threading.Thread(target=srv.run, daemon=True)
     thread.start()
     try:
@@ -251,7 +280,7 @@ def test_every_route_is_behind_the_login_when_auth_is_set(eval_root, context):
             assert c.post("/scene-cursor/abc", params={"t": 1.0}).status_code == 401
             assert c.get("/neme-static/timeline.js").status_code == 401
             assert c.get("/config").status_code == 401
-            assert c.get("/scene/abc/").status_code == 404    # a scene is reached by its key only
+            assert c.get("/scene/abc/").status_code == 404  # a scene is reached by its key only
             r = c.post("/login", data={"username": "ana", "password": "wrong"})
             assert r.status_code >= 400
             r = c.post("/login", data={"username": "ana", "password": "pw"})
@@ -276,7 +305,7 @@ def test_every_route_is_behind_the_login_when_auth_is_set(eval_root, context):
         _wait(lambda: _image(canvas).std() > 8, "the robot to be drawn after the login", 60)
         with httpx.Client(base_url=base) as c:
             key = src.rstrip("/").rsplit("/", 1)[1]
-            assert c.get(f"/scene/{key}/").status_code == 200     # the key is the authorisation
+            assert c.get(f"/scene/{key}/").status_code == 200  # the key is the authorisation
             assert c.post(f"/scene-cursor/{key}", params={"t": 1.0}).status_code == 401
         page.close()
     finally:

@@ -59,15 +59,19 @@ def make_recording(n: int = T, seed: int = 0) -> Recording:
     rng = np.random.default_rng(seed)
     t = np.arange(n) / RATE_HZ
     q = 0.3 * np.sin(t[:, None] * rng.uniform(0.2, 1.0, 21) + rng.uniform(0, 6, 21))
-    q[n // 2:, L_SHOULDER_PITCH] = -1.6
-    q[n // 2:, L_ELBOW] = 1.3
+    q[n // 2 :, L_SHOULDER_PITCH] = -1.6
+    q[n // 2 :, L_ELBOW] = 1.3
     human = np.tile(rng.normal(0.0, 0.2, 45), (n, 1))
     human[:, 0::3] += 1.2
     human += 0.01 * t[:, None]
     human[7, :3] = np.nan  # one undetected keypoint ("head")
     return Recording.from_arrays(
-        1_700_000_000.0 + t, joints=q, walking=np.zeros((n, 3)), currents=np.zeros((n, 8)),
-        extra={"human": Channel("human", tuple(column_names()), human, "m")})
+        1_700_000_000.0 + t,
+        joints=q,
+        walking=np.zeros((n, 3)),
+        currents=np.zeros((n, 8)),
+        extra={"human": Channel("human", tuple(column_names()), human, "m")},
+    )
 
 
 @pytest.fixture(scope="module")
@@ -107,14 +111,20 @@ def tetrahedron() -> np.ndarray:
 def test_read_stl_reads_binary_and_ascii_files(tmp_path):
     tris = tetrahedron()
     binary = tmp_path / "tet.stl"
-    with open(binary, "wb") as f:  # a binary STL whose header starts with "solid", as some exporters do
+    with open(
+        binary, "wb"
+    ) as f:  # a binary STL whose header starts with "solid", as some exporters do
         f.write(b"solid tetrahedron".ljust(80, b" "))
         f.write(struct.pack("<I", len(tris)))
         for tri in tris:
             f.write(struct.pack("<3f", 0, 0, 0) + tri.astype("<f4").tobytes() + b"\0\0")
     ascii_ = tmp_path / "tet_ascii.stl"
-    facets = "".join("facet normal 0 0 0\n outer loop\n" + "".join(f"  vertex {x:e} {y:e} {z:e}\n" for x, y, z in tri)
-                     + " endloop\nendfacet\n" for tri in tris)
+    facets = "".join(
+        "facet normal 0 0 0\n outer loop\n"
+        + "".join(f"  vertex {x:e} {y:e} {z:e}\n" for x, y, z in tri)
+        + " endloop\nendfacet\n"
+        for tri in tris
+    )
     ascii_.write_text(f"solid tet\n{facets}endsolid tet\n")
     for path in (binary, ascii_):
         mesh = read_stl(path)
@@ -130,8 +140,11 @@ def test_read_stl_reads_binary_and_ascii_files(tmp_path):
 def test_load_mesh_reads_each_file_once(tmp_path):
     path = tmp_path / "part.stl"
     tris = tetrahedron()
-    path.write_bytes(b"\0" * 80 + struct.pack("<I", 4) + b"".join(
-        np.zeros(3, "<f4").tobytes() + t.astype("<f4").tobytes() + b"\0\0" for t in tris))
+    path.write_bytes(
+        b"\0" * 80
+        + struct.pack("<I", 4)
+        + b"".join(np.zeros(3, "<f4").tobytes() + t.astype("<f4").tobytes() + b"\0\0" for t in tris)
+    )
     assert load_mesh(path) is load_mesh(str(path))
     assert not load_mesh(path).vertices.flags.writeable
 
@@ -140,7 +153,9 @@ def test_rotation_to_wxyz_matches_pinocchio_including_half_turns():
     rng = np.random.default_rng(3)
     axes = [[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 0], [1, -1, 0], [0, 1, -1], [-1, 1, 1]]
     rotations = [pin.exp3(v) for v in rng.normal(size=(100, 3))]
-    rotations += [pin.exp3(np.pi * np.array(a, float) / np.linalg.norm(a)) for a in axes] + [np.eye(3)]
+    rotations += [pin.exp3(np.pi * np.array(a, float) / np.linalg.norm(a)) for a in axes] + [
+        np.eye(3)
+    ]
     q = rotation_to_wxyz(np.array(rotations))
     assert q.shape == (len(rotations), 4) and np.all(q[:, 0] >= 0)
     for (w, x, y, z), R in zip(q, rotations):
@@ -149,7 +164,9 @@ def test_rotation_to_wxyz_matches_pinocchio_including_half_turns():
 
 def test_capsule_mesh_spans_cylinder_and_caps():
     mesh = capsule_mesh(0.05, 0.1)
-    assert np.isclose(mesh.vertices[:, 2].max(), 0.15) and np.isclose(mesh.vertices[:, 2].min(), -0.15)
+    assert np.isclose(mesh.vertices[:, 2].max(), 0.15) and np.isclose(
+        mesh.vertices[:, 2].min(), -0.15
+    )
     assert np.isclose(np.hypot(mesh.vertices[:, 0], mesh.vertices[:, 1]).max(), 0.05, atol=1e-6)
     assert mesh.faces.max() < len(mesh.vertices)
 
@@ -160,7 +177,9 @@ def test_scene_has_one_node_per_visual_geometry(scene, robot):
     names = [g.name for g in robot.visual_model.geometryObjects]
     assert sorted(nodes) == sorted(names)
     assert all(scene.server.scene.get_handle_by_name(h.name) is h for h in nodes.values())
-    np.testing.assert_allclose(scene.robot_root().position, (0, 0, 0.7793), atol=1e-4)  # root_link above the sole
+    np.testing.assert_allclose(
+        scene.robot_root().position, (0, 0, 0.7793), atol=1e-4
+    )  # root_link above the sole
 
 
 def test_set_frame_moves_the_hand_to_its_forward_kinematics(scene, recording, kin):
@@ -187,7 +206,9 @@ def test_every_geometry_is_where_pinocchio_places_it(scene, robot, recording, ki
         part = nodes[g.name]
         anchor = scene.server.scene.get_handle_by_name(part.name.rsplit("/", 1)[0])
         expected = (base * gdata.oMg[gid]).homogeneous
-        np.testing.assert_allclose(pose_of(anchor) @ pose_of(part), expected, atol=1e-6, err_msg=g.name)
+        np.testing.assert_allclose(
+            pose_of(anchor) @ pose_of(part), expected, atol=1e-6, err_msg=g.name
+        )
 
 
 def test_poses_are_computed_by_blocks_on_demand_and_in_the_background(scene, kin):
@@ -226,7 +247,7 @@ def test_loading_another_recording_keeps_the_nodes_and_drops_the_ghosts(robot, k
 
 def test_set_time_and_step_pick_the_nearest_frame(scene):
     assert scene.set_time(3.04, source="timeline") == 30 and abs(scene.time_s - 3.0) < 1e-9
-    assert scene.frame_source == "timeline"          # who moved the cursor, until the next move
+    assert scene.frame_source == "timeline"  # who moved the cursor, until the next move
     scene.set_frame(12)
     assert scene.frame_source is None
     assert scene.set_time(3.06) == 31
@@ -244,18 +265,25 @@ def test_ghosts_stand_beside_and_follow_the_same_clock(robot, recording, kin):
         s.add_robot("policy C", recording.joints)
         assert s.robots == ("teleoperated", "policy A", "policy B", "policy C")
         np.testing.assert_allclose(s.robot_root("policy A").position, (0, 0.9, 0.7793), atol=1e-4)
-        np.testing.assert_allclose(s.robot_root("policy B").position, (0.5, -2.0, 0.7793), atol=1e-4)
+        np.testing.assert_allclose(
+            s.robot_root("policy B").position, (0.5, -2.0, 0.7793), atol=1e-4
+        )
         np.testing.assert_allclose(s.robot_root("policy C").position, (0, -0.9, 0.7793), atol=1e-4)
         s.set_frame(40)
         expected = kin.poses(other[40], frames=["l_hand_palm"])[0, :3, 3]
-        np.testing.assert_allclose(s.link_node("l_hand_palm", "policy A").position, expected, atol=1e-6)
+        np.testing.assert_allclose(
+            s.link_node("l_hand_palm", "policy A").position, expected, atol=1e-6
+        )
         own = kin.poses(recording.joints[40], frames=["l_hand_palm"])[0, :3, 3]
         np.testing.assert_allclose(s.link_node("l_hand_palm").position, own, atol=1e-6)
         with pytest.raises(SceneError, match="one row per frame"):
             s.add_robot("short", other[:10])
         s.remove_robot("policy B")
         assert "policy B" not in s.robots
-        assert s.server.scene.get_handle_by_name(s.geometry_nodes("policy A")["head_0"].name) is not None
+        assert (
+            s.server.scene.get_handle_by_name(s.geometry_nodes("policy A")["head_0"].name)
+            is not None
+        )
         with pytest.raises(SceneError):
             s.remove_robot("teleoperated")
 
@@ -269,7 +297,7 @@ def test_the_camera_steps_back_to_show_every_robot_and_returns(robot, recording)
         s.load(recording)
         alone = distance(s)
         s.add_robot("policy A", recording.joints)
-        s.add_robot("policy B", recording.joints)             # at y = +0.9 and -0.9
+        s.add_robot("policy B", recording.joints)  # at y = +0.9 and -0.9
         wide = distance(s)
         assert s.camera_zoom > 1.4 and wide > 1.4 * alone
         # the view's half-width at the ghosts' distance covers them (and half a robot more)
@@ -277,7 +305,7 @@ def test_the_camera_steps_back_to_show_every_robot_and_returns(robot, recording)
         assert (wide - 0.9) * math.tan(half_fov) > 0.9 + 0.3
         s.remove_robot("policy B")
         assert alone < distance(s) <= wide
-        s.load(recording)                                     # ghosts go with the recording
+        s.load(recording)  # ghosts go with the recording
         assert distance(s) == pytest.approx(alone) and s.camera_zoom == 1.0
 
 
@@ -379,8 +407,9 @@ def test_real_meshes_load_for_sn002(shared_robots, recording):
         np.testing.assert_allclose(s.link_node("r_hand_palm").position, M[:3, 3], atol=1e-6)
 
 
-def test_each_recording_is_drawn_with_the_description_of_its_robot(shared_robots, recording,
-                                                                    monkeypatch):
+def test_each_recording_is_drawn_with_the_description_of_its_robot(
+    shared_robots, recording, monkeypatch
+):
     from robot_model.discovery import MODEL_PATH_VARIABLES
 
     for variable in MODEL_PATH_VARIABLES:
@@ -389,16 +418,18 @@ def test_each_recording_is_drawn_with_the_description_of_its_robot(shared_robots
     scenes = SceneManager(janitor_s=None)
     try:
         sn2, why = scenes.robot_for("ergoCubSN002")
-        assert sn2.source == "real" and "ergoCubSN002" in str(sn2.urdf) and "GAZEBO_MODEL_PATH" in why
-        assert scenes.robot_for("ergoCubSN002")[0] is sn2          # loaded once
-        sn1, why = scenes.robot_for(None)                            # a log naming no robot: SN001
+        assert (
+            sn2.source == "real" and "ergoCubSN002" in str(sn2.urdf) and "GAZEBO_MODEL_PATH" in why
+        )
+        assert scenes.robot_for("ergoCubSN002")[0] is sn2  # loaded once
+        sn1, why = scenes.robot_for(None)  # a log naming no robot: SN001
         assert "ergoCubSN001" in why
         if load_ergocub("ergoCubSN001", path=shared_robots).visual_model is None:
             assert sn1.source == "embedded" and "meshes cannot be loaded" in why
         else:
             assert "ergoCubSN001" in str(sn1.urdf)
         near, why = scenes.robot_for("ergoCubSN003")
-        assert near is sn2 and "closest" in why                     # the nearest installed unit
+        assert near is sn2 and "closest" in why  # the nearest installed unit
         scene = scenes.get("tab-r")
         scene.load(recording.slice(0, 20), robot=sn2)
         assert scene.robot is sn2 and {p.shape for p in scene.visual.parts} == {"mesh"}
@@ -406,7 +437,7 @@ def test_each_recording_is_drawn_with_the_description_of_its_robot(shared_robots
         scene.set_frame(7)
         M = Kinematics(sn2).poses(recording.joints[7], frames=["r_hand_palm"])[0]
         np.testing.assert_allclose(scene.link_node("r_hand_palm").position, M[:3, 3], atol=1e-6)
-        scene.load(recording.slice(0, 20), robot=sn1)                # another robot's log
+        scene.load(recording.slice(0, 20), robot=sn1)  # another robot's log
         assert scene.robot is sn1 and len(scene.geometry_nodes()) == sn1.visual_model.ngeoms
         scene.set_frame(7)
         M = Kinematics(sn1).poses(recording.joints[7], frames=["r_hand_palm"])[0]
@@ -425,7 +456,7 @@ def test_without_installed_descriptions_every_robot_is_the_embedded_one(robot, m
     try:
         drawn, why = scenes.robot_for("ergoCubSN002")
         assert drawn.source == "embedded" and "embedded" in why
-        assert fixed.robot_for("ergoCubSN002")[0] is robot         # a manager given a robot keeps it
+        assert fixed.robot_for("ergoCubSN002")[0] is robot  # a manager given a robot keeps it
     finally:
         scenes.close_all()
         fixed.close_all()
@@ -440,7 +471,9 @@ class Served:
         sock.bind(("127.0.0.1", 0))
         self.port = sock.getsockname()[1]
         self.server = uvicorn.Server(uvicorn.Config(app, log_level="warning", lifespan="off"))
-        self.thread = threading.Thread(target=self.server.run, kwargs={"sockets": [sock]}, daemon=True)
+        self.thread = threading.Thread(
+            target=self.server.run, kwargs={"sockets": [sock]}, daemon=True
+        )
         self.thread.start()
         deadline = time.monotonic() + 10
         while not self.server.started and time.monotonic() < deadline:
@@ -471,7 +504,9 @@ VISER_PROTOCOL = f"viser-v{viser.__version__}"
 
 
 async def first_message(url: str, protocol: str = VISER_PROTOCOL, headers=None):
-    async with ws_connect(url, subprotocols=[protocol], additional_headers=headers, open_timeout=10) as ws:
+    async with ws_connect(
+        url, subprotocols=[protocol], additional_headers=headers, open_timeout=10
+    ) as ws:
         return ws.subprotocol, await asyncio.wait_for(ws.recv(), 10)
 
 
@@ -494,15 +529,15 @@ def test_proxy_serves_the_viser_page(proxied):
 def test_a_scene_is_reached_by_its_key_only(proxied):
     scenes, srv, key = proxied
     assert len(key) >= 22 and key != "tab-1"
-    assert httpx.get(srv.url("/scene/tab-1/")).status_code == 404     # not by its session id
+    assert httpx.get(srv.url("/scene/tab-1/")).status_code == 404  # not by its session id
     with pytest.raises(InvalidStatus):
         asyncio.run(first_message(srv.url("/scene/tab-1", "ws")))
     assert scenes.session_of(key) == "tab-1" and scenes.session_of("tab-1") is None
     scenes.get("tab-k")
     other = scenes.key("tab-k")
     assert other != key and httpx.get(srv.url(f"/scene/{other}/")).status_code == 200
-    scenes.close("tab-k")                      # a closed scene's key opens nothing, not even
-    assert httpx.get(srv.url(f"/scene/{other}/")).status_code == 404   # the session's next scene
+    scenes.close("tab-k")  # a closed scene's key opens nothing, not even
+    assert httpx.get(srv.url(f"/scene/{other}/")).status_code == 404  # the session's next scene
     scenes.get("tab-k")
     assert scenes.key("tab-k") != other and scenes.session_of(other) is None
     assert httpx.get(srv.url(f"/scene/{other}/")).status_code == 404
@@ -517,7 +552,7 @@ def test_scene_src_loads_the_view_from_the_other_loopback_name():
     assert scene_src("K", "[::1]:7860") == "http://localhost:7860/scene/K/"
     assert scene_src("K", "127.0.0.1:7860", scheme="https") == "https://localhost:7860/scene/K/"
     assert scene_src("K", "127.0.0.1:7860", scene_host="same") == "/scene/K/"
-    assert scene_src("K", "lab-pc:7860") == "/scene/K/"                 # no known twin
+    assert scene_src("K", "lab-pc:7860") == "/scene/K/"  # no known twin
     assert scene_src("K", "lab-pc:7860", scene_host="10.0.0.5") == "http://10.0.0.5:7860/scene/K/"
     assert scene_src("K", "lab-pc") == "/scene/K/"
     assert scene_src("K", "127.0.0.1") == "http://localhost/scene/K/"
@@ -593,10 +628,16 @@ def test_scene_renders_through_the_proxy_in_chromium(proxied):
         while changed < 0.002 and time.monotonic() < deadline + 15:
             time.sleep(0.3)
             after = canvas_png(page)
-            changed = float((np.abs(after - before).max(axis=2) > 40).mean()) if after.shape == before.shape else 1.0
+            changed = (
+                float((np.abs(after - before).max(axis=2) > 40).mean())
+                if after.shape == before.shape
+                else 1.0
+            )
         assert changed >= 0.002, changed  # the arm moved on screen
         # viser's own time control drives the scene, and follows it
-        box = page.locator("input[type=number], input[inputmode=decimal], input[inputmode=numeric]").first
+        box = page.locator(
+            "input[type=number], input[inputmode=decimal], input[inputmode=numeric]"
+        ).first
         box.fill("42")
         box.press("Enter")
         while scene.frame != 42 and time.monotonic() < deadline + 25:

@@ -35,16 +35,22 @@ T0 = 1_765_000_000.0  # recordings are on the epoch clock; the timeline counts f
 def _recording(frames: int, *, seed: int = 0) -> Recording:
     rng = np.random.default_rng(seed)
     t = T0 + np.arange(frames) / 10.0
-    return Recording.from_arrays(t, joints=rng.normal(size=(frames, 21)).cumsum(axis=0) * 0.01,
-                                 walking=rng.normal(size=(frames, 3)),
-                                 currents=rng.normal(size=(frames, 8)), id=f"r{frames}")
+    return Recording.from_arrays(
+        t,
+        joints=rng.normal(size=(frames, 21)).cumsum(axis=0) * 0.01,
+        walking=rng.normal(size=(frames, 3)),
+        currents=rng.normal(size=(frames, 8)),
+        id=f"r{frames}",
+    )
 
 
 @pytest.fixture(scope="module")
 def three_hours():
     rec = _recording(108_000)
     probs = np.random.default_rng(1).dirichlet(np.full(len(NAMES), 0.3), size=len(rec))
-    suggestions = suggestions_from_probabilities(rec.timestamps, probs, NAMES)  # ~90k flickering runs
+    suggestions = suggestions_from_probabilities(
+        rec.timestamps, probs, NAMES
+    )  # ~90k flickering runs
     labels = [Segment(T0 + 10.0 * i, T0 + 10.0 * i + 5.0, "wave") for i in range(1000)]
     return rec, probs, suggestions, labels
 
@@ -58,12 +64,15 @@ def test_three_hour_payload_is_bounded_and_quick(three_hours):
     rec, probs, suggestions, labels = three_hours
     for view in (None, (3600.0, 3660.0), (0.0, 5400.0)):
         start = time.perf_counter()
-        p = timeline_payload(rec, labels, suggestions=suggestions, probabilities=probs, view=view,
-                             width_px=1200)
+        p = timeline_payload(
+            rec, labels, suggestions=suggestions, probabilities=probs, view=view, width_px=1200
+        )
         built = time.perf_counter() - start
         size = _size(p)
-        print(f"\n108,000 frames x 32 channels, view {view}: built in {built * 1000:.0f} ms, "
-              f"{size / 1e6:.2f} MB of JSON")
+        print(
+            f"\n108,000 frames x 32 channels, view {view}: built in {built * 1000:.0f} ms, "
+            f"{size / 1e6:.2f} MB of JSON"
+        )
         assert size < 2_000_000
         assert set(p) == set(PROPS)
         for lane in p["view"]["lanes"]:  # about two points per pixel, margins included
@@ -92,9 +101,11 @@ def test_decimation_keeps_the_peaks_of_the_view():
     rec = _recording(108_000)
     joints = rec.joints.copy()
     k = rec.channels["joints"].names.index("l_elbow")
-    joints[50_000, k] = 40.0   # at 5000 s, inside the view
+    joints[50_000, k] = 40.0  # at 5000 s, inside the view
     joints[90_000, k] = -40.0  # at 9000 s, far outside
-    rec = Recording.from_arrays(rec.timestamps, joints=joints, walking=rec.walking, currents=rec.currents)
+    rec = Recording.from_arrays(
+        rec.timestamps, joints=joints, walking=rec.walking, currents=rec.currents
+    )
     v = view_payload(rec, view=(4000.0, 6000.0), width_px=800)
     left = next(lane for lane in v["lanes"] if lane["key"] == "left_arm")
     y = np.array(next(s["y"] for s in left["series"] if s["name"] == "l_elbow"), dtype=float)
@@ -103,7 +114,11 @@ def test_decimation_keeps_the_peaks_of_the_view():
     assert y.max() == 40.0 and y.min() > -40.0
     assert abs(x[np.argmax(y)] - 5000.0) < 2000.0 / 800  # within a pixel
     assert v["start_s"] == 4000.0 and v["end_s"] == 6000.0
-    assert v["data_start_s"] < 4000.0 and v["data_end_s"] > 6000.0 and x.min() >= v["data_start_s"] - 0.2
+    assert (
+        v["data_start_s"] < 4000.0
+        and v["data_end_s"] > 6000.0
+        and x.min() >= v["data_start_s"] - 0.2
+    )
 
 
 def test_a_zoomed_in_view_sends_every_frame_in_seconds_from_the_first():
@@ -114,8 +129,10 @@ def test_a_zoomed_in_view_sends_every_frame_in_seconds_from_the_first():
     assert head["x"][0] < 100.0 - 7.0 and head["x"][-1] > 130.0 + 7.0  # the margins
     np.testing.assert_allclose(np.diff(head["x"]), 0.1, atol=1e-3)
     assert head["series"][0]["name"] == "neck_pitch"
-    np.testing.assert_allclose(head["series"][0]["y"],
-                               np.round(rec.joints[int(round(head["x"][0] * 10)):][:len(head["x"]), 0], 4))
+    np.testing.assert_allclose(
+        head["series"][0]["y"],
+        np.round(rec.joints[int(round(head["x"][0] * 10)) :][: len(head["x"]), 0], 4),
+    )
 
 
 def test_hidden_groups_are_absent_from_the_payload():
@@ -128,7 +145,9 @@ def test_hidden_groups_are_absent_from_the_payload():
     assert "l_elbow" not in text and "r_shoulder_pitch" not in text
     assert [a["key"] for a in v["available"]] == list(LANE_KEYS)  # still offered as checkboxes
     assert v["probabilities"]["classes"] == list(NAMES)
-    assert view_payload(rec, probabilities=probs, visible_groups=GROUP_KEYS)["probabilities"] is None
+    assert (
+        view_payload(rec, probabilities=probs, visible_groups=GROUP_KEYS)["probabilities"] is None
+    )
     with pytest.raises(TimelineError, match="unknown lane"):
         view_payload(rec, visible_groups=["legs"])
 
@@ -147,11 +166,15 @@ def test_views_are_clamped_to_the_recording():
 
 def test_suggestions_as_runs_and_sampled_at_pixels_when_too_many():
     rec = _recording(6000)
-    few = [Segment(T0 + 10.0, T0 + 20.0, "walk", "model", confidence=0.8),
-           Segment(T0 + 20.0, T0 + 25.0, "still", "model", confidence=0.6)]
+    few = [
+        Segment(T0 + 10.0, T0 + 20.0, "walk", "model", confidence=0.8),
+        Segment(T0 + 20.0, T0 + 25.0, "still", "model", confidence=0.6),
+    ]
     runs = view_payload(rec, suggestions=few, width_px=500)["suggestions"]
-    assert runs == {"runs": [[10.0, 20.0, NAMES.index("walk"), 0.8], [20.0, 25.0, NAMES.index("still"), 0.6]],
-                    "sampled": False}
+    assert runs == {
+        "runs": [[10.0, 20.0, NAMES.index("walk"), 0.8], [20.0, 25.0, NAMES.index("still"), 0.6]],
+        "sampled": False,
+    }
     flicker = np.zeros((6000, len(NAMES)))
     flicker[np.arange(6000), np.arange(6000) % 2] = 1.0  # wave / shake every other frame
     sugg = suggestions_from_probabilities(rec.timestamps, flicker, NAMES)
@@ -185,10 +208,18 @@ def test_overview_and_segments_are_on_the_first_frame_axis():
     assert o["t0"] == T0 and o["duration_s"] == pytest.approx(600.0) and o["frames"] == 6000
     assert len(o["x"]) == len(o["activity"]) <= 300 and o["x"][0] == 0.0
     assert [g["key"] for g in o["groups"]] == list(GROUP_KEYS)
-    seg = segments_payload([Segment(T0 + 12.5, T0 + 20.0, "pick", "model", confidence=0.91234)],
-                           t0=T0, selected=5)
-    assert seg["items"] == [{"start_s": 12.5, "end_s": 20.0, "behaviour": "pick", "source": "model",
-                             "confidence": 0.912}]
+    seg = segments_payload(
+        [Segment(T0 + 12.5, T0 + 20.0, "pick", "model", confidence=0.91234)], t0=T0, selected=5
+    )
+    assert seg["items"] == [
+        {
+            "start_s": 12.5,
+            "end_s": 20.0,
+            "behaviour": "pick",
+            "source": "model",
+            "confidence": 0.912,
+        }
+    ]
     assert seg["selected"] is None  # no such segment
 
 
@@ -196,27 +227,38 @@ def test_nan_samples_become_null():
     rec = _recording(500)
     joints = rec.joints.copy()
     joints[100:110, 0] = np.nan
-    rec = Recording.from_arrays(rec.timestamps, joints=joints, walking=rec.walking, currents=rec.currents)
+    rec = Recording.from_arrays(
+        rec.timestamps, joints=joints, walking=rec.walking, currents=rec.currents
+    )
     v = view_payload(rec)
     assert None in v["lanes"][0]["series"][0]["y"]
     json.dumps(v, allow_nan=False)
 
 
 # events ----------------------------------------------------------------------------------------
-@pytest.mark.parametrize("event", [
-    {"type": "create", "seq": 1, "start_s": 1.0, "end_s": 2.0, "behaviour": "pick_walk"},
-    {"type": "select", "seq": 2, "index": 3},
-    {"type": "select", "seq": 3, "index": None},
-    {"type": "resize", "seq": 4, "index": 0, "start_s": 0.5, "end_s": 9.25},
-    {"type": "relabel", "seq": 5, "index": 2, "behaviour": "still"},
-    {"type": "delete", "seq": 6, "index": 1},
-    {"type": "split", "seq": 7, "index": 1, "t_s": 4.5},
-    {"type": "undo", "seq": 8},
-    {"type": "redo", "seq": 9},
-    {"type": "cursor", "seq": 10, "t_s": 0.0},
-    {"type": "view", "seq": 11, "start_s": 0.0, "end_s": 60.0, "width_px": 1100,
-     "lanes": ["head", "probabilities"]},
-])
+@pytest.mark.parametrize(
+    "event",
+    [
+        {"type": "create", "seq": 1, "start_s": 1.0, "end_s": 2.0, "behaviour": "pick_walk"},
+        {"type": "select", "seq": 2, "index": 3},
+        {"type": "select", "seq": 3, "index": None},
+        {"type": "resize", "seq": 4, "index": 0, "start_s": 0.5, "end_s": 9.25},
+        {"type": "relabel", "seq": 5, "index": 2, "behaviour": "still"},
+        {"type": "delete", "seq": 6, "index": 1},
+        {"type": "split", "seq": 7, "index": 1, "t_s": 4.5},
+        {"type": "undo", "seq": 8},
+        {"type": "redo", "seq": 9},
+        {"type": "cursor", "seq": 10, "t_s": 0.0},
+        {
+            "type": "view",
+            "seq": 11,
+            "start_s": 0.0,
+            "end_s": 60.0,
+            "width_px": 1100,
+            "lanes": ["head", "probabilities"],
+        },
+    ],
+)
 def test_every_event_type_parses_and_round_trips(event):
     e = parse_event(event)
     assert e.type == event["type"] and e.seq == event["seq"]
@@ -235,26 +277,47 @@ def test_no_event_yet(value):
     assert parse_event(value) is None
 
 
-@pytest.mark.parametrize("event, message", [
-    ({"type": "teleport", "seq": 1}, "unknown timeline event type 'teleport'"),
-    ({"type": "undo"}, "'seq' must be an integer"),
-    ({"type": "undo", "seq": -1}, "'seq' must be an integer >= 0"),
-    ({"type": "delete", "seq": 1, "index": True}, "'index' must be an integer"),
-    ({"type": "delete", "seq": 1}, "'index' must be an integer"),
-    ({"type": "cursor", "seq": 1, "t_s": float("nan")}, "'t_s' must be a finite number"),
-    ({"type": "cursor", "seq": 1, "t_s": "12"}, "'t_s' must be a finite number"),
-    ({"type": "create", "seq": 1, "start_s": 2, "end_s": 2, "behaviour": "wave"}, "must be after"),
-    ({"type": "create", "seq": 1, "start_s": 1, "end_s": 2, "behaviour": "dance"},
-     "unknown behaviour 'dance'"),
-    ({"type": "view", "seq": 1, "start_s": 0, "end_s": 9, "width_px": 0, "lanes": []},
-     "'width_px' must be an integer >= 1"),
-    ({"type": "view", "seq": 1, "start_s": 0, "end_s": 9, "width_px": 500, "lanes": ["legs"]},
-     r"unknown lane\(s\) \['legs'\]"),
-    ({"type": "view", "seq": 1, "start_s": 0, "end_s": 9, "width_px": 500, "lanes": "head"},
-     "'lanes' must be a list"),
-    ("{not json", "not JSON"),
-    ([1, 2], "must be an object"),
-])
+@pytest.mark.parametrize(
+    "event, message",
+    [
+        ({"type": "teleport", "seq": 1}, "unknown timeline event type 'teleport'"),
+        ({"type": "undo"}, "'seq' must be an integer"),
+        ({"type": "undo", "seq": -1}, "'seq' must be an integer >= 0"),
+        ({"type": "delete", "seq": 1, "index": True}, "'index' must be an integer"),
+        ({"type": "delete", "seq": 1}, "'index' must be an integer"),
+        ({"type": "cursor", "seq": 1, "t_s": float("nan")}, "'t_s' must be a finite number"),
+        ({"type": "cursor", "seq": 1, "t_s": "12"}, "'t_s' must be a finite number"),
+        (
+            {"type": "create", "seq": 1, "start_s": 2, "end_s": 2, "behaviour": "wave"},
+            "must be after",
+        ),
+        (
+            {"type": "create", "seq": 1, "start_s": 1, "end_s": 2, "behaviour": "dance"},
+            "unknown behaviour 'dance'",
+        ),
+        (
+            {"type": "view", "seq": 1, "start_s": 0, "end_s": 9, "width_px": 0, "lanes": []},
+            "'width_px' must be an integer >= 1",
+        ),
+        (
+            {
+                "type": "view",
+                "seq": 1,
+                "start_s": 0,
+                "end_s": 9,
+                "width_px": 500,
+                "lanes": ["legs"],
+            },
+            r"unknown lane\(s\) \['legs'\]",
+        ),
+        (
+            {"type": "view", "seq": 1, "start_s": 0, "end_s": 9, "width_px": 500, "lanes": "head"},
+            "'lanes' must be a list",
+        ),
+        ("{not json", "not JSON"),
+        ([1, 2], "must be an object"),
+    ],
+)
 def test_bad_events_are_refused_clearly(event, message):
     with pytest.raises(TimelineEventError, match=message):
         parse_event(event)
@@ -266,7 +329,9 @@ def test_updates_are_props_only_and_travel_as_json_text():
 
     timeline = make_timeline("tl_test")
     rec = _recording(600)
-    update = timeline_update(timeline_payload(rec, [Segment(T0 + 1.0, T0 + 3.0, "wave")], cursor_s=2.0))
+    update = timeline_update(
+        timeline_payload(rec, [Segment(T0 + 1.0, T0 + 3.0, "wave")], cursor_s=2.0)
+    )
     sent = postprocess_update_dict(timeline, dict(update))
     assert "value" not in sent  # the last event stays; no change event follows
     props = sent["props"]

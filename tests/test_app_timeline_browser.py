@@ -42,8 +42,13 @@ INITIAL = (Segment(T0 + 100.0, T0 + 130.0, "shake"),)
 def _recording() -> Recording:
     x = np.arange(FRAMES) / RATE
     joints = np.stack([np.sin(x / (3 + k)) * (0.2 + 0.05 * k) for k in range(21)], axis=1)
-    return Recording.from_arrays(T0 + x, joints=joints, walking=np.stack([np.sin(x / 20)] * 3, 1),
-                                 currents=np.stack([np.cos(x / 7)] * 8, 1), id="ten_minutes")
+    return Recording.from_arrays(
+        T0 + x,
+        joints=joints,
+        walking=np.stack([np.sin(x / 20)] * 3, 1),
+        currents=np.stack([np.cos(x / 7)] * 8, 1),
+        id="ten_minutes",
+    )
 
 
 def _free_port() -> int:
@@ -82,34 +87,59 @@ class Server:
         self.events.append(evt)
         t0 = float(self.rec.timestamps[0])
         if evt.type == "create":
-            self.segments = sorted(self.segments + [Segment(t0 + evt.start_s, t0 + evt.end_s, evt.behaviour)],
-                                   key=lambda s: s.start_s)
+            self.segments = sorted(
+                self.segments + [Segment(t0 + evt.start_s, t0 + evt.end_s, evt.behaviour)],
+                key=lambda s: s.start_s,
+            )
         elif evt.type == "resize":
             self.segments[evt.index] = dataclasses.replace(
-                self.segments[evt.index], start_s=t0 + evt.start_s, end_s=t0 + evt.end_s)
+                self.segments[evt.index], start_s=t0 + evt.start_s, end_s=t0 + evt.end_s
+            )
         elif evt.type == "view":
-            return timeline_update({"view": view_payload(
-                self.rec, probabilities=self.probs, view=evt.view, width_px=evt.width_px,
-                visible_groups=evt.lanes)})
+            return timeline_update(
+                {
+                    "view": view_payload(
+                        self.rec,
+                        probabilities=self.probs,
+                        view=evt.view,
+                        width_px=evt.width_px,
+                        visible_groups=evt.lanes,
+                    )
+                }
+            )
         elif evt.type not in ("select",):
             return gr.skip()
         selected = evt.index if evt.type in ("select", "resize") else None
-        return timeline_update({"segments": segments_payload(self.segments, t0=t0, selected=selected,
-                                                             ack=evt.seq)})
+        return timeline_update(
+            {"segments": segments_payload(self.segments, t0=t0, selected=selected, ack=evt.seq)}
+        )
 
     def start(self) -> None:
         with gr.Blocks() as demo:
             timeline = make_timeline("timeline")
             play = gr.Button("play", elem_id="play")
             gr.Textbox(label="notes", elem_id="notes")
-            timeline.change(self.on_event, inputs=timeline, outputs=timeline,
-                            trigger_mode="multiple", show_progress="hidden")
-            play.click(lambda: timeline_update({"cursor": cursor_payload(450.0)}), outputs=timeline,
-                       show_progress="hidden")
+            timeline.change(
+                self.on_event,
+                inputs=timeline,
+                outputs=timeline,
+                trigger_mode="multiple",
+                show_progress="hidden",
+            )
+            play.click(
+                lambda: timeline_update({"cursor": cursor_payload(450.0)}),
+                outputs=timeline,
+                show_progress="hidden",
+            )
             demo.load(self.load, outputs=timeline)
         port = _free_port()
-        demo.launch(server_name="127.0.0.1", server_port=port, prevent_thread_lock=True,
-                    quiet=True, ssr_mode=False)
+        demo.launch(
+            server_name="127.0.0.1",
+            server_port=port,
+            prevent_thread_lock=True,
+            quiet=True,
+            ssr_mode=False,
+        )
         self.demo, self.url = demo, f"http://127.0.0.1:{port}/"
 
 
@@ -133,8 +163,14 @@ def page(server, browser_context):
     pg = browser_context.new_page()
     pg.outside = []  # type: ignore[attr-defined]
     pg.errors = []  # type: ignore[attr-defined]
-    pg.on("request", lambda r: None if r.url.startswith("http://127.0.0.1") or r.url.startswith("data:")
-          else pg.outside.append(r.url))
+    pg.on(
+        "request",
+        lambda r: (
+            None
+            if r.url.startswith("http://127.0.0.1") or r.url.startswith("data:")
+            else pg.outside.append(r.url)
+        ),
+    )
     pg.on("pageerror", lambda e: pg.errors.append(str(e)))
     pg.goto(server.url)
     pg.wait_for_selector(".nt-track-seg .nt-seg[data-behaviour='shake']", timeout=30_000)
@@ -180,8 +216,11 @@ def _axis_y(pg) -> float:
 
 def _width(pg, behaviour: str) -> float:
     """The drawn width (px) of the first segment of ``behaviour`` on the segment track."""
-    return pg.evaluate("(b) => { const n = document.querySelector(`.nt-track-seg .nt-seg[data-behaviour='${b}']`);"
-                       " return n ? n.getBoundingClientRect().width : 0; }", behaviour)
+    return pg.evaluate(
+        "(b) => { const n = document.querySelector(`.nt-track-seg .nt-seg[data-behaviour='${b}']`);"
+        " return n ? n.getBoundingClientRect().width : 0; }",
+        behaviour,
+    )
 
 
 def _drag(pg, x0: float, x1: float, y: float, y1: float | None = None) -> None:
@@ -239,7 +278,14 @@ def test_clicking_a_segment_selects_it_and_keys_edit_it(page, server):
     assert relabel.index == 0 and relabel.behaviour == "walk"
     assert split.index == 0 and abs(split.t_s - 120.0) < 1.0
     assert delete.index == 0
-    assert [e.type for e in server.events[-6:]] == ["relabel", "split", "delete", "undo", "redo", "redo"]
+    assert [e.type for e in server.events[-6:]] == [
+        "relabel",
+        "split",
+        "delete",
+        "undo",
+        "redo",
+        "redo",
+    ]
     seqs = [e.seq for e in server.events]
     assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)
 
@@ -254,8 +300,10 @@ def test_clicking_and_dragging_the_time_axis_moves_the_cursor(page, server):
     server.events.clear()
     start = time.monotonic()
     _drag(page, _x(page, 300.0), _x(page, 400.0), y)
-    _wait(lambda: server.of("cursor") and abs(server.of("cursor")[-1].t_s - 400.0) < 1.0,
-          "the cursor to reach the end of the drag")
+    _wait(
+        lambda: server.of("cursor") and abs(server.of("cursor")[-1].t_s - 400.0) < 1.0,
+        "the cursor to reach the end of the drag",
+    )
     elapsed = time.monotonic() - start
     assert len(server.of("cursor")) <= 20 * elapsed + 2  # throttled
 
@@ -268,10 +316,15 @@ def test_zooming_sends_a_view_and_draws_at_screen_resolution(page, server):
     for _ in range(6):
         page.mouse.wheel(0, -400)
         time.sleep(0.03)
-    view = _wait(lambda: [v for v in server.of("view") if v.end_s - v.start_s < 100], "a zoomed view event")[-1]
+    view = _wait(
+        lambda: [v for v in server.of("view") if v.end_s - v.start_s < 100], "a zoomed view event"
+    )[-1]
     assert view.start_s < 300.0 < view.end_s and view.width_px == full["width"]
     frames = (view.end_s - view.start_s) * RATE
-    zoomed = _wait(lambda: (s := _stats(page))["first_lane_visible_points"] <= frames + 3 and s, "the zoomed data")
+    zoomed = _wait(
+        lambda: (s := _stats(page))["first_lane_visible_points"] <= frames + 3 and s,
+        "the zoomed data",
+    )
     assert zoomed["first_lane_visible_points"] < full["first_lane_visible_points"]
     page.click(".nt-btn[data-act='fit']")
     _wait(lambda: _stats(page)["first_lane_visible_points"] > 1500, "the whole recording again")
@@ -280,12 +333,17 @@ def test_zooming_sends_a_view_and_draws_at_screen_resolution(page, server):
 def test_hiding_a_group_removes_its_lane(page, server):
     assert page.locator(".nt-lane-title[data-lane='torso']").count() == 1
     page.uncheck("input[data-lane='torso']")
-    _wait(lambda: page.locator(".nt-lane-title[data-lane='torso']").count() == 0, "the torso lane to go")
+    _wait(
+        lambda: page.locator(".nt-lane-title[data-lane='torso']").count() == 0,
+        "the torso lane to go",
+    )
     view = _wait(lambda: server.of("view"), "a view event")[-1]
     assert "torso" not in view.lanes and "head" in view.lanes
     sent = "window.__nemeTimeline.state.timeline.props.view.lanes.map(l => l.key)"
-    _wait(lambda: page.evaluate(sent) == ["head", "left_arm", "right_arm", "walking", "currents"],
-          "a payload without the torso")
+    _wait(
+        lambda: page.evaluate(sent) == ["head", "left_arm", "right_arm", "walking", "currents"],
+        "a payload without the torso",
+    )
     assert "torso" not in _stats(page)["lanes"]
     page.check("input[data-lane='torso']")
     page.wait_for_selector(".nt-lane-title[data-lane='torso']", timeout=10_000)
@@ -298,8 +356,10 @@ def test_python_moves_the_cursor_and_the_view_follows(page, server):
     points = _stats(page)["points"]
     _wait(lambda: server.of("view"), "the view event")
     page.click("#play")
-    _wait(lambda: (s := _stats(page))["cursor"] == 450.0 and s["range"][0] <= 450.0 <= s["range"][1],
-          "the cursor from Python, inside the view")
+    _wait(
+        lambda: (s := _stats(page))["cursor"] == 450.0 and s["range"][0] <= 450.0 <= s["range"][1],
+        "the cursor from Python, inside the view",
+    )
     assert page.locator(".nt-cursor").is_visible()
     assert points > 0
 
@@ -314,4 +374,7 @@ def test_dragging_the_overview_window_pans(page, server):
     _drag(page, box["x"] + box["width"] / 2, box["x"] + box["width"] / 2 + 200, y)
     after = _stats(page)["range"]
     assert after[0] > before[0] + 60 and after[1] - after[0] == pytest.approx(before[1] - before[0])
-    _wait(lambda: abs(server.of("view")[-1].start_s - after[0]) < 0.01, "a view event for the panned window")
+    _wait(
+        lambda: abs(server.of("view")[-1].start_s - after[0]) < 0.01,
+        "a view event for the panned window",
+    )

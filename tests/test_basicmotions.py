@@ -11,7 +11,7 @@ from __future__ import annotations
 import pytest
 
 pytest.importorskip("aeon")
-pytestmark = pytest.mark.slow   # a real training run of 30 epochs
+pytestmark = pytest.mark.slow  # a real training run of 30 epochs
 
 from neme.datasets import load_basic_motions
 from neme.models import ModelConfig
@@ -22,9 +22,18 @@ def test_lstm_on_basic_motions(tmp_path):
     data = load_basic_motions(validation_per_class=2, seed=0)
     assert [len(data.splits[s]) for s in ("train", "validation", "test")] == [32, 8, 40]
     assert data.classes == ("badminton", "running", "standing", "walking")
-    config = TrainConfig(ModelConfig("lstm", hidden=64, layers=1, options={"pooling": "mean"}),
-                         lr=1e-2, epochs=30, patience=5, batch_size=8, sigma=0.1, window=100,
-                         boundary="pure", seed=0, features=data.features)
+    config = TrainConfig(
+        ModelConfig("lstm", hidden=64, layers=1, options={"pooling": "mean"}),
+        lr=1e-2,
+        epochs=30,
+        patience=5,
+        batch_size=8,
+        sigma=0.1,
+        window=100,
+        boundary="pure",
+        seed=0,
+        features=data.features,
+    )
     result = train(config, data, tmp_path / "bm", progress=False, threads=2)
     acc = result.metrics["test"]["accuracy"]
     print(f"BasicMotions test accuracy {acc:.3f} (best epoch {result.best_epoch})")

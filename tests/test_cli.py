@@ -56,11 +56,11 @@ def test_plot_writes_a_self_contained_html_timeline(small_dataset, tmp_path):
     assert not re.search(r"<script[^>]*src=\"https?:", html)  # plotly.js inlined: opens offline
     assert "window.Plotly" in html or "Plotly=" in html.replace(" ", "")
     [fig] = figures_in_html(out)
-    titles = {a.text for a in fig.layout.annotations}          # the subplots' titles
+    titles = {a.text for a in fig.layout.annotations}  # the subplots' titles
     assert {"Left arm (rad)", "Motor currents (A)"} <= titles
     rec = read_recording(_first_recording(small_dataset))
     joint = next(t for t in fig.data if t.name == "l_elbow")
-    assert 100 < len(joint.x) <= 4000                      # min/max decimated, extremes kept
+    assert 100 < len(joint.x) <= 4000  # min/max decimated, extremes kept
     elbow = rec.channels["joints"].column("l_elbow")
     assert min(joint.y) == pytest.approx(elbow.min()) and max(joint.y) == pytest.approx(elbow.max())
 
@@ -68,12 +68,16 @@ def test_plot_writes_a_self_contained_html_timeline(small_dataset, tmp_path):
 def test_a_bad_file_gives_a_clear_error_not_a_traceback(tmp_path):
     bad = tmp_path / "notes.mcap"
     bad.write_text("this is not an MCAP file")
-    proc = subprocess.run([sys.executable, "-m", "neme.cli", "info", str(bad)],
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "neme.cli", "info", str(bad)], capture_output=True, text=True
+    )
     assert proc.returncode == 2
     assert "notes.mcap" in proc.stderr and "Traceback" not in proc.stderr
-    missing = subprocess.run([sys.executable, "-m", "neme.cli", "info", str(tmp_path / "absent.mcap")],
-                             capture_output=True, text=True)
+    missing = subprocess.run(
+        [sys.executable, "-m", "neme.cli", "info", str(tmp_path / "absent.mcap")],
+        capture_output=True,
+        text=True,
+    )
     assert missing.returncode == 2 and "absent.mcap" in missing.stderr
 
 
@@ -90,26 +94,34 @@ def test_every_error_the_library_raises_on_purpose_derives_from_neme_error():
         for info in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + "."):
             module = __import__(info.name, fromlist=["_"])
             for name, obj in vars(module).items():
-                if (inspect.isclass(obj) and issubclass(obj, Exception)
-                        and obj.__module__ == info.name):
+                if (
+                    inspect.isclass(obj)
+                    and issubclass(obj, Exception)
+                    and obj.__module__ == info.name
+                ):
                     classes[f"{info.name}.{name}"] = obj
     assert len(classes) > 40
     assert [n for n, c in classes.items() if not issubclass(c, NemeError)] == []
     # the built-in bases callers rely on are kept
     from neme.io.atomic import TargetExistsError
     from neme.recording import RecordingError
+
     assert issubclass(RecordingError, ValueError) and issubclass(TargetExistsError, FileExistsError)
 
 
 def test_a_user_error_is_one_line_with_exit_code_2_and_debug_shows_its_traceback(tmp_path):
     bad = tmp_path / "notes.mcap"
     bad.write_text("this is not an MCAP file")
-    plain = subprocess.run([sys.executable, "-m", "neme.cli", "info", str(bad)],
-                           capture_output=True, text=True)
+    plain = subprocess.run(
+        [sys.executable, "-m", "neme.cli", "info", str(bad)], capture_output=True, text=True
+    )
     assert plain.returncode == 2 and "Traceback" not in plain.stderr
     assert plain.stderr.strip().count("\n") == 0 and plain.stderr.startswith("neme info: error:")
-    debug = subprocess.run([sys.executable, "-m", "neme.cli", "--debug", "info", str(bad)],
-                           capture_output=True, text=True)
+    debug = subprocess.run(
+        [sys.executable, "-m", "neme.cli", "--debug", "info", str(bad)],
+        capture_output=True,
+        text=True,
+    )
     assert debug.returncode == 2 and "Traceback" in debug.stderr
     assert debug.stderr.rstrip().endswith(plain.stderr.strip())
 
@@ -121,7 +133,8 @@ def test_a_bug_is_not_dressed_as_a_user_error(monkeypatch):
 
     def buggy(args: argparse.Namespace) -> int:
         import numpy as np
-        return int(np.zeros(3).reshape(2, 2).sum())   # numpy's ValueError: a bug, not the user's
+
+        return int(np.zeros(3).reshape(2, 2).sum())  # numpy's ValueError: a bug, not the user's
 
     real = cli.build_parser
 

@@ -36,8 +36,9 @@ def by_name(found, name: str):
 # ---------------------------------------------------------------------------------------
 # discovery
 # ---------------------------------------------------------------------------------------
-@pytest.mark.parametrize("variable", [v for v in MODEL_PATH_VARIABLES if v not in
-                                      ("AMENT_PREFIX_PATH", "CONDA_PREFIX")])
+@pytest.mark.parametrize(
+    "variable", [v for v in MODEL_PATH_VARIABLES if v not in ("AMENT_PREFIX_PATH", "CONDA_PREFIX")]
+)
 def test_both_ergocubs_are_found_through_each_search_path_variable(shared_robots, variable):
     env = {variable: str(shared_robots)}
     found = ergocubs(env)
@@ -60,8 +61,11 @@ def test_entries_may_name_the_package_or_its_robots_folder_and_are_listed_once(s
         assert all(r.package_root == shared_robots.resolve() for r in found)
         assert find_ergocub("ergoCubSN002", environ={"SDF_PATH": str(entry)}) == found[1].urdf
     # the same install through three variables: listed once, with the first variable
-    env = {"SDF_PATH": str(package / "robots"), "ROS_PACKAGE_PATH": str(package),
-           "GAZEBO_MODEL_PATH": str(shared_robots)}
+    env = {
+        "SDF_PATH": str(package / "robots"),
+        "ROS_PACKAGE_PATH": str(package),
+        "GAZEBO_MODEL_PATH": str(shared_robots),
+    }
     found = ergocubs(env)
     assert [(r.name, r.variable) for r in found] == [(n, "GAZEBO_MODEL_PATH") for n in ERGOCUBS]
 
@@ -71,8 +75,10 @@ def test_ament_prefix_layout_through_a_symlinked_prefix(shared_robots, tmp_path)
     (prefix / "share").mkdir(parents=True)
     (prefix / "share" / "ergoCub").symlink_to(shared_robots / "ergoCub", target_is_directory=True)
     env = {"AMENT_PREFIX_PATH": f"{tmp_path / 'empty_prefix'}:{prefix}"}
-    assert model_path_roots(env) == [("AMENT_PREFIX_PATH", tmp_path / "empty_prefix" / "share"),
-                                     ("AMENT_PREFIX_PATH", prefix / "share")]
+    assert model_path_roots(env) == [
+        ("AMENT_PREFIX_PATH", tmp_path / "empty_prefix" / "share"),
+        ("AMENT_PREFIX_PATH", prefix / "share"),
+    ]
     found = ergocubs(env)
     assert [(r.name, r.variable) for r in found] == [(n, "AMENT_PREFIX_PATH") for n in ERGOCUBS]
     assert by_name(found, "ergoCubSN002").has_meshes  # package://ergoCub/... resolves
@@ -90,7 +96,10 @@ def test_the_first_install_in_search_order_wins(shared_robots, tmp_path):
     env = {"SDF_PATH": str(shared_robots), "GAZEBO_MODEL_PATH": str(other)}
     found = ergocubs(env)
     assert [(r.name, r.variable) for r in found] == [
-        ("ergoCubSN001", "GAZEBO_MODEL_PATH"), ("ergoCubSN001", "SDF_PATH"), ("ergoCubSN002", "SDF_PATH")]
+        ("ergoCubSN001", "GAZEBO_MODEL_PATH"),
+        ("ergoCubSN001", "SDF_PATH"),
+        ("ergoCubSN002", "SDF_PATH"),
+    ]
     assert found[0].urdf == urdf.resolve() == find_ergocub(environ=env)
     assert found[0].has_meshes  # no meshes at all: nothing is missing
     assert default_ergocub(found) is found[0]
@@ -110,8 +119,10 @@ def test_icub_models_are_listed_after_the_ergocubs(shared_robots):
     assert [r.name for r in found[:2]] == ERGOCUBS
     icubs = found[2:]
     assert {r.name for r in icubs} == set(icub_models.get_robot_names())
-    assert all(r.variable == "icub-models" and r.source == "icub-models" and not r.is_ergocub
-               for r in icubs)
+    assert all(
+        r.variable == "icub-models" and r.source == "icub-models" and not r.is_ergocub
+        for r in icubs
+    )
     assert by_name(icubs, "iCubGazeboV2_5").has_meshes
     choice = robot_for_log("iCubGazeboV2_5", found=found)
     assert choice.exact and choice.variable == "icub-models"
@@ -128,7 +139,12 @@ def test_a_log_gets_the_robot_it_names(shared_robots, caplog):
         sn002 = robot_for_log("ergoCubSN002", env)
     assert caplog.records == []
     for choice, name in ((sn001, "ergoCubSN001"), (sn002, "ergoCubSN002")):
-        assert (choice.requested, choice.name, choice.source, choice.exact) == (name, name, "real", True)
+        assert (choice.requested, choice.name, choice.source, choice.exact) == (
+            name,
+            name,
+            "real",
+            True,
+        )
         assert choice.urdf == find_ergocub(name, environ=env)
         assert choice.variable == "GAZEBO_MODEL_PATH" and "GAZEBO_MODEL_PATH" in choice.reason
         assert choice.warning is None
@@ -170,7 +186,12 @@ def test_a_log_without_a_name_gets_the_default(shared_robots):
 def test_nothing_installed_falls_back_to_the_embedded_description(caplog):
     with caplog.at_level(logging.WARNING, logger="robot_model"):
         sn001 = robot_for_log("ergoCubSN001", {}, found=[])
-    assert (sn001.source, sn001.robot, sn001.variable, sn001.exact) == ("embedded", None, None, False)
+    assert (sn001.source, sn001.robot, sn001.variable, sn001.exact) == (
+        "embedded",
+        None,
+        None,
+        False,
+    )
     assert sn001.urdf == embedded_urdf()
     assert "embedded" in sn001.reason and "GAZEBO_MODEL_PATH" in sn001.reason
     assert sn001.warning is None and caplog.records == []  # the embedded one is SN001's twin
@@ -199,7 +220,9 @@ def test_table_lists_the_robots_and_marks_the_default(shared_robots):
     row2 = next(line for line in lines if "ergoCubSN002" in line and "model.urdf" in line)
     assert row1.startswith("*") and not row2.startswith("*")
     assert "GAZEBO_MODEL_PATH" in row1 and " no " in row1 and " yes " in row2
-    assert str(shared_robots.resolve() / "ergoCub" / "robots" / "ergoCubSN002" / "model.urdf") in row2
+    assert (
+        str(shared_robots.resolve() / "ergoCub" / "robots" / "ergoCubSN002" / "model.urdf") in row2
+    )
     assert "load_ergocub() loads ergoCubSN001 from GAZEBO_MODEL_PATH (without its meshes)" in table
     assert "Fallback: the embedded" in table and str(embedded_urdf()) in table
 
@@ -208,8 +231,9 @@ def test_table_without_robots_says_the_embedded_one_is_used(shared_robots):
     empty = robots_table([])
     assert "No robot descriptions found" in empty and "GAZEBO_MODEL_PATH" in empty
     assert "load_ergocub() loads the embedded description" in empty
-    only_sn002 = robots_table([r for r in ergocubs({"SDF_PATH": str(shared_robots)})
-                               if r.name == "ergoCubSN002"])
+    only_sn002 = robots_table(
+        [r for r in ergocubs({"SDF_PATH": str(shared_robots)}) if r.name == "ergoCubSN002"]
+    )
     assert "*" not in only_sn002.split("\n")[1]
     assert "load_ergocub() loads the embedded description: no ergoCubSN001 installed" in only_sn002
 

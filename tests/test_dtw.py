@@ -22,12 +22,18 @@ from neme.dtw import (
 from neme.recording import JOINT_NAMES, Recording, Segment
 from robot_model import Kinematics, load_ergocub
 
-RAW_M = DTWConventions(unit="m", normalisation="none")  # plain sums in metres, as tslearn gives them
+RAW_M = DTWConventions(
+    unit="m", normalisation="none"
+)  # plain sums in metres, as tslearn gives them
 RATE = 10.0
 T_REC = 300
 SEGMENTS = (  # frames at 10 Hz: 50, 40, 50, 40, 60, 40 and a single frame (t = 28.0 s)
-    Segment(0.0, 5.0, "wave"), Segment(5.0, 9.0, "shake"), Segment(9.0, 14.0, "wave"),
-    Segment(14.0, 18.0, "still"), Segment(18.0, 24.0, "pick"), Segment(24.0, 28.0, "walk"),
+    Segment(0.0, 5.0, "wave"),
+    Segment(5.0, 9.0, "shake"),
+    Segment(9.0, 14.0, "wave"),
+    Segment(14.0, 18.0, "still"),
+    Segment(18.0, 24.0, "pick"),
+    Segment(24.0, 28.0, "walk"),
     Segment(28.0, 28.05, "shake"),
 )
 LEFT_ARM = [JOINT_NAMES.index(n) for n in JOINT_NAMES if n.startswith("l_")]
@@ -44,10 +50,21 @@ def tslearn(a: np.ndarray, b: np.ndarray, band: int | None = None) -> tuple[list
 # ------------------------------------------------------------------------- agreement with tslearn
 
 
-@pytest.mark.parametrize("frames, ref_frames, band", [
-    (30, 30, None), (25, 47, None), (47, 25, None), (40, 40, 0), (40, 40, 5), (33, 50, 4), (50, 33, 2),
-    (1, 12, None), (12, 1, None), (1, 1, None),
-])
+@pytest.mark.parametrize(
+    "frames, ref_frames, band",
+    [
+        (30, 30, None),
+        (25, 47, None),
+        (47, 25, None),
+        (40, 40, 0),
+        (40, 40, 5),
+        (33, 50, 4),
+        (50, 33, 2),
+        (1, 12, None),
+        (12, 1, None),
+        (1, 1, None),
+    ],
+)
 def test_per_keypoint_cost_agrees_with_tslearn_on_random_walks(frames, ref_frames, band):
     rng = np.random.default_rng(frames * 100 + ref_frames)
     pred, ref = walk(rng, frames, 4), walk(rng, ref_frames, 4)
@@ -84,7 +101,9 @@ def test_units_scale_metres():
     pred, ref = walk(rng, 20, 2), walk(rng, 20, 2)
     m = keypoint_dtw(pred, ref, DTWConventions(unit="m"))
     np.testing.assert_allclose(keypoint_dtw(pred, ref), 100 * m, rtol=1e-12)
-    np.testing.assert_allclose(keypoint_dtw(pred, ref, DTWConventions(unit="mm")), 1000 * m, rtol=1e-12)
+    np.testing.assert_allclose(
+        keypoint_dtw(pred, ref, DTWConventions(unit="mm")), 1000 * m, rtol=1e-12
+    )
 
 
 def test_chunk_dtw_is_the_mean_over_keypoints():
@@ -116,7 +135,9 @@ def test_a_constant_offset_orthogonal_to_the_motion_costs_exactly_the_offset_per
 
 def test_warping_makes_a_time_shifted_copy_cheaper_than_the_pointwise_distance():
     t = np.arange(80) / 10.0
-    traj = lambda s: np.stack([0.2 * np.sin(t - s), 0.1 * np.cos(2 * (t - s)), 0.05 * t], axis=1)[:, None]
+    traj = lambda s: np.stack([0.2 * np.sin(t - s), 0.1 * np.cos(2 * (t - s)), 0.05 * t], axis=1)[
+        :, None
+    ]
     ref, pred = traj(0.0), traj(0.4)  # pred lags by 4 frames
     pointwise = float(np.linalg.norm(pred - ref, axis=2).mean())
     warped = float(keypoint_dtw(pred, ref, DTWConventions(unit="m"))[0])
@@ -129,9 +150,13 @@ def test_warping_makes_a_time_shifted_copy_cheaper_than_the_pointwise_distance()
 def test_raw_cost_is_symmetric_and_a_wider_band_never_costs_more():
     rng = np.random.default_rng(7)
     pred, ref = walk(rng, 40, 3), walk(rng, 40, 3)
-    np.testing.assert_allclose(keypoint_dtw(pred, ref, RAW_M), keypoint_dtw(ref, pred, RAW_M), rtol=1e-12)
-    costs = [keypoint_dtw(pred, ref, DTWConventions(band=b, unit="m", normalisation="none"))
-             for b in (0, 2, 8, None)]
+    np.testing.assert_allclose(
+        keypoint_dtw(pred, ref, RAW_M), keypoint_dtw(ref, pred, RAW_M), rtol=1e-12
+    )
+    costs = [
+        keypoint_dtw(pred, ref, DTWConventions(band=b, unit="m", normalisation="none"))
+        for b in (0, 2, 8, None)
+    ]
     for narrow, wide in zip(costs, costs[1:]):
         assert np.all(wide <= narrow * (1 + 1e-12))
 
@@ -155,15 +180,18 @@ def test_shape_errors_name_the_argument_and_its_shape():
         keypoint_dtw(bad, good)
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"normalisation": "mean"}, "normalisation must be one of"),
-    ({"band": -1}, "band must be None or an integer"),
-    ({"band": True}, "band must be None or an integer"),
-    ({"band": 2.5}, "band must be None or an integer"),
-    ({"unit": "inch"}, "unit must be one of"),
-    ({"step_pattern": "asymmetric"}, "step_pattern must be one of"),
-    ({"keypoints": "head"}, "sequence of frame names"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"normalisation": "mean"}, "normalisation must be one of"),
+        ({"band": -1}, "band must be None or an integer"),
+        ({"band": True}, "band must be None or an integer"),
+        ({"band": 2.5}, "band must be None or an integer"),
+        ({"unit": "inch"}, "unit must be one of"),
+        ({"step_pattern": "asymmetric"}, "step_pattern must be one of"),
+        ({"keypoints": "head"}, "sequence of frame names"),
+    ],
+)
 def test_bad_conventions_are_refused(kwargs, message):
     with pytest.raises(DTWError, match=message):
         DTWConventions(**kwargs)
@@ -178,9 +206,13 @@ def test_a_missing_c_extension_says_how_to_fix_it(monkeypatch):
 # ------------------------------------------------------------------------- alignment
 
 
-@pytest.mark.parametrize("frames, ref_frames, band", [(35, 35, None), (28, 45, None), (40, 40, 4), (45, 30, 3)])
+@pytest.mark.parametrize(
+    "frames, ref_frames, band", [(35, 35, None), (28, 45, None), (40, 40, 4), (45, 30, 3)]
+)
 @pytest.mark.parametrize("normalisation", ["frames", "path_length"])
-def test_alignment_path_is_a_monotone_warping_path_whose_cost_is_the_dtw(frames, ref_frames, band, normalisation):
+def test_alignment_path_is_a_monotone_warping_path_whose_cost_is_the_dtw(
+    frames, ref_frames, band, normalisation
+):
     rng = np.random.default_rng(frames + ref_frames)
     pred, ref = walk(rng, frames, 3), walk(rng, ref_frames, 3)
     conv = DTWConventions(band=band, normalisation=normalisation)
@@ -227,13 +259,21 @@ def teleop() -> np.ndarray:
     """Smooth joint trajectories near the middle of the joints' ranges (T_REC x 21 rad)."""
     t = np.arange(T_REC) / RATE
     phase = np.linspace(0.0, 3.0, 21)
-    return 0.2 * np.sin(0.7 * t[:, None] + phase) + np.where(np.arange(21) == JOINT_NAMES.index("l_elbow"), 0.8, 0.0)
+    return 0.2 * np.sin(0.7 * t[:, None] + phase) + np.where(
+        np.arange(21) == JOINT_NAMES.index("l_elbow"), 0.8, 0.0
+    )
 
 
 def recording(joints: np.ndarray, id: str = "rec", segments=SEGMENTS) -> Recording:
     t = np.arange(len(joints)) / RATE
-    return Recording.from_arrays(t, joints=joints, walking=np.zeros((len(t), 3)),
-                                 currents=np.zeros((len(t), 8)), segments=segments, id=id)
+    return Recording.from_arrays(
+        t,
+        joints=joints,
+        walking=np.zeros((len(t), 3)),
+        currents=np.zeros((len(t), 8)),
+        segments=segments,
+        id=id,
+    )
 
 
 def test_a_perfect_prediction_scores_zero_in_every_class(kin, teleop):
@@ -252,7 +292,9 @@ def test_a_perfect_prediction_scores_zero_in_every_class(kin, teleop):
 
 def test_perturbing_the_left_arm_in_one_wave_chunk_raises_only_that_chunk(kin, teleop):
     rec = recording(teleop)
-    pred = np.concatenate([teleop, np.random.default_rng(0).normal(size=(T_REC, 3))], axis=1)  # (T, 24)
+    pred = np.concatenate(
+        [teleop, np.random.default_rng(0).normal(size=(T_REC, 3))], axis=1
+    )  # (T, 24)
     pred[:50, LEFT_ARM] += 0.3  # the first wave segment only
     result = class_dtw(pred, rec, kin)
     first_wave, *others = result.chunks
@@ -271,7 +313,11 @@ def test_actions_and_joints_give_the_same_result_and_fk_runs_once(kin, teleop):
     class CountingKinematics:
         def __init__(self, inner: Kinematics) -> None:
             self.inner, self.calls = inner, 0
-            self.joint_names, self.keypoint_frames, self.base_frame = inner.joint_names, inner.keypoint_frames, inner.base_frame
+            self.joint_names, self.keypoint_frames, self.base_frame = (
+                inner.joint_names,
+                inner.keypoint_frames,
+                inner.base_frame,
+            )
 
         def keypoints(self, q: np.ndarray) -> np.ndarray:
             self.calls += 1
@@ -308,7 +354,9 @@ def test_behaviours_restricts_the_classes(kin, teleop):
 
 def test_class_dtw_input_errors(kin, teleop):
     rec = recording(teleop)
-    with pytest.raises(DTWError, match=r"predicted has 299 frames but the reference recording has 300"):
+    with pytest.raises(
+        DTWError, match=r"predicted has 299 frames but the reference recording has 300"
+    ):
         class_dtw(teleop[:-1], rec, kin)
     with pytest.raises(DTWError, match=r"predicted has shape \(300, 20\)"):
         class_dtw(teleop[:, :20], rec, kin)

@@ -33,23 +33,40 @@ from neme.recording import JOINT_NAMES, LEG_JOINT_NAMES, Channel, Recording, Seg
 T0 = 1_700_000_000.0
 N, RATE = 600, 100.0
 
-LABELS = [Segment(T0 + 0.5, T0 + 2.0, "wave", "human", "ana", "2026-01-01T00:00:00Z"),
-          Segment(T0 + 2.0, T0 + 3.25, "pick", "model", "nemeA@12", "2026-01-02T00:00:00Z", 0.9),
-          Segment(T0 + 4.0, T0 + 5.5, "still", "human", "bob")]
+LABELS = [
+    Segment(T0 + 0.5, T0 + 2.0, "wave", "human", "ana", "2026-01-01T00:00:00Z"),
+    Segment(T0 + 2.0, T0 + 3.25, "pick", "model", "nemeA@12", "2026-01-02T00:00:00Z", 0.9),
+    Segment(T0 + 4.0, T0 + 5.5, "still", "human", "bob"),
+]
 
 
 def make_recording() -> Recording:
     rng = np.random.default_rng(3)
     t = T0 + np.arange(N) / RATE
-    extra = {"legs": Channel("legs", LEG_JOINT_NAMES, rng.normal(size=(N, 12)), "rad"),
-             "joint_velocities": Channel("joint_velocities", JOINT_NAMES, rng.normal(size=(N, 21)), "rad/s"),
-             "human": Channel("human", tuple(f"{k}.{a}" for k in ("head", "l_hand") for a in "xyz"),
-                              rng.normal(size=(N, 6)), "m"),
-             "gaze": Channel("gaze", ("yaw", "pitch"), rng.normal(size=(N, 2)), "rad")}
+    extra = {
+        "legs": Channel("legs", LEG_JOINT_NAMES, rng.normal(size=(N, 12)), "rad"),
+        "joint_velocities": Channel(
+            "joint_velocities", JOINT_NAMES, rng.normal(size=(N, 21)), "rad/s"
+        ),
+        "human": Channel(
+            "human",
+            tuple(f"{k}.{a}" for k in ("head", "l_hand") for a in "xyz"),
+            rng.normal(size=(N, 6)),
+            "m",
+        ),
+        "gaze": Channel("gaze", ("yaw", "pitch"), rng.normal(size=(N, 2)), "rad"),
+    }
     return Recording.from_arrays(
-        t, joints=rng.normal(size=(N, 21)), walking=rng.normal(size=(N, 3)),
-        currents=rng.normal(size=(N, 8)), extra=extra, id="s01_session1", subject="s01",
-        source="synthetic", segments=[Segment(t[50], t[200], "wave"), Segment(t[300], t[-1] + 0.01, "walk")])
+        t,
+        joints=rng.normal(size=(N, 21)),
+        walking=rng.normal(size=(N, 3)),
+        currents=rng.normal(size=(N, 8)),
+        extra=extra,
+        id="s01_session1",
+        subject="s01",
+        source="synthetic",
+        segments=[Segment(t[50], t[200], "wave"), Segment(t[300], t[-1] + 0.01, "walk")],
+    )
 
 
 @pytest.fixture
@@ -77,8 +94,11 @@ def channels(path: Path) -> dict[str, tuple]:
     out = {}
     for c in s.channels.values():
         sc = s.schemas.get(c.schema_id)  # schema id 0: a schemaless channel
-        out[c.topic] = (c.message_encoding, dict(c.metadata), *(
-            (sc.name, sc.encoding, bytes(sc.data)) if sc is not None else ("", "", b"")))
+        out[c.topic] = (
+            c.message_encoding,
+            dict(c.metadata),
+            *((sc.name, sc.encoding, bytes(sc.data)) if sc is not None else ("", "", b"")),
+        )
     return out
 
 
@@ -99,8 +119,9 @@ def test_export_holds_every_source_message_as_it_was_plus_the_labels(source, tmp
     for topic, desc in src_ch.items():  # schemas and channel metadata copied as they are
         assert exp_ch[topic] == desc, topic
     assert [b for _, b in boundary_events(LABELS)] == ["wave", "pick", "", "still", ""]
-    assert [t for t, *_ in exp[TOPIC_LABELS]] == [1_700_000_000_000_000_000 + ms * 1_000_000
-                                                  for ms in (500, 2000, 3250, 4000, 5500)]
+    assert [t for t, *_ in exp[TOPIC_LABELS]] == [
+        1_700_000_000_000_000_000 + ms * 1_000_000 for ms in (500, 2000, 3250, 4000, 5500)
+    ]
     assert exp_ch[TOPIC_LABELS][2:4] == ("std_msgs/msg/String", "ros2msg")
     assert metadata(out)["neme.recording"] == metadata(source)["neme.recording"]
     with open(out, "rb") as f:  # log-time order across topics is kept
@@ -124,7 +145,12 @@ def test_labels_metadata_round_trips_with_provenance(source, tmp_path) -> None:
     out = export_recording(source, tmp_path / "x.mcap")
     md = metadata(out)[METADATA_LABELS]
     assert [Segment.from_dict(d) for d in json.loads(md["segments"])] == LABELS
-    assert (md["version"], md["author"], md["message"], md["labels_from"]) == ("1", "ana", "first pass", "sidecar")
+    assert (md["version"], md["author"], md["message"], md["labels_from"]) == (
+        "1",
+        "ana",
+        "first pass",
+        "sidecar",
+    )
     assert md["recording_id"] == "s01_session1" and md["recording_file"] == source.name
     st = read_exported_labels(out)
     assert list(st.segments) == LABELS and (st.version, st.author) == (1, "ana")
@@ -165,9 +191,15 @@ def test_given_segments_no_ground_truth_and_re_export(source, tmp_path) -> None:
     mine = [Segment(T0 + 1.0, T0 + 2.0, "shake", author="eve")]
     out = export_recording(source, tmp_path / "a.mcap", segments=mine, include_ground_truth=False)
     topics = messages_by_topic(out)
-    assert "/behaviour/ground_truth" not in topics and "/behaviour/ground_truth" not in channels(out)
-    assert [m[3] for m in topics[TOPIC_LABELS]] == [m[3] for m in messages_by_topic(
-        export_recording(source, tmp_path / "b.mcap", segments=mine))[TOPIC_LABELS]]
+    assert "/behaviour/ground_truth" not in topics and "/behaviour/ground_truth" not in channels(
+        out
+    )
+    assert [m[3] for m in topics[TOPIC_LABELS]] == [
+        m[3]
+        for m in messages_by_topic(export_recording(source, tmp_path / "b.mcap", segments=mine))[
+            TOPIC_LABELS
+        ]
+    ]
     md = metadata(out)[METADATA_LABELS]
     assert (md["labels_from"], md["version"]) == ("given", "")
     assert read_recording(out, resample=False).segments == ()
@@ -201,12 +233,15 @@ def test_records_of_any_kind_are_copied(tmp_path) -> None:
     assert digest(src) == before
     src_m, out_m = messages_by_topic(src), messages_by_topic(out)
     assert out_m["/pose"] == src_m["/pose"] and out_m["/raw"] == src_m["/raw"]
-    assert [m[3] for m in out_m[TOPIC_LABELS]] == [b"\x00\x01\x00\x00\x05\x00\x00\x00walk\x00",
-                                                  b"\x00\x01\x00\x00\x01\x00\x00\x00\x00"]
+    assert [m[3] for m in out_m[TOPIC_LABELS]] == [
+        b"\x00\x01\x00\x00\x05\x00\x00\x00walk\x00",
+        b"\x00\x01\x00\x00\x01\x00\x00\x00\x00",
+    ]
     with open(out, "rb") as f:
         r = make_reader(f)
-        assert [(a.name, a.media_type, a.data, a.log_time) for a in r.iter_attachments()] == \
-            [("calib.yaml", "text/yaml", b"k: 1\n", 2)]
+        assert [(a.name, a.media_type, a.data, a.log_time) for a in r.iter_attachments()] == [
+            ("calib.yaml", "text/yaml", b"k: 1\n", 2)
+        ]
         assert r.get_header().profile == ""
     assert metadata(out)["site"] == {"lab": "hri"}
     assert channels(out)["/pose"][:2] == ("json", {"frame": "map"})
@@ -221,16 +256,22 @@ def test_labels_before_the_epoch_are_refused(tmp_path, source) -> None:
 def test_export_labels_writes_every_format(source, tmp_path) -> None:
     paths = export_labels(source, tmp_path / "labels")
     assert {k: p.name for k, p in paths.items()} == {
-        "csv": "s01_session1.labels.csv", "json": "s01_session1.labels.json",
-        "labelstudio": "s01_session1.labelstudio.json", "eaf": "s01_session1.eaf"}
+        "csv": "s01_session1.labels.csv",
+        "json": "s01_session1.labels.json",
+        "labelstudio": "s01_session1.labelstudio.json",
+        "eaf": "s01_session1.eaf",
+    }
     for fmt, p in paths.items():
         back = read_labels(p, recording=source)
         if fmt == "eaf":
-            assert [(s.behaviour, s.author) for s in back] == [(s.behaviour, s.author) for s in LABELS]
+            assert [(s.behaviour, s.author) for s in back] == [
+                (s.behaviour, s.author) for s in LABELS
+            ]
             assert all(abs(a.start_s - b.start_s) <= 1e-3 for a, b in zip(back, LABELS))
         else:
             assert back == LABELS, fmt
     with pytest.raises(TargetExistsError, match="nothing was written"):
         export_labels(source, tmp_path / "labels", formats=("csv",))
-    assert export_labels(source, tmp_path / "labels", formats=("eaf",), overwrite=True) == \
-        {"eaf": paths["eaf"]}
+    assert export_labels(source, tmp_path / "labels", formats=("eaf",), overwrite=True) == {
+        "eaf": paths["eaf"]
+    }

@@ -27,19 +27,24 @@ from neme.recording import Recording, Segment
 T0 = 1_700_000_000.0
 N, RATE = 1000, 100.0  # a 10 s recording
 
-SEGS = [Segment(T0 + 1.0, T0 + 3.0, "wave", "human", "ana", "2026-01-01T00:00:00Z"),
-        Segment(T0 + 3.0, T0 + 4.25, "pick_walk", "model", "nemeA@12", "2026-01-02T00:00:00Z", 0.8),
-        Segment(T0 + 6.5, T0 + 9.125, "still", "human", "bob", "")]
+SEGS = [
+    Segment(T0 + 1.0, T0 + 3.0, "wave", "human", "ana", "2026-01-01T00:00:00Z"),
+    Segment(T0 + 3.0, T0 + 4.25, "pick_walk", "model", "nemeA@12", "2026-01-02T00:00:00Z", 0.8),
+    Segment(T0 + 6.5, T0 + 9.125, "still", "human", "bob", ""),
+]
 # times that are not whole milliseconds (ELAN keeps them to 1 ms)
-ODD = [Segment(T0 + 0.123456, T0 + 2.9876543, "shake", "human", "ana"),
-       Segment(T0 + 2.9876543, T0 + 5.5000004, "pick_still", "model", "m@3", "", 0.25)]
+ODD = [
+    Segment(T0 + 0.123456, T0 + 2.9876543, "shake", "human", "ana"),
+    Segment(T0 + 2.9876543, T0 + 5.5000004, "pick_still", "model", "m@3", "", 0.25),
+]
 SUFFIX = {"csv": ".csv", "json": ".json", "labelstudio": ".labelstudio.json", "eaf": ".eaf"}
 
 
 def make_recording(t0: float = T0, rid: str = "s01") -> Recording:
     t = t0 + np.arange(N) / RATE
-    return Recording.from_arrays(t, joints=np.zeros((N, 21)), walking=np.zeros((N, 3)),
-                                 currents=np.zeros((N, 8)), id=rid)
+    return Recording.from_arrays(
+        t, joints=np.zeros((N, 21)), walking=np.zeros((N, 3)), currents=np.zeros((N, 8)), id=rid
+    )
 
 
 @pytest.fixture
@@ -69,8 +74,12 @@ def test_round_trip_of_times_off_the_millisecond(tmp_path, rec, fmt) -> None:
     tol = 1e-3 if fmt == "eaf" else 0.0
     for a, b in zip(ODD, back):
         assert abs(b.start_s - a.start_s) <= tol and abs(b.end_s - a.end_s) <= tol
-        assert (b.source, b.author, b.created, b.confidence) == \
-            (a.source, a.author, a.created, a.confidence)
+        assert (b.source, b.author, b.created, b.confidence) == (
+            a.source,
+            a.author,
+            a.created,
+            a.confidence,
+        )
     assert back[0].end_s == back[1].start_s  # touching segments still touch (shared time slot)
 
 
@@ -78,9 +87,17 @@ def test_relative_formats_hold_seconds_and_ms_since_the_first_frame(tmp_path, re
     ls = write_labels(tmp_path / "x.labelstudio.json", SEGS, recording=rec)
     task = json.loads(ls.read_text())[0]
     first = task["annotations"][0]["result"][0]
-    assert first["value"] == {"start": 1.0, "end": 3.0, "instant": False,
-                              "timeserieslabels": ["Handwave"]}
-    assert (first["from_name"], first["to_name"], first["type"]) == ("label", "ts", "timeserieslabels")
+    assert first["value"] == {
+        "start": 1.0,
+        "end": 3.0,
+        "instant": False,
+        "timeserieslabels": ["Handwave"],
+    }
+    assert (first["from_name"], first["to_name"], first["type"]) == (
+        "label",
+        "ts",
+        "timeserieslabels",
+    )
     assert task["data"]["recording_id"] == "s01" and task["data"]["t0_s"] == T0
     assert task["annotations"][0]["result"][1]["score"] == 0.8
 
@@ -93,12 +110,24 @@ def test_relative_formats_hold_seconds_and_ms_since_the_first_frame(tmp_path, re
     assert root.find("HEADER").get("TIME_UNITS") == "milliseconds"
     slots = {s.get("TIME_SLOT_ID"): int(s.get("TIME_VALUE")) for s in root.iter("TIME_SLOT")}
     anns = root.findall("TIER/ANNOTATION/ALIGNABLE_ANNOTATION")
-    assert [(slots[a.get("TIME_SLOT_REF1")], slots[a.get("TIME_SLOT_REF2")],
-             a.findtext("ANNOTATION_VALUE")) for a in anns] == \
-        [(1000, 3000, "Handwave"), (3000, 4250, "Pick + walk"), (6500, 9125, "Standstill")]
+    assert [
+        (
+            slots[a.get("TIME_SLOT_REF1")],
+            slots[a.get("TIME_SLOT_REF2")],
+            a.findtext("ANNOTATION_VALUE"),
+        )
+        for a in anns
+    ] == [(1000, 3000, "Handwave"), (3000, 4250, "Pick + walk"), (6500, 9125, "Standstill")]
     cv = [e.findtext("CVE_VALUE") for e in root.iter("CV_ENTRY_ML")]
-    assert cv == ["Handwave", "Handshake", "Payload reception", "Walk", "Pick + walk",
-                  "Standstill", "Pick + still"]
+    assert cv == [
+        "Handwave",
+        "Handshake",
+        "Payload reception",
+        "Walk",
+        "Pick + walk",
+        "Standstill",
+        "Pick + still",
+    ]
     assert root.find("LINGUISTIC_TYPE").get("CONTROLLED_VOCABULARY_REF") == "behaviours"
 
 
@@ -141,7 +170,10 @@ def test_writing_refuses_to_overwrite_and_overlaps(tmp_path, rec) -> None:
 
 def test_format_detection(tmp_path, rec) -> None:
     assert detect_format("a.CSV") == "csv" and detect_format("a.eaf") == "eaf"
-    assert detect_format("a.json", "ELAN") == "eaf" and detect_format("a", "label-studio") == "labelstudio"
+    assert (
+        detect_format("a.json", "ELAN") == "eaf"
+        and detect_format("a", "label-studio") == "labelstudio"
+    )
     ls = write_labels(tmp_path / "project.json", SEGS, fmt="labelstudio", recording=rec)
     assert detect_format(ls) == "labelstudio"  # sniffed from the content
     own = write_labels(tmp_path / "own.json", SEGS)
@@ -234,10 +266,13 @@ def test_reads_a_label_studio_json_export(tmp_path, mcap) -> None:
     path = tmp_path / "project-1-at-2024-03-01.json"
     path.write_text(LABEL_STUDIO_EXPORT)
     segs = read_labels(path, recording=mcap)  # detected from the content; t0 from the .mcap
-    assert [(s.start_s - T0, s.end_s - T0, s.behaviour) for s in segs] == \
-        [(0.5, 2.25, "wave"), (2.25, 4.0, "pick")]
-    assert {(s.source, s.author, s.created, s.confidence) for s in segs} == \
-        {("human", "Label Studio user 3", "2024-03-01T10:00:00.123456Z", None)}
+    assert [(s.start_s - T0, s.end_s - T0, s.behaviour) for s in segs] == [
+        (0.5, 2.25, "wave"),
+        (2.25, 4.0, "pick"),
+    ]
+    assert {(s.source, s.author, s.created, s.confidence) for s in segs} == {
+        ("human", "Label Studio user 3", "2024-03-01T10:00:00.123456Z", None)
+    }
     # without a recording or an origin, the times stay seconds since the start
     assert [s.start_s for s in read_labels(path)] == [0.5, 2.25]
 
@@ -246,19 +281,50 @@ def test_label_studio_dates_are_absolute_utc_times(tmp_path) -> None:
     path = tmp_path / "dates.json"
     path.write_text(LABEL_STUDIO_DATES)
     (seg,) = read_labels(path, fmt="labelstudio", t0=123.0)  # dates ignore the origin
-    assert (seg.start_s, seg.end_s, seg.behaviour, seg.author) == \
-        (1_700_000_001.0, 1_700_000_003.5, "pick_walk", "ana@lab")
+    assert (seg.start_s, seg.end_s, seg.behaviour, seg.author) == (
+        1_700_000_001.0,
+        1_700_000_003.5,
+        "pick_walk",
+        "ana@lab",
+    )
 
 
 def test_label_studio_predictions_are_model_segments(tmp_path) -> None:
-    task = {"id": 2, "data": {}, "annotations": [{"id": 5, "was_cancelled": True, "result": []}],
-            "predictions": [{"id": 9, "model_version": "nemeA@12", "score": 0.7, "result": [
-                {"value": {"start": 1, "end": 2, "instant": False, "timeserieslabels": ["Walk"]},
-                 "id": "p", "from_name": "label", "to_name": "ts", "type": "timeserieslabels"}]}]}
+    task = {
+        "id": 2,
+        "data": {},
+        "annotations": [{"id": 5, "was_cancelled": True, "result": []}],
+        "predictions": [
+            {
+                "id": 9,
+                "model_version": "nemeA@12",
+                "score": 0.7,
+                "result": [
+                    {
+                        "value": {
+                            "start": 1,
+                            "end": 2,
+                            "instant": False,
+                            "timeserieslabels": ["Walk"],
+                        },
+                        "id": "p",
+                        "from_name": "label",
+                        "to_name": "ts",
+                        "type": "timeserieslabels",
+                    }
+                ],
+            }
+        ],
+    }
     path = tmp_path / "pred.json"
     path.write_text(json.dumps([task]))
     (seg,) = read_labels(path, t0=T0)  # the cancelled annotation is skipped
-    assert (seg.behaviour, seg.source, seg.author, seg.confidence) == ("walk", "model", "nemeA@12", 0.7)
+    assert (seg.behaviour, seg.source, seg.author, seg.confidence) == (
+        "walk",
+        "model",
+        "nemeA@12",
+        0.7,
+    )
 
 
 def test_label_studio_several_annotations_or_tasks_must_be_picked(tmp_path, rec) -> None:
@@ -269,13 +335,19 @@ def test_label_studio_several_annotations_or_tasks_must_be_picked(tmp_path, rec)
     doc[0]["annotations"].append(second)
     path = tmp_path / "two.json"
     path.write_text(json.dumps(doc))
-    with pytest.raises(LabelFormatError, match=r"two\.json: task 0 \(id 7\): has 2 annotations.*"
-                                               r"id 12 by Label Studio user 3.*annotation=<id>"):
+    with pytest.raises(
+        LabelFormatError,
+        match=r"two\.json: task 0 \(id 7\): has 2 annotations.*"
+        r"id 12 by Label Studio user 3.*annotation=<id>",
+    ):
         read_labels(path, t0=T0)
     assert len(read_labels(path, t0=T0, annotation=13)) == 1
     assert len(read_labels(path, t0=T0, annotation="12")) == 2
 
-    tasks = [dict(doc[0], id=7, data={"recording_id": "s00"}), dict(doc[0], id=8, data={"recording_id": "s01"})]
+    tasks = [
+        dict(doc[0], id=7, data={"recording_id": "s00"}),
+        dict(doc[0], id=8, data={"recording_id": "s01"}),
+    ]
     for t in tasks:
         t["annotations"] = t["annotations"][:1]
     path.write_text(json.dumps(tasks))
@@ -288,8 +360,10 @@ def test_reads_a_hand_made_elan_document(tmp_path, mcap) -> None:
     path = tmp_path / "s01_carla.eaf"
     path.write_text(ELAN_DOCUMENT)
     segs = read_labels(path, recording=mcap)  # tier "behaviour" picked among two
-    assert [(round(s.start_s - T0, 6), round(s.end_s - T0, 6), s.behaviour) for s in segs] == \
-        [(0.5, 2.25, "shake"), (2.25, 7.001, "still")]
+    assert [(round(s.start_s - T0, 6), round(s.end_s - T0, 6), s.behaviour) for s in segs] == [
+        (0.5, 2.25, "shake"),
+        (2.25, 7.001, "still"),
+    ]
     assert {(s.source, s.author) for s in segs} == {("human", "carla")}
 
 
@@ -299,13 +373,20 @@ def test_elan_tier_choice(tmp_path) -> None:
     path.write_text(doc)
     # "default" is empty: the only tier with time-aligned annotations is read
     assert len(read_labels(path, t0=T0)) == 2
-    path.write_text(doc.replace('<TIER LINGUISTIC_TYPE_REF="default-lt" TIER_ID="default"/>',
-                                '<TIER LINGUISTIC_TYPE_REF="default-lt" TIER_ID="default">'
-                                '<ANNOTATION><ALIGNABLE_ANNOTATION ANNOTATION_ID="a9" '
-                                'TIME_SLOT_REF1="ts1" TIME_SLOT_REF2="ts2"><ANNOTATION_VALUE>x'
-                                '</ANNOTATION_VALUE></ALIGNABLE_ANNOTATION></ANNOTATION></TIER>'))
-    with pytest.raises(LabelFormatError, match=r"tiers\.eaf: has 2 tiers \('default' \(1 "
-                                               r"annotations\), 'gestures' \(2 annotations\)\).*tier="):
+    path.write_text(
+        doc.replace(
+            '<TIER LINGUISTIC_TYPE_REF="default-lt" TIER_ID="default"/>',
+            '<TIER LINGUISTIC_TYPE_REF="default-lt" TIER_ID="default">'
+            '<ANNOTATION><ALIGNABLE_ANNOTATION ANNOTATION_ID="a9" '
+            'TIME_SLOT_REF1="ts1" TIME_SLOT_REF2="ts2"><ANNOTATION_VALUE>x'
+            "</ANNOTATION_VALUE></ALIGNABLE_ANNOTATION></ANNOTATION></TIER>",
+        )
+    )
+    with pytest.raises(
+        LabelFormatError,
+        match=r"tiers\.eaf: has 2 tiers \('default' \(1 "
+        r"annotations\), 'gestures' \(2 annotations\)\).*tier=",
+    ):
         read_labels(path, t0=T0)
     assert [s.behaviour for s in read_labels(path, t0=T0, tier="gestures")] == ["shake", "still"]
     with pytest.raises(LabelFormatError, match="no tier 'nope'"):
@@ -322,34 +403,51 @@ def test_unknown_behaviour_is_named_with_file_and_place(tmp_path) -> None:
 
     eaf = tmp_path / "bad.eaf"
     eaf.write_text(ELAN_DOCUMENT.replace(">still<", ">Jumping<"))
-    with pytest.raises(LabelFormatError, match=r"bad\.eaf: line 2[0-9], tier 'behaviour', "
-                                               r"annotation a3: unknown behaviour 'Jumping'"):
+    with pytest.raises(
+        LabelFormatError,
+        match=r"bad\.eaf: line 2[0-9], tier 'behaviour', "
+        r"annotation a3: unknown behaviour 'Jumping'",
+    ):
         read_labels(eaf, t0=T0)
 
     ls = tmp_path / "bad.json"
     ls.write_text(LABEL_STUDIO_EXPORT.replace('"payload reception"', '"Run"'))
-    with pytest.raises(LabelFormatError, match=r"bad\.json: task 0 \(id 7\), annotation 0 \(id 12\), "
-                                               r"result 1 \(id XvagJo87mr\): unknown behaviour 'Run'"):
+    with pytest.raises(
+        LabelFormatError,
+        match=r"bad\.json: task 0 \(id 7\), annotation 0 \(id 12\), "
+        r"result 1 \(id XvagJo87mr\): unknown behaviour 'Run'",
+    ):
         read_labels(ls, t0=T0)
 
 
 def test_overlaps_and_reversed_segments_are_refused(tmp_path) -> None:
     path = tmp_path / "ov.csv"
     path.write_text("start_s,end_s,behaviour\n1.0,3.0,wave\n2.5,4.0,shake\n")
-    with pytest.raises(LabelFormatError, match=r"ov\.csv: line 2 \(wave \[1\.000, 3\.000\) s\) "
-                                               r"and line 3 \(shake \[2\.500, 4\.000\) s\) overlap"):
+    with pytest.raises(
+        LabelFormatError,
+        match=r"ov\.csv: line 2 \(wave \[1\.000, 3\.000\) s\) "
+        r"and line 3 \(shake \[2\.500, 4\.000\) s\) overlap",
+    ):
         read_labels(path)
     path.write_text("start_s,end_s,behaviour\n3.0,3.0,wave\n")
     with pytest.raises(LabelFormatError, match=r"line 2: .*ends .* at or before it starts"):
         read_labels(path)
     eaf = tmp_path / "rev.eaf"
-    eaf.write_text(ELAN_DOCUMENT.replace('TIME_SLOT_REF1="ts3" TIME_SLOT_REF2="ts4"',
-                                         'TIME_SLOT_REF1="ts4" TIME_SLOT_REF2="ts3"'))
-    with pytest.raises(LabelFormatError, match=r"rev\.eaf: line \d+, tier 'behaviour', annotation a3:.*"
-                                               r"at or before it starts"):
+    eaf.write_text(
+        ELAN_DOCUMENT.replace(
+            'TIME_SLOT_REF1="ts3" TIME_SLOT_REF2="ts4"', 'TIME_SLOT_REF1="ts4" TIME_SLOT_REF2="ts3"'
+        )
+    )
+    with pytest.raises(
+        LabelFormatError,
+        match=r"rev\.eaf: line \d+, tier 'behaviour', annotation a3:.*"
+        r"at or before it starts",
+    ):
         read_labels(eaf, t0=T0)
     inst = tmp_path / "inst.json"
-    inst.write_text(LABEL_STUDIO_EXPORT.replace('"end": 4, "instant": false', '"end": 2.25, "instant": true'))
+    inst.write_text(
+        LABEL_STUDIO_EXPORT.replace('"end": 4, "instant": false', '"end": 2.25, "instant": true')
+    )
     with pytest.raises(LabelFormatError, match="result 1 .*is an instant"):
         read_labels(inst, t0=T0)
 
@@ -357,14 +455,26 @@ def test_overlaps_and_reversed_segments_are_refused(tmp_path) -> None:
 def test_malformed_files_name_what_is_wrong(tmp_path) -> None:
     cases = {
         "a.csv": ("start_s,behaviour\n1,wave\n", r"line 1: missing column\(s\) end_s"),
-        "b.csv": ("start_s,end_s,behaviour\n1,two,wave\n", r"line 2: end_s must be a number of seconds, not 'two'"),
+        "b.csv": (
+            "start_s,end_s,behaviour\n1,two,wave\n",
+            r"line 2: end_s must be a number of seconds, not 'two'",
+        ),
         "c.json": ('[{"start_s": 1, "end_s": 2}]', r"segment 0: missing behaviour"),
         "d.json": ('[{"start_s": 1,', r"line 1, column \d+: invalid JSON"),
         "e.eaf": ("<ANNOTATION_DOCUMENT><HEADER>", r"not well-formed XML"),
         "f.eaf": ("<TextGrid/>", r"line 1: root element is <TextGrid>"),
-        "g.eaf": (ELAN_DOCUMENT.replace('TIME_VALUE="7001"', ""), r"annotation a3: TIME_SLOT_REF2 'ts4' is an unaligned"),
-        "h.eaf": (ELAN_DOCUMENT.replace('TIME_UNITS="milliseconds"', 'TIME_UNITS="PAL-frames"'), "TIME_UNITS 'PAL-frames'"),
-        "i.labelstudio.json": ('[{"id": 1, "ts": [1, 2], "label": []}]', r"task 0 \(id 1\): has no 'annotations'.*JSON_MIN"),
+        "g.eaf": (
+            ELAN_DOCUMENT.replace('TIME_VALUE="7001"', ""),
+            r"annotation a3: TIME_SLOT_REF2 'ts4' is an unaligned",
+        ),
+        "h.eaf": (
+            ELAN_DOCUMENT.replace('TIME_UNITS="milliseconds"', 'TIME_UNITS="PAL-frames"'),
+            "TIME_UNITS 'PAL-frames'",
+        ),
+        "i.labelstudio.json": (
+            '[{"id": 1, "ts": [1, 2], "label": []}]',
+            r"task 0 \(id 1\): has no 'annotations'.*JSON_MIN",
+        ),
     }
     for name, (text, pattern) in cases.items():
         path = tmp_path / name
@@ -374,13 +484,22 @@ def test_malformed_files_name_what_is_wrong(tmp_path) -> None:
 
 
 def test_segments_outside_the_recording_are_refused(tmp_path, rec) -> None:
-    path = tmp_path / "epoch.csv"  # relative seconds in a file whose times are the recording's clock
+    path = (
+        tmp_path / "epoch.csv"
+    )  # relative seconds in a file whose times are the recording's clock
     path.write_text("start_s,end_s,behaviour\n1.0,2.0,wave\n")
-    with pytest.raises(LabelFormatError, match=r"line 2: wave \[1\.000, 2\.000\) s lies outside "
-                                               r"recording s01 .*another time base"):
+    with pytest.raises(
+        LabelFormatError,
+        match=r"line 2: wave \[1\.000, 2\.000\) s lies outside "
+        r"recording s01 .*another time base",
+    ):
         read_labels(path, recording=rec)
     ls = tmp_path / "ms.json"  # Label Studio numbers that are epoch milliseconds
-    ls.write_text(LABEL_STUDIO_EXPORT.replace('"start": 0.5, "end": 2.25', '"start": 1700000000500, "end": 1700000002250'))
+    ls.write_text(
+        LABEL_STUDIO_EXPORT.replace(
+            '"start": 0.5, "end": 2.25', '"start": 1700000000500, "end": 1700000002250'
+        )
+    )
     with pytest.raises(LabelFormatError, match="result 0 .*lies outside recording s01"):
         read_labels(ls, recording=rec)
 
@@ -389,16 +508,24 @@ def test_labelstudio_config_lists_every_display_label() -> None:
     root = ET.fromstring(labelstudio_config())
     labels = root.find("TimeSeriesLabels")
     assert (labels.get("name"), labels.get("toName")) == ("label", "ts")
-    assert [lab.get("value") for lab in labels] == ["Handwave", "Handshake", "Payload reception",
-                                                    "Walk", "Pick + walk", "Standstill", "Pick + still"]
+    assert [lab.get("value") for lab in labels] == [
+        "Handwave",
+        "Handshake",
+        "Payload reception",
+        "Walk",
+        "Pick + walk",
+        "Standstill",
+        "Pick + still",
+    ]
     assert root.find("TimeSeries").get("timeColumn") == "time"
 
 
 # importing into the sidecar ------------------------------------------------------------------
 def test_import_creates_a_new_version_and_keeps_the_old_one(tmp_path, mcap) -> None:
     store = LabelStore(mcap)
-    old = store.save([Segment(T0 + 0.5, T0 + 1.0, "walk", author="dan")], author="dan",
-                     expected_version=0)
+    old = store.save(
+        [Segment(T0 + 0.5, T0 + 1.0, "walk", author="dan")], author="dan", expected_version=0
+    )
     digest = hashlib.sha256(mcap.read_bytes()).hexdigest()
     eaf = tmp_path / "s01_carla.eaf"
     eaf.write_text(ELAN_DOCUMENT.replace(' ANNOTATOR="carla"', ""))
@@ -419,8 +546,9 @@ def test_import_creates_a_new_version_and_keeps_the_old_one(tmp_path, mcap) -> N
     assert again.version == 3 and [s.author for s in again.segments] == ["ana", "nemeA@12", "bob"]
     assert [s.created for s in again.segments][:2] == [s.created for s in SEGS[:2]]
     assert again.segments[2].created  # no creation time in the file: the import's
-    assert [(s.start_s, s.end_s, s.behaviour, s.source, s.confidence) for s in again.segments] == \
-        [(s.start_s, s.end_s, s.behaviour, s.source, s.confidence) for s in SEGS]
+    assert [(s.start_s, s.end_s, s.behaviour, s.source, s.confidence) for s in again.segments] == [
+        (s.start_s, s.end_s, s.behaviour, s.source, s.confidence) for s in SEGS
+    ]
 
 
 def test_a_failed_import_writes_nothing(tmp_path, mcap) -> None:

@@ -19,8 +19,18 @@ from robot_model import (
     load_urdf,
 )
 
-SN001 = Path(__file__).resolve().parents[1].parent / "shared" / "robots" / "ergoCub" / "robots" / "ergoCubSN001" / "model.urdf"
-needs_shared = pytest.mark.skipif(not SN001.is_file(), reason="../shared/robots (real ergoCub URDFs) absent")
+SN001 = (
+    Path(__file__).resolve().parents[1].parent
+    / "shared"
+    / "robots"
+    / "ergoCub"
+    / "robots"
+    / "ergoCubSN001"
+    / "model.urdf"
+)
+needs_shared = pytest.mark.skipif(
+    not SN001.is_file(), reason="../shared/robots (real ergoCub URDFs) absent"
+)
 
 
 @pytest.fixture(scope="module")
@@ -37,10 +47,27 @@ def random_q(kin: Kinematics, n: int, seed: int = 0) -> np.ndarray:
 
 def test_controlled_joints_follow_the_joints_channel_order():
     assert len(CONTROLLED_JOINTS) == 21
-    assert CONTROLLED_JOINTS[:7] == ("neck_pitch", "neck_roll", "neck_yaw", "camera_tilt",
-                                     "torso_pitch", "torso_roll", "torso_yaw")
-    assert CONTROLLED_JOINTS[7:14] == tuple("l_" + j for j in (
-        "shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow", "wrist_roll", "wrist_pitch", "wrist_yaw"))
+    assert CONTROLLED_JOINTS[:7] == (
+        "neck_pitch",
+        "neck_roll",
+        "neck_yaw",
+        "camera_tilt",
+        "torso_pitch",
+        "torso_roll",
+        "torso_yaw",
+    )
+    assert CONTROLLED_JOINTS[7:14] == tuple(
+        "l_" + j
+        for j in (
+            "shoulder_pitch",
+            "shoulder_roll",
+            "shoulder_yaw",
+            "elbow",
+            "wrist_roll",
+            "wrist_pitch",
+            "wrist_yaw",
+        )
+    )
     assert CONTROLLED_JOINTS[14:] == tuple("r_" + j[2:] for j in CONTROLLED_JOINTS[7:14])
 
 
@@ -66,7 +93,9 @@ def test_keypoints_use_pinocchio_directly_not_only_our_baseline(kin):
     for t in range(len(q)):
         pin.framesForwardKinematics(model, data, full[t])
         head = data.oMf[model.getFrameId("head")].translation
-        np.testing.assert_allclose(kin.keypoints(q[t])[kin.keypoint_frames.index("head")], head, atol=1e-12)
+        np.testing.assert_allclose(
+            kin.keypoints(q[t])[kin.keypoint_frames.index("head")], head, atol=1e-12
+        )
 
 
 def test_keypoints_move_with_the_joints_and_zero_pose_is_sensible(kin):
@@ -87,7 +116,9 @@ def test_configurable_frames_and_poses_for_rendering(kin):
     custom = Kinematics(kin.model, keypoint_frames=["l_sole", "head"])
     q = random_q(kin, 50)
     assert custom.keypoints(q).shape == (50, 2, 3)
-    np.testing.assert_allclose(custom.keypoints(q)[:, 0], np.broadcast_to(custom.keypoints(np.zeros(21))[0], (50, 3)))
+    np.testing.assert_allclose(
+        custom.keypoints(q)[:, 0], np.broadcast_to(custom.keypoints(np.zeros(21))[0], (50, 3))
+    )
     poses = kin.poses(q)
     assert poses.shape == (50, len(kin.link_names), 4, 4)
     assert {"root_link", "chest", "head", "l_sole", "r_hand_palm"} <= set(kin.link_names)
@@ -96,7 +127,9 @@ def test_configurable_frames_and_poses_for_rendering(kin):
     for t in (0, 17, 49):
         pin.framesForwardKinematics(model, data, full[t])
         for i, name in enumerate(kin.link_names):
-            np.testing.assert_allclose(poses[t, i], data.oMf[model.getFrameId(name)].homogeneous, atol=1e-9)
+            np.testing.assert_allclose(
+                poses[t, i], data.oMf[model.getFrameId(name)].homogeneous, atol=1e-9
+            )
 
 
 def test_positions_are_relative_to_the_base_frame(kin):
@@ -134,7 +167,9 @@ def test_other_robots_work_too():
 
 
 def test_bad_inputs_raise_clear_messages(kin):
-    with pytest.raises(KinematicsError, match=r"q has 20 columns; expected .*21 joints: neck_pitch, neck_roll"):
+    with pytest.raises(
+        KinematicsError, match=r"q has 20 columns; expected .*21 joints: neck_pitch, neck_roll"
+    ):
         kin.keypoints(np.zeros((4, 20)))
     with pytest.raises(KinematicsError, match="shape"):
         kin.keypoints(np.zeros((2, 3, 21)))

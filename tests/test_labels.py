@@ -30,8 +30,13 @@ from neme.recording import Recording, Segment
 @pytest.fixture
 def recording(tmp_path: Path) -> Path:
     n = 200
-    rec = Recording.from_arrays(1.7e9 + np.arange(n) / 10, joints=np.zeros((n, 21)),
-                                walking=np.zeros((n, 3)), currents=np.zeros((n, 8)), id="s01")
+    rec = Recording.from_arrays(
+        1.7e9 + np.arange(n) / 10,
+        joints=np.zeros((n, 21)),
+        walking=np.zeros((n, 3)),
+        currents=np.zeros((n, 8)),
+        id="s01",
+    )
     return write_recording(tmp_path / "s01.mcap", rec)
 
 
@@ -39,8 +44,10 @@ def digest(p: Path) -> str:
     return hashlib.sha256(p.read_bytes()).hexdigest()
 
 
-SEGS = [Segment(1.0, 3.0, "wave", "human", "ana", "2026-01-01T00:00:00Z"),
-        Segment(4.0, 6.5, "pick", "model", "nemeA@12", "2026-01-02T00:00:00Z", 0.8)]
+SEGS = [
+    Segment(1.0, 3.0, "wave", "human", "ana", "2026-01-01T00:00:00Z"),
+    Segment(4.0, 6.5, "pick", "model", "nemeA@12", "2026-01-02T00:00:00Z", 0.8),
+]
 
 
 def test_no_sidecar_is_an_empty_state(recording: Path) -> None:
@@ -64,7 +71,7 @@ def test_save_load_round_trip_with_provenance(recording: Path) -> None:
 def test_version_increments_and_history_keeps_every_state(recording: Path) -> None:
     store = LabelStore(recording)
     for v in range(1, 4):
-        st = store.save(SEGS[:v % 2 + 1], author=f"u{v}", expected_version=v - 1, message=f"m{v}")
+        st = store.save(SEGS[: v % 2 + 1], author=f"u{v}", expected_version=v - 1, message=f"m{v}")
         assert st.version == v
     hist = store.history()
     assert [h.version for h in hist] == [1, 2, 3]
@@ -93,7 +100,9 @@ def test_overlapping_segments_are_refused_naming_both(recording: Path) -> None:
     with pytest.raises(OverlapError, match=r"wave \[1\.000, 3\.000\).*shake \[2\.500, 4\.000\)"):
         store.save([SEGS[0], Segment(2.5, 4.0, "shake")], author="ana", expected_version=1)
     assert store.path.read_bytes() == before
-    store.save([SEGS[0], Segment(3.0, 4.0, "shake")], author="ana", expected_version=1)  # touching is fine
+    store.save(
+        [SEGS[0], Segment(3.0, 4.0, "shake")], author="ana", expected_version=1
+    )  # touching is fine
 
 
 def test_restore_an_earlier_version_as_a_new_version(recording: Path) -> None:
@@ -117,6 +126,7 @@ def test_failed_write_leaves_the_old_sidecar_intact(recording: Path, monkeypatch
 
     def boom(src, dst):
         raise OSError("power cut")
+
     monkeypatch.setattr(os, "replace", boom)
     with pytest.raises(OSError, match="power cut"):
         store.save([], author="ana", expected_version=1)
@@ -165,7 +175,15 @@ def test_source_recording_is_byte_identical_after_label_operations(recording: Pa
 def test_exports(recording: Path, tmp_path: Path) -> None:
     st = LabelStore(recording).save(SEGS, author="ana", expected_version=0)
     df = pd.read_csv(io.StringIO(labels_to_csv(st)))
-    assert list(df.columns) == ["start_s", "end_s", "behaviour", "source", "author", "created", "confidence"]
+    assert list(df.columns) == [
+        "start_s",
+        "end_s",
+        "behaviour",
+        "source",
+        "author",
+        "created",
+        "confidence",
+    ]
     assert df["behaviour"].tolist() == ["wave", "pick"] and df["end_s"].tolist() == [3.0, 6.5]
     assert np.isnan(df["confidence"][0]) and df["confidence"][1] == 0.8
     out = tmp_path / "labels.json"

@@ -26,27 +26,49 @@ T0 = 1_700_000_000.0
 KEYPOINTS = ("head", "l_hand", "r_hand")
 
 
-def make_recording(n: int = 400, rate: float = 100.0, seed: int = 0, full: bool = True) -> Recording:
+def make_recording(
+    n: int = 400, rate: float = 100.0, seed: int = 0, full: bool = True
+) -> Recording:
     rng = np.random.default_rng(seed)
     t = T0 + np.arange(n) / rate
     extra = {}
     if full:
         extra = {
             "legs": Channel("legs", LEG_JOINT_NAMES, rng.normal(size=(n, 12)), "rad"),
-            "joint_velocities": Channel("joint_velocities", JOINT_NAMES, rng.normal(size=(n, 21)), "rad/s"),
-            "human": Channel("human", tuple(f"{k}.{a}" for k in KEYPOINTS for a in "xyz"),
-                             rng.normal(size=(n, 9)), "m"),
+            "joint_velocities": Channel(
+                "joint_velocities", JOINT_NAMES, rng.normal(size=(n, 21)), "rad/s"
+            ),
+            "human": Channel(
+                "human",
+                tuple(f"{k}.{a}" for k in KEYPOINTS for a in "xyz"),
+                rng.normal(size=(n, 9)),
+                "m",
+            ),
             "gaze": Channel("gaze", ("yaw", "pitch"), rng.normal(size=(n, 2)), "rad"),
         }
     rec = Recording.from_arrays(
-        t, joints=rng.normal(size=(n, 21)), walking=rng.normal(size=(n, 3)),
-        currents=rng.normal(size=(n, 8)), extra=extra, id="s01_session1", subject="s01",
-        source="synthetic", segments=[
-            Segment(t[n // 20], t[n // 4], "wave"), Segment(t[n // 4], t[3 * n // 8], "shake"),
-            Segment(t[n // 2], t[-1] + 1 / rate, "pick_walk")])
+        t,
+        joints=rng.normal(size=(n, 21)),
+        walking=rng.normal(size=(n, 3)),
+        currents=rng.normal(size=(n, 8)),
+        extra=extra,
+        id="s01_session1",
+        subject="s01",
+        source="synthetic",
+        segments=[
+            Segment(t[n // 20], t[n // 4], "wave"),
+            Segment(t[n // 4], t[3 * n // 8], "shake"),
+            Segment(t[n // 2], t[-1] + 1 / rate, "pick_walk"),
+        ],
+    )
     import dataclasses
-    return dataclasses.replace(rec, meta=dataclasses.replace(
-        rec.meta, extra={"scenario": "greet", "difficulty": 0.5, "seeds": [1, 2]}))
+
+    return dataclasses.replace(
+        rec,
+        meta=dataclasses.replace(
+            rec.meta, extra={"scenario": "greet", "difficulty": 0.5, "seeds": [1, 2]}
+        ),
+    )
 
 
 def assert_recordings_equal(a: Recording, b: Recording) -> None:
@@ -68,8 +90,12 @@ def test_round_trip_all_channels_segments_metadata(tmp_path: Path) -> None:
     path = write_recording(tmp_path / "r.mcap", rec)
     back = read_recording(path, resample=False)
     assert_recordings_equal(rec, back)
-    assert (back.meta.id, back.meta.robot, back.meta.subject, back.meta.source) == \
-        ("s01_session1", "ergoCubSN001", "s01", "synthetic")
+    assert (back.meta.id, back.meta.robot, back.meta.subject, back.meta.source) == (
+        "s01_session1",
+        "ergoCubSN001",
+        "s01",
+        "synthetic",
+    )
     assert back.meta.extra == {"scenario": "greet", "difficulty": 0.5, "seeds": [1, 2]}
     assert back.rate_hz == 100.0
 
@@ -105,8 +131,12 @@ def test_every_message_decodes_with_mcap_ros2(tmp_path: Path) -> None:
                 assert m.header.stamp.sec * 10**9 + m.header.stamp.nanosec == ns[i]
             if topic == "/joint_states":
                 assert list(m.name) == list(JOINT_NAMES + LEG_JOINT_NAMES)
-                np.testing.assert_array_equal(m.position, np.r_[rec.joints[i], rec.channels["legs"].data[i]])
-                np.testing.assert_array_equal(m.velocity[:21], rec.channels["joint_velocities"].data[i])
+                np.testing.assert_array_equal(
+                    m.position, np.r_[rec.joints[i], rec.channels["legs"].data[i]]
+                )
+                np.testing.assert_array_equal(
+                    m.velocity[:21], rec.channels["joint_velocities"].data[i]
+                )
                 assert np.all(np.isnan(m.velocity[21:])) and list(m.effort) == []
             elif topic == "/motor_currents":
                 assert list(m.name) == list(CURRENT_NAMES)
@@ -121,16 +151,28 @@ def test_every_message_decodes_with_mcap_ros2(tmp_path: Path) -> None:
                 for k, kp in enumerate(KEYPOINTS):
                     p = m.poses[k]
                     assert (p.position.x, p.position.y, p.position.z) == tuple(
-                        hum.data[i, hum.names.index(f"{kp}.{a}")] for a in "xyz")
-                    assert (p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w) == (0, 0, 0, 1)
+                        hum.data[i, hum.names.index(f"{kp}.{a}")] for a in "xyz"
+                    )
+                    assert (p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w) == (
+                        0,
+                        0,
+                        0,
+                        1,
+                    )
             elif topic == "/neme/gaze":
                 np.testing.assert_array_equal(m.data, rec.channels["gaze"].data[i])
                 assert m.layout.dim[0].size == 2
             else:
                 pytest.fail(f"unexpected topic {topic}")
     n = len(rec)
-    assert seen == {"/joint_states": n, "/motor_currents": n, "/walking/command": n,
-                    "/human/skeleton": n, "/neme/gaze": n, "/behaviour/ground_truth": 5}
+    assert seen == {
+        "/joint_states": n,
+        "/motor_currents": n,
+        "/walking/command": n,
+        "/human/skeleton": n,
+        "/neme/gaze": n,
+        "/behaviour/ground_truth": 5,
+    }
     assert [b for _, b in gt] == ["wave", "shake", "", "pick_walk", ""]
 
 
@@ -146,38 +188,78 @@ def sine(name: str, t: np.ndarray) -> np.ndarray:
     return 0.5 * np.sin(2 * np.pi * 0.1 * k * t + k)
 
 
-def write_third_party(path: Path, *, seconds: float = 4.0, rate: float = 100.0, drop=(),
-                      topic: str = "/joint_states", currents: bool = True, walking: bool = True,
-                      split: bool = False, times_ns=None) -> None:
+def write_third_party(
+    path: Path,
+    *,
+    seconds: float = 4.0,
+    rate: float = 100.0,
+    drop=(),
+    topic: str = "/joint_states",
+    currents: bool = True,
+    walking: bool = True,
+    split: bool = False,
+    times_ns=None,
+) -> None:
     """A bag as a ROS 2 system would record it: shuffled names, extra joints, 100 Hz."""
     rng = np.random.default_rng(3)
-    names = [j for j in JOINT_NAMES + LEG_JOINT_NAMES + ("hand_thumb", "hand_index") if j not in drop]
+    names = [
+        j for j in JOINT_NAMES + LEG_JOINT_NAMES + ("hand_thumb", "hand_index") if j not in drop
+    ]
     rng.shuffle(names)
     n = int(seconds * rate)
-    t_ns = (np.arange(n) * int(1e9 / rate) + 1_000_000_000_000) if times_ns is None else np.asarray(times_ns)
+    t_ns = (
+        (np.arange(n) * int(1e9 / rate) + 1_000_000_000_000)
+        if times_ns is None
+        else np.asarray(times_ns)
+    )
     with open(path, "wb") as f:
         w = Ros2Writer(f)
         js = w.register_msgdef("sensor_msgs/msg/JointState", MSGDEFS["sensor_msgs/msg/JointState"])
         tw = w.register_msgdef("geometry_msgs/msg/Twist", MSGDEFS["geometry_msgs/msg/Twist"])
         for i, ns in enumerate(t_ns.tolist()):
             ts = (ns - 1_000_000_000_000) / 1e9
-            groups = [names[: len(names) // 2], names[len(names) // 2:]] if split else [names]
+            groups = [names[: len(names) // 2], names[len(names) // 2 :]] if split else [names]
             for g in groups:
-                w.write_message(topic, js, {
-                    "header": {"stamp": _stamp(ns), "frame_id": ""}, "name": g,
-                    "position": [float(sine(j, np.array(ts))) for j in g],
-                    "velocity": [], "effort": []}, log_time=ns, publish_time=ns)
+                w.write_message(
+                    topic,
+                    js,
+                    {
+                        "header": {"stamp": _stamp(ns), "frame_id": ""},
+                        "name": g,
+                        "position": [float(sine(j, np.array(ts))) for j in g],
+                        "velocity": [],
+                        "effort": [],
+                    },
+                    log_time=ns,
+                    publish_time=ns,
+                )
             if currents and i % 2 == 0:  # 50 Hz, 3 ms after the joints
                 cns = ns + 3_000_000
                 cts = (cns - 1_000_000_000_000) / 1e9
-                w.write_message("/motor_currents", js, {
-                    "header": {"stamp": _stamp(cns), "frame_id": ""}, "name": list(CURRENT_NAMES),
-                    "position": [], "velocity": [],
-                    "effort": [float(2.0 * cts + k) for k in range(8)]}, log_time=cns, publish_time=cns)
+                w.write_message(
+                    "/motor_currents",
+                    js,
+                    {
+                        "header": {"stamp": _stamp(cns), "frame_id": ""},
+                        "name": list(CURRENT_NAMES),
+                        "position": [],
+                        "velocity": [],
+                        "effort": [float(2.0 * cts + k) for k in range(8)],
+                    },
+                    log_time=cns,
+                    publish_time=cns,
+                )
             if walking and i % 50 == 0:  # 2 Hz commands: a step function
-                w.write_message("/walking/command", tw, {
-                    "linear": {"x": float(i // 50), "y": 0.5, "z": 0.0},
-                    "angular": {"x": 0.0, "y": 0.0, "z": -0.25}}, log_time=ns, publish_time=ns)
+                w.write_message(
+                    "/walking/command",
+                    tw,
+                    {
+                        "linear": {"x": float(i // 50), "y": 0.5, "z": 0.0},
+                        "angular": {"x": 0.0, "y": 0.0, "z": -0.25},
+                    },
+                    log_time=ns,
+                    publish_time=ns,
+                )
         w.finish()
 
 
@@ -237,7 +319,9 @@ def test_missing_joints_error_names_them_the_file_and_topic(tmp_path: Path) -> N
     with pytest.raises(MissingJointsError) as e:
         read_recording(path)
     msg = str(e.value)
-    assert "neck_yaw" in msg and "r_elbow" in msg and "partial.mcap" in msg and "/joint_states" in msg
+    assert (
+        "neck_yaw" in msg and "r_elbow" in msg and "partial.mcap" in msg and "/joint_states" in msg
+    )
     assert "l_elbow" not in msg
     assert isinstance(e.value, NemeIOError)
 
@@ -295,6 +379,7 @@ def test_failed_write_leaves_no_file(tmp_path: Path, monkeypatch) -> None:
 
     def boom(*a, **k):
         raise OSError("disk full")
+
     monkeypatch.setattr(m.os, "fsync", boom)
     with pytest.raises(OSError, match="disk full"):
         write_recording(tmp_path / "r.mcap", make_recording(30, full=False))
@@ -318,8 +403,12 @@ def test_read_resamples_to_10hz(tmp_path: Path) -> None:
     tt = t - T0
     walking = np.zeros((n, 3))
     walking[:, 0] = np.floor(tt * 4) / 4  # changes every 0.25 s
-    rec = Recording.from_arrays(t, joints=np.tile(tt[:, None], (1, 21)) * 0.1, walking=walking,
-                                currents=np.tile(np.sin(tt)[:, None], (1, 8)))
+    rec = Recording.from_arrays(
+        t,
+        joints=np.tile(tt[:, None], (1, 21)) * 0.1,
+        walking=walking,
+        currents=np.tile(np.sin(tt)[:, None], (1, 8)),
+    )
     path = write_recording(tmp_path / "r.mcap", rec)
     r10 = read_recording(path)
     assert len(r10) == 30 and r10.rate_hz == 10.0
@@ -337,7 +426,9 @@ def test_recording_info_from_the_summary(tmp_path: Path) -> None:
     info = recording_info(path)
     assert info["topics"]["/joint_states"]["messages"] == 200
     assert info["topics"]["/joint_states"]["schema"] == "sensor_msgs/msg/JointState"
-    assert info["topics"]["/human/skeleton"]["metadata"]["keypoints"] == '["head", "l_hand", "r_hand"]'
+    assert (
+        info["topics"]["/human/skeleton"]["metadata"]["keypoints"] == '["head", "l_hand", "r_hand"]'
+    )
     assert info["duration_s"] == pytest.approx(rec.duration_s + 0.01, abs=1e-6)  # last GT event
     assert info["joints"] == list(JOINT_NAMES + LEG_JOINT_NAMES)
     assert info["metadata"]["id"] == "s01_session1" and info["metadata"]["seeds"] == [1, 2]
@@ -353,16 +444,31 @@ def test_files_without_message_indexes_or_chunks(tmp_path: Path, layout: str) ->
     enc = serialize_dynamic("sensor_msgs/msg/JointState", MSGDEFS["sensor_msgs/msg/JointState"])
     enc = enc["sensor_msgs/msg/JointState"]
     with open(path, "wb") as f:
-        w = Writer(f, index_types=IndexType.CHUNK if layout.startswith("chunks") else IndexType.NONE,
-                   use_chunking=layout.startswith("chunks"), chunk_size=2000)
+        w = Writer(
+            f,
+            index_types=IndexType.CHUNK if layout.startswith("chunks") else IndexType.NONE,
+            use_chunking=layout.startswith("chunks"),
+            chunk_size=2000,
+        )
         w.start("ros2", "test")
-        sid = w.register_schema("sensor_msgs/msg/JointState", "ros2msg",
-                                MSGDEFS["sensor_msgs/msg/JointState"].encode())
+        sid = w.register_schema(
+            "sensor_msgs/msg/JointState", "ros2msg", MSGDEFS["sensor_msgs/msg/JointState"].encode()
+        )
         cid = w.register_channel("/joint_states", "cdr", sid)
         for i in range(50):
             ns = 5 * 10**9 + i * 10_000_000
-            w.add_message(cid, ns, enc({"header": {"stamp": _stamp(ns)}, "name": list(JOINT_NAMES),
-                                        "position": [i + k / 100 for k in range(21)]}), ns)
+            w.add_message(
+                cid,
+                ns,
+                enc(
+                    {
+                        "header": {"stamp": _stamp(ns)},
+                        "name": list(JOINT_NAMES),
+                        "position": [i + k / 100 for k in range(21)],
+                    }
+                ),
+                ns,
+            )
         w.finish()
     rec = read_recording(path, resample=False, fill_missing=True)
     assert len(rec) == 50

@@ -46,17 +46,33 @@ def recording(n: int, *, full: bool, seed: int = 3) -> Recording:
     extra: dict[str, Channel] = {}
     if full:
         extra["legs"] = Channel("legs", LEG_JOINT_NAMES, rng.normal(size=(n, 12)), "rad")
-        extra["joint_velocities"] = Channel("joint_velocities", ARM_JOINTS,
-                                            rng.normal(size=(n, len(ARM_JOINTS))), "rad/s")
-        extra["human"] = Channel("human", tuple(f"{k}.{a}" for k in KEYPOINTS for a in "xyz"),
-                                 rng.normal(size=(n, 3 * len(KEYPOINTS))), "m")
+        extra["joint_velocities"] = Channel(
+            "joint_velocities", ARM_JOINTS, rng.normal(size=(n, len(ARM_JOINTS))), "rad/s"
+        )
+        extra["human"] = Channel(
+            "human",
+            tuple(f"{k}.{a}" for k in KEYPOINTS for a in "xyz"),
+            rng.normal(size=(n, 3 * len(KEYPOINTS))),
+            "m",
+        )
         for name, cols in EXTRA.items():
             extra[name] = Channel(name, cols, rng.normal(size=(n, len(cols))), "")
-    segments = [Segment(t[10], t[n // 3], "wave"), Segment(t[n // 3], t[n // 2], "pick_walk"),
-                Segment(t[2 * n // 3], t[-1] + 1 / RATE, "still")]
-    return Recording.from_arrays(t, joints=rng.normal(size=(n, 21)), walking=rng.normal(size=(n, 3)),
-                                 currents=rng.normal(size=(n, 8)), extra=extra, segments=segments,
-                                 id="ros2_check", subject="s01", source="test")
+    segments = [
+        Segment(t[10], t[n // 3], "wave"),
+        Segment(t[n // 3], t[n // 2], "pick_walk"),
+        Segment(t[2 * n // 3], t[-1] + 1 / RATE, "still"),
+    ]
+    return Recording.from_arrays(
+        t,
+        joints=rng.normal(size=(n, 21)),
+        walking=rng.normal(size=(n, 3)),
+        currents=rng.normal(size=(n, 8)),
+        extra=extra,
+        segments=segments,
+        id="ros2_check",
+        subject="s01",
+        source="test",
+    )
 
 
 @pytest.fixture(scope="module")
@@ -123,7 +139,9 @@ def test_every_message_of_every_topic_type_decodes_to_what_was_written(full_file
         if topic == "/joint_states":
             assert stamp_ns(m.header) == ns[i] and m.header.frame_id == ""
             assert list(m.name) == names
-            np.testing.assert_array_equal(m.position, np.r_[rec.joints[i], rec.channels["legs"].data[i]])
+            np.testing.assert_array_equal(
+                m.position, np.r_[rec.joints[i], rec.channels["legs"].data[i]]
+            )
             vel = np.asarray(m.velocity)
             assert len(vel) == len(names)
             for j, joint in enumerate(names):  # velocities where recorded, NaN elsewhere
@@ -147,19 +165,31 @@ def test_every_message_of_every_topic_type_decodes_to_what_was_written(full_file
             for k, kp in enumerate(KEYPOINTS):
                 p = m.poses[k]
                 assert (p.position.x, p.position.y, p.position.z) == tuple(
-                    hum.column(f"{kp}.{a}")[i] for a in "xyz"), kp
-                assert (p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w) == (0, 0, 0, 1)
+                    hum.column(f"{kp}.{a}")[i] for a in "xyz"
+                ), kp
+                assert (p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w) == (
+                    0,
+                    0,
+                    0,
+                    1,
+                )
         elif topic.startswith("/neme/"):
-            name = topic[len("/neme/"):]
+            name = topic[len("/neme/") :]
             np.testing.assert_array_equal(m.data, rec.channels[name].data[i])
             (dim,) = m.layout.dim
             assert (dim.label, dim.size, dim.stride) == (name, len(EXTRA[name]), len(EXTRA[name]))
             assert m.layout.data_offset == 0
         else:
             pytest.fail(f"unexpected topic {topic}")
-    assert counts == {"/joint_states": n, "/motor_currents": n, "/walking/command": n,
-                      "/human/skeleton": n, "/neme/gaze": n, "/neme/wrench_l": n,
-                      "/behaviour/ground_truth": len(gt)}
+    assert counts == {
+        "/joint_states": n,
+        "/motor_currents": n,
+        "/walking/command": n,
+        "/human/skeleton": n,
+        "/neme/gaze": n,
+        "/neme/wrench_l": n,
+        "/behaviour/ground_truth": len(gt),
+    }
     assert gt == ground_truth_events(rec)
     assert [b for _, b in gt] == ["wave", "pick_walk", "", "still", ""]
 
@@ -177,7 +207,12 @@ def test_joint_states_without_velocities_have_empty_velocity_arrays(minimal_file
     assert k == len(rec)
     with open(path, "rb") as f:
         topics = {c.topic for c in make_reader(f).get_summary().channels.values()}
-    assert topics == {"/joint_states", "/motor_currents", "/walking/command", "/behaviour/ground_truth"}
+    assert topics == {
+        "/joint_states",
+        "/motor_currents",
+        "/walking/command",
+        "/behaviour/ground_truth",
+    }
 
 
 def test_messages_are_in_log_time_order_in_the_file(full_file) -> None:
@@ -220,7 +255,7 @@ def footer(path: Path) -> tuple[int, int]:
     """(summary_start, summary_offset_start) from the footer record before the closing magic."""
     data = path.read_bytes()
     assert data[-8:] == b"\x89MCAP0\r\n"
-    opcode, length, summary_start, offset_start, _crc = struct.unpack("<BQQQI", data[-8 - 29:-8])
+    opcode, length, summary_start, offset_start, _crc = struct.unpack("<BQQQI", data[-8 - 29 : -8])
     assert (opcode, length) == (0x02, 20)
     return summary_start, offset_start
 
@@ -238,12 +273,15 @@ def test_summary_statistics_and_message_indexes_are_complete(full_file) -> None:
     assert st is not None
     topic_of = {cid: c.topic for cid, c in summary.channels.items()}
     assert st.message_count == sum(len(v) for v in per_topic.values())
-    assert {topic_of[c]: k for c, k in st.channel_message_counts.items()} == \
-        {t: len(v) for t, v in per_topic.items()}
+    assert {topic_of[c]: k for c, k in st.channel_message_counts.items()} == {
+        t: len(v) for t, v in per_topic.items()
+    }
     assert st.channel_count == len(summary.channels) and st.schema_count == len(summary.schemas)
     assert st.message_start_time == min(min(v) for v in per_topic.values())
     assert st.message_end_time == max(max(v) for v in per_topic.values())
-    assert st.metadata_count == 1 and [m.name for m in summary.metadata_indexes] == ["neme.recording"]
+    assert st.metadata_count == 1 and [m.name for m in summary.metadata_indexes] == [
+        "neme.recording"
+    ]
     assert st.chunk_count == len(summary.chunk_indexes) > 1
     # every chunk is indexed with a message index per channel it holds
     for ci in summary.chunk_indexes:
@@ -266,9 +304,15 @@ def test_time_range_reads_seek_through_the_indexes(full_file) -> None:
     path, rec = full_file
     ns = expected_ns(rec.timestamps)
     start, end = ns[100], ns[180]
-    got = [message.log_time for _, message, _ in decoded(path, topics=["/joint_states"],
-                                                          starting_at=start, ending_before=end)]
+    got = [
+        message.log_time
+        for _, message, _ in decoded(
+            path, topics=["/joint_states"], starting_at=start, ending_before=end
+        )
+    ]
     assert got == ns[100:180]
-    backwards = [message.log_time for _, message, _ in decoded(path, topics=["/walking/command"],
-                                                                reverse=True)]
+    backwards = [
+        message.log_time
+        for _, message, _ in decoded(path, topics=["/walking/command"], reverse=True)
+    ]
     assert backwards == ns[::-1]

@@ -39,18 +39,22 @@ def test_against_sklearn(seed):
     rng = np.random.default_rng(seed)
     t = rng.integers(0, 6, 300)
     p = np.where(rng.random(300) < 0.6, t, rng.integers(0, 7, 300))  # class 6 only predicted
-    t[t == 4] = 5                                                      # class 4 only predicted
+    t[t == 4] = 5  # class 4 only predicted
     assert accuracy(t, p) == pytest.approx(sk.accuracy_score(t, p))
     assert macro_f1(t, p, 7) == pytest.approx(sk.f1_score(t, p, average="macro"))
     labels = np.unique(np.r_[t, p])
-    np.testing.assert_allclose(per_class_f1(t, p, 7)[labels],
-                               sk.f1_score(t, p, average=None, labels=labels))
-    np.testing.assert_array_equal(confusion_matrix(t, p, 7),
-                                  sk.confusion_matrix(t, p, labels=range(7)))
+    np.testing.assert_allclose(
+        per_class_f1(t, p, 7)[labels], sk.f1_score(t, p, average=None, labels=labels)
+    )
+    np.testing.assert_array_equal(
+        confusion_matrix(t, p, 7), sk.confusion_matrix(t, p, labels=range(7))
+    )
     true_labels = np.unique(t)
-    np.testing.assert_allclose(per_class_recall(t, p, 7)[true_labels],
-                               sk.recall_score(t, p, average=None, labels=true_labels))
-    assert np.isnan(per_class_recall(t, p, 7)[4])      # class 4 has no true item
+    np.testing.assert_allclose(
+        per_class_recall(t, p, 7)[true_labels],
+        sk.recall_score(t, p, average=None, labels=true_labels),
+    )
+    assert np.isnan(per_class_recall(t, p, 7)[4])  # class 4 has no true item
 
 
 def test_report_is_json_ready_and_readable():

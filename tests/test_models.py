@@ -39,8 +39,7 @@ def _threads():
 @pytest.mark.parametrize("layers", [1, 3])
 @pytest.mark.parametrize("hidden", [16, 64])
 def test_every_architecture_maps_windows_to_seven_logits(architecture, layers, hidden):
-    model = build_model(ModelConfig(architecture, hidden=hidden, layers=layers, window=64),
-                        seed=0)
+    model = build_model(ModelConfig(architecture, hidden=hidden, layers=layers, window=64), seed=0)
     proj = model.input_proj
     assert isinstance(proj, torch.nn.Linear)
     assert (proj.in_features, proj.out_features) == (24, hidden)
@@ -55,14 +54,19 @@ def test_every_architecture_maps_windows_to_seven_logits(architecture, layers, h
 
 # -- parallel / chunked scans equal their sequential references --------------------------------
 
+
 @pytest.mark.parametrize("length", LENGTHS)
 def test_mlstm_parallel_form_equals_the_sequential_recurrence(length):
     g = torch.Generator().manual_seed(length)
     q, k, v = (torch.randn(2, 3, length, 8, generator=g, dtype=torch.float64) for _ in range(3))
     i_pre = 3 * torch.randn(2, 3, length, generator=g, dtype=torch.float64)
     f_pre = 3 * torch.randn(2, 3, length, generator=g, dtype=torch.float64)
-    torch.testing.assert_close(mlstm_parallel(q, k, v, i_pre, f_pre),
-                               mlstm_sequential(q, k, v, i_pre, f_pre), atol=1e-10, rtol=1e-9)
+    torch.testing.assert_close(
+        mlstm_parallel(q, k, v, i_pre, f_pre),
+        mlstm_sequential(q, k, v, i_pre, f_pre),
+        atol=1e-10,
+        rtol=1e-9,
+    )
 
 
 @pytest.mark.parametrize("length", LENGTHS)
@@ -70,13 +74,13 @@ def test_mlstm_parallel_form_equals_the_sequential_recurrence(length):
 def test_mamba_scans_equal_the_sequential_recurrence(length, scan):
     g = torch.Generator().manual_seed(length)
     x = torch.randn(2, length, 6, generator=g)
-    dt = 2 * torch.rand(2, length, 6, generator=g)           # includes very fast decays
+    dt = 2 * torch.rand(2, length, 6, generator=g)  # includes very fast decays
     a = -16 * torch.rand(6, 4, generator=g)
     b, c = torch.randn(2, length, 4, generator=g), torch.randn(2, length, 4, generator=g)
     d = torch.randn(6, generator=g)
-    torch.testing.assert_close(scan(x, dt, a, b, c, d),
-                               selective_scan_sequential(x, dt, a, b, c, d),
-                               atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(
+        scan(x, dt, a, b, c, d), selective_scan_sequential(x, dt, a, b, c, d), atol=1e-5, rtol=1e-5
+    )
 
 
 @pytest.mark.parametrize("length", LENGTHS)
@@ -87,46 +91,66 @@ def test_mamba2_ssd_chunks_equal_the_sequential_recurrence(length, chunk):
     dt = 2 * torch.rand(2, length, 3, generator=g)
     a = -16 * torch.rand(3, generator=g)
     b, c = torch.randn(2, length, 4, generator=g), torch.randn(2, length, 4, generator=g)
-    torch.testing.assert_close(ssd_chunked(x, dt, a, b, c, chunk), ssd_sequential(x, dt, a, b, c),
-                               atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(
+        ssd_chunked(x, dt, a, b, c, chunk), ssd_sequential(x, dt, a, b, c), atol=1e-5, rtol=1e-5
+    )
 
 
-@pytest.mark.parametrize("architecture,option,reference", [
-    ("xlstm", "mlstm_mode", "sequential"), ("mamba", "scan", "sequential"),
-    ("mamba", "scan", "parallel"),
-    ("mamba2", "scan", "sequential")])
+@pytest.mark.parametrize(
+    "architecture,option,reference",
+    [
+        ("xlstm", "mlstm_mode", "sequential"),
+        ("mamba", "scan", "sequential"),
+        ("mamba", "scan", "parallel"),
+        ("mamba2", "scan", "sequential"),
+    ],
+)
 def test_whole_model_with_reference_scan_gives_the_same_logits(architecture, option, reference):
     fast = build_model(ModelConfig(architecture, hidden=16, layers=2, window=37), seed=3)
-    slow = build_model(ModelConfig(architecture, hidden=16, layers=2, window=37,
-                                   options={option: reference}), seed=3)
+    slow = build_model(
+        ModelConfig(architecture, hidden=16, layers=2, window=37, options={option: reference}),
+        seed=3,
+    )
     x = torch.randn(4, 37, 24)
     torch.testing.assert_close(fast(x), slow(x), atol=1e-5, rtol=1e-5)
 
 
 # -- causality, determinism, batch independence -------------------------------------------------
 
-@pytest.mark.parametrize("architecture,options", [
-    ("lstm", {}), ("xlstm", {"pattern": "ms"}), ("mamba", {}), ("mamba2", {})])
+
+@pytest.mark.parametrize(
+    "architecture,options",
+    [("lstm", {}), ("xlstm", {"pattern": "ms"}), ("mamba", {}), ("mamba2", {})],
+)
 def test_recurrent_models_are_causal(architecture, options):
-    model = build_model(ModelConfig(architecture, hidden=16, layers=2, window=37,
-                                    options=options), seed=0).eval()
+    model = build_model(
+        ModelConfig(architecture, hidden=16, layers=2, window=37, options=options), seed=0
+    ).eval()
     x = torch.randn(2, 37, 24)
     for t in (0, 15, 20):
         changed = x.clone()
-        changed[:, t + 1:] = torch.randn_like(changed[:, t + 1:]) * 5
+        changed[:, t + 1 :] = torch.randn_like(changed[:, t + 1 :]) * 5
         before, after = model.features(x), model.features(changed)
         torch.testing.assert_close(before[:, : t + 1], after[:, : t + 1], atol=1e-6, rtol=0)
-        assert not torch.allclose(before[:, t + 1:], after[:, t + 1:])
+        assert not torch.allclose(before[:, t + 1 :], after[:, t + 1 :])
 
 
-@pytest.mark.parametrize("architecture,options", [
-    ("lstm", {}), ("xlstm", {"pattern": "m"}), ("xlstm", {"pattern": "s"}), ("mamba", {}),
-    ("mamba2", {})])
+@pytest.mark.parametrize(
+    "architecture,options",
+    [
+        ("lstm", {}),
+        ("xlstm", {"pattern": "m"}),
+        ("xlstm", {"pattern": "s"}),
+        ("mamba", {}),
+        ("mamba2", {}),
+    ],
+)
 def test_the_last_frame_logits_depend_on_the_first_frame(architecture, options):
     """The recurrence / scan carries information across the whole window (the causal convs
     alone reach only 4 frames back), and gradients flow back through it."""
-    model = build_model(ModelConfig(architecture, hidden=16, layers=1, window=32,
-                                    options=options), seed=0)
+    model = build_model(
+        ModelConfig(architecture, hidden=16, layers=1, window=32, options=options), seed=0
+    )
     x = torch.randn(2, 32, 24, requires_grad=True)
     model(x).sum().backward()
     assert x.grad[:, 0].abs().sum().item() > 0  # exactly 0 if only the convs reached back
@@ -159,6 +183,7 @@ def test_a_window_logits_do_not_depend_on_the_rest_of_the_batch(architecture):
 
 # -- learning --------------------------------------------------------------------------------
 
+
 def _sines(n=64, length=16, seed=0):
     """Three classes: 24 channels of sines of frequency 0.3, 0.8 or 1.6 rad/frame with random
     phase and amplitude, plus noise."""
@@ -173,14 +198,25 @@ def _sines(n=64, length=16, seed=0):
     return torch.tensor(x, dtype=torch.float32), torch.tensor(y)
 
 
-@pytest.mark.parametrize("architecture,options", [
-    ("lstm", {}), ("transformer", {}), ("xlstm", {"pattern": "ms"}), ("mamba", {}),
-    ("mamba2", {})])
+@pytest.mark.parametrize(
+    "architecture,options",
+    [
+        ("lstm", {}),
+        ("transformer", {}),
+        ("xlstm", {"pattern": "ms"}),
+        ("mamba", {}),
+        ("mamba2", {}),
+    ],
+)
 def test_each_model_overfits_a_tiny_three_class_problem(architecture, options):
     x, y = _sines()
     layers = 2 if architecture == "xlstm" else 1  # xlstm: one mLSTM and one sLSTM block
-    model = build_model(ModelConfig(architecture, num_classes=3, hidden=16, layers=layers,
-                                    window=16, options=options), seed=0)
+    model = build_model(
+        ModelConfig(
+            architecture, num_classes=3, hidden=16, layers=layers, window=16, options=options
+        ),
+        seed=0,
+    )
     opt = torch.optim.AdamW(model.parameters(), lr=1e-2)
     acc = 0.0
     for step in range(300):
@@ -196,15 +232,25 @@ def test_each_model_overfits_a_tiny_three_class_problem(architecture, options):
 
 # -- checkpoints ---------------------------------------------------------------------------------
 
-EXTRA = {"features": [f"f{i}" for i in range(24)], "mean": np.linspace(0, 1, 24),
-         "std": np.ones(24, dtype=np.float32), "behaviours": {"wave": 0, "shake": 1},
-         "window": 32, "data": {"sha256": "ab" * 32}, "metrics": {"val_acc": np.float64(0.7)}}
+EXTRA = {
+    "features": [f"f{i}" for i in range(24)],
+    "mean": np.linspace(0, 1, 24),
+    "std": np.ones(24, dtype=np.float32),
+    "behaviours": {"wave": 0, "shake": 1},
+    "window": 32,
+    "data": {"sha256": "ab" * 32},
+    "metrics": {"val_acc": np.float64(0.7)},
+}
 
 
 @pytest.mark.parametrize("architecture", ARCHITECTURES)
 def test_checkpoint_round_trip_gives_identical_logits(tmp_path, architecture):
-    config = ModelConfig(architecture, hidden=16, layers=2, options=(
-        {"positional": "sinusoidal"} if architecture == "transformer" else {}))
+    config = ModelConfig(
+        architecture,
+        hidden=16,
+        layers=2,
+        options=({"positional": "sinusoidal"} if architecture == "transformer" else {}),
+    )
     model = build_model(config, seed=0).eval()
     save_checkpoint(tmp_path / "ck", model, config, EXTRA)
     loaded, config2, extra = load_checkpoint(tmp_path / "ck")
@@ -214,8 +260,10 @@ def test_checkpoint_round_trip_gives_identical_logits(tmp_path, architecture):
         assert torch.equal(model(x), loaded(x))
     assert extra["mean"] == pytest.approx(list(np.linspace(0, 1, 24)))
     assert extra["behaviours"] == {"wave": 0, "shake": 1} and extra["metrics"]["val_acc"] == 0.7
-    assert sorted(p.name for p in (tmp_path / "ck").iterdir()) == ["config.json",
-                                                                    "model.safetensors"]
+    assert sorted(p.name for p in (tmp_path / "ck").iterdir()) == [
+        "config.json",
+        "model.safetensors",
+    ]
 
 
 @pytest.fixture
@@ -233,17 +281,22 @@ def _edit_config(directory, edit):
 
 def test_a_checkpoint_holding_a_pickle_is_refused(checkpoint):
     torch.save({"x": 1}, checkpoint / "optimizer.pt")
-    with pytest.raises(CheckpointError, match=r"pickle-capable file\(s\) \['optimizer.pt'\].*"
-                                              "never unpickles"):
+    with pytest.raises(
+        CheckpointError,
+        match=r"pickle-capable file\(s\) \['optimizer.pt'\].*"
+        "never unpickles",
+    ):
         load_checkpoint(checkpoint)
 
 
 def test_a_pickle_disguised_as_safetensors_is_refused_not_unpickled(checkpoint):
-    torch.save(build_model(ModelConfig("lstm", hidden=16)).state_dict(),
-               checkpoint / "model.safetensors")
+    torch.save(
+        build_model(ModelConfig("lstm", hidden=16)).state_dict(), checkpoint / "model.safetensors"
+    )
     with pytest.raises(CheckpointError, match="SHA-256"):
         load_checkpoint(checkpoint)
     import hashlib
+
     digest = hashlib.sha256((checkpoint / "model.safetensors").read_bytes()).hexdigest()
     _edit_config(checkpoint, lambda m: m["weights"].update(sha256=digest))
     with pytest.raises(CheckpointError, match="not a safetensors file"):
@@ -255,8 +308,11 @@ def test_a_tampered_config_is_refused(checkpoint):
     with pytest.raises(CheckpointError, match=r"do not match the config.*shape mismatches"):
         load_checkpoint(checkpoint)
     _edit_config(checkpoint, lambda m: m["model"].update(hidden=16, architecture="gru"))
-    with pytest.raises(CheckpointError, match="unknown architecture 'gru'; valid architectures: "
-                                              "lstm, transformer, xlstm, mamba, mamba2"):
+    with pytest.raises(
+        CheckpointError,
+        match="unknown architecture 'gru'; valid architectures: "
+        "lstm, transformer, xlstm, mamba, mamba2",
+    ):
         load_checkpoint(checkpoint)
     _edit_config(checkpoint, lambda m: m.update(format="something-else"))
     with pytest.raises(CheckpointError, match="not a NeME checkpoint"):
@@ -281,11 +337,9 @@ def test_saving_refuses_weights_of_another_config_and_non_json_extra(tmp_path):
     with pytest.raises(CheckpointError, match="do not match the config"):
         save_checkpoint(tmp_path / "a", model, ModelConfig("mamba", hidden=64))
     with pytest.raises(CheckpointError, match=r"extra\.when has type object"):
-        save_checkpoint(tmp_path / "b", model, ModelConfig("mamba", hidden=16),
-                        {"when": object()})
+        save_checkpoint(tmp_path / "b", model, ModelConfig("mamba", hidden=16), {"when": object()})
     with pytest.raises(CheckpointError, match="not a finite number"):
-        save_checkpoint(tmp_path / "c", model, ModelConfig("mamba", hidden=16),
-                        {"loss": math.nan})
+        save_checkpoint(tmp_path / "c", model, ModelConfig("mamba", hidden=16), {"loss": math.nan})
     assert not (tmp_path / "b" / "config.json").exists()
 
 
@@ -301,14 +355,16 @@ def test_saving_and_loading_do_not_disturb_the_callers_rng(tmp_path):
 
 # -- configuration -------------------------------------------------------------------------------
 
+
 def test_config_json_round_trip_and_clear_errors():
     config = ModelConfig("xlstm", hidden=128, layers=5, window=64, options={"pattern": "mlstm"})
     again = ModelConfig.from_dict(json.loads(json.dumps(config.to_dict())))
     assert again == config and hash(again) == hash(config)
     assert again != config.replace(layers=3)
     assert config.to_dict()["options"]["heads"] == default_options("xlstm")["heads"]
-    with pytest.raises(ModelConfigError, match="valid architectures: lstm, transformer, xlstm, "
-                                               "mamba, mamba2"):
+    with pytest.raises(
+        ModelConfigError, match="valid architectures: lstm, transformer, xlstm, mamba, mamba2"
+    ):
         ModelConfig("s4")
     with pytest.raises(ModelConfigError, match=r"unknown mamba option\(s\) \['d_stat'\]"):
         ModelConfig("mamba", options={"d_stat": 8})

@@ -19,13 +19,23 @@ def test_decimation_bounds_points_and_keeps_extremes():
 
 def test_figure_has_a_row_per_group_and_a_band_per_segment():
     t = np.arange(600) / 10.0
-    rec = Recording.from_arrays(t, joints=np.zeros((600, 21)), walking=np.zeros((600, 3)),
-                                currents=np.zeros((600, 8)),
-                                segments=[Segment(0, 10, "wave"), Segment(10, 30, "still"), Segment(30, 60, "wave")])
+    rec = Recording.from_arrays(
+        t,
+        joints=np.zeros((600, 21)),
+        walking=np.zeros((600, 3)),
+        currents=np.zeros((600, 8)),
+        segments=[Segment(0, 10, "wave"), Segment(10, 30, "still"), Segment(30, 60, "wave")],
+    )
     fig = recording_figure(rec)
     assert len(fig.layout.shapes) == 3
     titles = [a.text for a in fig.layout.annotations]
-    assert titles[:6] == ["Neck / head (rad)", "Torso (rad)", "Left arm (rad)", "Right arm (rad)",
-                          "Walking command", "Motor currents (A)"]
+    assert titles[:6] == [
+        "Neck / head (rad)",
+        "Torso (rad)",
+        "Left arm (rad)",
+        "Right arm (rad)",
+        "Walking command",
+        "Motor currents (A)",
+    ]
     legend = [tr.name for tr in fig.data if tr.legendgroup == "behaviours"]
     assert legend == ["Handwave", "Standstill"]  # one legend entry per behaviour

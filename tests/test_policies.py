@@ -66,6 +66,7 @@ def replace_channel(rec: Recording, name: str, data: np.ndarray) -> Recording:
 
 # --- observations ---------------------------------------------------------------------------
 
+
 def test_image2d_projects_a_known_point_and_clips_what_is_behind():
     spec = ObservationSpec("image2d")
     cam = np.array(spec.camera_position_m)
@@ -84,8 +85,9 @@ def test_image2d_observes_no_depth_but_full_does(dataset):
     far = cam + 1.7 * (kp - cam)  # every keypoint moved along its camera ray
     moved = replace_channel(rec, "human", far.reshape(len(rec), -1))
     n_kp = 2 * len(spec2d.keypoints)
-    np.testing.assert_allclose(observe(moved, spec2d)[:, :n_kp], observe(rec, spec2d)[:, :n_kp],
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        observe(moved, spec2d)[:, :n_kp], observe(rec, spec2d)[:, :n_kp], atol=1e-12
+    )
     assert not np.allclose(observe(moved, spec3d)[:, :45], observe(rec, spec3d)[:, :45])
     assert observe(rec, spec2d).shape == (len(rec), 59)
     assert observe(rec, spec3d).shape == (len(rec), 74)
@@ -93,14 +95,23 @@ def test_image2d_observes_no_depth_but_full_does(dataset):
 
 def test_a_recording_without_the_human_is_refused_by_name():
     t = np.arange(30) / 10.0
-    rec = Recording.from_arrays(t, joints=np.zeros((30, 21)), walking=np.zeros((30, 3)),
-                                currents=np.zeros((30, 8)), id="no_skeleton")
+    rec = Recording.from_arrays(
+        t,
+        joints=np.zeros((30, 21)),
+        walking=np.zeros((30, 3)),
+        currents=np.zeros((30, 8)),
+        id="no_skeleton",
+    )
     with pytest.raises(ObservationError, match=r"'no_skeleton'.*'human'"):
         observe(rec, ObservationSpec("full"))
-    partial = Recording.from_arrays(t, joints=np.zeros((30, 21)), walking=np.zeros((30, 3)),
-                                    currents=np.zeros((30, 8)), id="half", extra={
-                                        "human": Channel("human", ("head.x", "head.y", "head.z"),
-                                                         np.ones((30, 3)))})
+    partial = Recording.from_arrays(
+        t,
+        joints=np.zeros((30, 21)),
+        walking=np.zeros((30, 3)),
+        currents=np.zeros((30, 8)),
+        id="half",
+        extra={"human": Channel("human", ("head.x", "head.y", "head.z"), np.ones((30, 3)))},
+    )
     with pytest.raises(ObservationError, match=r"'half'.*neck\.x"):
         observe(partial, ObservationSpec("image2d"))
 
@@ -118,14 +129,16 @@ def test_training_on_recordings_without_the_human_names_the_first_one(dataset, t
         rec = read_recording(dataset / r["path"])
         chans = {k: v for k, v in rec.channels.items() if k != "human"}
         write_recording(root / r["path"], dataclasses.replace(rec, channels=chans))
-    first = sorted(r["id"] for r in manifest["recordings"]
-                   if r["subject"] in manifest["splits"]["train"])[0]
+    first = sorted(
+        r["id"] for r in manifest["recordings"] if r["subject"] in manifest["splits"]["train"]
+    )[0]
     with pytest.raises(ObservationError, match=rf"{first!r} has no 'human' channel"):
         train_policy(root, tmp_path / "policy", PolicyConfig("full", **TINY), progress=False)
     assert not (tmp_path / "policy").exists()
 
 
 # --- training -------------------------------------------------------------------------------
+
 
 def test_a_checkpoint_per_epoch_with_its_validation_loss(trained):
     pdir, entries = trained
@@ -186,14 +199,14 @@ def test_an_action_only_uses_observations_horizon_frames_old(trained, dataset):
     changed = rec
     for ch in ("human", "joints", "currents"):
         data = rec.channels[ch].data.copy()
-        data[k + 1:] += rng.normal(0.0, 0.3, data[k + 1:].shape)
+        data[k + 1 :] += rng.normal(0.0, 0.3, data[k + 1 :].shape)
         changed = replace_channel(changed, ch, data)
     a, b = policy.predict_actions(rec), policy.predict_actions(changed)
     assert a.shape == (len(rec), 24)
-    np.testing.assert_array_equal(a[:k + h + 1], b[:k + h + 1])
-    assert not np.allclose(a[k + h + 1:], b[k + h + 1:])
+    np.testing.assert_array_equal(a[: k + h + 1], b[: k + h + 1])
+    assert not np.allclose(a[k + h + 1 :], b[k + h + 1 :])
     # before any observation is horizon frames old, the first frame's prediction holds
-    np.testing.assert_array_equal(a[:h + 1], np.repeat(a[:1], h + 1, axis=0))
+    np.testing.assert_array_equal(a[: h + 1], np.repeat(a[:1], h + 1, axis=0))
     short = rec.slice(0, 5)
     np.testing.assert_allclose(policy.predict_actions(short), a[:5], atol=1e-6)
 
@@ -202,13 +215,16 @@ def test_same_seed_same_weights(dataset, tmp_path):
     config = PolicyConfig("image2d", **{**TINY, "epochs": 1})
     for d in ("a", "b"):
         train_policy(dataset, tmp_path / d, config, progress=False)
-    weights = [(tmp_path / d / "checkpoints" / "epoch_01" / "model.safetensors").read_bytes()
-               for d in ("a", "b")]
+    weights = [
+        (tmp_path / d / "checkpoints" / "epoch_01" / "model.safetensors").read_bytes()
+        for d in ("a", "b")
+    ]
     assert weights[0] == weights[1]
     other = dataclasses.replace(config, seed=1)
     train_policy(dataset, tmp_path / "c", other, progress=False)
-    assert (tmp_path / "c" / "checkpoints" / "epoch_01" / "model.safetensors").read_bytes() \
-        != weights[0]
+    assert (
+        tmp_path / "c" / "checkpoints" / "epoch_01" / "model.safetensors"
+    ).read_bytes() != weights[0]
 
 
 def test_an_existing_policy_is_not_overwritten(trained, dataset):

@@ -41,13 +41,17 @@ def predictor(root):
 
 @pytest.fixture(scope="module")
 def scores(root, recs, predictor):
-    return {name: score_policy(load_policy(root / "policies" / name), recs, predictor,
-                               cache=False, progress=False) for name in ("oracle", "noisy")}
+    return {
+        name: score_policy(
+            load_policy(root / "policies" / name), recs, predictor, cache=False, progress=False
+        )
+        for name in ("oracle", "noisy")
+    }
 
 
 def test_replaying_the_teleoperation_gives_zero_dtw_and_neme_own_scores(scores, recs, predictor):
     at = scores["oracle"].at("replay")
-    own = evaluate_recordings(predictor, recs).report       # NeME on the teleoperated actions
+    own = evaluate_recordings(predictor, recs).report  # NeME on the teleoperated actions
     for name in NAMES:
         if at.loc[name, "chunks"]:
             assert at.loc[name, "dtw"] == pytest.approx(0.0, abs=1e-9)
@@ -57,8 +61,9 @@ def test_replaying_the_teleoperation_gives_zero_dtw_and_neme_own_scores(scores, 
             assert at.loc[name, "mF1"] == pytest.approx(100 * own["per_class_f1"][name])
         assert at.loc[name, "windows"] == own["support"][name]
     # the table-2 average is over the four classes of the paper, "all" is macro-F1 over all
-    table_classes = [100 * own["per_class_f1"][c] for c in TABLE2_CLASSES
-                     if own["per_class_f1"][c] is not None]
+    table_classes = [
+        100 * own["per_class_f1"][c] for c in TABLE2_CLASSES if own["per_class_f1"][c] is not None
+    ]
     assert at.loc[AVERAGE, "mF1"] == pytest.approx(np.mean(table_classes))
     assert at.loc["all", "mF1"] == pytest.approx(100 * own["macro_f1"])
     segments = [s for r in recs for s in r.segments]
@@ -71,7 +76,7 @@ def test_dtw_grows_with_the_policy_error_and_picks_the_least_noisy_checkpoint(sc
     assert np.all(np.diff(table["dtw"]) > 0), table["dtw"]
     sel = select(table)
     assert sel["dtw"].checkpoint == "epoch_01" and sel["val_loss"].checkpoint == "epoch_03"
-    assert not sel.has_sr and sel["dtw"].regret is None     # no trial log: no SR invented
+    assert not sel.has_sr and sel["dtw"].regret is None  # no trial log: no SR invented
 
 
 def test_meta_evaluation_refuses_a_rollout_with_missing_frames(recs, predictor):
@@ -79,7 +84,7 @@ def test_meta_evaluation_refuses_a_rollout_with_missing_frames(recs, predictor):
     short = Rollout(rec.meta.id, rec.timestamps[:-5], rec.action[:-5], "noisy", "epoch_01")
     with pytest.raises(RolloutAlignmentError, match=re.escape(rec.meta.id)) as info:
         meta_evaluate(predictor, [short], [rec])
-    assert str(len(rec) - 5) in str(info.value)              # names the first missing frame
+    assert str(len(rec) - 5) in str(info.value)  # names the first missing frame
 
 
 def trial_log(path: Path, sr_by_checkpoint: dict[str, float], policy: str = "noisy") -> Path:
@@ -90,16 +95,20 @@ def trial_log(path: Path, sr_by_checkpoint: dict[str, float], policy: str = "noi
             for b in TABLE2_CLASSES:
                 for trial in range(10):
                     rows.append((policy, ck, subject, trial, b, int(trial < round(sr * 10))))
-    pd.DataFrame(rows, columns=["policy", "checkpoint", "subject", "trial", "behaviour",
-                                "success"]).to_csv(path, index=False)
+    pd.DataFrame(
+        rows, columns=["policy", "checkpoint", "subject", "trial", "behaviour", "success"]
+    ).to_csv(path, index=False)
     return path
 
 
 def test_trial_log_gives_sr_in_table2_and_dtw_agrees_with_it(scores, tmp_path):
     from neme.success import read_trials
 
-    success = success_rates(read_trials(trial_log(tmp_path / "trials.csv",
-                                                  {"epoch_01": 0.9, "epoch_02": 0.6, "epoch_03": 0.2})))
+    success = success_rates(
+        read_trials(
+            trial_log(tmp_path / "trials.csv", {"epoch_01": 0.9, "epoch_02": 0.6, "epoch_03": 0.2})
+        )
+    )
     sel = select(selection_table(scores["noisy"], success))
     assert sel.has_sr
     dtw = sel["dtw"]
@@ -112,7 +121,8 @@ def test_trial_log_gives_sr_in_table2_and_dtw_agrees_with_it(scores, tmp_path):
     assert row[("Handwave", "S")] == pytest.approx(90.0)
     assert row[("Average", "S")] == pytest.approx(90.0)
     assert row[("Average", "D")] == pytest.approx(
-        scores["noisy"].at("epoch_01").loc[list(TABLE2_CLASSES), "dtw"].mean())
+        scores["noisy"].at("epoch_01").loc[list(TABLE2_CLASSES), "dtw"].mean()
+    )
 
 
 def test_report_without_trial_log_says_so_and_leaves_sr_empty(scores, tmp_path):
@@ -127,7 +137,7 @@ def test_report_without_trial_log_says_so_and_leaves_sr_empty(scores, tmp_path):
     [fig] = figures_in_html(tmp_path / "report" / "figure1_noisy.html")
     names = {t.name for t in fig.data}
     assert {"DTW (cm)", "mF1 (%)", "validation loss"} <= names
-    assert not any("SR" in n or "success" in n for n in names if n)   # no SR without trials
+    assert not any("SR" in n or "success" in n for n in names if n)  # no SR without trials
     assert fig.layout.yaxis3.title.text == "DTW (cm)" and "no trial log" in fig.layout.title.text
 
 
@@ -135,7 +145,9 @@ def test_report_shows_the_sr_band_from_a_trial_log(scores, tmp_path):
     from neme.report import figure1
     from neme.success import read_trials
 
-    log = read_trials(trial_log(tmp_path / "t.csv", {"epoch_01": 0.9, "epoch_02": 0.6, "epoch_03": 0.2}))
+    log = read_trials(
+        trial_log(tmp_path / "t.csv", {"epoch_01": 0.9, "epoch_02": 0.6, "epoch_03": 0.2})
+    )
     fig = figure1(scores["noisy"], success_rates(log))
     names = [t.name for t in fig.data]
     assert "SR ± std over subjects" in names and "success rate (%)" in names
@@ -144,13 +156,16 @@ def test_report_shows_the_sr_band_from_a_trial_log(scores, tmp_path):
 
 
 def test_reports_refuse_policies_scored_with_different_dtw_conventions(scores):
-    other = dataclasses.replace(scores["noisy"], dtw_conventions={**scores["noisy"].dtw_conventions,
-                                                                  "band": 5})
+    other = dataclasses.replace(
+        scores["noisy"], dtw_conventions={**scores["noisy"].dtw_conventions, "band": 5}
+    )
     with pytest.raises(ReportError, match="DTW conventions"):
         write_report("/nonexistent/never-written", [scores["oracle"], other])
 
 
-def test_cache_reuses_unchanged_checkpoints_and_rescores_a_changed_one(root, recs, predictor, tmp_path):
+def test_cache_reuses_unchanged_checkpoints_and_rescores_a_changed_one(
+    root, recs, predictor, tmp_path
+):
     import shutil
 
     pdir = tmp_path / "policies" / "noisy"
@@ -161,8 +176,10 @@ def test_cache_reuses_unchanged_checkpoints_and_rescores_a_changed_one(root, rec
     assert again.timing == {**again.timing, "scored": 0, "cached": 3}
     pd.testing.assert_frame_equal(first.rows, again.rows)
     rec = recs[1]
-    write_rollout(pdir / "rollouts" / "epoch_02" / f"{rec.meta.id}.npz",
-                  Rollout(rec.meta.id, rec.timestamps, noisy(rec, 0.3, 9)))
+    write_rollout(
+        pdir / "rollouts" / "epoch_02" / f"{rec.meta.id}.npz",
+        Rollout(rec.meta.id, rec.timestamps, noisy(rec, 0.3, 9)),
+    )
     changed = score_policy(load_policy(pdir), recs, predictor, progress=False)
     assert changed.timing["scored"] == 1 and changed.timing["cached"] == 2
     before, after = first.per_checkpoint(), changed.per_checkpoint()
@@ -185,8 +202,21 @@ def test_cli_score_report_and_select(root, tmp_path, capsys):
     assert main(["score", "--data", str(root), "--policy", "noisy", "--quiet"]) == 0
     out = capsys.readouterr().out
     assert all(ck in out for ck in NOISE) and "DTW" in out
-    assert main(["report", "--data", str(root), "--out", str(tmp_path / "r"), "--quiet",
-                 "--checkpoint", "dtw"]) == 0
+    assert (
+        main(
+            [
+                "report",
+                "--data",
+                str(root),
+                "--out",
+                str(tmp_path / "r"),
+                "--quiet",
+                "--checkpoint",
+                "dtw",
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "| noisy | epoch_01 |" in out and NO_TRIALS in out
     assert (tmp_path / "r" / "figure1_oracle.html").is_file()
@@ -195,20 +225,29 @@ def test_cli_score_report_and_select(root, tmp_path, capsys):
 def test_cli_select_on_the_paper_figure1_table(capsys, tmp_path):
     assert main(["select", "--table", str(FIGURE1), "--plot", str(tmp_path / "f.html")]) == 0
     out = capsys.readouterr().out
-    picks = {line.split()[0]: line.split()[2:6:3] for line in out.splitlines()
-             if line.split() and line.split()[0] in ("val_loss", "dtw", "mF1")}
-    assert picks == {"val_loss": ["epoch_01", "41.67"], "dtw": ["epoch_12", "8.40"],
-                     "mF1": ["epoch_08", "5.00"]}
+    picks = {
+        line.split()[0]: line.split()[2:6:3]
+        for line in out.splitlines()
+        if line.split() and line.split()[0] in ("val_loss", "dtw", "mF1")
+    }
+    assert picks == {
+        "val_loss": ["epoch_01", "41.67"],
+        "dtw": ["epoch_12", "8.40"],
+        "mF1": ["epoch_08", "5.00"],
+    }
     [fig] = figures_in_html(tmp_path / "f.html")
     band = next(t for t in fig.data if t.name == "SR band (sr_lower to sr_upper)")
     sr = next(t for t in fig.data if t.name == "success rate (%)")
     table = pd.read_csv(FIGURE1)
     np.testing.assert_allclose(sr.y, table["sr"])
-    n = len(table)                                   # the band: upper bound forward, lower back
+    n = len(table)  # the band: upper bound forward, lower back
     np.testing.assert_allclose(band.y[:n], table["sr_upper"])
     np.testing.assert_allclose(band.y[n:], table["sr_lower"][::-1])
-    stars = {t.hovertemplate.split(" picks ")[0]: t.hovertemplate.split(" picks ")[1].split("<")[0]
-             for t in fig.data if t.hovertemplate and " picks " in t.hovertemplate}
+    stars = {
+        t.hovertemplate.split(" picks ")[0]: t.hovertemplate.split(" picks ")[1].split("<")[0]
+        for t in fig.data
+        if t.hovertemplate and " picks " in t.hovertemplate
+    }
     assert stars["DTW (cm)"] == "epoch_12" and stars["mF1 (%)"] == "epoch_08"
 
 
@@ -222,7 +261,7 @@ def test_trial_log_may_name_checkpoints_by_epoch_and_unknown_ones_are_reported(s
     from neme.success import read_trials
 
     log = read_trials(trial_log(tmp_path / "t.csv", {"1": 0.9, "2": 0.6, "3": 0.2, "7": 0.5}))
-    assert log["checkpoint"].dtype.kind == "i"              # read as epoch numbers
+    assert log["checkpoint"].dtype.kind == "i"  # read as epoch numbers
     table = selection_table(scores["noisy"], success_rates(log))
     np.testing.assert_allclose(table["sr"], [90.0, 60.0, 20.0])
     out = write_report(tmp_path / "r", [scores["noisy"]], success_rates(log), figures=False)

@@ -23,10 +23,18 @@ def checkpoint(tmp_path_factory):
     config = ModelConfig("lstm", hidden=16, window=L)
     rng = np.random.default_rng(0)
     norm = Normalizer(rng.normal(size=24) * 0.1, np.abs(rng.normal(size=24)) + 0.5)
-    save_checkpoint(d, build_model(config, seed=0), config,
-                    {"features": list(ACTION_NAMES), "window": L, "normalisation": norm.to_dict(),
-                     "behaviours": ["wave", "shake", "pick", "walk", "pick_walk", "still",
-                                    "pick_still"], "boundary": "keep"})
+    save_checkpoint(
+        d,
+        build_model(config, seed=0),
+        config,
+        {
+            "features": list(ACTION_NAMES),
+            "window": L,
+            "normalisation": norm.to_dict(),
+            "behaviours": ["wave", "shake", "pick", "walk", "pick_walk", "still", "pick_still"],
+            "boundary": "keep",
+        },
+    )
     return d
 
 
@@ -48,7 +56,7 @@ def test_rows_are_the_windows_ending_at_each_frame_with_first_frame_padding(chec
     probs = p.predict_proba(x)
     z = torch.from_numpy(p.normalizer(x))
     padded = torch.cat([z[:1].repeat(L - 1, 1), z])
-    manual = torch.stack([padded[t:t + L] for t in range(20)])     # window ending at frame t
+    manual = torch.stack([padded[t : t + L] for t in range(20)])  # window ending at frame t
     with torch.inference_mode():
         expected = torch.softmax(p.model(manual), dim=1).numpy()
     np.testing.assert_allclose(probs, expected, atol=1e-5)
@@ -56,15 +64,20 @@ def test_rows_are_the_windows_ending_at_each_frame_with_first_frame_padding(chec
         p.predict_proba(x[:, :5])
 
 
-def test_predictions_file_one_row_per_frame_with_the_recordings_timestamps(checkpoint,
-                                                                          small_dataset, tmp_path):
+def test_predictions_file_one_row_per_frame_with_the_recordings_timestamps(
+    checkpoint, small_dataset, tmp_path
+):
     from neme.io.mcap import read_recording
 
     rec_path = sorted((small_dataset / "recordings").glob("*.mcap"))[0]
     rec = read_recording(rec_path)
     out = tmp_path / "p.csv"
-    assert main(["predict", str(checkpoint), str(rec_path), "--out", str(out),
-                 "--precision", "float32"]) == 0
+    assert (
+        main(
+            ["predict", str(checkpoint), str(rec_path), "--out", str(out), "--precision", "float32"]
+        )
+        == 0
+    )
     preds = read_predictions(out)
     assert len(preds.timestamps) == len(rec)
     np.testing.assert_array_equal(preds.timestamps, rec.timestamps)
@@ -74,13 +87,26 @@ def test_predictions_file_one_row_per_frame_with_the_recordings_timestamps(check
     assert preds.checkpoint["precision"] == "float32"
     header = out.read_text().splitlines()[1].split(",")
     assert header[:3] == ["t_s", "predicted", "confidence"] and header[3] == "p_wave"
-    assert predictions_path(rec_path, checkpoint).name == \
-        f"{rec_path.name}.lstm_tiny.predictions.csv"
+    assert (
+        predictions_path(rec_path, checkpoint).name == f"{rec_path.name}.lstm_tiny.predictions.csv"
+    )
 
 
 def test_evaluate_cli_json(checkpoint, small_dataset, capsys):
-    assert main(["evaluate", str(checkpoint), "--dataset", str(small_dataset), "--split", "test",
-                 "--json"]) == 0
+    assert (
+        main(
+            [
+                "evaluate",
+                str(checkpoint),
+                "--dataset",
+                str(small_dataset),
+                "--split",
+                "test",
+                "--json",
+            ]
+        )
+        == 0
+    )
     doc = json.loads(capsys.readouterr().out)
     assert doc["overall"]["n"] > 0 and 0 <= doc["overall"]["accuracy"] <= 1
     assert len(doc["overall"]["confusion"]) == 7

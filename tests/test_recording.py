@@ -19,7 +19,7 @@ def _rec(n=1000, rate=100.0):
     t = 1_700_000_000.0 + np.arange(n) / rate
     joints = np.sin(np.outer(t - t[0], np.linspace(0.5, 2.0, 21)))
     walking = np.zeros((n, 3))
-    walking[n // 2:, 0] = 0.2  # a step in the command
+    walking[n // 2 :, 0] = 0.2  # a step in the command
     currents = np.cos(np.outer(t - t[0], np.linspace(0.1, 0.8, 8)))
     return Recording.from_arrays(t, joints=joints, walking=walking, currents=currents, id="r1")
 
@@ -60,7 +60,9 @@ def test_resample_of_irregular_timestamps_lands_on_a_uniform_grid():
     rng = np.random.default_rng(0)
     t = np.cumsum(rng.uniform(0.005, 0.015, 3000))
     joints = np.repeat((3.0 * t)[:, None], 21, axis=1)  # linear in time: interpolation is exact
-    rec = Recording.from_arrays(t, joints=joints, walking=np.zeros((3000, 3)), currents=np.zeros((3000, 8)))
+    rec = Recording.from_arrays(
+        t, joints=joints, walking=np.zeros((3000, 3)), currents=np.zeros((3000, 8))
+    )
     low = resample(rec, 10.0)
     np.testing.assert_allclose(np.diff(low.timestamps), 0.1, atol=1e-9)
     np.testing.assert_allclose(low.joints[:, 0], 3.0 * low.timestamps, atol=1e-9)
@@ -73,16 +75,22 @@ def test_frame_labels_and_segments_round_trip():
     assert lab[0] == 0 and lab[19] == 0 and lab[20] == 5 and lab[49] == 5
     assert np.all(lab[50:70] == -1) and lab[70] == 2
     back = segments_from_labels(t, lab)
-    assert [(s.start_s, s.end_s, s.behaviour) for s in back] == [(0.0, 2.0, "wave"), (2.0, 5.0, "still"),
-                                                                 (7.0, 10.0, "pick")]
+    assert [(s.start_s, s.end_s, s.behaviour) for s in back] == [
+        (0.0, 2.0, "wave"),
+        (2.0, 5.0, "still"),
+        (7.0, 10.0, "pick"),
+    ]
 
 
-@pytest.mark.parametrize("bad, message", [
-    (dict(start_s=2.0, end_s=1.0, behaviour="wave"), "ends"),
-    (dict(start_s=0.0, end_s=1.0, behaviour="dance"), "unknown behaviour"),
-    (dict(start_s=0.0, end_s=np.inf, behaviour="wave"), "non-finite"),
-    (dict(start_s=0.0, end_s=1.0, behaviour="wave", source="robot"), "source"),
-])
+@pytest.mark.parametrize(
+    "bad, message",
+    [
+        (dict(start_s=2.0, end_s=1.0, behaviour="wave"), "ends"),
+        (dict(start_s=0.0, end_s=1.0, behaviour="dance"), "unknown behaviour"),
+        (dict(start_s=0.0, end_s=np.inf, behaviour="wave"), "non-finite"),
+        (dict(start_s=0.0, end_s=1.0, behaviour="wave", source="robot"), "source"),
+    ],
+)
 def test_bad_segments_are_refused_with_a_reason(bad, message):
     with pytest.raises(ValueError, match=message):
         Segment(**bad)
@@ -91,13 +99,19 @@ def test_bad_segments_are_refused_with_a_reason(bad, message):
 def test_inconsistent_recordings_are_refused_naming_the_problem():
     t = np.arange(10) / 10.0
     with pytest.raises(RecordingError, match="channel 'joints' has 9 samples for 10 timestamps"):
-        Recording.from_arrays(t, joints=np.zeros((9, 21)), walking=np.zeros((10, 3)), currents=np.zeros((10, 8)))
+        Recording.from_arrays(
+            t, joints=np.zeros((9, 21)), walking=np.zeros((10, 3)), currents=np.zeros((10, 8))
+        )
     t_bad = t.copy()
     t_bad[5] = t_bad[4]
     with pytest.raises(RecordingError, match="frame 5"):
-        Recording.from_arrays(t_bad, joints=np.zeros((10, 21)), walking=np.zeros((10, 3)), currents=np.zeros((10, 8)))
+        Recording.from_arrays(
+            t_bad, joints=np.zeros((10, 21)), walking=np.zeros((10, 3)), currents=np.zeros((10, 8))
+        )
     with pytest.raises(RecordingError, match="20 column names|does not match"):
-        Recording.from_arrays(t, joints=np.zeros((10, 20)), walking=np.zeros((10, 3)), currents=np.zeros((10, 8)))
+        Recording.from_arrays(
+            t, joints=np.zeros((10, 20)), walking=np.zeros((10, 3)), currents=np.zeros((10, 8))
+        )
 
 
 def test_slice_clips_segments():

@@ -27,7 +27,7 @@ from neme.io.robometry import (
 from neme.recording import CURRENT_NAMES, JOINT_NAMES, LEG_JOINT_NAMES
 
 T0 = 1_715_000_000.0
-EXTRA_JOINTS = ("l_thumb_add", "r_index_oc")      # joints the logger has that NeME ignores
+EXTRA_JOINTS = ("l_thumb_add", "r_index_oc")  # joints the logger has that NeME ignores
 ALL_JOINTS = (*JOINT_NAMES, *LEG_JOINT_NAMES, *EXTRA_JOINTS)
 
 
@@ -55,9 +55,18 @@ def current_signal(t: np.ndarray, names, slow_hz: float = 0.5, fast_hz: float = 
     return np.where(arm, slow + fast, 0.2), slow
 
 
-def make_log(path: Path, *, seconds: float = 30.0, seed: int = 0, camera: bool = True,
-             jitter: bool = True, drop: tuple[str, ...] = (), joints_order: list[str] | None = None,
-             walking_start: float = 2.0, **kw) -> dict:
+def make_log(
+    path: Path,
+    *,
+    seconds: float = 30.0,
+    seed: int = 0,
+    camera: bool = True,
+    jitter: bool = True,
+    drop: tuple[str, ...] = (),
+    joints_order: list[str] | None = None,
+    walking_start: float = 2.0,
+    **kw,
+) -> dict:
     """A robot log with joints, velocities, currents at 100 Hz, walking at 50 Hz, camera at 30 Hz."""
     rng = np.random.default_rng(seed)
     n = int(seconds * 100)
@@ -66,8 +75,9 @@ def make_log(path: Path, *, seconds: float = 30.0, seed: int = 0, camera: bool =
     q = joint_signal(tj, names)
     cur, _ = current_signal(tj, names)
     tw = T0 + walking_start + np.arange(int((seconds - walking_start) * 50)) / 50.0
-    walk = np.stack([0.1 * np.floor((tw - T0) / 3.0), 0.02 * np.ones_like(tw),
-                     np.sin(tw - T0)], axis=1)
+    walk = np.stack(
+        [0.1 * np.floor((tw - T0) / 3.0), 0.02 * np.ones_like(tw), np.sin(tw - T0)], axis=1
+    )
     tc = T0 + 0.013 + np.arange(int(seconds * 30) - 2) / 30.0
     if jitter:
         tc = tc + rng.uniform(-3e-3, 3e-3, len(tc))
@@ -76,12 +86,14 @@ def make_log(path: Path, *, seconds: float = 30.0, seed: int = 0, camera: bool =
         "joints_state::velocities": LogChannel("joints_state::velocities", tj, 2.0 * q, names),
         "motors_state::currents": LogChannel("motors_state::currents", tj, cur, names),
         "walking::command": LogChannel("walking::command", tw, walk, ("vx", "vy", "wz")),
-        "FTs::l_arm_ft": LogChannel("FTs::l_arm_ft", tj, np.zeros((n, 6)),
-                                    ("f_x", "f_y", "f_z", "mu_x", "mu_y", "mu_z")),
+        "FTs::l_arm_ft": LogChannel(
+            "FTs::l_arm_ft", tj, np.zeros((n, 6)), ("f_x", "f_y", "f_z", "mu_x", "mu_y", "mu_z")
+        ),
     }
     if camera:
         chans["camera::realsense::rgb"] = LogChannel(
-            "camera::realsense::rgb", tc, np.arange(len(tc)), ("frame_index",), mclass="uint32")
+            "camera::realsense::rgb", tc, np.arange(len(tc)), ("frame_index",), mclass="uint32"
+        )
     for d in drop:
         chans.pop(d)
     kw.setdefault("description_list", names)
@@ -106,7 +118,7 @@ def test_fixture_is_read_by_plain_h5py_as_the_logger_users_do(log30):
     path, src = log30
     raw = path.read_bytes()[:128]
     assert raw.startswith(b"MATLAB 7.3 MAT-file")
-    assert raw[124:128] == b"\x00\x02IM"                  # version 0x0200, little-endian marker
+    assert raw[124:128] == b"\x00\x02IM"  # version 0x0200, little-endian marker
     with h5py.File(path, "r") as f:
         assert f.userblock_size == 512
         assert sorted(f.keys()) == ["#refs#", "robot_logger_device", "version"]
@@ -118,15 +130,26 @@ def test_fixture_is_read_by_plain_h5py_as_the_logger_users_do(log30):
         name = root["yarp_robot_name"]
         assert name.dtype == np.uint16 and name.attrs["MATLAB_class"] == b"char"
         assert name.attrs["MATLAB_int_decode"] == 2
-        assert "".join(chr(c[0]) for c in name) == "package://ergoCub/robots/ergoCubSN001/model.urdf"
+        assert (
+            "".join(chr(c[0]) for c in name) == "package://ergoCub/robots/ergoCubSN001/model.urdf"
+        )
         assert "".join(chr(c) for c in np.ravel(f["version"][()])) == "0.1.1"
         desc = root["description_list"]
         assert desc.attrs["MATLAB_class"] == b"cell" and desc.dtype == h5py.ref_dtype
         assert ["".join(chr(c[0]) for c in f[r]) for r in desc[0]] == src["names"]
         leaf = root["joints_state"]["positions"]
-        assert leaf.attrs["MATLAB_class"] == b"struct" and root["joints_state"].attrs["MATLAB_class"] == b"struct"
-        assert [b"".join(x).decode() for x in leaf.attrs["MATLAB_fields"]] == \
-            ["data", "dimensions", "elements_names", "name", "units_of_measure", "timestamps"]
+        assert (
+            leaf.attrs["MATLAB_class"] == b"struct"
+            and root["joints_state"].attrs["MATLAB_class"] == b"struct"
+        )
+        assert [b"".join(x).decode() for x in leaf.attrs["MATLAB_fields"]] == [
+            "data",
+            "dimensions",
+            "elements_names",
+            "name",
+            "units_of_measure",
+            "timestamps",
+        ]
         names = ["".join(chr(c[0]) for c in leaf[r]) for r in leaf["elements_names"][0]]
         assert names == src["names"]
         assert all(leaf[r].parent.name == "/#refs#" for r in leaf["elements_names"][0])
@@ -145,23 +168,35 @@ def test_fixture_is_read_by_plain_h5py_as_the_logger_users_do(log30):
 
 def test_fixture_writes_empty_channels_and_empty_chars_as_matlab_does(tmp_path):
     t = T0 + np.arange(3) / 100.0
-    p = write_robot_log(tmp_path / "x.mat", [LogChannel("a::b", t, np.ones((3, 2)))],
-                        yarp_robot_name="", version=None, empty_channels=["camera::jabra::rgb"])
+    p = write_robot_log(
+        tmp_path / "x.mat",
+        [LogChannel("a::b", t, np.ones((3, 2)))],
+        yarp_robot_name="",
+        version=None,
+        empty_channels=["camera::jabra::rgb"],
+    )
     with h5py.File(p, "r") as f:
         assert "version" not in f
         empty = f["robot_logger_device/camera/jabra/rgb"]
-        assert isinstance(empty, h5py.Group) and len(empty) == 0 and empty.attrs["MATLAB_class"] == b"struct"
+        assert (
+            isinstance(empty, h5py.Group)
+            and len(empty) == 0
+            and empty.attrs["MATLAB_class"] == b"struct"
+        )
         name = f["robot_logger_device/yarp_robot_name"]
         assert name.attrs["MATLAB_empty"] == 1 and name.attrs["MATLAB_class"] == b"char"
         leaf = f["robot_logger_device/a/b"]
-        assert ["".join(chr(c[0]) for c in leaf[r]) for r in leaf["elements_names"][0]] == \
-            ["element_0", "element_1"]
+        assert ["".join(chr(c[0]) for c in leaf[r]) for r in leaf["elements_names"][0]] == [
+            "element_0",
+            "element_1",
+        ]
 
 
 def test_fixture_compressed_layout_is_chunked_along_time(tmp_path):
     t = T0 + np.arange(10_000) / 100.0
-    p = write_robot_log(tmp_path / "z.mat", [LogChannel("a::b", t, np.ones((10_000, 30)))],
-                        compression="gzip")
+    p = write_robot_log(
+        tmp_path / "z.mat", [LogChannel("a::b", t, np.ones((10_000, 30)))], compression="gzip"
+    )
     with h5py.File(p, "r") as f:
         ds = f["robot_logger_device/a/b/data"]
         assert ds.compression == "gzip" and ds.chunks == (4096, 1, 1)
@@ -180,8 +215,9 @@ def test_camera_aligned_every_third_frame_with_joints_by_name(log30):
     assert rec.joints.shape == (len(inside[::3]), 21)
     np.testing.assert_allclose(rec.joints, joint_signal(rec.timestamps, JOINT_NAMES), atol=2e-4)
     assert rec.channels["legs"].names == LEG_JOINT_NAMES
-    np.testing.assert_allclose(rec.channels["legs"].data, joint_signal(rec.timestamps, LEG_JOINT_NAMES),
-                               atol=2e-4)
+    np.testing.assert_allclose(
+        rec.channels["legs"].data, joint_signal(rec.timestamps, LEG_JOINT_NAMES), atol=2e-4
+    )
     vel = rec.channels["joint_velocities"]
     assert vel.names == (*JOINT_NAMES, *LEG_JOINT_NAMES) and vel.unit == "rad/s"
     np.testing.assert_allclose(vel.data[:, :21], 2.0 * rec.joints, atol=1e-12)
@@ -189,7 +225,9 @@ def test_camera_aligned_every_third_frame_with_joints_by_name(log30):
     np.testing.assert_array_equal(frames, np.searchsorted(tc, rec.timestamps))
     imp = rec.meta.extra["import"]
     assert imp["time_base"] == "camera" and imp["camera"] == "camera::realsense::rgb"
-    assert imp["camera_stride"] == 3 and imp["native_rates_hz"]["joints"] == pytest.approx(100.0, abs=0.5)
+    assert imp["camera_stride"] == 3 and imp["native_rates_hz"]["joints"] == pytest.approx(
+        100.0, abs=0.5
+    )
     assert imp["native_rates_hz"]["camera"] == pytest.approx(30.0, abs=0.3)
     assert rec.meta.source == "robometry" and rec.meta.id == path.stem
 
@@ -205,13 +243,15 @@ def test_previous_sample_alignment_takes_the_sample_at_or_before_each_frame(log3
 def test_camera_frames_before_the_joints_are_dropped_then_strided(tmp_path):
     p = tmp_path / "late.mat"
     src = make_log(p, seconds=10)
-    with h5py.File(p, "r+") as f:   # the joints start 1 s after the camera
+    with h5py.File(p, "r+") as f:  # the joints start 1 s after the camera
         g = f["robot_logger_device/joints_state/positions"]
         start = int(np.searchsorted(src["tj"], T0 + 1.0))
         data = g["data"][start:]
         del g["data"], g["timestamps"]
         g.create_dataset("data", data=data).attrs["MATLAB_class"] = np.bytes_("double")
-        g.create_dataset("timestamps", data=src["tj"][start:][None, :]).attrs["MATLAB_class"] = np.bytes_("double")
+        g.create_dataset("timestamps", data=src["tj"][start:][None, :]).attrs["MATLAB_class"] = (
+            np.bytes_("double")
+        )
     rec = read_mat(p)
     tc, tj = src["tc"], src["tj"][start:]
     assert rec.timestamps[0] == tc[tc >= tj[0]][0]
@@ -235,14 +275,20 @@ def test_without_camera_the_joint_time_base_is_resampled_to_10_hz(tmp_path):
 
 def test_a_camera_channel_without_samples_falls_back_and_says_why(tmp_path):
     p = tmp_path / "video_mode.mat"
-    make_log(p, seconds=5, camera=False, version=None, yarp_robot_name="ergoCubSN002",
-             empty_channels=["camera::jabra::rgb"])
+    make_log(
+        p,
+        seconds=5,
+        camera=False,
+        version=None,
+        yarp_robot_name="ergoCubSN002",
+        empty_channels=["camera::jabra::rgb"],
+    )
     rec = read_mat(p)
     imp = rec.meta.extra["import"]
     assert imp["time_base"] == "joints" and "camera::jabra::rgb" in imp["camera_note"]
     assert "without samples" in imp["camera_note"]
     assert imp["format_version"].startswith("0.0.1")
-    assert rec.meta.robot == "ergoCubSN002"          # format 0.0.1: a robot name, not an URI
+    assert rec.meta.robot == "ergoCubSN002"  # format 0.0.1: a robot name, not an URI
 
 
 def test_currents_are_lowpassed_at_native_rate_before_resampling(log30):
@@ -253,10 +299,10 @@ def test_currents_are_lowpassed_at_native_rate_before_resampling(log30):
     # causal (default): the 0.5 Hz component passes with the filter's own gain and phase
     rec = read_mat(path)
     t = rec.timestamps - T0
-    late = t > 3.0                                        # past the filter's start-up
+    late = t > 3.0  # past the filter's start-up
     expected = np.abs(h[0]) * np.sin(2 * np.pi * 0.5 * t + np.angle(h[0]))
     resid = rec.currents[late] - expected[late][:, None]
-    assert np.max(np.abs(resid)) < 0.1 * 0.5              # the 20 Hz part (0.5 A) is cut > 90 %
+    assert np.max(np.abs(resid)) < 0.1 * 0.5  # the 20 Hz part (0.5 A) is cut > 90 %
     assert np.abs(h[0]) > 0.99 and np.abs(h[1]) < 0.05
     # zero-phase: no lag, the slow component itself
     rz = read_mat(path, ImportConfig(current_zero_phase=True))
@@ -286,11 +332,15 @@ def test_walking_command_is_held_and_zero_before_its_first_sample(log30):
 
 
 def test_yarp_robot_name_gives_the_robot(tmp_path, log30):
-    assert read_mat(log30[0]).meta.robot == "ergoCubSN001"   # package://ergoCub/robots/ergoCubSN001/model.urdf
+    assert (
+        read_mat(log30[0]).meta.robot == "ergoCubSN001"
+    )  # package://ergoCub/robots/ergoCubSN001/model.urdf
     p = tmp_path / "noname.mat"
     make_log(p, seconds=3, yarp_robot_name="")
     rec = read_mat(p)
-    assert rec.meta.robot == "ergoCubSN001" and rec.meta.extra["import"]["robot_from"].startswith("default")
+    assert rec.meta.robot == "ergoCubSN001" and rec.meta.extra["import"]["robot_from"].startswith(
+        "default"
+    )
     p2 = tmp_path / "sn000.mat"
     make_log(p2, seconds=3, yarp_robot_name="package://ergoCub/robots/ergoCubSN000/model.urdf")
     assert read_mat(p2).meta.robot == "ergoCubSN000"
@@ -300,7 +350,7 @@ def test_joint_names_come_from_description_list_when_elements_names_are_generic(
     p = tmp_path / "migrated.mat"
     names = _order(3)
     src = make_log(p, seconds=3, joints_order=names)
-    with h5py.File(p, "r+") as f:                    # logs migrated from v0.6: no element names
+    with h5py.File(p, "r+") as f:  # logs migrated from v0.6: no element names
         del f["robot_logger_device/joints_state/positions/elements_names"]
     rec = read_mat(p)
     np.testing.assert_allclose(rec.joints, joint_signal(rec.timestamps, JOINT_NAMES), atol=2e-4)
@@ -315,12 +365,14 @@ def test_block_size_and_compression_do_not_change_the_result(tmp_path, log30):
     ref = read_mat(path)
     small = read_mat(path, ImportConfig(chunk_rows=97))
     pz = tmp_path / "gz.mat"
-    make_log(pz, compression="gzip")                   # same seed: same signals
+    make_log(pz, compression="gzip")  # same seed: same signals
     gz = read_mat(pz, ImportConfig(chunk_rows=1000))
     for other in (small, gz):
         np.testing.assert_array_equal(other.timestamps, ref.timestamps)
         for k, ch in ref.channels.items():
-            np.testing.assert_allclose(other.channels[k].data, ch.data, rtol=0, atol=1e-12, err_msg=k)
+            np.testing.assert_allclose(
+                other.channels[k].data, ch.data, rtol=0, atol=1e-12, err_msg=k
+            )
 
 
 def test_import_memory_stays_below_the_data_it_reads(tmp_path):
@@ -331,10 +383,15 @@ def test_import_memory_stays_below_the_data_it_reads(tmp_path):
     names = list(ALL_JOINTS) + [f"spare_{i}" for i in range(width - len(ALL_JOINTS))]
     big = np.tile(np.linspace(0, 1, n)[:, None], (1, width))
     tc = T0 + 0.01 + np.arange(int(n * 0.3) - 3) / 30.0
-    write_robot_log(p, [LogChannel("joints_state::positions", t, big, names),
-                        LogChannel("motors_state::currents", t, big, names),
-                        LogChannel("walking::command", t[::10], np.zeros((n // 10, 3))),
-                        LogChannel("camera::rs::rgb", tc, np.arange(len(tc)), mclass="uint32")])
+    write_robot_log(
+        p,
+        [
+            LogChannel("joints_state::positions", t, big, names),
+            LogChannel("motors_state::currents", t, big, names),
+            LogChannel("walking::command", t[::10], np.zeros((n // 10, 3))),
+            LogChannel("camera::rs::rgb", tc, np.arange(len(tc)), mclass="uint32"),
+        ],
+    )
     dataset_bytes = n * width * 8
     tracemalloc.start()
     try:
@@ -343,7 +400,9 @@ def test_import_memory_stays_below_the_data_it_reads(tmp_path):
     finally:
         tracemalloc.stop()
     assert len(rec) == len(tc[::3])
-    assert peak < 0.35 * dataset_bytes, f"peak {peak / 1e6:.1f} MB for {dataset_bytes / 1e6:.1f} MB datasets"
+    assert peak < 0.35 * dataset_bytes, (
+        f"peak {peak / 1e6:.1f} MB for {dataset_bytes / 1e6:.1f} MB datasets"
+    )
 
 
 # ======================================================================================
@@ -364,8 +423,14 @@ def test_missing_channels_list_what_the_file_has_and_what_is_missing(tmp_path):
     assert rec.meta.extra["filled"] == ["currents", "walking"]
     np.testing.assert_array_equal(rec.currents, 0.0)
     # other names for the channels
-    rec2 = read_mat(p, ImportConfig(currents="joints_state::velocities", walking="FTs::l_arm_ft",
-                                    walking_elements=("f_x", "f_y", "mu_z")))
+    rec2 = read_mat(
+        p,
+        ImportConfig(
+            currents="joints_state::velocities",
+            walking="FTs::l_arm_ft",
+            walking_elements=("f_x", "f_y", "mu_z"),
+        ),
+    )
     assert rec2.meta.extra["import"]["channels"]["walking"] == "FTs::l_arm_ft"
 
 
@@ -376,7 +441,11 @@ def test_missing_joints_are_named(tmp_path):
     with pytest.raises(MissingElementsError) as e:
         read_mat(p)
     assert e.value.missing == ["neck_yaw", "l_elbow"]
-    assert "neck_yaw" in str(e.value) and "l_elbow" in str(e.value) and "joints_state::positions" in str(e.value)
+    assert (
+        "neck_yaw" in str(e.value)
+        and "l_elbow" in str(e.value)
+        and "joints_state::positions" in str(e.value)
+    )
 
 
 def test_walking_channel_of_the_wrong_width_asks_for_element_names(tmp_path, log30):
@@ -390,11 +459,16 @@ def test_camera_choice_errors(tmp_path):
     tc = T0 + np.arange(80) / 30.0
     names = list(ALL_JOINTS)
     q = joint_signal(t, names)
-    write_robot_log(p, [LogChannel("joints_state::positions", t, q, names),
-                        LogChannel("motors_state::currents", t, q, names),
-                        LogChannel("walking::command", t, np.zeros((300, 3))),
-                        LogChannel("camera::jabra::rgb", tc, np.arange(80), mclass="uint32"),
-                        LogChannel("camera::realsense::rgb", tc + 0.01, np.arange(80), mclass="uint32")])
+    write_robot_log(
+        p,
+        [
+            LogChannel("joints_state::positions", t, q, names),
+            LogChannel("motors_state::currents", t, q, names),
+            LogChannel("walking::command", t, np.zeros((300, 3))),
+            LogChannel("camera::jabra::rgb", tc, np.arange(80), mclass="uint32"),
+            LogChannel("camera::realsense::rgb", tc + 0.01, np.arange(80), mclass="uint32"),
+        ],
+    )
     with pytest.raises(RobometryFormatError, match="several camera channels"):
         read_mat(p)
     rec = read_mat(p, ImportConfig(camera="camera/realsense/rgb"))
@@ -433,7 +507,9 @@ def test_inconsistent_channels_raise_with_channel_and_sample(tmp_path):
         v = ts[()]
         v[0, 100] = v[0, 99]
         ts[...] = v
-    with pytest.raises(RobometryFormatError, match=r"joints_state::positions.*increase strictly.*sample 100"):
+    with pytest.raises(
+        RobometryFormatError, match=r"joints_state::positions.*increase strictly.*sample 100"
+    ):
         read_mat(p)
     p2 = tmp_path / "bad_shape.mat"
     make_log(p2, seconds=3)
@@ -441,7 +517,7 @@ def test_inconsistent_channels_raise_with_channel_and_sample(tmp_path):
         g = f["robot_logger_device/joints_state/positions"]
         d = g["data"][()]
         del g["data"]
-        g["data"] = d[:, 0, :].T                           # time on the wrong axis
+        g["data"] = d[:, 0, :].T  # time on the wrong axis
     with pytest.raises(RobometryFormatError, match="first axis"):
         read_mat(p2)
 

@@ -26,7 +26,9 @@ from robot_model.ergocub import generate
 SHARED_ROBOTS = Path(__file__).resolve().parents[1].parent / "shared" / "robots"
 SN001 = SHARED_ROBOTS / "ergoCub" / "robots" / "ergoCubSN001" / "model.urdf"
 SN002 = SHARED_ROBOTS / "ergoCub" / "robots" / "ergoCubSN002" / "model.urdf"
-needs_shared = pytest.mark.skipif(not SN001.is_file(), reason="../shared/robots (real ergoCub URDFs) absent")
+needs_shared = pytest.mark.skipif(
+    not SN001.is_file(), reason="../shared/robots (real ergoCub URDFs) absent"
+)
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +50,9 @@ def no_model_paths(monkeypatch):
 
 def test_generator_output_equals_committed_urdf():
     committed = embedded_urdf().read_text(encoding="utf-8")
-    assert generate.build_urdf() == committed, "run `python -m robot_model.ergocub.generate` and commit"
+    assert generate.build_urdf() == committed, (
+        "run `python -m robot_model.ergocub.generate` and commit"
+    )
     assert generate.build_urdf() == generate.build_urdf()  # deterministic
 
 
@@ -63,7 +67,16 @@ def test_generator_check_mode_detects_stale_file(tmp_path):
 def test_embedded_model_has_the_expected_structure(embedded):
     model = embedded.model
     assert model.nq == 33
-    for frame in ("root_link", "chest", "head", "realsense", "l_hand_palm", "r_hand_palm", "l_sole", "r_sole"):
+    for frame in (
+        "root_link",
+        "chest",
+        "head",
+        "realsense",
+        "l_hand_palm",
+        "r_hand_palm",
+        "l_sole",
+        "r_sole",
+    ):
         assert model.existFrame(frame), frame
     assert embedded.visual_model is not None and embedded.visual_model.ngeoms > 40
     # every visual is a primitive and has a colour (renders without any mesh file)
@@ -90,12 +103,20 @@ def test_joint_names_limits_and_axes_equal_sn001(embedded, sn001):
     for name in names:
         assert real.existJointName(name), name
         a, b = ours.joints[ours.getJointId(name)], real.joints[real.getJointId(name)]
-        assert ours.lowerPositionLimit[a.idx_q] == pytest.approx(real.lowerPositionLimit[b.idx_q], abs=1e-12), name
-        assert ours.upperPositionLimit[a.idx_q] == pytest.approx(real.upperPositionLimit[b.idx_q], abs=1e-12), name
+        assert ours.lowerPositionLimit[a.idx_q] == pytest.approx(
+            real.lowerPositionLimit[b.idx_q], abs=1e-12
+        ), name
+        assert ours.upperPositionLimit[a.idx_q] == pytest.approx(
+            real.upperPositionLimit[b.idx_q], abs=1e-12
+        ), name
         axis = [np.asarray(_motion_axis(m, j)) for m, j in ((ours, a), (real, b))]
         np.testing.assert_allclose(axis[0], axis[1], atol=1e-9, err_msg=name)
-        np.testing.assert_allclose(ours.jointPlacements[a.id].homogeneous, real.jointPlacements[b.id].homogeneous,
-                                   atol=1e-9, err_msg=name)
+        np.testing.assert_allclose(
+            ours.jointPlacements[a.id].homogeneous,
+            real.jointPlacements[b.id].homogeneous,
+            atol=1e-9,
+            err_msg=name,
+        )
 
 
 def _motion_axis(model, jmodel):
@@ -116,7 +137,9 @@ def test_forward_kinematics_equal_sn001_on_random_configurations(embedded, sn001
         q = rng.uniform(ours.lowerPositionLimit, ours.upperPositionLimit)
         q_real = pin.neutral(real)
         for name in names:
-            q_real[real.joints[real.getJointId(name)].idx_q] = q[ours.joints[ours.getJointId(name)].idx_q]
+            q_real[real.joints[real.getJointId(name)].idx_q] = q[
+                ours.joints[ours.getJointId(name)].idx_q
+            ]
         pin.framesForwardKinematics(ours, d_ours, q)
         pin.framesForwardKinematics(real, d_real, q_real)
         for frame in frames:
@@ -136,7 +159,9 @@ def test_total_mass_and_link_masses_match_sn001(embedded, sn001):
     for link in ("l_upper_arm", "l_forearm", "r_upper_arm", "r_forearm"):
         jid_ours = embedded.model.frames[embedded.model.getFrameId(link)].parentJoint
         jid_real = sn001.model.frames[sn001.model.getFrameId(link)].parentJoint
-        assert embedded.model.inertias[jid_ours].mass == pytest.approx(sn001.model.inertias[jid_real].mass, rel=0.02)
+        assert embedded.model.inertias[jid_ours].mass == pytest.approx(
+            sn001.model.inertias[jid_real].mass, rel=0.02
+        )
 
 
 @needs_shared
@@ -158,7 +183,11 @@ def test_missing_package_root_names_the_mesh_and_what_to_do(tmp_path, no_model_p
     with pytest.raises(MeshNotFoundError) as err:
         load_urdf(urdf, package_dirs=[tmp_path])
     message = str(err.value)
-    assert "package://ergoCub/meshes/" in message and str(urdf) in message and "package_dirs" in message
+    assert (
+        "package://ergoCub/meshes/" in message
+        and str(urdf) in message
+        and "package_dirs" in message
+    )
     # without visuals the same file loads (kinematics only)
     assert load_urdf(urdf, visuals=False).visual_model is None
 
@@ -220,7 +249,9 @@ def test_bad_urdf_paths_and_files_raise_clear_errors(tmp_path):
     with pytest.raises(URDFNotFoundError, match="URDF file not found: .*missing.urdf"):
         load_urdf(tmp_path / "missing.urdf")
     broken = tmp_path / "broken.urdf"
-    broken.write_text("<robot name='x'><link name='a'/><joint name='j' type='revolute'>", encoding="utf-8")
+    broken.write_text(
+        "<robot name='x'><link name='a'/><joint name='j' type='revolute'>", encoding="utf-8"
+    )
     with pytest.raises(URDFParseError, match="broken.urdf"):
         load_urdf(broken)
     assert issubclass(URDFParseError, RobotModelError)
@@ -230,13 +261,20 @@ def test_relative_mesh_paths_resolve_against_the_urdf_folder(tmp_path):
     (tmp_path / "meshes").mkdir()
     (tmp_path / "meshes" / "box.stl").write_text(
         "solid b\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\n"
-        "endloop\nendfacet\nendsolid b\n", encoding="utf-8")
+        "endloop\nendfacet\nendsolid b\n",
+        encoding="utf-8",
+    )
     urdf = tmp_path / "r.urdf"
     urdf.write_text(
         "<robot name='r'><link name='base'><visual><geometry><mesh filename='meshes/box.stl'/>"
-        "</geometry></visual></link></robot>", encoding="utf-8")
+        "</geometry></visual></link></robot>",
+        encoding="utf-8",
+    )
     robot = load_urdf(urdf)
-    assert Path(robot.visual_model.geometryObjects[0].meshPath) == (tmp_path / "meshes" / "box.stl").resolve()
+    assert (
+        Path(robot.visual_model.geometryObjects[0].meshPath)
+        == (tmp_path / "meshes" / "box.stl").resolve()
+    )
 
 
 def test_icub_loads_by_name_from_icub_models():

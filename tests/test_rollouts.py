@@ -40,21 +40,33 @@ def make_recording(n: int = N, rid: str = RID, seed: int = 0) -> Recording:
     rng = np.random.default_rng(seed)
     t = T0 + np.arange(n) / RATE
     return Recording.from_arrays(
-        t, joints=rng.normal(size=(n, 21)), walking=rng.normal(size=(n, 3)),
-        currents=rng.normal(size=(n, 8)), id=rid, subject="s02",
+        t,
+        joints=rng.normal(size=(n, 21)),
+        walking=rng.normal(size=(n, 3)),
+        currents=rng.normal(size=(n, 8)),
+        id=rid,
+        subject="s02",
         extra={"gaze": Channel("gaze", ("yaw", "pitch"), rng.normal(size=(n, 2)), "rad")},
-        segments=[Segment(t[10], t[60], "wave"), Segment(t[100], t[150], "shake")])
+        segments=[Segment(t[10], t[60], "wave"), Segment(t[100], t[150], "shake")],
+    )
 
 
 def make_rollout(rec: Recording | None = None, seed: int = 1, **kw) -> Rollout:
     rec = rec if rec is not None else make_recording()
     actions = np.random.default_rng(seed).normal(size=(len(rec), 24))
-    return Rollout(kw.pop("recording_id", rec.meta.id), rec.timestamps.copy(), actions,
-                   kw.pop("policy", "xbg"), kw.pop("checkpoint", "epoch_03"))
+    return Rollout(
+        kw.pop("recording_id", rec.meta.id),
+        rec.timestamps.copy(),
+        actions,
+        kw.pop("policy", "xbg"),
+        kw.pop("checkpoint", "epoch_03"),
+    )
 
 
 def table(ro: Rollout) -> pd.DataFrame:
-    return pd.DataFrame(np.column_stack([ro.timestamps, ro.actions]), columns=["t_s", *ACTION_NAMES])
+    return pd.DataFrame(
+        np.column_stack([ro.timestamps, ro.actions]), columns=["t_s", *ACTION_NAMES]
+    )
 
 
 # ======================================================================================
@@ -111,17 +123,31 @@ def _mcap_without_walking(path: Path, n: int = 20) -> None:
         js = w.register_msgdef("sensor_msgs/msg/JointState", MSGDEFS["sensor_msgs/msg/JointState"])
         for i in range(n):
             ns = int(T0 * 1e9) + i * 100_000_000
-            w.write_message("/joint_states", js, {
-                "header": {"stamp": {"sec": ns // 10**9, "nanosec": ns % 10**9}, "frame_id": ""},
-                "name": list(JOINT_NAMES), "position": [0.1] * 21, "velocity": [], "effort": []},
-                log_time=ns, publish_time=ns)
+            w.write_message(
+                "/joint_states",
+                js,
+                {
+                    "header": {
+                        "stamp": {"sec": ns // 10**9, "nanosec": ns % 10**9},
+                        "frame_id": "",
+                    },
+                    "name": list(JOINT_NAMES),
+                    "position": [0.1] * 21,
+                    "velocity": [],
+                    "effort": [],
+                },
+                log_time=ns,
+                publish_time=ns,
+            )
         w.finish()
 
 
 def test_mcap_without_walking_topic_is_refused(tmp_path: Path) -> None:
     path = tmp_path / "no_walk.mcap"
     _mcap_without_walking(path)
-    with pytest.raises(RolloutError, match=r"no /walking/command topic.*needs the walking command") as e:
+    with pytest.raises(
+        RolloutError, match=r"no /walking/command topic.*needs the walking command"
+    ) as e:
         read_rollout(path)
     assert str(path) in str(e.value)
 
@@ -152,7 +178,9 @@ def test_npz_reorders_by_names_and_rejects_wrong_names(tmp_path: Path) -> None:
     ro = make_rollout()
     perm = np.random.default_rng(5).permutation(24)
     path = tmp_path / f"{RID}.npz"
-    np.savez(path, t_s=ro.timestamps, action=ro.actions[:, perm], names=np.array(ACTION_NAMES)[perm])
+    np.savez(
+        path, t_s=ro.timestamps, action=ro.actions[:, perm], names=np.array(ACTION_NAMES)[perm]
+    )
     np.testing.assert_array_equal(read_rollout(path).actions, ro.actions)
     np.savez(path, t_s=ro.timestamps, action=ro.actions)  # names are optional
     np.testing.assert_array_equal(read_rollout(path).actions, ro.actions)
@@ -179,7 +207,9 @@ def test_npz_missing_array_and_pickles_are_refused(tmp_path: Path) -> None:
     ro = make_rollout()
     path = tmp_path / f"{RID}.npz"
     np.savez(path, t_s=ro.timestamps, actions=ro.actions)
-    with pytest.raises(RolloutError, match=r"no array\(s\) 'action' \(arrays in the file: t_s, actions\)"):
+    with pytest.raises(
+        RolloutError, match=r"no array\(s\) 'action' \(arrays in the file: t_s, actions\)"
+    ):
         read_rollout(path)
     np.savez(path, t_s=ro.timestamps, action=np.array([{"evil": 1}] * len(ro), dtype=object))
     with pytest.raises(RolloutError, match=str(path)):
@@ -213,7 +243,9 @@ def test_csv_non_numeric_cell_and_bad_times_are_named(tmp_path: Path) -> None:
     df.loc[7, "neck_yaw"] = "oops"
     path = tmp_path / f"{RID}.csv"
     df.to_csv(path, index=False)
-    with pytest.raises(RolloutError, match=r"column 'neck_yaw' is not numeric at frame 7 \(e.g. 'oops'\)"):
+    with pytest.raises(
+        RolloutError, match=r"column 'neck_yaw' is not numeric at frame 7 \(e.g. 'oops'\)"
+    ):
         read_rollout(path)
     df = table(ro)
     df.loc[30, "t_s"] = df.loc[29, "t_s"]
@@ -255,8 +287,13 @@ def test_align_missing_frames_named() -> None:
     with pytest.raises(RolloutAlignmentError) as e:
         align_rollout(short, rec)
     msg = str(e.value)
-    assert "rollout of 'xbg' epoch_03 for recording 's02_session1' has 195 frames, the recording 200" in msg
-    assert "frames 195..199 (5 frames; t = 19.5..19.9 s from the recording's start) are missing" in msg
+    assert (
+        "rollout of 'xbg' epoch_03 for recording 's02_session1' has 195 frames, the recording 200"
+        in msg
+    )
+    assert (
+        "frames 195..199 (5 frames; t = 19.5..19.9 s from the recording's start) are missing" in msg
+    )
     # a gap inside the recording
     keep = np.r_[0:50, 53:N]
     with pytest.raises(RolloutAlignmentError, match=r"frames 50\.\.52 \(3 frames; t = 5\.\.5\.2 s"):
@@ -272,7 +309,10 @@ def test_align_extra_frames_refused() -> None:
         align_rollout(longer, rec)
     msg = str(e.value)
     assert "'s02_session1' has 203 frames, the recording 200" in msg
-    assert "rollout frames 200..202 (3 frames; t = 20..20.2 s" in msg and "3 after its last frame" in msg
+    assert (
+        "rollout frames 200..202 (3 frames; t = 20..20.2 s" in msg
+        and "3 after its last frame" in msg
+    )
 
 
 def test_align_shifted_timestamps_named() -> None:
@@ -284,7 +324,9 @@ def test_align_shifted_timestamps_named() -> None:
         align_rollout(Rollout(RID, t, ro.actions, "xbg", "epoch_03"), rec)
     msg = str(e.value)
     assert RID in msg and "epoch_03" in msg
-    assert "timestamps of frames 10..14 (5 frames) differ from the recording's by up to 0.07 s" in msg
+    assert (
+        "timestamps of frames 10..14 (5 frames) differ from the recording's by up to 0.07 s" in msg
+    )
     assert "(tolerance 0.05 s)" in msg
 
 
@@ -293,8 +335,9 @@ def test_align_other_clock_gets_a_hint() -> None:
     ro = make_rollout(rec)
     with pytest.raises(RolloutAlignmentError, match=r"offset by -1700000000\.000 s.*another clock"):
         align_rollout(Rollout(RID, ro.timestamps - T0, ro.actions), rec)
-    with pytest.raises(RolloutAlignmentError,
-                       match=r"has 190 frames.*no rollout frame is near.*another clock"):
+    with pytest.raises(
+        RolloutAlignmentError, match=r"has 190 frames.*no rollout frame is near.*another clock"
+    ):
         align_rollout(Rollout(RID, ro.timestamps[:190] - T0, ro.actions[:190]), rec)
 
 
@@ -306,7 +349,9 @@ def test_align_rollout_one_frame_late() -> None:
         align_rollout(late, rec)
     msg = str(e.value)
     assert "frames 0..1 (2 frames; t = 0..0.1 s from the recording's start) are missing" in msg
-    assert "rollout frame 198 (t = 20 s from the recording's start) matches no recording frame" in msg
+    assert (
+        "rollout frame 198 (t = 20 s from the recording's start) matches no recording frame" in msg
+    )
 
 
 def test_align_other_rate_asks_to_resample() -> None:
@@ -324,8 +369,9 @@ def test_align_other_rate_asks_to_resample() -> None:
 def test_align_refuses_another_recordings_rollout() -> None:
     rec = make_recording()
     ro = make_rollout(rec, recording_id="s05_session2")
-    with pytest.raises(RolloutAlignmentError,
-                       match=r"'s05_session2' cannot be aligned to recording 's02_session1'"):
+    with pytest.raises(
+        RolloutAlignmentError, match=r"'s05_session2' cannot be aligned to recording 's02_session1'"
+    ):
         align_rollout(ro, rec)
 
 
@@ -347,39 +393,57 @@ def test_to_recording_replaces_action_keeps_the_rest() -> None:
 # ======================================================================================
 # the policy folder
 # ======================================================================================
-def _policy_folder(root: Path, name: str, checkpoints: list[str], recordings=(RID,),
-                   suffix: str = ".npz") -> Path:
+def _policy_folder(
+    root: Path, name: str, checkpoints: list[str], recordings=(RID,), suffix: str = ".npz"
+) -> Path:
     folder = root / POLICIES_DIR / name
     rec = make_recording()
     for k, ck in enumerate(checkpoints):
         for rid in recordings:
-            write_rollout(folder / "rollouts" / ck / f"{rid}{suffix}",
-                          make_rollout(rec, seed=k, recording_id=rid, policy="", checkpoint=""))
+            write_rollout(
+                folder / "rollouts" / ck / f"{rid}{suffix}",
+                make_rollout(rec, seed=k, recording_id=rid, policy="", checkpoint=""),
+            )
     return folder
 
 
 def test_policy_with_manifest(tmp_path: Path) -> None:
-    folder = _policy_folder(tmp_path, "xbg", ["epoch_01", "epoch_10", "epoch_02"],
-                            recordings=("s10_session1", "s02_session1", "s01_session1"))
-    write_policy_manifest(folder, "xbg", [
-        {"name": "epoch_10", "epoch": 10, "val_loss": 0.5, "note": "best"},
-        CheckpointInfo("epoch_01", {"val_loss": 0.87, "val_acc": 0.4}, epoch=1),
-        {"name": "epoch_02", "epoch": 2}],
-        description="ergoCub XBG baseline", observation={"joints": 21})
+    folder = _policy_folder(
+        tmp_path,
+        "xbg",
+        ["epoch_01", "epoch_10", "epoch_02"],
+        recordings=("s10_session1", "s02_session1", "s01_session1"),
+    )
+    write_policy_manifest(
+        folder,
+        "xbg",
+        [
+            {"name": "epoch_10", "epoch": 10, "val_loss": 0.5, "note": "best"},
+            CheckpointInfo("epoch_01", {"val_loss": 0.87, "val_acc": 0.4}, epoch=1),
+            {"name": "epoch_02", "epoch": 2},
+        ],
+        description="ergoCub XBG baseline",
+        observation={"joints": 21},
+    )
     (folder / "trials.csv").write_text("checkpoint,trial,success\n")
     pol = load_policy(folder)
     assert pol.name == "xbg" and pol.root == folder
     assert pol.checkpoint_names == ("epoch_10", "epoch_01", "epoch_02")  # the manifest's order
     assert pol.checkpoint("epoch_10").metrics == {"val_loss": 0.5}
-    assert pol.checkpoint("epoch_01") == CheckpointInfo("epoch_01", {"val_loss": 0.87, "val_acc": 0.4}, 1)
-    assert pol.meta["description"] == "ergoCub XBG baseline" and pol.meta["observation"] == {"joints": 21}
+    assert pol.checkpoint("epoch_01") == CheckpointInfo(
+        "epoch_01", {"val_loss": 0.87, "val_acc": 0.4}, 1
+    )
+    assert pol.meta["description"] == "ergoCub XBG baseline" and pol.meta["observation"] == {
+        "joints": 21
+    }
     assert pol.trials_path() == folder / "trials.csv"
     assert list(pol.rollout_paths("epoch_02")) == ["s01_session1", "s02_session1", "s10_session1"]
     ro = pol.load_rollout("epoch_02", RID)
     assert (ro.policy, ro.checkpoint, ro.recording_id) == ("xbg", "epoch_02", RID)
     np.testing.assert_array_equal(ro.actions, make_rollout(seed=2).actions)
-    with pytest.raises(PolicyError,
-                       match=r"no checkpoint 'epoch_99'; checkpoints: epoch_10, epoch_01, epoch_02"):
+    with pytest.raises(
+        PolicyError, match=r"no checkpoint 'epoch_99'; checkpoints: epoch_10, epoch_01, epoch_02"
+    ):
         pol.checkpoint("epoch_99")
     with pytest.raises(PolicyError) as e:
         pol.load_rollout("epoch_02", "s07_session1")
@@ -422,15 +486,21 @@ def test_list_policies(tmp_path: Path) -> None:
 _F = {"format": "neme.policy"}
 
 
-@pytest.mark.parametrize("doc, match", [
-    ({"format": "neme.labels", "checkpoints": []}, r"'format' must be 'neme.policy'"),
-    ({**_F, "version": 9, "checkpoints": []}, r"version 9 is newer"),
-    (_F, r"'checkpoints' must be a list"),
-    ({**_F, "checkpoints": [{"epoch": 1}]}, r"checkpoint 0 needs a non-empty string 'name'"),
-    ({**_F, "checkpoints": [{"name": "a"}, {"name": "a"}]}, r"'a' appears twice \(entries 0 and 1\)"),
-    ({**_F, "checkpoints": [{"name": "a", "epoch": "one"}]}, r"'epoch' must be an integer"),
-    ({**_F, "checkpoints": [{"name": "../a"}]}, r"usable as a folder name"),
-])
+@pytest.mark.parametrize(
+    "doc, match",
+    [
+        ({"format": "neme.labels", "checkpoints": []}, r"'format' must be 'neme.policy'"),
+        ({**_F, "version": 9, "checkpoints": []}, r"version 9 is newer"),
+        (_F, r"'checkpoints' must be a list"),
+        ({**_F, "checkpoints": [{"epoch": 1}]}, r"checkpoint 0 needs a non-empty string 'name'"),
+        (
+            {**_F, "checkpoints": [{"name": "a"}, {"name": "a"}]},
+            r"'a' appears twice \(entries 0 and 1\)",
+        ),
+        ({**_F, "checkpoints": [{"name": "a", "epoch": "one"}]}, r"'epoch' must be an integer"),
+        ({**_F, "checkpoints": [{"name": "../a"}]}, r"usable as a folder name"),
+    ],
+)
 def test_bad_manifest_names_the_file(tmp_path: Path, doc: dict, match: str) -> None:
     (tmp_path / "policy.json").write_text(json.dumps(doc))
     with pytest.raises(PolicyError, match=match) as e:
@@ -451,10 +521,16 @@ def test_manifest_errors_json_and_stray_rollouts(tmp_path: Path) -> None:
 
 
 def test_write_policy_manifest_refuses_invalid_and_keeps_old(tmp_path: Path) -> None:
-    path = write_policy_manifest(tmp_path, "xbg", [{"name": "epoch_01", "epoch": np.int64(1),
-                                                    "val_loss": np.float32(0.5)}], training={"lr": 1e-3})
+    path = write_policy_manifest(
+        tmp_path,
+        "xbg",
+        [{"name": "epoch_01", "epoch": np.int64(1), "val_loss": np.float32(0.5)}],
+        training={"lr": 1e-3},
+    )
     doc = json.loads(path.read_text())
-    assert doc["format"] == "neme.policy" and doc["version"] == 1 and doc["training"] == {"lr": 1e-3}
+    assert (
+        doc["format"] == "neme.policy" and doc["version"] == 1 and doc["training"] == {"lr": 1e-3}
+    )
     assert doc["checkpoints"] == [{"name": "epoch_01", "epoch": 1, "val_loss": 0.5}]
     before = path.read_text()
     with pytest.raises(PolicyError, match="appears twice"):

@@ -80,12 +80,15 @@ def test_set_bounds_moves_with_exact_numbers_and_refuses_overlaps() -> None:
 
 
 def test_human_edit_of_a_model_segment_makes_it_human() -> None:
-    s = sg.add((), T0 + 1.0, T0 + 3.0, "wave", author="lstm_L32", source="model",
-               confidence=0.7)
+    s = sg.add((), T0 + 1.0, T0 + 3.0, "wave", author="lstm_L32", source="model", confidence=0.7)
     assert s[0].source == "model" and s[0].confidence == 0.7
     r = sg.relabel(s, 0, "shake", author="ana")
-    assert (r[0].behaviour, r[0].source, r[0].author, r[0].confidence) == \
-        ("shake", "human", "ana", None)
+    assert (r[0].behaviour, r[0].source, r[0].author, r[0].confidence) == (
+        "shake",
+        "human",
+        "ana",
+        None,
+    )
     confirmed = sg.relabel(s, 0, "wave", author="ana")
     assert confirmed[0].source == "human"
     resized = sg.set_bounds(s, 0, T0 + 1.0, T0 + 2.0, author="ana")
@@ -138,10 +141,10 @@ def test_delete_and_segment_at() -> None:
 def test_suggestions_from_probabilities_are_runs_of_the_argmax() -> None:
     t = T0 + np.arange(6) / 10.0
     classes = ["shake", "wave"]  # a checkpoint's own class order
-    p = np.array([[.9, .1], [.7, .3], [.2, .8], [.4, .6], [.45, .55], [.95, .05]])
+    p = np.array([[0.9, 0.1], [0.7, 0.3], [0.2, 0.8], [0.4, 0.6], [0.45, 0.55], [0.95, 0.05]])
     out = sg.suggestions_from_probabilities(t, p, classes, checkpoint="lstm_L32")
     assert spans(out) == [(0.0, 0.2, "shake"), (0.2, 0.5, "wave"), (0.5, 0.6, "shake")]
-    assert [round(s.confidence, 4) for s in out] == [0.8, round((.8 + .6 + .55) / 3, 4), 0.95]
+    assert [round(s.confidence, 4) for s in out] == [0.8, round((0.8 + 0.6 + 0.55) / 3, 4), 0.95]
     assert all(s.source == "model" and s.author == "lstm_L32" for s in out)
     kept = sg.suggestions_from_probabilities(t, p, classes, min_confidence=0.7)
     assert [s.behaviour for s in kept] == ["shake", "shake"]
@@ -153,11 +156,17 @@ def test_suggestions_from_probabilities_are_runs_of_the_argmax() -> None:
 
 def test_accept_fills_gaps_only_and_keeps_model_provenance() -> None:
     mine = sg.add((), T0 + 2.0, T0 + 3.0, "wave", author="ana", timestamps=T)
-    sugg = (Segment(T0 + 0.0, T0 + 4.0, "still", "model", "lstm_L32", "", 0.9),
-            Segment(T0 + 4.0, T0 + 10.0, "walk", "model", "lstm_L32", "", 0.6))
+    sugg = (
+        Segment(T0 + 0.0, T0 + 4.0, "still", "model", "lstm_L32", "", 0.9),
+        Segment(T0 + 4.0, T0 + 10.0, "walk", "model", "lstm_L32", "", 0.6),
+    )
     out = sg.accept(mine, sugg, T0 + 1.0, T0 + 5.0, author="bob", timestamps=T)
-    assert spans(out) == [(1.0, 2.0, "still"), (2.0, 3.0, "wave"), (3.0, 4.0, "still"),
-                          (4.0, 5.0, "walk")]
+    assert spans(out) == [
+        (1.0, 2.0, "still"),
+        (2.0, 3.0, "wave"),
+        (3.0, 4.0, "still"),
+        (4.0, 5.0, "walk"),
+    ]
     assert out[1] == mine[0]  # the human segment is untouched
     acc = out[0]
     assert acc.source == "model" and acc.confidence == 0.9
@@ -174,9 +183,11 @@ def test_accept_fills_gaps_only_and_keeps_model_provenance() -> None:
 def test_disagreements_and_coverage() -> None:
     t = T0 + np.arange(10) / 10.0
     labels = [Segment(T0 + 0.0, T0 + 0.5, "wave")]
-    sugg = [Segment(T0 + 0.0, T0 + 0.2, "wave", "model"),
-            Segment(T0 + 0.2, T0 + 0.4, "shake", "model"),
-            Segment(T0 + 0.6, T0 + 1.0, "still", "model")]
+    sugg = [
+        Segment(T0 + 0.0, T0 + 0.2, "wave", "model"),
+        Segment(T0 + 0.2, T0 + 0.4, "shake", "model"),
+        Segment(T0 + 0.6, T0 + 1.0, "still", "model"),
+    ]
     got = [(round(a - T0, 6), round(b - T0, 6)) for a, b in sg.disagreements(t, labels, sugg)]
     # frames 0.2-0.3 labelled wave, suggested shake; 0.6-0.9 unlabelled, suggested still;
     # 0.4 labelled wave with no suggestion, 0.5 neither: no disagreement
@@ -213,14 +224,21 @@ def test_edit_history_is_bounded() -> None:
 
 
 # no operation ever produces overlapping segments --------------------------------------------------
-OPS = st.lists(st.tuples(st.sampled_from(["add", "set", "split", "merge", "relabel", "delete",
-                                          "accept"]),
-                         st.floats(-1, 11), st.floats(-1, 11), st.integers(0, 6),
-                         st.integers(0, 6), st.sampled_from(["wave", "walk", "still"]),
-                         st.booleans()),
-               max_size=25)
+OPS = st.lists(
+    st.tuples(
+        st.sampled_from(["add", "set", "split", "merge", "relabel", "delete", "accept"]),
+        st.floats(-1, 11),
+        st.floats(-1, 11),
+        st.integers(0, 6),
+        st.integers(0, 6),
+        st.sampled_from(["wave", "walk", "still"]),
+        st.booleans(),
+    ),
+    max_size=25,
+)
 SUGG = sg.suggestions_from_probabilities(
-    T, np.eye(3)[(np.arange(100) // 17) % 3], ["wave", "walk", "still"], checkpoint="m")
+    T, np.eye(3)[(np.arange(100) // 17) % 3], ["wave", "walk", "still"], checkpoint="m"
+)
 
 
 @settings(max_examples=120, deadline=None)

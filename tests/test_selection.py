@@ -44,7 +44,7 @@ def test_figure1_picks_and_regrets_are_the_papers(figure1):
     assert s["val_loss"].regret == pytest.approx(75 - 33.33)
     assert s["dtw"].regret == pytest.approx(75 - 66.6)
     assert s["mF1"].regret < s["dtw"].regret < s["val_loss"].regret
-    assert s["mF1"].column == "mf1"                       # matched ignoring case
+    assert s["mF1"].column == "mf1"  # matched ignoring case
 
 
 def test_figure1_band_is_sr_plus_minus_a_std(figure1):
@@ -62,10 +62,12 @@ def test_figure1_epoch8_is_table2_xbg(figure1):
 
 def _paper_coordinates(tex: str) -> list[list[tuple[float, float]]]:
     start = tex.index(r"\label{fig:main_figure}")
-    figure = tex[tex.rindex(r"\begin{figure}", 0, start):start]
+    figure = tex[tex.rindex(r"\begin{figure}", 0, start) : start]
     blocks = re.findall(r"coordinates\s*\{(.*?)\}", figure, flags=re.S)
-    return [[(float(x), float(y)) for x, y in re.findall(r"\(\s*([-\d.]+)\s*,\s*([-\d.]+)\s*\)", b)]
-            for b in blocks]
+    return [
+        [(float(x), float(y)) for x, y in re.findall(r"\(\s*([-\d.]+)\s*,\s*([-\d.]+)\s*\)", b)]
+        for b in blocks
+    ]
 
 
 def test_fixture_equals_the_papers_coordinates(figure1):
@@ -82,6 +84,7 @@ def test_fixture_equals_the_papers_coordinates(figure1):
 
 
 # --- MMRV -----------------------------------------------------------------------------------
+
 
 def _simpler_mmrv(sim, real) -> float:
     """SIMPLER's published definition, transcribed loop for loop."""
@@ -111,7 +114,7 @@ def test_mmrv_matches_simpler_definition_with_ties():
     rng = np.random.default_rng(3)
     for _ in range(50):
         n = int(rng.integers(2, 15))
-        p = rng.integers(0, 5, n).astype(float)          # many ties
+        p = rng.integers(0, 5, n).astype(float)  # many ties
         s = rng.integers(0, 4, n) * 25.0
         assert mmrv(p, s, "higher") == pytest.approx(_simpler_mmrv(p, s))
         assert mmrv(p, s, "lower") == pytest.approx(_simpler_mmrv(-p, s))
@@ -124,6 +127,7 @@ def test_mmrv_drops_nan_rows():
 
 # --- correlations, pick, regret -------------------------------------------------------------
 
+
 @pytest.mark.parametrize("direction", ["lower", "higher"])
 def test_agreement_correlations_equal_scipy(direction):
     rng = np.random.default_rng(7)
@@ -135,7 +139,7 @@ def test_agreement_correlations_equal_scipy(direction):
     keep = ~(np.isnan(values) | np.isnan(sr))
     x = values[keep] if direction == "higher" else -values[keep]
     y = sr[keep]
-    assert (a["n"], a["dropped"]) == (36, 4)        # rows 3, 5, 11, 20
+    assert (a["n"], a["dropped"]) == (36, 4)  # rows 3, 5, 11, 20
     rho = stats.spearmanr(x, y)
     tau = stats.kendalltau(x, y, variant="b")
     r = stats.pearsonr(x, y)
@@ -187,6 +191,7 @@ def test_degenerate_correlations_are_nan():
 
 # --- select ---------------------------------------------------------------------------------
 
+
 def test_select_without_sr_still_picks(figure1):
     for table in (figure1.drop(columns="sr"), figure1.assign(sr=np.nan)):
         s = select(table, checkpoint="epoch")
@@ -199,8 +204,14 @@ def test_select_without_sr_still_picks(figure1):
 
 
 def test_select_with_partial_sr():
-    table = pd.DataFrame({"checkpoint": ["a", "b", "c", "d"], "mF1": [50.0, 60.0, 70.0, 65.0],
-                          "val_loss": [0.5, 0.4, 0.45, 0.6], "sr": [40.0, 55.0, np.nan, 60.0]})
+    table = pd.DataFrame(
+        {
+            "checkpoint": ["a", "b", "c", "d"],
+            "mF1": [50.0, 60.0, 70.0, 65.0],
+            "val_loss": [0.5, 0.4, 0.45, 0.6],
+            "sr": [40.0, 55.0, np.nan, 60.0],
+        }
+    )
     s = select(table)
     assert s["mF1"].checkpoint == "c" and s["mF1"].sr is None and s["mF1"].regret is None
     assert s["mF1"].n == 3 and s["mF1"].dropped == 1
@@ -219,8 +230,9 @@ def test_select_frame_and_text(figure1):
 
 
 def test_select_custom_criteria_and_errors():
-    table = pd.DataFrame({"checkpoint": [1, 2, 3], "score": [3.0, 1.0, 2.0],
-                          "sr": [70.0, 20.0, 50.0]})
+    table = pd.DataFrame(
+        {"checkpoint": [1, 2, 3], "score": [3.0, 1.0, 2.0], "sr": [70.0, 20.0, 50.0]}
+    )
     s = select(table, criteria={**CRITERIA, "score": "higher"})
     assert s["score"].checkpoint == 1 and s["score"].mmrv == 0.0
     with pytest.raises(SelectionError, match="none of the criteria"):
@@ -239,12 +251,19 @@ def test_select_custom_criteria_and_errors():
 
 # --- rank_policies --------------------------------------------------------------------------
 
+
 def test_rank_policies_table2(figure1):
     # XBG over the 12 epochs of figure 1; XBG-RGB selected at its 4th epoch with mF1 69.9 and
     # SR 61.7 (table 2; its other epochs are not reported, so give them lower mF1).
     xbg = figure1.rename(columns={"epoch": "checkpoint", "mf1": "mF1"}).assign(policy="XBG")
-    rgb = pd.DataFrame({"policy": "XBG-RGB", "checkpoint": [2, 4, 6],
-                        "mF1": [60.0, 69.9, 65.0], "sr": [np.nan, 61.7, np.nan]})
+    rgb = pd.DataFrame(
+        {
+            "policy": "XBG-RGB",
+            "checkpoint": [2, 4, 6],
+            "mF1": [60.0, 69.9, 65.0],
+            "sr": [np.nan, 61.7, np.nan],
+        }
+    )
     ranked = rank_policies(pd.concat([xbg, rgb], ignore_index=True))
     assert ranked["policy"].tolist() == ["XBG", "XBG-RGB"]
     assert ranked["checkpoint"].tolist() == [8, 4]
@@ -255,8 +274,14 @@ def test_rank_policies_table2(figure1):
 
 
 def test_rank_policies_correlation_and_missing_sr():
-    rows = pd.DataFrame({"policy": ["a", "a", "b", "c", "d"], "checkpoint": [1, 2, 1, 1, 1],
-                         "dtw": [2.0, 1.5, 1.0, 3.0, 2.5], "sr": [10.0, 40.0, 30.0, 20.0, 50.0]})
+    rows = pd.DataFrame(
+        {
+            "policy": ["a", "a", "b", "c", "d"],
+            "checkpoint": [1, 2, 1, 1, 1],
+            "dtw": [2.0, 1.5, 1.0, 3.0, 2.5],
+            "sr": [10.0, 40.0, 30.0, 20.0, 50.0],
+        }
+    )
     ranked = rank_policies(rows, by="dtw")
     assert ranked["policy"].tolist() == ["b", "a", "d", "c"]
     assert ranked.loc[ranked["policy"] == "a", "checkpoint"].item() == 2

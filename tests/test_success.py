@@ -33,9 +33,11 @@ def _write(tmp_path: Path, text: str, name: str = "trials.csv") -> Path:
 
 def _log(outcomes: dict[tuple[str, str], list[int]], policy="xbg", checkpoint=8) -> pd.DataFrame:
     """A trials table from {(subject, behaviour): [1, 0, ...]}."""
-    rows = [(policy, checkpoint, subject, t + 1, behaviour, bool(o))
-            for (subject, behaviour), results in outcomes.items()
-            for t, o in enumerate(results)]
+    rows = [
+        (policy, checkpoint, subject, t + 1, behaviour, bool(o))
+        for (subject, behaviour), results in outcomes.items()
+        for t, o in enumerate(results)
+    ]
     return pd.DataFrame(rows, columns=list(COLUMNS))
 
 
@@ -44,6 +46,7 @@ def _overall(rates: pd.DataFrame) -> pd.Series:
 
 
 # --- Wilson ---------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("confidence", [0.95, 0.8])
 def test_wilson_matches_scipy(confidence):
@@ -74,15 +77,19 @@ def test_wilson_shapes_and_edges():
 
 # --- reading logs ---------------------------------------------------------------------------
 
+
 def test_read_trials_values_names_and_extras(tmp_path):
-    path = _write(tmp_path, f"{HEADER},operator\n"
-                            "xbg,8,s1,1,wave,1,anna\n"
-                            "xbg,8,s1,2,Handwave,Yes,anna\n"
-                            "\n"
-                            "xbg, 8 ,s2,1,Payload reception,false,ben\n"
-                            "xbg,8,s2,1,Pick + walk,NO,ben\n"
-                            "xbg,8,s2,1,walk with payload,true,\n")
-    with pytest.raises(TrialLogError) as err:                     # pick_walk given twice
+    path = _write(
+        tmp_path,
+        f"{HEADER},operator\n"
+        "xbg,8,s1,1,wave,1,anna\n"
+        "xbg,8,s1,2,Handwave,Yes,anna\n"
+        "\n"
+        "xbg, 8 ,s2,1,Payload reception,false,ben\n"
+        "xbg,8,s2,1,Pick + walk,NO,ben\n"
+        "xbg,8,s2,1,walk with payload,true,\n",
+    )
+    with pytest.raises(TrialLogError) as err:  # pick_walk given twice
         read_trials(path)
     assert err.value.lines == (6, 7) and "lines 6, 7" in str(err.value)
     lines = path.read_text().splitlines()
@@ -98,20 +105,31 @@ def test_read_trials_values_names_and_extras(tmp_path):
 
 
 def test_canonical_behaviour_names():
-    assert [canonical_behaviour(n) for n in ("wave", "Handshake", "PICK_STILL", "pick+walk",
-                                             "Standstill", "still with payload")] == \
-        ["wave", "shake", "pick_still", "pick_walk", "still", "pick_still"]
+    assert [
+        canonical_behaviour(n)
+        for n in (
+            "wave",
+            "Handshake",
+            "PICK_STILL",
+            "pick+walk",
+            "Standstill",
+            "still with payload",
+        )
+    ] == ["wave", "shake", "pick_still", "pick_walk", "still", "pick_still"]
     with pytest.raises(UnknownBehaviourError, match="jump"):
         canonical_behaviour("jump")
 
 
 def test_csv_errors_name_file_line_and_value(tmp_path):
-    path = _write(tmp_path, f"{HEADER}\n"
-                            "xbg,8,s1,1,wave,1\n"
-                            "\n"                                  # blank lines keep counting
-                            "xbg,8,s1,2,jump,1\n"
-                            "xbg,8,s1,3,wave,maybe\n"
-                            "xbg,,s1,4,wave,0\n")
+    path = _write(
+        tmp_path,
+        f"{HEADER}\n"
+        "xbg,8,s1,1,wave,1\n"
+        "\n"  # blank lines keep counting
+        "xbg,8,s1,2,jump,1\n"
+        "xbg,8,s1,3,wave,maybe\n"
+        "xbg,,s1,4,wave,0\n",
+    )
     with pytest.raises(TrialLogError) as err:
         read_trials(path)
     message = str(err.value)
@@ -121,12 +139,19 @@ def test_csv_errors_name_file_line_and_value(tmp_path):
     assert err.value.lines == (4, 5, 6) and err.value.path == str(path)
 
 
-@pytest.mark.parametrize("text, match, lines", [
-    ("policy,checkpoint,subject,trial,success\nxbg,8,s1,1,1\n", "lacks column.*behaviour", (1,)),
-    (f"{HEADER},policy\nxbg,8,s1,1,wave,1,x\n", "repeated column.*policy", (1,)),
-    (f"{HEADER}\nxbg,8,s1,1,wave,1\nxbg,8,s1\n", "3 fields, the header has 6", (3,)),
-    ("", "empty trial log", ()),
-])
+@pytest.mark.parametrize(
+    "text, match, lines",
+    [
+        (
+            "policy,checkpoint,subject,trial,success\nxbg,8,s1,1,1\n",
+            "lacks column.*behaviour",
+            (1,),
+        ),
+        (f"{HEADER},policy\nxbg,8,s1,1,wave,1,x\n", "repeated column.*policy", (1,)),
+        (f"{HEADER}\nxbg,8,s1,1,wave,1\nxbg,8,s1\n", "3 fields, the header has 6", (3,)),
+        ("", "empty trial log", ()),
+    ],
+)
 def test_csv_structure_errors(tmp_path, text, match, lines):
     path = _write(tmp_path, text)
     with pytest.raises(TrialLogError, match=match) as err:
@@ -141,26 +166,35 @@ def test_missing_file_is_a_trial_log_error(tmp_path):
 
 # --- rates ----------------------------------------------------------------------------------
 
+
 def _table2_xbg() -> pd.DataFrame:
     # 3 subjects x 10 trials per behaviour (the paper's protocol) with table 2's XBG successes:
     # handwave 22/30, handshake 14/30, payload reception 25/30, standstill 23/30.
     per_subject = {"wave": (8, 7, 7), "shake": (5, 4, 5), "pick": (9, 8, 8), "still": (8, 8, 7)}
-    outcomes = {(f"s{i + 1}", b): [1] * k + [0] * (10 - k)
-                for b, ks in per_subject.items() for i, k in enumerate(ks)}
+    outcomes = {
+        (f"s{i + 1}", b): [1] * k + [0] * (10 - k)
+        for b, ks in per_subject.items()
+        for i, k in enumerate(ks)
+    }
     return _log(outcomes)
 
 
 def test_paper_table2_average_is_the_macro_mean():
     rates = success_rates(_table2_xbg(), n_boot=200).set_index("behaviour")
-    np.testing.assert_allclose(rates.loc[["wave", "shake", "pick", "still"], "sr"],
-                               [73.3, 46.7, 83.3, 76.7], atol=0.05)
-    assert rates.loc["overall", "sr"] == pytest.approx(70.0)      # table 2: XBG average S
+    np.testing.assert_allclose(
+        rates.loc[["wave", "shake", "pick", "still"], "sr"], [73.3, 46.7, 83.3, 76.7], atol=0.05
+    )
+    assert rates.loc["overall", "sr"] == pytest.approx(70.0)  # table 2: XBG average S
     assert rates.loc["overall", "trials"] == 120 and rates.loc["overall", "subjects"] == 3
 
 
 def test_macro_and_pooled_differ_on_unbalanced_trials():
-    trials = _log({("s1", "wave"): [1, 1, 1, 1, 1, 1, 1, 1, 1, 0],   # 9/10
-                   ("s1", "shake"): [1, 0]})                          # 1/2
+    trials = _log(
+        {
+            ("s1", "wave"): [1, 1, 1, 1, 1, 1, 1, 1, 1, 0],  # 9/10
+            ("s1", "shake"): [1, 0],
+        }
+    )  # 1/2
     rates = success_rates(trials, n_boot=100)
     overall = _overall(rates)
     assert overall["sr"] == pytest.approx((90 + 50) / 2)
@@ -180,12 +214,21 @@ def test_rates_against_an_independent_groupby():
             for subject in ("s1", "s2", "s3", "s4"):
                 for behaviour in ("wave", "pick", "still"):
                     for trial in range(int(rng.integers(3, 9))):
-                        rows.append((policy, checkpoint, subject, trial, behaviour,
-                                     bool(rng.random() < 0.6)))
+                        rows.append(
+                            (
+                                policy,
+                                checkpoint,
+                                subject,
+                                trial,
+                                behaviour,
+                                bool(rng.random() < 0.6),
+                            )
+                        )
     trials = pd.DataFrame(rows, columns=list(COLUMNS))
     rates = success_rates(trials, n_boot=200)
     classes = rates[rates["behaviour"] != "overall"].set_index(
-        ["policy", "checkpoint", "behaviour"])
+        ["policy", "checkpoint", "behaviour"]
+    )
     ref = trials.groupby(["policy", "checkpoint", "behaviour"])["success"].agg(["sum", "count"])
     ref = ref.loc[classes.index]
     np.testing.assert_array_equal(classes["successes"], ref["sum"])
@@ -198,11 +241,18 @@ def test_rates_against_an_independent_groupby():
     macro = classes["sr"].groupby(level=[0, 1]).mean().loc[overall.index]
     np.testing.assert_allclose(overall["sr"], macro)
     subject_macro = (100 * per_subject).groupby(level=[0, 1, 3]).mean()
-    np.testing.assert_allclose(overall["subject_std"],
-                               subject_macro.groupby(level=[0, 1]).std(ddof=0).loc[overall.index])
+    np.testing.assert_allclose(
+        overall["subject_std"], subject_macro.groupby(level=[0, 1]).std(ddof=0).loc[overall.index]
+    )
     # groups sorted, checkpoints numerically; behaviours in vocabulary order, then overall
-    assert list(dict.fromkeys(zip(rates["policy"], rates["checkpoint"]))) == \
-        [("a", 1), ("a", 2), ("a", 10), ("b", 1), ("b", 2), ("b", 10)]
+    assert list(dict.fromkeys(zip(rates["policy"], rates["checkpoint"]))) == [
+        ("a", 1),
+        ("a", 2),
+        ("a", 10),
+        ("b", 1),
+        ("b", 2),
+        ("b", 10),
+    ]
     assert rates["behaviour"].tolist()[:4] == ["wave", "pick", "still", "overall"]
     # every interval contains its point estimate (Wilson: of the pooled rate)
     pooled = rates["sr_pooled"]
@@ -224,6 +274,7 @@ def test_classes_fix_the_macro_average():
 
 
 # --- the subject-clustered bootstrap --------------------------------------------------------
+
 
 def test_bootstrap_resamples_subjects_not_trials():
     # Same 18/27 successes either way: in the clustered log subject s1 always fails and the
@@ -270,8 +321,9 @@ def test_bootstrap_is_deterministic_and_per_group():
     one = success_rates(trials, n_boot=500, seed=3)
     pd.testing.assert_frame_equal(one, success_rates(trials, n_boot=500, seed=3))
     other = success_rates(trials, n_boot=500, seed=4)
-    assert not np.allclose(one["boot_lo"], other["boot_lo"]) or \
-        not np.allclose(one["boot_hi"], other["boot_hi"])
+    assert not np.allclose(one["boot_lo"], other["boot_lo"]) or not np.allclose(
+        one["boot_hi"], other["boot_hi"]
+    )
     # adding another policy does not move this one's intervals
     more = pd.concat([trials, trials.assign(policy="rgb")], ignore_index=True)
     both = success_rates(more, n_boot=500, seed=3)
@@ -287,5 +339,6 @@ def test_success_rates_input_errors():
     with pytest.raises(ValueError, match="n_boot"):
         success_rates(trials, n_boot=0)
     text = trials.assign(success=np.where(trials["success"], "yes", "no"))
-    pd.testing.assert_frame_equal(success_rates(text, n_boot=100),
-                                  success_rates(trials, n_boot=100))
+    pd.testing.assert_frame_equal(
+        success_rates(text, n_boot=100), success_rates(trials, n_boot=100)
+    )

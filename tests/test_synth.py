@@ -54,7 +54,12 @@ def test_channels_rate_and_meta(rec10):
     human = rec10.channels["human"]
     assert human.data.shape == (60000, 45) and human.names[:3] == ("head.x", "head.y", "head.z")
     m = rec10.meta
-    assert (m.id, m.subject, m.source, m.robot) == ("s01_session1", "s01", "synthetic", "ergoCubSN001")
+    assert (m.id, m.subject, m.source, m.robot) == (
+        "s01_session1",
+        "s01",
+        "synthetic",
+        "ergoCubSN001",
+    )
     assert m.extra["seed"] == 11 and m.extra["difficulty"] == SynthConfig().difficulty
     assert rec10.timestamps[0] == pytest.approx(1767225600.0)
     for ch in rec10.channels.values():
@@ -66,8 +71,12 @@ def test_joint_limits_respected(fixture, request):
     rec = request.getfixturevalue(fixture)
     r = robot()
     q, legs = rec.joints, rec.channels["legs"].data
-    assert np.all(q >= r.joint_lower + LIMIT_MARGIN - 1e-9) and np.all(q <= r.joint_upper - LIMIT_MARGIN + 1e-9)
-    assert np.all(legs >= r.leg_lower + LIMIT_MARGIN - 1e-9) and np.all(legs <= r.leg_upper - LIMIT_MARGIN + 1e-9)
+    assert np.all(q >= r.joint_lower + LIMIT_MARGIN - 1e-9) and np.all(
+        q <= r.joint_upper - LIMIT_MARGIN + 1e-9
+    )
+    assert np.all(legs >= r.leg_lower + LIMIT_MARGIN - 1e-9) and np.all(
+        legs <= r.leg_upper - LIMIT_MARGIN + 1e-9
+    )
 
 
 @pytest.mark.parametrize("fixture", ["rec10", "rec_hard"])
@@ -75,7 +84,7 @@ def test_velocity_and_acceleration_bounded(fixture, request):
     rec = request.getfixturevalue(fixture)
     for data in (rec.joints, rec.channels["legs"].data):
         v = np.diff(data, axis=0) * rec.rate_hz
-        a = np.diff(data, 2, axis=0) * rec.rate_hz ** 2
+        a = np.diff(data, 2, axis=0) * rec.rate_hz**2
         assert np.abs(v).max() < MAX_JOINT_VELOCITY
         assert np.abs(a).max() < MAX_JOINT_ACCELERATION
     # and the arms really move (not a trivially still robot)
@@ -88,7 +97,10 @@ def test_currents_higher_with_payload_same_pose():
     pose = _hold_pose(s, rest_pose(s, np.random.default_rng(0)), np.random.default_rng(1))
     q = np.tile(pose, (400, 1))
     r = robot()
-    cols = [CURRENT_NAMES.index(n) for n in ("l_shoulder_pitch", "l_elbow", "r_shoulder_pitch", "r_elbow")]
+    cols = [
+        CURRENT_NAMES.index(n)
+        for n in ("l_shoulder_pitch", "l_elbow", "r_shoulder_pitch", "r_elbow")
+    ]
     out = []
     for mass in (0.0, 1.5):
         tau = r.gravity_torques(q, np.full(len(q), mass))
@@ -119,7 +131,7 @@ def test_walking_command_only_in_walks(fixture, request):
             inside = (rec10.timestamps >= seg.start_s) & (rec10.timestamps < seg.end_s)
             w = rec10.walking[inside, 0]
             assert w.max() >= 0.08 and abs(w[0]) < 1e-3 and abs(w[-1]) < 1e-3
-            assert np.abs(np.diff(w)).max() < 0.01          # smooth ramps at 100 Hz
+            assert np.abs(np.diff(w)).max() < 0.01  # smooth ramps at 100 Hz
     legs = rec10.channels["legs"].data
     knee = legs[:, 3]
     assert np.ptp(knee[lab == "walk"]) > 5 * np.ptp(knee[lab == "wave"])
@@ -173,14 +185,18 @@ def test_sequencing_of_the_payload_chain(rec10):
 
 def test_returns_to_rest_between_behaviours(rec10):
     q = rec10.joints
-    arm = [JOINT_NAMES.index(f"{s}_{j}") for s in "lr" for j in ("shoulder_pitch", "shoulder_roll", "elbow")]
+    arm = [
+        JOINT_NAMES.index(f"{s}_{j}")
+        for s in "lr"
+        for j in ("shoulder_pitch", "shoulder_roll", "elbow")
+    ]
     rest = np.median(q[_labels(rec10) == "still"][:, arm], axis=0)
     # the annotated end is a human's boundary (bias and jitter of a few hundred ms): the robot
     # is back at rest within 1.5 s of it
     for a, b in zip(rec10.segments, rec10.segments[1:]):
         if a.behaviour != "still" and b.behaviour == "still":
             k = int(np.searchsorted(rec10.timestamps, a.end_s))
-            dev = np.abs(q[k:k + 150, arm] - rest).max(axis=1)
+            dev = np.abs(q[k : k + 150, arm] - rest).max(axis=1)
             assert dev.min() < 0.25, (a, q[k, arm] - rest)
 
 
@@ -206,7 +222,7 @@ def test_subjects_differ_in_style():
         s = subjects[idx - 1]
         freqs[s.id] = s.wave_freq_hz
     assert max(freqs.values()) - min(freqs.values()) > 0.1
-    assert draw_subject(3, seed=0) == draw_subjects(5, seed=0)[2]        # independent of n
+    assert draw_subject(3, seed=0) == draw_subjects(5, seed=0)[2]  # independent of n
     assert draw_subject(3, seed=0) != draw_subject(3, seed=1)
 
 
@@ -248,6 +264,7 @@ def test_difficulty_raises_noise_and_aborted_cues():
     def jitter(rec):
         h = rec.features(["human.head.x"])[:, 0]
         return np.std(np.diff(h))
+
     assert jitter(hard) > 2 * jitter(easy)
     with pytest.raises(ConfigError, match=r"difficulty must be in \[0, 1.5\], got 2.0"):
         SynthConfig(difficulty=2.0)
@@ -266,35 +283,56 @@ def test_dataset_written_deterministically(tmp_path):
     assert set(sp["train"]).isdisjoint(sp["test"]) and set(sp["validation"]).isdisjoint(sp["test"])
     assert {s["id"] for s in man["subjects"]} == {"s01", "s02", "s03"}
     text = (a / "dataset.json").read_text()
-    assert "2026-01-01T00:00:00Z" in text and json.loads(text)["config"]["difficulty"] == SynthConfig().difficulty
+    assert (
+        "2026-01-01T00:00:00Z" in text
+        and json.loads(text)["config"]["difficulty"] == SynthConfig().difficulty
+    )
     from neme.io.mcap import read_recording
+
     rec = read_recording(a / man["recordings"][0]["path"], resample=False)
     assert rec.meta.subject == "s01" and len(rec) == man["recordings"][0]["frames"]
     assert [x.behaviour for x in rec.segments] == [
-        x.behaviour for x in generate_session(draw_subject(1, seed=1), minutes=0.5,
-                                              seed=man["recordings"][0]["seed"]).segments]
+        x.behaviour
+        for x in generate_session(
+            draw_subject(1, seed=1), minutes=0.5, seed=man["recordings"][0]["seed"]
+        ).segments
+    ]
 
 
 def test_annotated_boundaries_move_like_a_humans():
     from neme.synth.session import _annotate
-    segs = [("still", 0, 800), ("wave", 800, 1500), ("still", 1500, 2600), ("pick", 2600, 3100),
-            ("pick_walk", 3100, 4000), ("pick_still", 4000, 4600), ("still", 4600, 5600),
-            ("walk", 5600, 6500), ("still", 6500, 8000)]
+
+    segs = [
+        ("still", 0, 800),
+        ("wave", 800, 1500),
+        ("still", 1500, 2600),
+        ("pick", 2600, 3100),
+        ("pick_walk", 3100, 4000),
+        ("pick_still", 4000, 4600),
+        ("still", 4600, 5600),
+        ("walk", 5600, 6500),
+        ("still", 6500, 8000),
+    ]
     for d in (0.0, 1.0, 1.5):
         for seed in range(20):
             out = _annotate(segs, 100.0, np.random.default_rng(seed), SynthConfig(difficulty=d))
-            assert [x[0] for x in out] == [x[0] for x in segs]                # same sequence
-            assert out[0][1] == 0 and out[-1][2] == 8000                       # still tiling
+            assert [x[0] for x in out] == [x[0] for x in segs]  # same sequence
+            assert out[0][1] == 0 and out[-1][2] == 8000  # still tiling
             assert all(a[2] == b[1] for a, b in zip(out, out[1:]))
             moved = [abs(a[1] - b[1]) for a, b in zip(out, segs)]
-            assert max(moved) <= (150 if d > 0 else 20)                       # <= 1.5 s
+            assert max(moved) <= (150 if d > 0 else 20)  # <= 1.5 s
             for (name, a, b), (_, a0, b0) in zip(out, segs):
-                if name in ("walk", "pick_walk"):                             # walks only grow
+                if name in ("walk", "pick_walk"):  # walks only grow
                     assert a <= a0 and b >= b0
                 assert b - a >= min(b0 - a0, 300) or b - a >= 0.75 * (b0 - a0)
-    shifts = [abs(a[1] - b[1]) for seed in range(20)
-              for a, b in zip(_annotate(segs, 100.0, np.random.default_rng(seed), SynthConfig(difficulty=1.0)), segs)]
-    assert np.mean(shifts) > 20                                                # a few hundred ms
+    shifts = [
+        abs(a[1] - b[1])
+        for seed in range(20)
+        for a, b in zip(
+            _annotate(segs, 100.0, np.random.default_rng(seed), SynthConfig(difficulty=1.0)), segs
+        )
+    ]
+    assert np.mean(shifts) > 20  # a few hundred ms
 
 
 def test_idle_fidgets_grow_with_difficulty():
@@ -302,11 +340,14 @@ def test_idle_fidgets_grow_with_difficulty():
         cfg = SynthConfig(difficulty=d)
         out = []
         for sid in (1, 2, 3):
-            rec = generate_session(draw_subject(sid, seed=0, config=cfg), minutes=3, seed=9, config=cfg)
+            rec = generate_session(
+                draw_subject(sid, seed=0, config=cfg), minutes=3, seed=9, config=cfg
+            )
             arm = [JOINT_NAMES.index(f"{s}_{j}") for s in "lr" for j in ("shoulder_pitch", "elbow")]
             v = np.abs(np.diff(rec.joints[:, arm], axis=0)).sum(1) * rec.rate_hz
             out.append(v[_labels(rec)[1:] == "still"].mean())
         return float(np.mean(out))
+
     assert still_arm_speed(1.0) > 1.5 * still_arm_speed(0.1)
 
 
@@ -315,8 +356,10 @@ def test_confusable_pairs_closer_with_difficulty():
 
     from neme.synth.robot_motion import realise_event
     from neme.synth.scenario import Cue
-    s = dataclasses.replace(draw_subject(1, seed=0), hold_close=1.0, rest_arm=0.8, wave_axis=1.0,
-                            wave_both_arms=0.0)
+
+    s = dataclasses.replace(
+        draw_subject(1, seed=0), hold_close=1.0, rest_arm=0.8, wave_axis=1.0, wave_both_arms=0.0
+    )
     rest = rest_pose(s, np.random.default_rng(0), 0.0)
     arm = [JOINT_NAMES.index(f"{x}_{j}") for x in "lr" for j in ("shoulder_pitch", "elbow")]
     far = _hold_pose(s, rest, np.random.default_rng(1), 0.0)

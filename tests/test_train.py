@@ -28,8 +28,18 @@ def data(small_dataset) -> PreparedData:
 
 
 def tiny_config(**kw) -> TrainConfig:
-    base = dict(model=TINY, lr=1e-3, epochs=1, patience=5, batch_size=128, sigma=0.01,
-                window=16, stride=2, eval_stride=2, seed=0)
+    base = dict(
+        model=TINY,
+        lr=1e-3,
+        epochs=1,
+        patience=5,
+        batch_size=128,
+        sigma=0.01,
+        window=16,
+        stride=2,
+        eval_stride=2,
+        seed=0,
+    )
     return TrainConfig(**{**base, **kw})
 
 
@@ -37,11 +47,17 @@ def random_data(shift: float = 0.0, seed: int = 0) -> PreparedData:
     rng = np.random.default_rng(seed)
 
     def series(n, offset):
-        return [Series(rng.normal(size=(60, 3)) + offset, rng.integers(0, 2, 60), id=f"r{i}")
-                for i in range(n)]
+        return [
+            Series(rng.normal(size=(60, 3)) + offset, rng.integers(0, 2, 60), id=f"r{i}")
+            for i in range(n)
+        ]
 
-    return PreparedData({"train": series(2, 0.0), "validation": series(1, shift),
-                         "test": series(1, shift)}, ("a", "b", "c"), ("x", "y"), {"name": "rand"})
+    return PreparedData(
+        {"train": series(2, 0.0), "validation": series(1, shift), "test": series(1, shift)},
+        ("a", "b", "c"),
+        ("x", "y"),
+        {"name": "rand"},
+    )
 
 
 def test_checkpoint_carries_features_normalisation_and_behaviour_map(data, tmp_path):
@@ -67,8 +83,9 @@ def test_normalisation_is_fitted_on_train_only(tmp_path):
     stats = []
     for shift in (0.0, 100.0):
         d = random_data(shift)
-        train(dataclasses.replace(cfg, features=d.features), d, tmp_path / f"c{shift}",
-              progress=False)
+        train(
+            dataclasses.replace(cfg, features=d.features), d, tmp_path / f"c{shift}", progress=False
+        )
         stats.append(load_checkpoint(tmp_path / f"c{shift}")[2]["normalisation"])
     assert stats[0]["mean"] == stats[1]["mean"] and stats[0]["std"] == stats[1]["std"]
     d = random_data()
@@ -88,7 +105,7 @@ def test_noise_only_on_training_batches(data, tmp_path, monkeypatch):
     cfg = tiny_config(epochs=2, sigma=5.0)
     result = train(cfg, data, tmp_path / "ck", progress=False)
     n_train = len(WindowSet.from_series(data.splits["train"], cfg.window, cfg.stride))
-    assert len(calls) == 2 * -(-n_train // cfg.batch_size)      # one per training batch
+    assert len(calls) == 2 * -(-n_train // cfg.batch_size)  # one per training batch
     # the saved test metrics are those of clean inputs: re-evaluating gives the same numbers
     from neme.evaluate import evaluate_recordings
     from neme.io.mcap import read_recording
@@ -97,8 +114,11 @@ def test_noise_only_on_training_batches(data, tmp_path, monkeypatch):
 
     root = data.identity["root"]
     m = load_manifest(root)
-    recs = [read_recording(f"{root}/{r['path']}") for r in m["recordings"]
-            if r["subject"] in m["splits"]["test"]]
+    recs = [
+        read_recording(f"{root}/{r['path']}")
+        for r in m["recordings"]
+        if r["subject"] in m["splits"]["test"]
+    ]
     ev = evaluate_recordings(Predictor.from_checkpoint(result.checkpoint), recs, stride=2)
     assert ev.report["accuracy"] == pytest.approx(result.metrics["test"]["accuracy"])
     assert ev.report["confusion"] == result.metrics["test"]["confusion"]
@@ -111,15 +131,16 @@ def test_early_stopping_after_patience_keeps_best_weights(data, tmp_path, monkey
 
     def scripted(model, windows, classes):
         report = real(model, windows, classes)
-        if len(weights) < 5:   # the epochs' validations; then the final val/test reports
+        if len(weights) < 5:  # the epochs' validations; then the final val/test reports
             weights.append({k: v.clone() for k, v in model.state_dict().items()})
             report["loss"] = next(losses)
         return report
 
     monkeypatch.setattr(train_mod, "evaluate_windows", scripted)
-    result = train(tiny_config(epochs=10, patience=3, lr=1e-2), data, tmp_path / "ck",
-                   progress=False)
-    assert result.epochs_run == 5 and result.best_epoch == 2   # epochs 3, 4, 5 no better
+    result = train(
+        tiny_config(epochs=10, patience=3, lr=1e-2), data, tmp_path / "ck", progress=False
+    )
+    assert result.epochs_run == 5 and result.best_epoch == 2  # epochs 3, 4, 5 no better
     saved = load_checkpoint(result.checkpoint)[0].state_dict()
     for k, v in saved.items():
         assert torch.equal(v, weights[1][k]), k
@@ -135,8 +156,9 @@ def test_same_seed_same_bytes(data, tmp_path):
     train(tiny_config(epochs=1, seed=1), data, tmp_path / "c", progress=False)
     for f in ("model.safetensors", "config.json"):
         assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes()
-    assert (tmp_path / "a" / "model.safetensors").read_bytes() != \
-        (tmp_path / "c" / "model.safetensors").read_bytes()
+    assert (tmp_path / "a" / "model.safetensors").read_bytes() != (
+        tmp_path / "c" / "model.safetensors"
+    ).read_bytes()
 
 
 def test_bad_configs():
@@ -147,21 +169,36 @@ def test_bad_configs():
 
 
 def test_selection_picks_best_validation_accuracy():
-    rows = [dict(architecture="lstm", window=16, seed=0, val_accuracy=a, val_loss=v, slug=s)
-            for a, v, s in [(0.7, 0.5, "a"), (0.8, 0.9, "b"), (0.8, 0.6, "c"), (0.9, 0.1, "d")]]
-    rows[3]["seed"] = 1                                    # not the selection seed
-    rows.append(dict(architecture="mamba", window=16, seed=0, val_accuracy=0.2, val_loss=1, slug="m"))
+    rows = [
+        dict(architecture="lstm", window=16, seed=0, val_accuracy=a, val_loss=v, slug=s)
+        for a, v, s in [(0.7, 0.5, "a"), (0.8, 0.9, "b"), (0.8, 0.6, "c"), (0.9, 0.1, "d")]
+    ]
+    rows[3]["seed"] = 1  # not the selection seed
+    rows.append(
+        dict(architecture="mamba", window=16, seed=0, val_accuracy=0.2, val_loss=1, slug="m")
+    )
     best = select(rows, seed=0)
-    assert best[("lstm", 16)]["slug"] == "c"               # tie on accuracy: lower loss
+    assert best[("lstm", 16)]["slug"] == "c"  # tie on accuracy: lower loss
     assert best[("mamba", 16)]["slug"] == "m"
 
 
 @pytest.mark.slow
 def test_sweep_is_resumable_and_tabulates(data, tmp_path):
-    grid = Grid("test", architectures=("lstm",), layers=(1,), hidden=(8, 16), lr=(1e-3,),
-                sigma=(0.0,), windows=(8,), epochs=1, patience=1, stride=4, eval_stride=4)
+    grid = Grid(
+        "test",
+        architectures=("lstm",),
+        layers=(1,),
+        hidden=(8, 16),
+        lr=(1e-3,),
+        sigma=(0.0,),
+        windows=(8,),
+        epochs=1,
+        patience=1,
+        stride=4,
+        eval_stride=4,
+    )
     first = run_sweep(data, tmp_path / "sw", grid=grid, seeds=(0, 1), workers=2, progress=False)
-    assert first.trained == 3 and len(first.rows) == 3     # 2 points + 1 more seed
+    assert first.trained == 3 and len(first.rows) == 3  # 2 points + 1 more seed
     done = sorted((tmp_path / "sw" / "runs").glob("*/done.json"))
     mtimes = [os.stat(p).st_mtime_ns for p in done]
     second = run_sweep(data, tmp_path / "sw", grid=grid, seeds=(0, 1), workers=2, progress=False)

@@ -38,21 +38,34 @@ class RecordingExistsError(NemeIOError, TargetExistsError):
 
 
 _LAZY = {
-    "read_recording": "neme.io.mcap", "write_recording": "neme.io.mcap",
+    "read_recording": "neme.io.mcap",
+    "write_recording": "neme.io.mcap",
     "recording_info": "neme.io.mcap",
-    "LabelStore": "neme.io.labels", "LabelState": "neme.io.labels",
-    "LabelError": "neme.io.labels", "LabelConflictError": "neme.io.labels",
-    "OverlapError": "neme.io.labels", "CorruptLabelsError": "neme.io.labels",
-    "LabelMismatchError": "neme.io.labels", "labels_to_json": "neme.io.labels",
-    "labels_to_csv": "neme.io.labels", "sidecar_path": "neme.io.labels",
+    "LabelStore": "neme.io.labels",
+    "LabelState": "neme.io.labels",
+    "LabelError": "neme.io.labels",
+    "LabelConflictError": "neme.io.labels",
+    "OverlapError": "neme.io.labels",
+    "CorruptLabelsError": "neme.io.labels",
+    "LabelMismatchError": "neme.io.labels",
+    "labels_to_json": "neme.io.labels",
+    "labels_to_csv": "neme.io.labels",
+    "sidecar_path": "neme.io.labels",
 }
 
-__all__ = ["NemeIOError", "McapFormatError", "MissingJointsError", "MissingTopicError",
-           "RecordingExistsError", *_LAZY]
+__all__ = [
+    "NemeIOError",
+    "McapFormatError",
+    "MissingJointsError",
+    "MissingTopicError",
+    "RecordingExistsError",
+    *_LAZY,
+]
 
 
 def __getattr__(name: str):
     if name in _LAZY:
         import importlib
+
         return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'neme.io' has no attribute {name!r}")

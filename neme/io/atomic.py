@@ -53,8 +53,13 @@ def fsync_dir(folder: Path) -> None:
 
 
 @contextlib.contextmanager
-def atomic_file(path: str | os.PathLike, mode: str = "wb", *, overwrite: bool = True,
-                encoding: str | None = None) -> Iterator[IO]:
+def atomic_file(
+    path: str | os.PathLike,
+    mode: str = "wb",
+    *,
+    overwrite: bool = True,
+    encoding: str | None = None,
+) -> Iterator[IO]:
     """Open a temporary file that replaces ``path`` atomically when the block exits cleanly.
 
     Raises:

@@ -50,13 +50,18 @@ def _concat(main: str, *deps: str) -> str:
 MSGDEFS: dict[str, str] = {
     "sensor_msgs/msg/JointState": _concat(
         "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\n"
-        "float64[] effort\n", _HEADER, _TIME),
+        "float64[] effort\n",
+        _HEADER,
+        _TIME,
+    ),
     "geometry_msgs/msg/Twist": _concat("Vector3 linear\nVector3 angular\n", _VECTOR3),
     "geometry_msgs/msg/PoseArray": _concat(
-        "std_msgs/Header header\nPose[] poses\n", _HEADER, _TIME, _POSE, _POINT, _QUAT),
+        "std_msgs/Header header\nPose[] poses\n", _HEADER, _TIME, _POSE, _POINT, _QUAT
+    ),
     "std_msgs/msg/String": "string data\n",
     "std_msgs/msg/Float64MultiArray": _concat(
-        "MultiArrayLayout layout\nfloat64[] data\n", _MA_LAYOUT, _MA_DIM),
+        "MultiArrayLayout layout\nfloat64[] data\n", _MA_LAYOUT, _MA_DIM
+    ),
 }
 
 _U32 = struct.Struct("<I")
@@ -139,8 +144,14 @@ class _Builder:
 
 
 # layouts ----------------------------------------------------------------------------------
-def joint_state_layout(names, *, frame_id: str = "", n_position: int | None = None,
-                       n_velocity: int = 0, n_effort: int = 0) -> Layout:
+def joint_state_layout(
+    names,
+    *,
+    frame_id: str = "",
+    n_position: int | None = None,
+    n_velocity: int = 0,
+    n_effort: int = 0,
+) -> Layout:
     """sensor_msgs/msg/JointState with fixed names and array lengths (0 = empty array)."""
     b = _Builder()
     b.header(frame_id)
@@ -193,11 +204,13 @@ def encode_string(s: str) -> bytes:
 def decode_string(data: bytes) -> str:
     _check_header(data)
     (n,) = _U32.unpack_from(data, 4)
-    return bytes(data[8:8 + max(n - 1, 0)]).decode("utf-8")
+    return bytes(data[8 : 8 + max(n - 1, 0)]).decode("utf-8")
 
 
 # batch codec -------------------------------------------------------------------------------
-def encode_batch(layout: Layout, stamps_ns: np.ndarray | None = None, **values: np.ndarray) -> np.ndarray:
+def encode_batch(
+    layout: Layout, stamps_ns: np.ndarray | None = None, **values: np.ndarray
+) -> np.ndarray:
     """Encode N messages at once: a (N, layout.size) uint8 array, one message per row.
 
     ``values[slot]`` is an (N, count) float array for each slot of the layout.
@@ -207,7 +220,7 @@ def encode_batch(layout: Layout, stamps_ns: np.ndarray | None = None, **values: 
     rows[:] = np.frombuffer(layout.template, dtype=np.uint8)
     if layout.stamp >= 0 and stamps_ns is not None:
         ns = np.asarray(stamps_ns, dtype=np.int64)
-        st = rows[:, layout.stamp:layout.stamp + 8].view("<u4")
+        st = rows[:, layout.stamp : layout.stamp + 8].view("<u4")
         st[:, 0] = (ns // 1_000_000_000).astype(np.uint32)
         st[:, 1] = (ns % 1_000_000_000).astype(np.uint32)
     for name, arr in values.items():
@@ -215,7 +228,7 @@ def encode_batch(layout: Layout, stamps_ns: np.ndarray | None = None, **values: 
         if count == 0:
             continue
         a = np.asarray(arr, dtype="<f8").reshape(n, count)
-        rows[:, off:off + 8 * count].view("<f8")[:] = a
+        rows[:, off : off + 8 * count].view("<f8")[:] = a
     return rows
 
 
@@ -223,9 +236,13 @@ def decode_batch(layout: Layout, rows: np.ndarray) -> dict[str, np.ndarray]:
     """The slots (and ``stamp_ns``) of (N, size) rows of one layout, as float64/int64 arrays."""
     out: dict[str, np.ndarray] = {}
     for name, (off, count) in layout.slots.items():
-        out[name] = np.ascontiguousarray(rows[:, off:off + 8 * count]).view("<f8").reshape(len(rows), count)
+        out[name] = (
+            np.ascontiguousarray(rows[:, off : off + 8 * count])
+            .view("<f8")
+            .reshape(len(rows), count)
+        )
     if layout.stamp >= 0:
-        st = np.ascontiguousarray(rows[:, layout.stamp:layout.stamp + 8]).view("<u4")
+        st = np.ascontiguousarray(rows[:, layout.stamp : layout.stamp + 8]).view("<u4")
         out["stamp_ns"] = st[:, 0].astype(np.int64) * 1_000_000_000 + st[:, 1].astype(np.int64)
     return out
 
@@ -263,7 +280,7 @@ class _Cursor:
         n = self.u32()
         if self.p + n > len(self.d):
             raise CdrError("string runs past the end of the message")
-        s = self.d[self.p:self.p + max(n - 1, 0)].decode("utf-8")
+        s = self.d[self.p : self.p + max(n - 1, 0)].decode("utf-8")
         self.p += n
         return s
 

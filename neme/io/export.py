@@ -58,13 +58,23 @@ from neme.io.mcap import (
 )
 from neme.recording import Segment
 
-__all__ = ["TOPIC_LABELS", "METADATA_LABELS", "ExportError", "boundary_events",
-           "export_recording", "export_labels", "read_exported_labels"]
+__all__ = [
+    "TOPIC_LABELS",
+    "METADATA_LABELS",
+    "ExportError",
+    "boundary_events",
+    "export_recording",
+    "export_labels",
+    "read_exported_labels",
+]
 
 TOPIC_LABELS = "/behaviour/labels"
 METADATA_LABELS = "neme.labels"
-_COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
-                "none": CompressionType.NONE}
+_COMPRESSION = {
+    "zstd": CompressionType.ZSTD,
+    "lz4": CompressionType.LZ4,
+    "none": CompressionType.NONE,
+}
 
 
 class ExportError(NemeIOError, ValueError):
@@ -98,8 +108,9 @@ class _Msg:
     data: bytes
 
 
-def _labels_state(recording_path: Path, segments: LabelState | Sequence[Segment] | None
-                  ) -> tuple[LabelState, str]:
+def _labels_state(
+    recording_path: Path, segments: LabelState | Sequence[Segment] | None
+) -> tuple[LabelState, str]:
     if segments is None:
         return LabelStore(recording_path).load(), "sidecar"
     if isinstance(segments, LabelState):
@@ -107,22 +118,36 @@ def _labels_state(recording_path: Path, segments: LabelState | Sequence[Segment]
     return LabelState(segments=tuple(check_overlaps(segments))), "given"
 
 
-def _labels_metadata(state: LabelState, origin: str, recording_path: Path,
-                     recording_id: str) -> dict[str, str]:
+def _labels_metadata(
+    state: LabelState, origin: str, recording_path: Path, recording_id: str
+) -> dict[str, str]:
     # a version only where the labels come from a saved state (segments passed in have none)
     version = str(state.version) if origin == "sidecar" or state.version else ""
-    return {"format": FORMAT, "format_version": str(FORMAT_VERSION),
-            "recording_id": recording_id, "recording_file": recording_path.name,
-            "labels_from": origin, "version": version, "saved_at": state.saved_at,
-            "author": state.author,
-            "message": state.message, "topic": TOPIC_LABELS,
-            "segments": json.dumps([s.to_dict() for s in state.segments], ensure_ascii=False)}
+    return {
+        "format": FORMAT,
+        "format_version": str(FORMAT_VERSION),
+        "recording_id": recording_id,
+        "recording_file": recording_path.name,
+        "labels_from": origin,
+        "version": version,
+        "saved_at": state.saved_at,
+        "author": state.author,
+        "message": state.message,
+        "topic": TOPIC_LABELS,
+        "segments": json.dumps([s.to_dict() for s in state.segments], ensure_ascii=False),
+    }
 
 
-def export_recording(recording_path: str | os.PathLike, out_path: str | os.PathLike, *,
-                     segments: LabelState | Sequence[Segment] | None = None,
-                     include_ground_truth: bool = True, overwrite: bool = False,
-                     compression: str = "zstd", chunk_size: int = 4 * 1024 * 1024) -> Path:
+def export_recording(
+    recording_path: str | os.PathLike,
+    out_path: str | os.PathLike,
+    *,
+    segments: LabelState | Sequence[Segment] | None = None,
+    include_ground_truth: bool = True,
+    overwrite: bool = False,
+    compression: str = "zstd",
+    chunk_size: int = 4 * 1024 * 1024,
+) -> Path:
     """Write a new MCAP file: the source recording's records as they are, plus its labels.
 
     Example:
@@ -151,19 +176,24 @@ def export_recording(recording_path: str | os.PathLike, out_path: str | os.PathL
     if not src.is_file():
         raise FileNotFoundError(f"no recording file {src}")
     if compression not in _COMPRESSION:
-        raise ConfigError(f"compression must be one of {', '.join(_COMPRESSION)}, "
-                         f"not {compression!r}")
+        raise ConfigError(
+            f"compression must be one of {', '.join(_COMPRESSION)}, not {compression!r}"
+        )
     if out.exists() and os.path.samefile(src, out) or out.resolve() == src.resolve():
-        raise ExportError(f"refusing to export {src} over itself: source recordings are never "
-                          "rewritten; choose another out_path")
+        raise ExportError(
+            f"refusing to export {src} over itself: source recordings are never "
+            "rewritten; choose another out_path"
+        )
     if out.exists() and not overwrite:
         raise RecordingExistsError(f"{out} already exists; pass overwrite=True to replace it")
     state, origin = _labels_state(src, segments)
     events = boundary_events(state.segments)
     label_ns = [int(v) for v in _to_ns([t for t, _ in events])] if events else []
     if any(v < 0 for v in label_ns):
-        raise ExportError(f"{src}: labels start before the epoch (t < 0 s); MCAP log times are "
-                          "unsigned: are the segments on the recording's clock?")
+        raise ExportError(
+            f"{src}: labels start before the epoch (t < 0 s); MCAP log times are "
+            "unsigned: are the segments on the recording's clock?"
+        )
     drop = {TOPIC_LABELS} | (set() if include_ground_truth else {TOPIC_GROUND_TRUTH})
 
     with open(src, "rb") as fin:
@@ -184,8 +214,17 @@ def export_recording(recording_path: str | os.PathLike, out_path: str | os.PathL
         except (McapError, ValueError, struct.error, EOFError):
             profile = ""
         metadata = _records(src, reader().iter_metadata)
-        rec_id = next((m.metadata.get("id") for m in metadata if m.name == METADATA_NAME
-                       and m.metadata.get("id")), None) or src.stem
+        rec_id = (
+            next(
+                (
+                    m.metadata.get("id")
+                    for m in metadata
+                    if m.name == METADATA_NAME and m.metadata.get("id")
+                ),
+                None,
+            )
+            or src.stem
+        )
         try:
             with atomic_file(out, "wb", overwrite=overwrite) as fout:
                 w = Writer(fout, chunk_size=chunk_size, compression=_COMPRESSION[compression])
@@ -205,8 +244,9 @@ def export_recording(recording_path: str | os.PathLike, out_path: str | os.PathL
                             chan_ids[c.id] = None
                         else:
                             sid = 0 if s is None else schema_id(s.name, s.encoding, s.data)
-                            chan_ids[c.id] = w.register_channel(c.topic, c.message_encoding, sid,
-                                                                dict(c.metadata))
+                            chan_ids[c.id] = w.register_channel(
+                                c.topic, c.message_encoding, sid, dict(c.metadata)
+                            )
                     return chan_ids[c.id]
 
                 if summary is not None:  # every channel, with or without messages, in id order
@@ -214,16 +254,29 @@ def export_recording(recording_path: str | os.PathLike, out_path: str | os.PathL
                         c = summary.channels[cid]
                         channel_id(c, summary.schemas.get(c.schema_id))
                 label_chan = w.register_channel(
-                    TOPIC_LABELS, "cdr", schema_id(STRING, "ros2msg", cdr.MSGDEFS[STRING].encode()),
-                    {"meaning": "behaviour name from this time on; '' = no segment",
-                     "neme.labels_from": origin, "neme.labels_version": str(state.version),
-                     "neme.labels_author": state.author})
+                    TOPIC_LABELS,
+                    "cdr",
+                    schema_id(STRING, "ros2msg", cdr.MSGDEFS[STRING].encode()),
+                    {
+                        "meaning": "behaviour name from this time on; '' = no segment",
+                        "neme.labels_from": origin,
+                        "neme.labels_version": str(state.version),
+                        "neme.labels_author": state.author,
+                    },
+                )
                 copied = _source_messages(src, reader(), channel_id)
-                labels = (_Msg(t, -1, i, t, cdr.encode_string(b))
-                          for i, (t, (_, b)) in enumerate(zip(label_ns, events)))
+                labels = (
+                    _Msg(t, -1, i, t, cdr.encode_string(b))
+                    for i, (t, (_, b)) in enumerate(zip(label_ns, events))
+                )
                 for m in heapq.merge(copied, labels, key=lambda m: m.log_time):
-                    w.add_message(label_chan if m.channel < 0 else m.channel, m.log_time, m.data,
-                                  m.publish_time, m.sequence)
+                    w.add_message(
+                        label_chan if m.channel < 0 else m.channel,
+                        m.log_time,
+                        m.data,
+                        m.publish_time,
+                        m.sequence,
+                    )
                 for a in _records(src, reader().iter_attachments):
                     w.add_attachment(a.create_time, a.log_time, a.name, a.media_type, a.data)
                 for md in metadata:
@@ -268,20 +321,27 @@ def read_exported_labels(path: str | os.PathLike) -> LabelState:
         records = _records(path, _open_reader(path, f).iter_metadata)
     md = next((m.metadata for m in records if m.name == METADATA_LABELS), None)
     if md is None:
-        raise McapFormatError(f"{path} has no {METADATA_LABELS!r} metadata record (records: "
-                              f"{[m.name for m in records]}); was it made by export_recording?")
+        raise McapFormatError(
+            f"{path} has no {METADATA_LABELS!r} metadata record (records: "
+            f"{[m.name for m in records]}); was it made by export_recording?"
+        )
     try:
         segs = tuple(Segment.from_dict(d) for d in json.loads(md["segments"]))
         version = int(md["version"]) if md.get("version") else 0
     except (KeyError, TypeError, ValueError) as e:
         raise McapFormatError(f"{path}: metadata {METADATA_LABELS!r} does not parse ({e})") from e
-    return LabelState(version, segs, md.get("saved_at", ""), md.get("author", ""),
-                      md.get("message", ""))
+    return LabelState(
+        version, segs, md.get("saved_at", ""), md.get("author", ""), md.get("message", "")
+    )
 
 
-def export_labels(recording_path: str | os.PathLike, out_dir: str | os.PathLike,
-                  formats: Sequence[str] = ("csv", "json", "labelstudio", "eaf"), *,
-                  overwrite: bool = False) -> dict[str, Path]:
+def export_labels(
+    recording_path: str | os.PathLike,
+    out_dir: str | os.PathLike,
+    formats: Sequence[str] = ("csv", "json", "labelstudio", "eaf"),
+    *,
+    overwrite: bool = False,
+) -> dict[str, Path]:
     """Write the sidecar's current labels of a recording in each format; returns format -> file.
 
     Example:
@@ -305,11 +365,16 @@ def export_labels(recording_path: str | os.PathLike, out_dir: str | os.PathLike,
     if not overwrite:
         exist = [str(p) for p in paths.values() if p.exists()]
         if exist:
-            raise TargetExistsError(f"{', '.join(exist)} exist(s); pass overwrite=True to "
-                                    "replace them (nothing was written)")
+            raise TargetExistsError(
+                f"{', '.join(exist)} exist(s); pass overwrite=True to "
+                "replace them (nothing was written)"
+            )
     state = LabelStore(src).load()
-    rec = read_recording(src, resample=False, fill_missing=True) \
-        if {"labelstudio", "eaf"} & set(fmts) else None
+    rec = (
+        read_recording(src, resample=False, fill_missing=True)
+        if {"labelstudio", "eaf"} & set(fmts)
+        else None
+    )
     for f, p in paths.items():
         write_labels(p, state, fmt=f, recording=rec, overwrite=overwrite)
     return paths

@@ -67,8 +67,16 @@ from neme.recording import Recording, RecordingError, Segment, now_iso
 
 log = logging.getLogger(__name__)
 
-__all__ = ["FORMATS", "LabelFormatError", "detect_format", "read_labels", "write_labels",
-           "import_labels", "labelstudio_config", "default_file_name"]
+__all__ = [
+    "FORMATS",
+    "LabelFormatError",
+    "detect_format",
+    "read_labels",
+    "write_labels",
+    "import_labels",
+    "labelstudio_config",
+    "default_file_name",
+]
 
 FORMATS: tuple[str, ...] = ("csv", "json", "labelstudio", "eaf")
 """The label formats :func:`read_labels` and :func:`write_labels` know."""
@@ -86,12 +94,12 @@ _XSI = "http://www.w3.org/2001/XMLSchema-instance"
 _EAF_XSD = "http://www.mpi.nl/tools/elan/EAFv3.0.xsd"
 _EAF_CONSTRAINTS = {  # the four stereotypes every ELAN document declares
     "Time_Subdivision": "Time subdivision of parent annotation's time interval, no time gaps "
-                        "allowed within this interval",
+    "allowed within this interval",
     "Symbolic_Subdivision": "Symbolic subdivision of a parent annotation. Annotations refering "
-                            "to the same parent are ordered",
+    "to the same parent are ordered",
     "Symbolic_Association": "1-1 association with a parent annotation",
     "Included_In": "Time alignable annotations within the parent annotation's time interval, "
-                   "gaps are allowed",
+    "gaps are allowed",
 }
 _PROP_T0 = "neme.t0_s"
 _PROP_ID = "neme.recording_id"
@@ -101,15 +109,20 @@ _SLACK_S = 1.0  # how far outside the recording a segment may reach before readi
 _T0_TOLERANCE_S = 1e-3
 _CSV_REQUIRED = ("start_s", "end_s", "behaviour")
 _CSV_OPTIONAL = ("source", "author", "created", "confidence")
-_SUFFIXES = {"csv": ".labels.csv", "json": ".labels.json", "labelstudio": ".labelstudio.json",
-             "eaf": ".eaf"}
+_SUFFIXES = {
+    "csv": ".labels.csv",
+    "json": ".labels.json",
+    "labelstudio": ".labelstudio.json",
+    "eaf": ".eaf",
+}
 
 
 class LabelFormatError(LabelError, ValueError):
     """A labels file that cannot be read or written as asked; ``path`` and ``where`` locate it."""
 
-    def __init__(self, message: str, *, path: str | os.PathLike | None = None,
-                 where: str = "") -> None:
+    def __init__(
+        self, message: str, *, path: str | os.PathLike | None = None, where: str = ""
+    ) -> None:
         super().__init__(message)
         self.path = None if path is None else str(path)
         self.where = where
@@ -140,8 +153,9 @@ def detect_format(path: str | os.PathLike, fmt: str | None = None) -> str:
         f = fmt.lower().replace("-", "").replace("_", "")
         f = {"elan": "eaf", "ls": "labelstudio"}.get(f, f)
         if f not in FORMATS:
-            raise LabelFormatError(f"unknown label format {fmt!r}; formats: {', '.join(FORMATS)}",
-                                   path=path)
+            raise LabelFormatError(
+                f"unknown label format {fmt!r}; formats: {', '.join(FORMATS)}", path=path
+            )
         return f
     p = Path(path)
     name = p.name.lower()
@@ -164,7 +178,8 @@ def detect_format(path: str | os.PathLike, fmt: str | None = None) -> str:
     raise LabelFormatError(
         f"{path}: cannot tell the label format from the suffix {suffix or '(none)'!r}; name the "
         f"file .csv, .json, .labelstudio.json or .eaf, or pass fmt= one of {', '.join(FORMATS)}",
-        path=path)
+        path=path,
+    )
 
 
 def _looks_like_labelstudio(doc: Any) -> bool:
@@ -190,7 +205,7 @@ def default_file_name(recording_path: str | os.PathLike, fmt: str) -> str:
 class _Clock:
     """What is known of the recording the labels belong to."""
 
-    t0: float | None = None             # its first frame, seconds on its clock
+    t0: float | None = None  # its first frame, seconds on its clock
     span: tuple[float, float] | None = None  # first frame, end of the last frame
     id: str = ""
     file: str = ""
@@ -203,13 +218,19 @@ def _clock(recording: Recording | str | os.PathLike | None, t0: float | None) ->
     file = ""
     if not isinstance(recording, Recording):
         from neme.io.mcap import read_recording
+
         file = Path(recording).name
         recording = read_recording(recording, resample=False, fill_missing=True)
     ts = recording.timestamps
     period = float(np.median(np.diff(ts))) if len(ts) > 1 else 0.1
     first = float(ts[0])
-    return _Clock(t0=first if t0 is None else float(t0), span=(first, float(ts[-1]) + period),
-                  id=recording.meta.id, file=file, explicit=t0 is not None)
+    return _Clock(
+        t0=first if t0 is None else float(t0),
+        span=(first, float(ts[-1]) + period),
+        id=recording.meta.id,
+        file=file,
+        explicit=t0 is not None,
+    )
 
 
 def _segments_of(labels: LabelState | Iterable[Segment]) -> list[Segment]:
@@ -240,20 +261,29 @@ class _Item:
     absolute: bool = False  # times already on the recording's clock
 
 
-def _finish(path, items: list[_Item], clock: _Clock, file_t0: float | None, file_id: str,
-            relative: bool) -> list[Segment]:
+def _finish(
+    path, items: list[_Item], clock: _Clock, file_t0: float | None, file_id: str, relative: bool
+) -> list[Segment]:
     """Validate the items, place them on the recording's clock, check overlaps and range."""
     origin = 0.0
     if relative:
         if clock.t0 is not None:
             origin = clock.t0
-            if not clock.explicit and file_t0 is not None \
-                    and abs(file_t0 - clock.t0) > _T0_TOLERANCE_S:
-                raise _fail(path, "", (
-                    f"its times are relative to t0 = {file_t0!r} s (recording "
-                    f"{file_id or '?'}) but recording {clock.id or clock.file or '?'} starts at "
-                    f"{clock.t0!r} s; these labels were made for another recording (pass t0= "
-                    "to place them anyway)"))
+            if (
+                not clock.explicit
+                and file_t0 is not None
+                and abs(file_t0 - clock.t0) > _T0_TOLERANCE_S
+            ):
+                raise _fail(
+                    path,
+                    "",
+                    (
+                        f"its times are relative to t0 = {file_t0!r} s (recording "
+                        f"{file_id or '?'}) but recording {clock.id or clock.file or '?'} starts at "
+                        f"{clock.t0!r} s; these labels were made for another recording (pass t0= "
+                        "to place them anyway)"
+                    ),
+                )
         elif file_t0 is not None:
             origin = file_t0
     segs: list[tuple[Segment, str]] = []
@@ -261,43 +291,64 @@ def _finish(path, items: list[_Item], clock: _Clock, file_t0: float | None, file
         try:
             name = _behaviour_name(it.value)
         except UnknownBehaviourError as e:
-            raise _fail(path, it.where, f"unknown behaviour {it.value!r}; known behaviours: "
-                        f"{', '.join(NAMES)} (or their display names: "
-                        f"{', '.join(b.label for b in BEHAVIOURS)})") from e
+            raise _fail(
+                path,
+                it.where,
+                f"unknown behaviour {it.value!r}; known behaviours: "
+                f"{', '.join(NAMES)} (or their display names: "
+                f"{', '.join(b.label for b in BEHAVIOURS)})",
+            ) from e
         off = 0.0 if it.absolute else origin
         start, end = it.start + off, it.end + off
         try:
             seg = Segment(start, end, name, it.source, it.author, it.created, it.confidence)
         except RecordingError as e:
-            raise _fail(path, it.where,
-                        f"{e} (start {it.start!r}, end {it.end!r} in the file)") from e
+            raise _fail(
+                path, it.where, f"{e} (start {it.start!r}, end {it.end!r} in the file)"
+            ) from e
         segs.append((seg, it.where))
     segs.sort(key=lambda p: (p[0].start_s, p[0].end_s))
     for (a, wa), (b, wb) in zip(segs, segs[1:]):
         if b.start_s < a.end_s - 1e-9:
-            raise _fail(path, "", (
-                f"{wa} ({a.behaviour} [{a.start_s:.3f}, {a.end_s:.3f}) s) and {wb} "
-                f"({b.behaviour} [{b.start_s:.3f}, {b.end_s:.3f}) s) overlap; a recording's "
-                "segments never overlap: shorten or remove one"))
+            raise _fail(
+                path,
+                "",
+                (
+                    f"{wa} ({a.behaviour} [{a.start_s:.3f}, {a.end_s:.3f}) s) and {wb} "
+                    f"({b.behaviour} [{b.start_s:.3f}, {b.end_s:.3f}) s) overlap; a recording's "
+                    "segments never overlap: shorten or remove one"
+                ),
+            )
     if clock.span is not None:
         lo, hi = clock.span
         for s, w in segs:
             if s.start_s < lo - _SLACK_S or s.end_s > hi + _SLACK_S:
-                raise _fail(path, w, (
-                    f"{s.behaviour} [{s.start_s:.3f}, {s.end_s:.3f}) s lies outside recording "
-                    f"{clock.id or clock.file or '?'} ([{lo:.3f}, {hi:.3f}] s on its clock, "
-                    f"{hi - lo:.1f} s long); the file's times are on another time base (CSV and "
-                    "JSON: the recording's clock; Label Studio: seconds since its first frame; "
-                    "ELAN: milliseconds since its first frame)"))
+                raise _fail(
+                    path,
+                    w,
+                    (
+                        f"{s.behaviour} [{s.start_s:.3f}, {s.end_s:.3f}) s lies outside recording "
+                        f"{clock.id or clock.file or '?'} ([{lo:.3f}, {hi:.3f}] s on its clock, "
+                        f"{hi - lo:.1f} s long); the file's times are on another time base (CSV and "
+                        "JSON: the recording's clock; Label Studio: seconds since its first frame; "
+                        "ELAN: milliseconds since its first frame)"
+                    ),
+                )
     return [s for s, _ in segs]
 
 
 # ======================================================================================
 # writing
 # ======================================================================================
-def write_labels(path: str | os.PathLike, segments: LabelState | Sequence[Segment], *,
-                 fmt: str | None = None, recording: Recording | str | os.PathLike | None = None,
-                 t0: float | None = None, overwrite: bool = False) -> Path:
+def write_labels(
+    path: str | os.PathLike,
+    segments: LabelState | Sequence[Segment],
+    *,
+    fmt: str | None = None,
+    recording: Recording | str | os.PathLike | None = None,
+    t0: float | None = None,
+    overwrite: bool = False,
+) -> Path:
     """Write labels to ``path`` in a standard format, atomically.
 
     Example:
@@ -335,12 +386,20 @@ def write_labels(path: str | os.PathLike, segments: LabelState | Sequence[Segmen
             raise LabelFormatError(
                 f"{path}: {f} files hold times relative to the recording's first frame: pass "
                 "recording= (the Recording or its .mcap file) or t0= (seconds on its clock)",
-                path=path)
-        rec_id = clock.id or (Path(recording).stem if isinstance(recording, (str, os.PathLike))
-                              else "")
+                path=path,
+            )
+        rec_id = clock.id or (
+            Path(recording).stem if isinstance(recording, (str, os.PathLike)) else ""
+        )
         if f == "labelstudio":
-            text = json.dumps(_to_labelstudio(segs, clock.t0, rec_id, clock.file, state),
-                              indent=1, ensure_ascii=False) + "\n"
+            text = (
+                json.dumps(
+                    _to_labelstudio(segs, clock.t0, rec_id, clock.file, state),
+                    indent=1,
+                    ensure_ascii=False,
+                )
+                + "\n"
+            )
         else:
             text = _to_eaf(path, segs, clock.t0, rec_id, state)
     try:
@@ -362,28 +421,45 @@ def labelstudio_config() -> str:
     first frame (the time base NeME's Label Studio files use) and one column per channel; add
     a ``<Channel column="..."/>`` per column to plot.
     """
-    labels = "\n".join(f'    <Label value="{b.label}" background="{b.colour}"/>'
-                       for b in BEHAVIOURS)
-    return (f'<View>\n  <TimeSeriesLabels name="{LS_FROM_NAME}" toName="{LS_TO_NAME}">\n'
-            f"{labels}\n  </TimeSeriesLabels>\n"
-            f'  <TimeSeries name="{LS_TO_NAME}" valueType="url" value="$csv" timeColumn="time">\n'
-            '    <Channel column="l_shoulder_pitch"/>\n  </TimeSeries>\n</View>\n')
+    labels = "\n".join(
+        f'    <Label value="{b.label}" background="{b.colour}"/>' for b in BEHAVIOURS
+    )
+    return (
+        f'<View>\n  <TimeSeriesLabels name="{LS_FROM_NAME}" toName="{LS_TO_NAME}">\n'
+        f"{labels}\n  </TimeSeriesLabels>\n"
+        f'  <TimeSeries name="{LS_TO_NAME}" valueType="url" value="$csv" timeColumn="time">\n'
+        '    <Channel column="l_shoulder_pitch"/>\n  </TimeSeries>\n</View>\n'
+    )
 
 
 def _provenance(s: Segment) -> dict:
-    return {"source": s.source, "author": s.author, "created": s.created,
-            "confidence": s.confidence}
+    return {
+        "source": s.source,
+        "author": s.author,
+        "created": s.created,
+        "confidence": s.confidence,
+    }
 
 
-def _to_labelstudio(segs: list[Segment], t0: float, rec_id: str, rec_file: str,
-                    state: LabelState | None) -> list[dict]:
+def _to_labelstudio(
+    segs: list[Segment], t0: float, rec_id: str, rec_file: str, state: LabelState | None
+) -> list[dict]:
     result = []
     for i, s in enumerate(segs):
-        item = {"id": f"neme{i + 1:04d}", "from_name": LS_FROM_NAME, "to_name": LS_TO_NAME,
-                "type": LS_TYPE, "origin": "prediction" if s.source == "model" else "manual",
-                "value": {"start": float(s.start_s - t0), "end": float(s.end_s - t0),
-                          "instant": False, "timeserieslabels": [behaviour(s.behaviour).label]},
-                "neme": _provenance(s)}
+        item = {
+            "id": f"neme{i + 1:04d}",
+            "from_name": LS_FROM_NAME,
+            "to_name": LS_TO_NAME,
+            "type": LS_TYPE,
+            "origin": "prediction" if s.source == "model" else "manual",
+            "value": {
+                "start": float(s.start_s - t0),
+                "end": float(s.end_s - t0),
+                "instant": False,
+                "timeserieslabels": [behaviour(s.behaviour).label],
+            },
+            "neme": _provenance(s),
+        }
         if s.confidence is not None:
             item["score"] = float(s.confidence)
         result.append(item)
@@ -392,15 +468,20 @@ def _to_labelstudio(segs: list[Segment], t0: float, rec_id: str, rec_file: str,
         data["recording"] = rec_file
     data["t0_s"] = float(t0)
     created = max((s.created for s in segs if s.created), default="") or now_iso()
-    ann: dict[str, Any] = {"result": result, "was_cancelled": False, "ground_truth": False,
-                           "created_at": state.saved_at if state and state.saved_at else created}
+    ann: dict[str, Any] = {
+        "result": result,
+        "was_cancelled": False,
+        "ground_truth": False,
+        "created_at": state.saved_at if state and state.saved_at else created,
+    }
     if state is not None:
         ann["neme"] = {"version": state.version, "author": state.author, "message": state.message}
     return [{"data": data, "annotations": [ann], "predictions": []}]
 
 
-def _to_eaf(path: Path, segs: list[Segment], t0: float, rec_id: str,
-            state: LabelState | None) -> str:
+def _to_eaf(
+    path: Path, segs: list[Segment], t0: float, rec_id: str, state: LabelState | None
+) -> str:
     ms = []
     for s in segs:
         a, b = int(round((s.start_s - t0) * 1000)), int(round((s.end_s - t0) * 1000))
@@ -408,15 +489,27 @@ def _to_eaf(path: Path, segs: list[Segment], t0: float, rec_id: str,
             raise LabelFormatError(
                 f"{path}: {s.behaviour} [{s.start_s:.3f}, {s.end_s:.3f}) s starts "
                 f"{t0 - s.start_s:.3f} s before the recording's first frame (t0 = {t0!r} s); "
-                "ELAN times are never negative", path=path)
+                "ELAN times are never negative",
+                path=path,
+            )
         if b <= a:
             raise LabelFormatError(
                 f"{path}: {s.behaviour} [{s.start_s:.6f}, {s.end_s:.6f}) s is shorter than the "
-                "millisecond ELAN resolves", path=path)
+                "millisecond ELAN resolves",
+                path=path,
+            )
         ms.append((a, b))
-    root = ET.Element("ANNOTATION_DOCUMENT", {
-        "AUTHOR": state.author if state else "", "DATE": _xsd_now(), "FORMAT": "3.0",
-        "VERSION": "3.0", "xmlns:xsi": _XSI, "xsi:noNamespaceSchemaLocation": _EAF_XSD})
+    root = ET.Element(
+        "ANNOTATION_DOCUMENT",
+        {
+            "AUTHOR": state.author if state else "",
+            "DATE": _xsd_now(),
+            "FORMAT": "3.0",
+            "VERSION": "3.0",
+            "xmlns:xsi": _XSI,
+            "xsi:noNamespaceSchemaLocation": _EAF_XSD,
+        },
+    )
     header = ET.SubElement(root, "HEADER", {"MEDIA_FILE": "", "TIME_UNITS": "milliseconds"})
 
     def prop(name: str, value: str) -> None:
@@ -436,23 +529,41 @@ def _to_eaf(path: Path, segs: list[Segment], t0: float, rec_id: str,
         ET.SubElement(order, "TIME_SLOT", {"TIME_SLOT_ID": slots[v], "TIME_VALUE": str(v)})
     tier = ET.SubElement(root, "TIER", {"LINGUISTIC_TYPE_REF": EAF_TIER, "TIER_ID": EAF_TIER})
     for i, (s, (a, b)) in enumerate(zip(segs, ms)):
-        ann = ET.SubElement(ET.SubElement(tier, "ANNOTATION"), "ALIGNABLE_ANNOTATION", {
-            "ANNOTATION_ID": f"a{i + 1}", "TIME_SLOT_REF1": slots[a], "TIME_SLOT_REF2": slots[b],
-            "CVE_REF": f"cve_{s.behaviour}"})
+        ann = ET.SubElement(
+            ET.SubElement(tier, "ANNOTATION"),
+            "ALIGNABLE_ANNOTATION",
+            {
+                "ANNOTATION_ID": f"a{i + 1}",
+                "TIME_SLOT_REF1": slots[a],
+                "TIME_SLOT_REF2": slots[b],
+                "CVE_REF": f"cve_{s.behaviour}",
+            },
+        )
         ET.SubElement(ann, "ANNOTATION_VALUE").text = behaviour(s.behaviour).label
-    ET.SubElement(root, "LINGUISTIC_TYPE", {
-        "GRAPHIC_REFERENCES": "false", "LINGUISTIC_TYPE_ID": EAF_TIER, "TIME_ALIGNABLE": "true",
-        "CONTROLLED_VOCABULARY_REF": EAF_CV})
-    ET.SubElement(root, "LANGUAGE", {"LANG_DEF": _EAF_LANG_DEF, "LANG_ID": EAF_LANG,
-                                     "LANG_LABEL": "undetermined (und)"})
+    ET.SubElement(
+        root,
+        "LINGUISTIC_TYPE",
+        {
+            "GRAPHIC_REFERENCES": "false",
+            "LINGUISTIC_TYPE_ID": EAF_TIER,
+            "TIME_ALIGNABLE": "true",
+            "CONTROLLED_VOCABULARY_REF": EAF_CV,
+        },
+    )
+    ET.SubElement(
+        root,
+        "LANGUAGE",
+        {"LANG_DEF": _EAF_LANG_DEF, "LANG_ID": EAF_LANG, "LANG_LABEL": "undetermined (und)"},
+    )
     for stereotype, desc in _EAF_CONSTRAINTS.items():
         ET.SubElement(root, "CONSTRAINT", {"DESCRIPTION": desc, "STEREOTYPE": stereotype})
     cv = ET.SubElement(root, "CONTROLLED_VOCABULARY", {"CV_ID": EAF_CV})
     ET.SubElement(cv, "DESCRIPTION", {"LANG_REF": EAF_LANG}).text = "NeME behaviours"
     for b in BEHAVIOURS:
         entry = ET.SubElement(cv, "CV_ENTRY_ML", {"CVE_ID": f"cve_{b.name}"})
-        ET.SubElement(entry, "CVE_VALUE", {"DESCRIPTION": f"{b.name}: {b.description}",
-                                           "LANG_REF": EAF_LANG}).text = b.label
+        ET.SubElement(
+            entry, "CVE_VALUE", {"DESCRIPTION": f"{b.name}: {b.description}", "LANG_REF": EAF_LANG}
+        ).text = b.label
     ET.indent(root, space="    ")
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
@@ -464,10 +575,15 @@ def _xsd_now() -> str:
 # ======================================================================================
 # reading
 # ======================================================================================
-def read_labels(path: str | os.PathLike, *, fmt: str | None = None,
-                recording: Recording | str | os.PathLike | None = None,
-                t0: float | None = None, tier: str | None = None,
-                annotation: int | str | None = None) -> list[Segment]:
+def read_labels(
+    path: str | os.PathLike,
+    *,
+    fmt: str | None = None,
+    recording: Recording | str | os.PathLike | None = None,
+    t0: float | None = None,
+    tier: str | None = None,
+    annotation: int | str | None = None,
+) -> list[Segment]:
     """Read labels from a CSV, JSON, Label Studio or ELAN file, as segments sorted by start.
 
     Example:
@@ -545,14 +661,19 @@ def _read_csv(path: Path) -> list[_Item]:
     try:
         header = next(rows)
     except StopIteration:
-        raise _fail(path, "", "empty file: no header line "
-                    f"({','.join(_CSV_REQUIRED + _CSV_OPTIONAL)})") from None
+        raise _fail(
+            path, "", f"empty file: no header line ({','.join(_CSV_REQUIRED + _CSV_OPTIONAL)})"
+        ) from None
     header = [h.strip() for h in header]
     missing = [c for c in _CSV_REQUIRED if c not in header]
     if missing:
-        raise _fail(path, "line 1", f"missing column(s) {', '.join(missing)} in the header "
-                    f"{header}; needed: {', '.join(_CSV_REQUIRED)} (optional: "
-                    f"{', '.join(_CSV_OPTIONAL)})")
+        raise _fail(
+            path,
+            "line 1",
+            f"missing column(s) {', '.join(missing)} in the header "
+            f"{header}; needed: {', '.join(_CSV_REQUIRED)} (optional: "
+            f"{', '.join(_CSV_OPTIONAL)})",
+        )
     dup = sorted({h for h in header if header.count(h) > 1})
     if dup:
         raise _fail(path, "line 1", f"repeated column(s) {', '.join(dup)}")
@@ -566,12 +687,19 @@ def _read_csv(path: Path) -> list[_Item]:
         if len(row) != len(header):
             raise _fail(path, where, f"{len(row)} fields for the header's {len(header)}")
         get = {h: row[i].strip() for h, i in col.items()}
-        items.append(_Item(
-            _number(path, where, "start_s", get["start_s"]),
-            _number(path, where, "end_s", get["end_s"]), get["behaviour"], where,
-            _source(path, where, get.get("source")), get.get("author", ""),
-            get.get("created", ""), _confidence(path, where, get.get("confidence")),
-            absolute=True))
+        items.append(
+            _Item(
+                _number(path, where, "start_s", get["start_s"]),
+                _number(path, where, "end_s", get["end_s"]),
+                get["behaviour"],
+                where,
+                _source(path, where, get.get("source")),
+                get.get("author", ""),
+                get.get("created", ""),
+                _confidence(path, where, get.get("confidence")),
+                absolute=True,
+            )
+        )
     return items
 
 
@@ -595,8 +723,12 @@ def _read_json(path: Path) -> list[_Item]:
             except ValueError as e:
                 raise _fail(path, "segments", f"not a JSON list ({e})") from e
     if not isinstance(segs, list):
-        raise _fail(path, "", "expected a JSON list of segments ({start_s, end_s, behaviour, "
-                    "...}) or an object with a 'segments' list")
+        raise _fail(
+            path,
+            "",
+            "expected a JSON list of segments ({start_s, end_s, behaviour, "
+            "...}) or an object with a 'segments' list",
+        )
     items = []
     for i, d in enumerate(segs):
         where = f"segment {i}"
@@ -608,10 +740,19 @@ def _read_json(path: Path) -> list[_Item]:
         author, created = d.get("author", ""), d.get("created", "")
         if not isinstance(author, str) or not isinstance(created, str):
             raise _fail(path, where, "author and created must be strings")
-        items.append(_Item(_number(path, where, "start_s", d["start_s"]),
-                           _number(path, where, "end_s", d["end_s"]), d["behaviour"], where,
-                           _source(path, where, d.get("source")), author, created,
-                           _confidence(path, where, d.get("confidence")), absolute=True))
+        items.append(
+            _Item(
+                _number(path, where, "start_s", d["start_s"]),
+                _number(path, where, "end_s", d["end_s"]),
+                d["behaviour"],
+                where,
+                _source(path, where, d.get("source")),
+                author,
+                created,
+                _confidence(path, where, d.get("confidence")),
+                absolute=True,
+            )
+        )
     return items
 
 
@@ -626,8 +767,12 @@ def _ls_time(path, where: str, field: str, value: Any) -> tuple[float, bool]:
         try:
             dt = datetime.fromisoformat(value.strip().replace("Z", "+00:00"))
         except ValueError:
-            raise _fail(path, where, f"value.{field} {value!r} is neither a number of seconds "
-                        "nor an ISO-8601 date and time") from None
+            raise _fail(
+                path,
+                where,
+                f"value.{field} {value!r} is neither a number of seconds "
+                "nor an ISO-8601 date and time",
+            ) from None
         if dt.tzinfo is None:  # Label Studio formats times in UTC
             dt = dt.replace(tzinfo=timezone.utc)
         return dt.timestamp(), True
@@ -664,17 +809,26 @@ def _pick_task(path, tasks: list, clock: _Clock) -> tuple[int, dict]:
 
     listing = ", ".join(f"task {i}{_ls_id(t)}: {rid(t) or '?'}" for i, t in enumerate(tasks))
     if not clock.id:
-        raise _fail(path, "", f"holds {len(tasks)} tasks ({listing}); pass recording= so its "
-                    "task (data.recording_id) is picked")
+        raise _fail(
+            path,
+            "",
+            f"holds {len(tasks)} tasks ({listing}); pass recording= so its "
+            "task (data.recording_id) is picked",
+        )
     hits = [(i, t) for i, t in enumerate(tasks) if rid(t) == clock.id]
     if len(hits) != 1:
-        raise _fail(path, "", f"{len(hits)} of its {len(tasks)} tasks have data.recording_id "
-                    f"{clock.id!r} ({listing}); need exactly one")
+        raise _fail(
+            path,
+            "",
+            f"{len(hits)} of its {len(tasks)} tasks have data.recording_id "
+            f"{clock.id!r} ({listing}); need exactly one",
+        )
     return hits[0]
 
 
-def _read_labelstudio(path: Path, clock: _Clock,
-                      annotation: int | str | None) -> tuple[list[_Item], float | None, str]:
+def _read_labelstudio(
+    path: Path, clock: _Clock, annotation: int | str | None
+) -> tuple[list[_Item], float | None, str]:
     doc = _load_json(path)
     tasks = [doc] if isinstance(doc, dict) else doc
     if not isinstance(tasks, list):
@@ -684,16 +838,22 @@ def _read_labelstudio(path: Path, clock: _Clock,
     ti, task = _pick_task(path, tasks, clock)
     tw = f"task {ti}{_ls_id(task)}"
     if not ({"annotations", "completions", "predictions"} & task.keys()):
-        raise _fail(path, tw, "has no 'annotations' (Label Studio's JSON export); the JSON_MIN "
-                    "and CSV exports are not read: export the project as JSON")
+        raise _fail(
+            path,
+            tw,
+            "has no 'annotations' (Label Studio's JSON export); the JSON_MIN "
+            "and CSV exports are not read: export the project as JSON",
+        )
     data = task.get("data") if isinstance(task.get("data"), dict) else {}
     file_t0 = data.get("t0_s")
     if file_t0 is not None:
         file_t0 = _number(path, f"{tw}, data", "t0_s", file_t0)
     file_id = str(data.get("recording_id", ""))
 
-    anns = [("annotation", k, a) for k, a in
-            enumerate(task.get("annotations") or task.get("completions") or [])]
+    anns = [
+        ("annotation", k, a)
+        for k, a in enumerate(task.get("annotations") or task.get("completions") or [])
+    ]
     preds = [("prediction", k, a) for k, a in enumerate(task.get("predictions") or [])]
     for kind, k, a in anns + preds:
         if not isinstance(a, dict):
@@ -709,9 +869,14 @@ def _read_labelstudio(path: Path, clock: _Clock,
             listing = "; ".join(
                 f"{kind} id {a.get('id', k)} by "
                 f"{_ls_author(a) or a.get('model_version') or '?'}, "
-                f"{len(a.get('result') or [])} results" for kind, k, a in chosen)
-            raise _fail(path, tw, f"has {len(chosen)} {chosen[0][0]}s ({listing}); pass "
-                        "annotation=<id> to pick one")
+                f"{len(a.get('result') or [])} results"
+                for kind, k, a in chosen
+            )
+            raise _fail(
+                path,
+                tw,
+                f"has {len(chosen)} {chosen[0][0]}s ({listing}); pass annotation=<id> to pick one",
+            )
     if not chosen:
         return [], file_t0, file_id
     kind, k, ann = chosen[0]
@@ -734,25 +899,40 @@ def _read_labelstudio(path: Path, clock: _Clock,
             raise _fail(path, where, "value must hold start and end")
         labels = value.get(LS_TYPE)
         if not isinstance(labels, list) or len(labels) != 1:
-            raise _fail(path, where, f"value.timeserieslabels must hold exactly one behaviour, "
-                        f"not {labels!r}")
+            raise _fail(
+                path,
+                where,
+                f"value.timeserieslabels must hold exactly one behaviour, not {labels!r}",
+            )
         if value.get("instant"):
-            raise _fail(path, where, f"{labels[0]!r} is an instant (a single time); a behaviour "
-                        "needs a time span")
+            raise _fail(
+                path,
+                where,
+                f"{labels[0]!r} is an instant (a single time); a behaviour needs a time span",
+            )
         start, abs_a = _ls_time(path, where, "start", value["start"])
         end, abs_b = _ls_time(path, where, "end", value["end"])
         if abs_a != abs_b:
             raise _fail(path, where, "start and end mix a date with a number of seconds")
         prov = res.get("neme") if isinstance(res.get("neme"), dict) else {}
-        conf = prov.get("confidence",
-                        res.get("score", ann.get("score") if kind == "prediction" else None))
+        conf = prov.get(
+            "confidence", res.get("score", ann.get("score") if kind == "prediction" else None)
+        )
         author = prov.get("author", default_author)
         created = prov.get("created", default_created)
-        items.append(_Item(start, end, labels[0], where,
-                           _source(path, where, prov.get("source", default_source)),
-                           author if isinstance(author, str) else str(author),
-                           created if isinstance(created, str) else str(created),
-                           _confidence(path, where, conf), absolute=abs_a))
+        items.append(
+            _Item(
+                start,
+                end,
+                labels[0],
+                where,
+                _source(path, where, prov.get("source", default_source)),
+                author if isinstance(author, str) else str(author),
+                created if isinstance(created, str) else str(created),
+                _confidence(path, where, conf),
+                absolute=abs_a,
+            )
+        )
     return items, file_t0, file_id
 
 
@@ -774,8 +954,9 @@ def _parse_xml(path: Path) -> tuple[ET.Element, dict[ET.Element, int]]:
             parser.ParseFile(fh)
         root = builder.close()
     except expat.ExpatError as e:
-        raise _fail(path, f"line {e.lineno}",
-                    f"not well-formed XML ({expat.errors.messages[e.code]})") from e
+        raise _fail(
+            path, f"line {e.lineno}", f"not well-formed XML ({expat.errors.messages[e.code]})"
+        ) from e
     except (AssertionError, IndexError) as e:  # empty document
         raise _fail(path, "", "empty XML document") from e
     return root, lines
@@ -788,8 +969,11 @@ def _read_eaf(path: Path, tier: str | None) -> tuple[list[_Item], float | None, 
         return f"line {lines.get(el, '?')}"
 
     if root.tag != "ANNOTATION_DOCUMENT":
-        raise _fail(path, at(root), f"root element is <{root.tag}>, not <ANNOTATION_DOCUMENT>: "
-                    "not an ELAN .eaf file")
+        raise _fail(
+            path,
+            at(root),
+            f"root element is <{root.tag}>, not <ANNOTATION_DOCUMENT>: not an ELAN .eaf file",
+        )
     header = root.find("HEADER")
     props: dict[str, tuple[str, ET.Element]] = {}
     if header is not None:
@@ -807,8 +991,11 @@ def _read_eaf(path: Path, tier: str | None) -> tuple[list[_Item], float | None, 
         try:
             slots[sid] = None if val is None else int(val)
         except ValueError:
-            raise _fail(path, at(ts), f"TIME_SLOT {sid}: TIME_VALUE {val!r} is not a whole "
-                        "number of milliseconds") from None
+            raise _fail(
+                path,
+                at(ts),
+                f"TIME_SLOT {sid}: TIME_VALUE {val!r} is not a whole number of milliseconds",
+            ) from None
 
     tiers = root.findall("TIER")
     if not tiers:
@@ -828,10 +1015,15 @@ def _read_eaf(path: Path, tier: str | None) -> tuple[list[_Item], float | None, 
         elif len(aligned) == 1:
             chosen = aligned[0]
         else:
-            listing = ", ".join(f"{t.get('TIER_ID')!r} ({len(t.findall('ANNOTATION'))} annotations)"
-                                for t in tiers)
-            raise _fail(path, "", f"has {len(tiers)} tiers ({listing}) and none is called "
-                        f"'{EAF_TIER}'; pass tier= to pick one")
+            listing = ", ".join(
+                f"{t.get('TIER_ID')!r} ({len(t.findall('ANNOTATION'))} annotations)" for t in tiers
+            )
+            raise _fail(
+                path,
+                "",
+                f"has {len(tiers)} tiers ({listing}) and none is called "
+                f"'{EAF_TIER}'; pass tier= to pick one",
+            )
     tid = chosen.get("TIER_ID")
     annotator = chosen.get("ANNOTATOR", "")
     items = []
@@ -840,8 +1032,12 @@ def _read_eaf(path: Path, tier: str | None) -> tuple[list[_Item], float | None, 
             aid = ann.get("ANNOTATION_ID", "?")
             where = f"{at(ann)}, tier {tid!r}, annotation {aid}"
             if ann.tag == "REF_ANNOTATION":
-                raise _fail(path, where, "is a REF_ANNOTATION (a symbolic tier with no times of "
-                            "its own); read a time-aligned tier (tier=)")
+                raise _fail(
+                    path,
+                    where,
+                    "is a REF_ANNOTATION (a symbolic tier with no times of "
+                    "its own); read a time-aligned tier (tier=)",
+                )
             if ann.tag != "ALIGNABLE_ANNOTATION":
                 continue
             t = []
@@ -850,8 +1046,12 @@ def _read_eaf(path: Path, tier: str | None) -> tuple[list[_Item], float | None, 
                 if sid not in slots:
                     raise _fail(path, where, f"{ref} {sid!r} names no TIME_SLOT")
                 if slots[sid] is None:
-                    raise _fail(path, where, f"{ref} {sid!r} is an unaligned time slot (no "
-                                "TIME_VALUE); align the annotation in ELAN first")
+                    raise _fail(
+                        path,
+                        where,
+                        f"{ref} {sid!r} is an unaligned time slot (no "
+                        "TIME_VALUE); align the annotation in ELAN first",
+                    )
                 t.append(slots[sid] / 1000.0)
             value_el = ann.find("ANNOTATION_VALUE")
             value = (value_el.text or "").strip() if value_el is not None else ""
@@ -863,8 +1063,11 @@ def _read_eaf(path: Path, tier: str | None) -> tuple[list[_Item], float | None, 
                     if not isinstance(d, dict):
                         raise ValueError("not an object")
                 except ValueError as e:
-                    raise _fail(path, f"{at(prop[1])}, PROPERTY {_PROP_SEGMENT}{aid}",
-                                f"provenance is not a JSON object ({e})") from e
+                    raise _fail(
+                        path,
+                        f"{at(prop[1])}, PROPERTY {_PROP_SEGMENT}{aid}",
+                        f"provenance is not a JSON object ({e})",
+                    ) from e
                 source = _source(path, where, d.get("source"))
                 author, created = str(d.get("author", "") or ""), str(d.get("created", "") or "")
                 conf = _confidence(path, where, d.get("confidence"))
@@ -880,9 +1083,15 @@ def _read_eaf(path: Path, tier: str | None) -> tuple[list[_Item], float | None, 
 # ======================================================================================
 # importing into the sidecar
 # ======================================================================================
-def import_labels(recording_path: str | os.PathLike, labels_path: str | os.PathLike, *,
-                  author: str, fmt: str | None = None, tier: str | None = None,
-                  annotation: int | str | None = None) -> LabelState:
+def import_labels(
+    recording_path: str | os.PathLike,
+    labels_path: str | os.PathLike,
+    *,
+    author: str,
+    fmt: str | None = None,
+    tier: str | None = None,
+    annotation: int | str | None = None,
+) -> LabelState:
     """Read a labels file and save its segments as the recording's next label version.
 
     Example:
@@ -910,5 +1119,9 @@ def import_labels(recording_path: str | os.PathLike, labels_path: str | os.PathL
     segs = [replace(s, author=s.author or note, created=s.created or when) for s in segs]
     store = LabelStore(recording_path)
     current = store.load()
-    return store.save(segs, author=author, expected_version=current.version,
-                      message=f"imported from {labels_path.name} ({f})")
+    return store.save(
+        segs,
+        author=author,
+        expected_version=current.version,
+        message=f"imported from {labels_path.name} ({f})",
+    )

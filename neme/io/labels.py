@@ -106,13 +106,23 @@ class LabelState:
     message: str = ""
 
     def to_dict(self) -> dict:
-        return {"version": self.version, "saved_at": self.saved_at, "author": self.author,
-                "message": self.message, "segments": [s.to_dict() for s in self.segments]}
+        return {
+            "version": self.version,
+            "saved_at": self.saved_at,
+            "author": self.author,
+            "message": self.message,
+            "segments": [s.to_dict() for s in self.segments],
+        }
 
     @classmethod
     def from_dict(cls, d: dict) -> LabelState:
-        return cls(int(d["version"]), tuple(Segment.from_dict(s) for s in d.get("segments", [])),
-                   d.get("saved_at", ""), d.get("author", ""), d.get("message", ""))
+        return cls(
+            int(d["version"]),
+            tuple(Segment.from_dict(s) for s in d.get("segments", [])),
+            d.get("saved_at", ""),
+            d.get("author", ""),
+            d.get("message", ""),
+        )
 
 
 def check_overlaps(segments: Iterable[Segment]) -> list[Segment]:
@@ -124,7 +134,8 @@ def check_overlaps(segments: Iterable[Segment]) -> list[Segment]:
         raise OverlapError(
             f"segments overlap: {a.behaviour} [{a.start_s:.3f}, {a.end_s:.3f}) s and "
             f"{b.behaviour} [{b.start_s:.3f}, {b.end_s:.3f}) s share "
-            f"[{b.start_s:.3f}, {min(a.end_s, b.end_s):.3f}) s; shorten or remove one")
+            f"[{b.start_s:.3f}, {min(a.end_s, b.end_s):.3f}) s; shorten or remove one"
+        )
     return segs
 
 
@@ -138,8 +149,13 @@ class LabelStore:
             not match the recording file (e.g. the recording was replaced).
     """
 
-    def __init__(self, recording_path: str | os.PathLike, *, recording_id: str | None = None,
-                 verify: bool = True) -> None:
+    def __init__(
+        self,
+        recording_path: str | os.PathLike,
+        *,
+        recording_id: str | None = None,
+        verify: bool = True,
+    ) -> None:
         self.recording_path = Path(recording_path)
         self.path = sidecar_path(self.recording_path)
         self.recording_id = recording_id if recording_id is not None else self.recording_path.stem
@@ -156,15 +172,18 @@ class LabelStore:
             if not isinstance(doc, dict) or doc.get("format") != FORMAT:
                 raise ValueError("not a neme.labels document")
             if int(doc.get("format_version", 0)) > FORMAT_VERSION:
-                raise ValueError(f"format_version {doc['format_version']} is newer than this "
-                                 f"NeME understands ({FORMAT_VERSION})")
+                raise ValueError(
+                    f"format_version {doc['format_version']} is newer than this "
+                    f"NeME understands ({FORMAT_VERSION})"
+                )
             LabelState.from_dict(doc)
             for h in doc.get("history", []):
                 LabelState.from_dict(h)
         except (ValueError, KeyError, TypeError) as e:
             raise CorruptLabelsError(
                 f"label sidecar {self.path} is corrupted ({e}); it was left untouched and no "
-                "label can be saved until you repair it or move it aside") from e
+                "label can be saved until you repair it or move it aside"
+            ) from e
         return doc
 
     def _check_fingerprint(self, doc: dict) -> None:
@@ -174,11 +193,15 @@ class LabelStore:
         if not want.get("sha256_head_tail"):
             return
         got = fingerprint(self.recording_path)
-        if (want.get("size"), want.get("sha256_head_tail")) != (got["size"], got["sha256_head_tail"]):
+        if (want.get("size"), want.get("sha256_head_tail")) != (
+            got["size"],
+            got["sha256_head_tail"],
+        ):
             raise LabelMismatchError(
                 f"label sidecar {self.path} was made for a different file than "
                 f"{self.recording_path} (size {want.get('size')} vs {got['size']}, or contents "
-                "differ); move the sidecar aside, or use LabelStore(..., verify=False)")
+                "differ); move the sidecar aside, or use LabelStore(..., verify=False)"
+            )
 
     def load(self) -> LabelState:
         """The current state (version 0 with no segments when there is no sidecar)."""
@@ -193,11 +216,14 @@ class LabelStore:
         doc = self._read()
         if doc is None:
             return []
-        return [LabelState.from_dict(h) for h in doc.get("history", [])] + [LabelState.from_dict(doc)]
+        return [LabelState.from_dict(h) for h in doc.get("history", [])] + [
+            LabelState.from_dict(doc)
+        ]
 
     # writing -------------------------------------------------------------------------------
-    def save(self, segments: Iterable[Segment], *, author: str, expected_version: int,
-             message: str = "") -> LabelState:
+    def save(
+        self, segments: Iterable[Segment], *, author: str, expected_version: int, message: str = ""
+    ) -> LabelState:
         """Save ``segments`` as the next version, atomically.
 
         Args:
@@ -221,16 +247,26 @@ class LabelStore:
                     f"{current.version} by {current.author or 'someone'} at "
                     f"{current.saved_at or '?'} since you loaded version {expected_version}; "
                     "reload, merge your edits, and save again (nothing was written)",
-                    current_version=current.version, expected_version=expected_version)
+                    current_version=current.version,
+                    expected_version=expected_version,
+                )
             hist = list(doc.get("history", [])) if doc is not None else []
             if doc is not None:
                 hist.append(current.to_dict())
             new = LabelState(current.version + 1, segs, now_iso(), author, message)
-            rec = fingerprint(self.recording_path) if self.recording_path.exists() else \
-                {"file": self.recording_path.name}
-            out = {"format": FORMAT, "format_version": FORMAT_VERSION,
-                   "recording_id": self.recording_id, "recording": rec,
-                   **new.to_dict(), "history": hist}
+            rec = (
+                fingerprint(self.recording_path)
+                if self.recording_path.exists()
+                else {"file": self.recording_path.name}
+            )
+            out = {
+                "format": FORMAT,
+                "format_version": FORMAT_VERSION,
+                "recording_id": self.recording_id,
+                "recording": rec,
+                **new.to_dict(),
+                "history": hist,
+            }
             _atomic_write(self.path, json.dumps(out, indent=1, ensure_ascii=False) + "\n")
         return new
 
@@ -239,8 +275,12 @@ class LabelStore:
         states = {s.version: s for s in self.history()}
         if version not in states:
             raise LabelError(f"{self.path}: no saved version {version}; versions: {sorted(states)}")
-        return self.save(states[version].segments, author=author, expected_version=expected_version,
-                         message=f"restore version {version}")
+        return self.save(
+            states[version].segments,
+            author=author,
+            expected_version=expected_version,
+            message=f"restore version {version}",
+        )
 
     @contextlib.contextmanager
     def _lock(self):
@@ -271,7 +311,9 @@ def _segments_of(labels: LabelState | Sequence[Segment]) -> list[Segment]:
     return list(labels.segments if isinstance(labels, LabelState) else labels)
 
 
-def labels_to_json(labels: LabelState | Sequence[Segment], path: str | os.PathLike | None = None) -> str:
+def labels_to_json(
+    labels: LabelState | Sequence[Segment], path: str | os.PathLike | None = None
+) -> str:
     """The segments as a JSON list of segment dicts (written to ``path`` if given)."""
     text = json.dumps([s.to_dict() for s in _segments_of(labels)], indent=1) + "\n"
     if path is not None:
@@ -279,7 +321,9 @@ def labels_to_json(labels: LabelState | Sequence[Segment], path: str | os.PathLi
     return text
 
 
-def labels_to_csv(labels: LabelState | Sequence[Segment], path: str | os.PathLike | None = None) -> str:
+def labels_to_csv(
+    labels: LabelState | Sequence[Segment], path: str | os.PathLike | None = None
+) -> str:
     """The segments as CSV with columns start_s,end_s,behaviour,source,author,created,confidence."""
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=_CSV_FIELDS, lineterminator="\n")

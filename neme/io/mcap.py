@@ -96,8 +96,12 @@ FLOAT64_MULTI_ARRAY = "std_msgs/msg/Float64MultiArray"
 #: and which, unlike a YAML profile, does not depend on the reader's metadata version.
 ROS2_CHANNEL_METADATA: dict[str, str] = {"offered_qos_profiles": ""}
 
-_COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
-                "none": CompressionType.NONE, None: CompressionType.NONE}
+_COMPRESSION = {
+    "zstd": CompressionType.ZSTD,
+    "lz4": CompressionType.LZ4,
+    "none": CompressionType.NONE,
+    None: CompressionType.NONE,
+}
 _NS = 1_000_000_000
 
 
@@ -127,7 +131,7 @@ def _scalar_ns(t: float) -> int:
 def _split_rows(rows: np.ndarray) -> list[bytes]:
     b = rows.tobytes()
     n = rows.shape[1]
-    return [b[i:i + n] for i in range(0, len(b), n)]
+    return [b[i : i + n] for i in range(0, len(b), n)]
 
 
 def _skeleton_keypoints(ch: Channel) -> list[str] | None:
@@ -183,15 +187,24 @@ def _topics_for(rec: Recording) -> list[_TopicOut]:
     vals = {"position": position}
     if velocity is not None:
         vals["velocity"] = velocity
-    out.append(_TopicOut(TOPIC_JOINTS, JOINT_STATE, jmeta, ns,
-                         _split_rows(cdr.encode_batch(lay, ns, **vals))))
+    out.append(
+        _TopicOut(
+            TOPIC_JOINTS, JOINT_STATE, jmeta, ns, _split_rows(cdr.encode_batch(lay, ns, **vals))
+        )
+    )
 
     # motor currents in the effort field
     cur = chans.pop("currents")
     lay = cdr.joint_state_layout(list(cur.names), n_position=0, n_effort=len(cur.names))
-    out.append(_TopicOut(TOPIC_CURRENTS, JOINT_STATE,
-                         {"effort_unit": "A", "effort_meaning": "motor current (A), not torque"},
-                         ns, _split_rows(cdr.encode_batch(lay, ns, effort=cur.data))))
+    out.append(
+        _TopicOut(
+            TOPIC_CURRENTS,
+            JOINT_STATE,
+            {"effort_unit": "A", "effort_meaning": "motor current (A), not torque"},
+            ns,
+            _split_rows(cdr.encode_batch(lay, ns, effort=cur.data)),
+        )
+    )
 
     # walking command
     wk = chans.pop("walking")
@@ -199,10 +212,18 @@ def _topics_for(rec: Recording) -> list[_TopicOut]:
     tw[:, 0] = wk.column("forward")
     tw[:, 1] = wk.column("lateral")
     tw[:, 5] = wk.column("yaw_rate")
-    out.append(_TopicOut(TOPIC_WALKING, TWIST,
-                         {"mapping": "linear.x=forward (m/s), linear.y=lateral (m/s), "
-                                     "angular.z=yaw_rate (rad/s)"},
-                         ns, _split_rows(cdr.encode_batch(cdr.twist_layout(), None, values=tw))))
+    out.append(
+        _TopicOut(
+            TOPIC_WALKING,
+            TWIST,
+            {
+                "mapping": "linear.x=forward (m/s), linear.y=lateral (m/s), "
+                "angular.z=yaw_rate (rad/s)"
+            },
+            ns,
+            _split_rows(cdr.encode_batch(cdr.twist_layout(), None, values=tw)),
+        )
+    )
 
     # the human's skeleton
     hum = chans.get("human")
@@ -215,18 +236,28 @@ def _topics_for(rec: Recording) -> list[_TopicOut]:
                 poses[:, k, a] = hum.column(f"{kp}.{ax}")
         poses[:, :, 6] = 1.0
         lay = cdr.pose_array_layout(len(kps), frame_id=SKELETON_FRAME)
-        out.append(_TopicOut(TOPIC_HUMAN, POSE_ARRAY,
-                             {"keypoints": json.dumps(kps), "unit": hum.unit or "m",
-                              "neme.channel": "human"},
-                             ns, _split_rows(cdr.encode_batch(lay, ns, poses=poses.reshape(n, -1)))))
+        out.append(
+            _TopicOut(
+                TOPIC_HUMAN,
+                POSE_ARRAY,
+                {"keypoints": json.dumps(kps), "unit": hum.unit or "m", "neme.channel": "human"},
+                ns,
+                _split_rows(cdr.encode_batch(lay, ns, poses=poses.reshape(n, -1))),
+            )
+        )
 
     # everything else
     for name, ch in chans.items():
         lay = cdr.float64_multi_array_layout(len(ch.names), label=name)
-        out.append(_TopicOut(f"{EXTRA_PREFIX}{name}", FLOAT64_MULTI_ARRAY,
-                             {"neme.channel": name, "columns": json.dumps(list(ch.names)),
-                              "unit": ch.unit},
-                             ns, _split_rows(cdr.encode_batch(lay, None, data=ch.data))))
+        out.append(
+            _TopicOut(
+                f"{EXTRA_PREFIX}{name}",
+                FLOAT64_MULTI_ARRAY,
+                {"neme.channel": name, "columns": json.dumps(list(ch.names)), "unit": ch.unit},
+                ns,
+                _split_rows(cdr.encode_batch(lay, None, data=ch.data)),
+            )
+        )
 
     # ground truth at each segment boundary
     segs = sorted(rec.segments, key=lambda s: s.start_s)
@@ -236,17 +267,26 @@ def _topics_for(rec: Recording) -> list[_TopicOut]:
         raise McapWriteError(
             f"recording {rec.meta.id!r}: ground-truth segments overlap: {a.behaviour} "
             f"[{a.start_s:.3f}, {a.end_s:.3f}) and {b.behaviour} [{b.start_s:.3f}, "
-            f"{b.end_s:.3f}); fix the segments before writing")
+            f"{b.end_s:.3f}); fix the segments before writing"
+        )
     events = segment_boundaries(segs)
     if events:
         ens = np.array([_scalar_ns(t) for t, _ in events], dtype=np.int64)
-        out.append(_TopicOut(TOPIC_GROUND_TRUTH, STRING,
-                             {"meaning": "behaviour name from this time on; '' = no segment"},
-                             ens, [cdr.encode_string(b) for _, b in events]))
+        out.append(
+            _TopicOut(
+                TOPIC_GROUND_TRUTH,
+                STRING,
+                {"meaning": "behaviour name from this time on; '' = no segment"},
+                ens,
+                [cdr.encode_string(b) for _, b in events],
+            )
+        )
     for t in out:
         if len(t.log_ns) and t.log_ns.min() < 0:
-            raise McapWriteError(f"recording {rec.meta.id!r}: topic {t.topic} has times before "
-                                 "the epoch (negative); MCAP log times are unsigned")
+            raise McapWriteError(
+                f"recording {rec.meta.id!r}: topic {t.topic} has times before "
+                "the epoch (negative); MCAP log times are unsigned"
+            )
     return out
 
 
@@ -267,8 +307,13 @@ def segment_boundaries(segments: Iterable[Segment]) -> list[tuple[float, str]]:
 
 def _metadata(rec: Recording) -> dict[str, str]:
     m = rec.meta
-    d = {"format_version": FORMAT_VERSION, "id": m.id, "robot": m.robot, "subject": m.subject,
-         "source": m.source}
+    d = {
+        "format_version": FORMAT_VERSION,
+        "id": m.id,
+        "robot": m.robot,
+        "subject": m.subject,
+        "source": m.source,
+    }
     for k, v in (m.extra or {}).items():
         d[f"extra.{k}"] = json.dumps(v, default=_json_default)
     return d
@@ -282,9 +327,14 @@ def _json_default(o):
     raise TypeError(f"meta.extra value of type {type(o).__name__} is not JSON serialisable")
 
 
-def write_recording(path: str | os.PathLike, recording: Recording, *,
-                    chunk_size: int = 4 * 1024 * 1024, compression: str | None = "zstd",
-                    overwrite: bool = False) -> Path:
+def write_recording(
+    path: str | os.PathLike,
+    recording: Recording,
+    *,
+    chunk_size: int = 4 * 1024 * 1024,
+    compression: str | None = "zstd",
+    overwrite: bool = False,
+) -> Path:
     """Write ``recording`` as an MCAP file of ROS 2 messages, atomically.
 
     The file appears complete or not at all (written to a temp file in the same folder,
@@ -310,7 +360,8 @@ def write_recording(path: str | os.PathLike, recording: Recording, *,
     if path.exists() and not overwrite:
         raise RecordingExistsError(
             f"{path} already exists; source recordings are never rewritten. Choose another "
-            "name, or pass overwrite=True if this file is a derived copy you mean to replace")
+            "name, or pass overwrite=True if this file is a derived copy you mean to replace"
+        )
     topics = _topics_for(recording)
 
     # one log-time order across topics (ties in topic order), as a recorder would produce
@@ -330,10 +381,19 @@ def write_recording(path: str | os.PathLike, recording: Recording, *,
             for t in topics:
                 if t.schema not in schema_ids:
                     schema_ids[t.schema] = w.register_schema(
-                        t.schema, "ros2msg", cdr.MSGDEFS[t.schema].encode())
-                ids.append(w.register_channel(t.topic, "cdr", schema_ids[t.schema],
-                                              {**ROS2_CHANNEL_METADATA, **t.metadata}))
-            chan = np.concatenate([np.full(len(t.log_ns), ids[i]) for i, t in enumerate(topics)]).tolist()
+                        t.schema, "ros2msg", cdr.MSGDEFS[t.schema].encode()
+                    )
+                ids.append(
+                    w.register_channel(
+                        t.topic,
+                        "cdr",
+                        schema_ids[t.schema],
+                        {**ROS2_CHANNEL_METADATA, **t.metadata},
+                    )
+                )
+            chan = np.concatenate(
+                [np.full(len(t.log_ns), ids[i]) for i, t in enumerate(topics)]
+            ).tolist()
             add = w.add_message
             for j in order:
                 tj = t_list[j]
@@ -358,7 +418,9 @@ _MSG_DATA = 9 + 22  # opcode + length + channel(2) seq(4) log(8) publish(8)
 class _Raw:
     """The raw messages of one channel: pieces of (buffer, data starts, data lengths, log ns)."""
 
-    pieces: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=list)
+    pieces: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = field(
+        default_factory=list
+    )
 
     @property
     def count(self) -> int:
@@ -370,13 +432,13 @@ class _Raw:
     def first(self) -> bytes:
         for buf, st, ln, _ in self.pieces:
             if len(st):
-                return buf[st[0]:st[0] + ln[0]].tobytes()
+                return buf[st[0] : st[0] + ln[0]].tobytes()
         raise IndexError("no messages")
 
     def messages(self):
         for buf, st, ln, _ in self.pieces:
             for s, n in zip(st.tolist(), ln.tolist()):
-                yield buf[s:s + n].tobytes()
+                yield buf[s : s + n].tobytes()
 
 
 def _decompress(compression: str, data: bytes, size: int) -> bytes:
@@ -384,25 +446,26 @@ def _decompress(compression: str, data: bytes, size: int) -> bytes:
         return data
     if compression == "zstd":
         import zstandard
+
         return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
     if compression == "lz4":
         import lz4.frame
+
         return lz4.frame.decompress(data)
     raise McapFormatError(f"unsupported chunk compression {compression!r}")
 
 
-def _scan_chunk(raw: bytes, mi_bytes: bytes | None, wanted: set[int],
-                out: dict[int, _Raw]) -> None:
+def _scan_chunk(raw: bytes, mi_bytes: bytes | None, wanted: set[int], out: dict[int, _Raw]) -> None:
     # Chunk record: opcode, len, start(8) end(8) usize(8) crc(4) compression(str) records(len8)
     p = 9 + 8 + 8
     (usize,) = struct.unpack_from("<Q", raw, p)
     p += 8 + 4
     (clen,) = struct.unpack_from("<I", raw, p)
-    compression = raw[p + 4:p + 4 + clen].decode()
+    compression = raw[p + 4 : p + 4 + clen].decode()
     p += 4 + clen
     (rlen,) = struct.unpack_from("<Q", raw, p)
     p += 8
-    data = _decompress(compression, raw[p:p + rlen], usize)
+    data = _decompress(compression, raw[p : p + rlen], usize)
     buf = np.frombuffer(data, dtype=np.uint8)
     # vectorised path: message indexes give each channel's record offsets
     if mi_bytes:
@@ -417,10 +480,18 @@ def _scan_chunk(raw: bytes, mi_bytes: bytes | None, wanted: set[int],
                     off = arr[1::2].astype(np.int64)
                     if np.any(buf[off] != 0x05):
                         raise McapFormatError("message index points at a non-message record")
-                    rl = np.ascontiguousarray(
-                        buf[off[:, None] + 1 + np.arange(8)]).view("<u8").ravel().astype(np.int64)
-                    lt = np.ascontiguousarray(
-                        buf[off[:, None] + 15 + np.arange(8)]).view("<u8").ravel().astype(np.int64)
+                    rl = (
+                        np.ascontiguousarray(buf[off[:, None] + 1 + np.arange(8)])
+                        .view("<u8")
+                        .ravel()
+                        .astype(np.int64)
+                    )
+                    lt = (
+                        np.ascontiguousarray(buf[off[:, None] + 15 + np.arange(8)])
+                        .view("<u8")
+                        .ravel()
+                        .astype(np.int64)
+                    )
                     out.setdefault(ch, _Raw()).pieces.append((buf, off + _MSG_DATA, rl - 22, lt))
             q += 9 + ln
         return
@@ -441,7 +512,8 @@ def _scan_chunk(raw: bytes, mi_bytes: bytes | None, wanted: set[int],
         pos += 9 + ln
     for ch, (st, ln, lt) in per.items():
         out.setdefault(ch, _Raw()).pieces.append(
-            (buf, np.array(st, np.int64), np.array(ln, np.int64), np.array(lt, np.int64)))
+            (buf, np.array(st, np.int64), np.array(ln, np.int64), np.array(lt, np.int64))
+        )
 
 
 @dataclass
@@ -483,9 +555,13 @@ def _load(path: Path, wanted_types: Iterable[str]) -> _File:
             log.warning("%s: unreadable summary (%s); scanning the whole file", path, e)
         if summary is not None and summary.chunk_indexes:
             chans, schemas = dict(summary.channels), dict(summary.schemas)
-            wanted = {i for i, c in chans.items()
-                      if c.message_encoding == "cdr" and schemas.get(c.schema_id) is not None
-                      and schemas[c.schema_id].name in wanted_types}
+            wanted = {
+                i
+                for i, c in chans.items()
+                if c.message_encoding == "cdr"
+                and schemas.get(c.schema_id) is not None
+                and schemas[c.schema_id].name in wanted_types
+            }
             raw: dict[int, _Raw] = {}
             for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
                 if ci.message_index_offsets and not (set(ci.message_index_offsets) & wanted):
@@ -493,9 +569,11 @@ def _load(path: Path, wanted_types: Iterable[str]) -> _File:
                 f.seek(ci.chunk_start_offset)
                 blob = f.read(ci.chunk_length + ci.message_index_length)
                 if len(blob) < ci.chunk_length:
-                    raise McapFormatError(f"{path}: truncated chunk at byte {ci.chunk_start_offset}")
-                mi = blob[ci.chunk_length:] if ci.message_index_offsets else None
-                _scan_chunk(blob[:ci.chunk_length], mi, wanted, raw)
+                    raise McapFormatError(
+                        f"{path}: truncated chunk at byte {ci.chunk_start_offset}"
+                    )
+                mi = blob[ci.chunk_length :] if ci.message_index_offsets else None
+                _scan_chunk(blob[: ci.chunk_length], mi, wanted, raw)
             try:
                 metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
             except (McapError, ValueError, struct.error) as e:
@@ -517,7 +595,11 @@ def _scan_linear(path: Path, f, wanted_types):
             chans[channel.id] = channel
             if schema is not None:
                 schemas[schema.id] = schema
-            if schema is not None and schema.name in wanted_types and channel.message_encoding == "cdr":
+            if (
+                schema is not None
+                and schema.name in wanted_types
+                and channel.message_encoding == "cdr"
+            ):
                 per.setdefault(channel.id, []).append((msg.log_time, msg.data))
         f.seek(0)
         metadata = {m.name: dict(m.metadata) for m in NonSeekingReader(f).iter_metadata()}
@@ -550,8 +632,9 @@ def _decode_uniform(raw: _Raw, schema_name: str):
         # gather the equal-length messages into an (n, size) array: joining slices of one
         # memoryview is several times faster than fancy indexing with an (n, size) index
         view, size = memoryview(buf), lay.size
-        rows = np.frombuffer(b"".join([view[a:a + size] for a in st.tolist()]),
-                             np.uint8).reshape(len(st), size)
+        rows = np.frombuffer(b"".join([view[a : a + size] for a in st.tolist()]), np.uint8).reshape(
+            len(st), size
+        )
         if not cdr.rows_match(lay, rows):
             return None
         parts.append(cdr.decode_batch(lay, rows))
@@ -561,6 +644,7 @@ def _decode_uniform(raw: _Raw, schema_name: str):
 
 def _decoder_for(file: _File, ch):
     from mcap_ros2.decoder import DecoderFactory
+
     dec = DecoderFactory().decoder_for(ch.message_encoding, file.schemas.get(ch.schema_id))
     if dec is None:
         raise McapFormatError(f"{file.path}: topic {ch.topic}: cannot decode its messages")
@@ -578,7 +662,8 @@ def _order(log_ns: np.ndarray, path: Path, topic: str) -> np.ndarray:
         raise McapFormatError(
             f"{path}: topic {topic}: timestamps must increase strictly, but messages "
             f"{idx[k]} and {idx[k + 1]} share log time {log_ns[idx[k]] / 1e9:.9f} s; "
-            "fix the recorder's clock or drop the duplicate messages")
+            "fix the recorder's clock or drop the duplicate messages"
+        )
     return idx
 
 
@@ -647,8 +732,13 @@ def _twist(file: _File, ch) -> tuple[np.ndarray, np.ndarray]:
     else:
         dec = _decoder_for(file, ch)
         lt = raw.log_ns()
-        v = np.array([[m.linear.x, m.linear.y, m.linear.z, m.angular.x, m.angular.y, m.angular.z]
-                      for m in map(dec, raw.messages())], float).reshape(-1, 6)
+        v = np.array(
+            [
+                [m.linear.x, m.linear.y, m.linear.z, m.angular.x, m.angular.y, m.angular.z]
+                for m in map(dec, raw.messages())
+            ],
+            float,
+        ).reshape(-1, 6)
     idx = _order(lt, file.path, ch.topic)
     return lt[idx], v[idx][:, [0, 1, 5]]
 
@@ -666,10 +756,13 @@ def _poses(file: _File, ch) -> tuple[np.ndarray, np.ndarray]:
         msgs = [dec(d) for d in raw.messages()]
         k = {len(m.poses) for m in msgs}
         if len(k) != 1:
-            raise McapFormatError(f"{file.path}: topic {ch.topic}: the number of poses varies "
-                                  f"between messages ({sorted(k)})")
-        p = np.array([[[q.position.x, q.position.y, q.position.z] for q in m.poses] for m in msgs],
-                     float).reshape(len(msgs), k.pop(), 3)
+            raise McapFormatError(
+                f"{file.path}: topic {ch.topic}: the number of poses varies "
+                f"between messages ({sorted(k)})"
+            )
+        p = np.array(
+            [[[q.position.x, q.position.y, q.position.z] for q in m.poses] for m in msgs], float
+        ).reshape(len(msgs), k.pop(), 3)
     idx = _order(lt, file.path, ch.topic)
     return lt[idx], p[idx]
 
@@ -686,8 +779,10 @@ def _multi_array(file: _File, ch) -> tuple[np.ndarray, np.ndarray]:
         rows = [list(dec(d).data) for d in raw.messages()]
         k = {len(r) for r in rows}
         if len(k) != 1:
-            raise McapFormatError(f"{file.path}: topic {ch.topic}: the array length varies "
-                                  f"between messages ({sorted(k)})")
+            raise McapFormatError(
+                f"{file.path}: topic {ch.topic}: the array length varies "
+                f"between messages ({sorted(k)})"
+            )
         v = np.array(rows, float).reshape(len(rows), k.pop())
     idx = _order(lt, file.path, ch.topic)
     return lt[idx], v[idx]
@@ -713,8 +808,11 @@ def _align_linear(t_src: np.ndarray, v: np.ndarray, t_dst: np.ndarray) -> np.nda
     ts = _from_ns(t_src) - _from_ns(t_dst[:1])[0]
     td = _from_ns(t_dst) - _from_ns(t_dst[:1])[0]
     v = np.asarray(v, float).reshape(len(ts), -1)
-    return np.stack([np.interp(td, ts, v[:, j]) for j in range(v.shape[1])], axis=1) \
-        if v.shape[1] else np.zeros((len(td), 0))
+    return (
+        np.stack([np.interp(td, ts, v[:, j]) for j in range(v.shape[1])], axis=1)
+        if v.shape[1]
+        else np.zeros((len(td), 0))
+    )
 
 
 def _align_hold(t_src: np.ndarray, v: np.ndarray, t_dst: np.ndarray) -> np.ndarray:
@@ -732,13 +830,16 @@ def _pick_joint_topic(file: _File, joint_topic: str | None):
         if ch is None or file.schema_name(ch) != JOINT_STATE:
             raise McapFormatError(
                 f"{file.path}: no {JOINT_STATE} topic {joint_topic!r}; JointState topics: "
-                f"{[c.topic for c in js]}")
+                f"{[c.topic for c in js]}"
+            )
         return ch, _joint_series(file, ch)
     cands = [c for c in js if c.topic != TOPIC_CURRENTS and file.raw.get(c.id, _Raw()).count]
     if not cands:
         topics = sorted(c.topic for c in file.channels.values())
-        raise McapFormatError(f"{file.path}: no {JOINT_STATE} topic with messages "
-                              f"(topics: {topics}); a NeME recording needs the 21 joints")
+        raise McapFormatError(
+            f"{file.path}: no {JOINT_STATE} topic with messages "
+            f"(topics: {topics}); a NeME recording needs the 21 joints"
+        )
     cands.sort(key=lambda c: (c.topic != TOPIC_JOINTS, -file.raw[c.id].count))
     best = None
     for c in cands:
@@ -752,14 +853,17 @@ def _pick_joint_topic(file: _File, joint_topic: str | None):
     raise MissingJointsError(
         f"{file.path}: topic {c.topic} lacks {len(missing)} of the 21 required joints: "
         f"{', '.join(missing)} (other JointState topics: {[x.topic for x in cands if x is not c]}); "
-        "pass joint_topic=... if the joints are on another topic")
+        "pass joint_topic=... if the joints are on another topic"
+    )
 
 
 def _read_native(path: Path, joint_topic: str | None, fill_missing: bool) -> Recording:
     file = _load(path, {JOINT_STATE, TWIST, POSE_ARRAY, STRING, FLOAT64_MULTI_ARRAY})
     if not any(r.count for r in file.raw.values()):
-        raise McapFormatError(f"{path}: the file has no messages NeME can read "
-                              f"(topics: {sorted(c.topic for c in file.channels.values())})")
+        raise McapFormatError(
+            f"{path}: the file has no messages NeME can read "
+            f"(topics: {sorted(c.topic for c in file.channels.values())})"
+        )
     jch, js = _pick_joint_topic(file, joint_topic)
     pos = js.series["position"]
     if js.uniform_t is not None:
@@ -773,32 +877,45 @@ def _read_native(path: Path, joint_topic: str | None, fill_missing: bool) -> Rec
         return v if ts is t else _align_linear(ts, v, t)[:, 0]
 
     chans: dict[str, Channel] = {}
-    chans["joints"] = Channel("joints", JOINT_NAMES, np.stack([col("position", j) for j in JOINT_NAMES], 1), "rad")
+    chans["joints"] = Channel(
+        "joints", JOINT_NAMES, np.stack([col("position", j) for j in JOINT_NAMES], 1), "rad"
+    )
     legs_meta = jch.metadata.get("neme.legs")
     legs = json.loads(legs_meta) if legs_meta else [j for j in LEG_JOINT_NAMES if j in pos]
     legs = [j for j in legs if j in pos]
     if legs:
-        chans["legs"] = Channel("legs", tuple(legs), np.stack([col("position", j) for j in legs], 1), "rad")
+        chans["legs"] = Channel(
+            "legs", tuple(legs), np.stack([col("position", j) for j in legs], 1), "rad"
+        )
     vel = js.series["velocity"]
     vcols_meta = jch.metadata.get("neme.velocity_columns")
     vcols = json.loads(vcols_meta) if vcols_meta else [j for j in (*JOINT_NAMES, *legs) if j in vel]
     vcols = [j for j in vcols if j in vel]
     if vcols:
         chans["joint_velocities"] = Channel(
-            "joint_velocities", tuple(vcols), np.stack([col("velocity", j) for j in vcols], 1),
-            jch.metadata.get("velocity_unit", "rad/s"))
+            "joint_velocities",
+            tuple(vcols),
+            np.stack([col("velocity", j) for j in vcols], 1),
+            jch.metadata.get("velocity_unit", "rad/s"),
+        )
 
     filled: list[str] = []
     # currents
     cch = file.topic(TOPIC_CURRENTS)
-    if cch is not None and file.schema_name(cch) == JOINT_STATE and file.raw.get(cch.id, _Raw()).count:
+    if (
+        cch is not None
+        and file.schema_name(cch) == JOINT_STATE
+        and file.raw.get(cch.id, _Raw()).count
+    ):
         cs = _joint_series(file, cch)
         eff = cs.series["effort"]
         miss = [c for c in CURRENT_NAMES if c not in eff]
         if miss and not fill_missing:
-            raise MissingTopicError(f"{path}: topic {TOPIC_CURRENTS} lacks the currents of "
-                                    f"{', '.join(miss)} in its effort field; pass fill_missing=True "
-                                    "to fill them with zeros")
+            raise MissingTopicError(
+                f"{path}: topic {TOPIC_CURRENTS} lacks the currents of "
+                f"{', '.join(miss)} in its effort field; pass fill_missing=True "
+                "to fill them with zeros"
+            )
         cur = np.zeros((len(t), len(CURRENT_NAMES)))
         for j, c in enumerate(CURRENT_NAMES):
             if c in eff:
@@ -809,8 +926,10 @@ def _read_native(path: Path, joint_topic: str | None, fill_missing: bool) -> Rec
         cur = np.zeros((len(t), len(CURRENT_NAMES)))
         filled.append("currents")
     else:
-        raise MissingTopicError(f"{path}: no {TOPIC_CURRENTS} topic ({JOINT_STATE}, effort = "
-                                "motor current in A); pass fill_missing=True to fill with zeros")
+        raise MissingTopicError(
+            f"{path}: no {TOPIC_CURRENTS} topic ({JOINT_STATE}, effort = "
+            "motor current in A); pass fill_missing=True to fill with zeros"
+        )
     chans["currents"] = Channel("currents", CURRENT_NAMES, cur, "A")
     # walking
     wch = file.topic(TOPIC_WALKING)
@@ -821,22 +940,36 @@ def _read_native(path: Path, joint_topic: str | None, fill_missing: bool) -> Rec
         walk = np.zeros((len(t), 3))
         filled.append("walking")
     else:
-        raise MissingTopicError(f"{path}: no {TOPIC_WALKING} topic ({TWIST}); pass "
-                                "fill_missing=True to fill the walking command with zeros")
+        raise MissingTopicError(
+            f"{path}: no {TOPIC_WALKING} topic ({TWIST}); pass "
+            "fill_missing=True to fill the walking command with zeros"
+        )
     chans["walking"] = Channel("walking", WALKING_NAMES, walk, "m/s, m/s, rad/s")
     # skeleton
     hch = file.topic(TOPIC_HUMAN)
-    if hch is not None and file.schema_name(hch) == POSE_ARRAY and file.raw.get(hch.id, _Raw()).count:
+    if (
+        hch is not None
+        and file.schema_name(hch) == POSE_ARRAY
+        and file.raw.get(hch.id, _Raw()).count
+    ):
         ht, hp = _poses(file, hch)
-        kps = json.loads(hch.metadata["keypoints"]) if "keypoints" in hch.metadata else \
-            [f"kp{k}" for k in range(hp.shape[1])]
+        kps = (
+            json.loads(hch.metadata["keypoints"])
+            if "keypoints" in hch.metadata
+            else [f"kp{k}" for k in range(hp.shape[1])]
+        )
         if len(kps) != hp.shape[1]:
-            raise McapFormatError(f"{path}: topic {TOPIC_HUMAN}: {len(kps)} keypoint names in "
-                                  f"the channel metadata for {hp.shape[1]} poses")
+            raise McapFormatError(
+                f"{path}: topic {TOPIC_HUMAN}: {len(kps)} keypoint names in "
+                f"the channel metadata for {hp.shape[1]} poses"
+            )
         name = hch.metadata.get("neme.channel", "human")
-        chans[name] = Channel(name, tuple(f"{k}.{a}" for k in kps for a in "xyz"),
-                              _align_linear(ht, hp.reshape(len(ht), -1), t),
-                              hch.metadata.get("unit", "m"))
+        chans[name] = Channel(
+            name,
+            tuple(f"{k}.{a}" for k in kps for a in "xyz"),
+            _align_linear(ht, hp.reshape(len(ht), -1), t),
+            hch.metadata.get("unit", "m"),
+        )
     # extra channels
     for c in file.channels.values():
         if not c.topic.startswith(EXTRA_PREFIX) or file.schema_name(c) != FLOAT64_MULTI_ARRAY:
@@ -844,12 +977,17 @@ def _read_native(path: Path, joint_topic: str | None, fill_missing: bool) -> Rec
         if not file.raw.get(c.id, _Raw()).count:
             continue
         et, ev = _multi_array(file, c)
-        name = c.metadata.get("neme.channel", c.topic[len(EXTRA_PREFIX):])
-        cols = tuple(json.loads(c.metadata["columns"])) if "columns" in c.metadata else \
-            tuple(f"c{k}" for k in range(ev.shape[1]))
+        name = c.metadata.get("neme.channel", c.topic[len(EXTRA_PREFIX) :])
+        cols = (
+            tuple(json.loads(c.metadata["columns"]))
+            if "columns" in c.metadata
+            else tuple(f"c{k}" for k in range(ev.shape[1]))
+        )
         if len(cols) != ev.shape[1]:
-            raise McapFormatError(f"{path}: topic {c.topic}: {len(cols)} column names for "
-                                  f"arrays of {ev.shape[1]} values")
+            raise McapFormatError(
+                f"{path}: topic {c.topic}: {len(cols)} column names for "
+                f"arrays of {ev.shape[1]} values"
+            )
         chans[name] = Channel(name, cols, _align_linear(et, ev, t), c.metadata.get("unit", ""))
 
     ts = _from_ns(t)
@@ -877,9 +1015,13 @@ def _read_native(path: Path, joint_topic: str | None, fill_missing: bool) -> Rec
     extra = {k[6:]: _loads(v) for k, v in md.items() if k.startswith("extra.")}
     if filled:
         extra["filled"] = filled
-    meta = RecordingMeta(id=md.get("id", path.stem), robot=md.get("robot", "ergoCubSN001"),
-                         subject=md.get("subject", ""), source=md.get("source", f"mcap:{path.name}"),
-                         extra=extra)
+    meta = RecordingMeta(
+        id=md.get("id", path.stem),
+        robot=md.get("robot", "ergoCubSN001"),
+        subject=md.get("subject", ""),
+        source=md.get("source", f"mcap:{path.name}"),
+        extra=extra,
+    )
     return Recording(ts, chans, meta, tuple(segs))
 
 
@@ -893,13 +1035,20 @@ def _loads(v: str):
 def _check_increasing(t: np.ndarray, path: Path, topic: str) -> None:
     if len(t) > 1 and np.any(np.diff(t) <= 0):
         k = int(np.argmax(np.diff(t) <= 0))
-        raise McapFormatError(f"{path}: topic {topic}: timestamps must increase strictly "
-                              f"(message {k + 1} at {t[k + 1] / 1e9:.9f} s)")
+        raise McapFormatError(
+            f"{path}: topic {topic}: timestamps must increase strictly "
+            f"(message {k + 1} at {t[k + 1] / 1e9:.9f} s)"
+        )
 
 
-def read_recording(path: str | os.PathLike, *, rate_hz: float = CANONICAL_RATE_HZ,
-                   resample: bool = True, joint_topic: str | None = None,
-                   fill_missing: bool = False) -> Recording:
+def read_recording(
+    path: str | os.PathLike,
+    *,
+    rate_hz: float = CANONICAL_RATE_HZ,
+    resample: bool = True,
+    joint_topic: str | None = None,
+    fill_missing: bool = False,
+) -> Recording:
     """Read an MCAP recording (ours or anyone's ROS 2 bag) as a :class:`Recording`.
 
     Every topic is first aligned to the joint-state timestamps (linear interpolation; the
@@ -932,8 +1081,11 @@ def read_recording(path: str | os.PathLike, *, rate_hz: float = CANONICAL_RATE_H
         native = rec.rate_hz
         extra = dict(rec.meta.extra)
         rec = _resample(rec, rate_hz)
-        extra["resampled"] = {"rate_hz": rate_hz, "source_rate_hz": native,
-                              "method": "linear; walking zero-order hold"}
+        extra["resampled"] = {
+            "rate_hz": rate_hz,
+            "source_rate_hz": native,
+            "method": "linear; walking zero-order hold",
+        }
         rec = dataclasses.replace(rec, meta=dataclasses.replace(rec.meta, extra=extra))
     return rec
 
@@ -954,16 +1106,30 @@ def recording_info(path: str | os.PathLike) -> dict:
         except (McapError, ValueError, struct.error, EOFError) as e:
             raise McapFormatError(f"{path}: unreadable summary section ({e})") from e
         if summary is None or summary.statistics is None:
-            raise McapFormatError(f"{path} has no summary section with statistics; use "
-                                  "read_recording() to scan it")
+            raise McapFormatError(
+                f"{path} has no summary section with statistics; use read_recording() to scan it"
+            )
         st = summary.statistics
         topics = {}
         for cid, c in summary.channels.items():
             s = summary.schemas.get(c.schema_id)
-            topics[c.topic] = {"schema": s.name if s else "", "messages": int(st.channel_message_counts.get(cid, 0)),
-                               "metadata": dict(c.metadata)}
-        jt = TOPIC_JOINTS if TOPIC_JOINTS in topics else next(
-            (t for t, v in topics.items() if v["schema"] == JOINT_STATE and t != TOPIC_CURRENTS), None)
+            topics[c.topic] = {
+                "schema": s.name if s else "",
+                "messages": int(st.channel_message_counts.get(cid, 0)),
+                "metadata": dict(c.metadata),
+            }
+        jt = (
+            TOPIC_JOINTS
+            if TOPIC_JOINTS in topics
+            else next(
+                (
+                    t
+                    for t, v in topics.items()
+                    if v["schema"] == JOINT_STATE and t != TOPIC_CURRENTS
+                ),
+                None,
+            )
+        )
         joints: list[str] = []
         if jt is not None and topics[jt]["messages"]:
             _, _, msg = next(reader.iter_messages(topics=[jt]))
@@ -974,11 +1140,23 @@ def recording_info(path: str | os.PathLike) -> dict:
         metadata = {}
         for m in reader.iter_metadata():
             if m.name == METADATA_NAME:
-                metadata = {k[6:] if k.startswith("extra.") else k:
-                            _loads(v) if k.startswith("extra.") else v for k, v in m.metadata.items()}
+                metadata = {
+                    k[6:] if k.startswith("extra.") else k: _loads(v)
+                    if k.startswith("extra.")
+                    else v
+                    for k, v in m.metadata.items()
+                }
     start, end = st.message_start_time, st.message_end_time
-    return {"path": str(path), "size_bytes": path.stat().st_size, "topics": topics,
-            "message_count": int(st.message_count), "start_s": start / 1e9, "end_s": end / 1e9,
-            "duration_s": (end - start) / 1e9 if st.message_count else 0.0,
-            "joint_topic": jt, "joints": joints, "metadata": metadata,
-            "chunks": int(st.chunk_count)}
+    return {
+        "path": str(path),
+        "size_bytes": path.stat().st_size,
+        "topics": topics,
+        "message_count": int(st.message_count),
+        "start_s": start / 1e9,
+        "end_s": end / 1e9,
+        "duration_s": (end - start) / 1e9 if st.message_count else 0.0,
+        "joint_topic": jt,
+        "joints": joints,
+        "metadata": metadata,
+        "chunks": int(st.chunk_count),
+    }

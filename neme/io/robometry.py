@@ -126,21 +126,30 @@ class ImportConfig:
 
     def __post_init__(self) -> None:
         if not (self.rate_hz > 0 and math.isfinite(self.rate_hz)):
-            raise ConfigError(f"ImportConfig.rate_hz must be a positive number, not {self.rate_hz!r}")
-        if self.camera_stride is not None and (not isinstance(self.camera_stride, int)
-                                               or self.camera_stride < 1):
-            raise ConfigError(f"ImportConfig.camera_stride must be an integer >= 1 or None, "
-                             f"not {self.camera_stride!r}")
+            raise ConfigError(
+                f"ImportConfig.rate_hz must be a positive number, not {self.rate_hz!r}"
+            )
+        if self.camera_stride is not None and (
+            not isinstance(self.camera_stride, int) or self.camera_stride < 1
+        ):
+            raise ConfigError(
+                f"ImportConfig.camera_stride must be an integer >= 1 or None, "
+                f"not {self.camera_stride!r}"
+            )
         if self.align not in _ALIGN:
             raise ConfigError(f"ImportConfig.align must be one of {_ALIGN}, not {self.align!r}")
         if self.current_lowpass_hz is not None and not self.current_lowpass_hz > 0:
-            raise ConfigError(f"ImportConfig.current_lowpass_hz must be > 0 or None, "
-                             f"not {self.current_lowpass_hz!r}")
+            raise ConfigError(
+                f"ImportConfig.current_lowpass_hz must be > 0 or None, "
+                f"not {self.current_lowpass_hz!r}"
+            )
         if self.current_filter_order < 1:
             raise ConfigError("ImportConfig.current_filter_order must be >= 1")
         if self.walking_elements is not None and len(self.walking_elements) != 3:
-            raise ConfigError("ImportConfig.walking_elements names 3 elements (forward, lateral, "
-                             f"yaw rate), not {self.walking_elements!r}")
+            raise ConfigError(
+                "ImportConfig.walking_elements names 3 elements (forward, lateral, "
+                f"yaw rate), not {self.walking_elements!r}"
+            )
         if self.chunk_rows < 1:
             raise ConfigError("ImportConfig.chunk_rows must be >= 1")
 
@@ -188,8 +197,10 @@ def read_cellstr(f: h5py.File, ds: h5py.Dataset) -> list[str]:
     if _is_empty(ds) or ds.size == 0:
         return []
     if ds.dtype != h5py.ref_dtype:
-        raise RobometryFormatError(f"{ds.name} is not a cell array of references "
-                                   f"(dtype {ds.dtype}, MATLAB_class {_mclass(ds)!r})")
+        raise RobometryFormatError(
+            f"{ds.name} is not a cell array of references "
+            f"(dtype {ds.dtype}, MATLAB_class {_mclass(ds)!r})"
+        )
     out = []
     for ref in np.asarray(ds[()]).ravel():
         if not ref:
@@ -204,9 +215,9 @@ def read_cellstr(f: h5py.File, ds: h5py.Dataset) -> list[str]:
 # ======================================================================================
 @dataclass(frozen=True)
 class _Leaf:
-    key: str                  # "joints_state::positions"
+    key: str  # "joints_state::positions"
     group: h5py.Group
-    samples: int              # 0 for a channel without samples (a struct without fields)
+    samples: int  # 0 for a channel without samples (a struct without fields)
 
     @property
     def data(self) -> h5py.Dataset:
@@ -240,13 +251,17 @@ def _check_file(path: Path) -> None:
     with open(path, "rb") as fh:
         head = fh.read(128)
     if not head:
-        raise RobometryFormatError(f"{path} is empty; a robot log is a MATLAB v7.3 (HDF5) .mat file")
+        raise RobometryFormatError(
+            f"{path} is empty; a robot log is a MATLAB v7.3 (HDF5) .mat file"
+        )
     if head.startswith(b"MATLAB 5.0") or (head.startswith(b"MATLAB") and b"7.3" not in head[:20]):
         raise RobometryFormatError(
             f"{path} is a MATLAB v5/v7 MAT-file, not v7.3 (HDF5); the robot logger writes v7.3. "
-            "Re-save it from MATLAB with save(..., '-v7.3')")
-    raise RobometryFormatError(f"{path} is not an HDF5 file (a MATLAB v7.3 .mat); its first bytes "
-                               f"are {head[:16]!r}")
+            "Re-save it from MATLAB with save(..., '-v7.3')"
+        )
+    raise RobometryFormatError(
+        f"{path} is not an HDF5 file (a MATLAB v7.3 .mat); its first bytes are {head[:16]!r}"
+    )
 
 
 def _find_root(f: h5py.File, path: Path, root: str | None) -> str:
@@ -254,20 +269,23 @@ def _find_root(f: h5py.File, path: Path, root: str | None) -> str:
     structs = [k for k in top if isinstance(f[k], h5py.Group) and _mclass(f[k]) in ("struct", "")]
     if root is not None:
         if root not in f or not isinstance(f[root], h5py.Group):
-            raise RobometryFormatError(f"{path}: no root struct {root!r}; the top-level variables "
-                                       f"are {top}")
+            raise RobometryFormatError(
+                f"{path}: no root struct {root!r}; the top-level variables are {top}"
+            )
         return root
     if not structs:
         raise RobometryFormatError(
             f"{path}: no root struct; the top-level variables are {top}. A robot-logger file has "
-            "one struct (robot_logger_device) holding the channels")
+            "one struct (robot_logger_device) holding the channels"
+        )
     if len(structs) == 1:
         return structs[0]
     marked = [k for k in structs if "yarp_robot_name" in f[k] or "description_list" in f[k]]
     if len(marked) == 1:
         return marked[0]
-    raise RobometryFormatError(f"{path}: several top-level structs {structs}; choose one with "
-                               "ImportConfig(root=...)")
+    raise RobometryFormatError(
+        f"{path}: several top-level structs {structs}; choose one with ImportConfig(root=...)"
+    )
 
 
 def _walk(group: h5py.Group, prefix: str, out: dict[str, _Leaf]) -> None:
@@ -280,7 +298,7 @@ def _walk(group: h5py.Group, prefix: str, out: dict[str, _Leaf]) -> None:
             n = 0 if (isinstance(ts, h5py.Dataset) and _is_empty(ts)) else int(ts.size)
             out[key] = _Leaf(key, obj, n)
         elif len(obj) == 0:
-            out[key] = _Leaf(key, obj, 0)    # a channel that never received samples
+            out[key] = _Leaf(key, obj, 0)  # a channel that never received samples
         else:
             _walk(obj, key, out)
 
@@ -296,8 +314,16 @@ def _open_log(path: Path, root: str | None) -> _Log:
         g = f[r]
         leaves: dict[str, _Leaf] = {}
         _walk(g, "", leaves)
-        name = read_char(g["yarp_robot_name"]) if isinstance(g.get("yarp_robot_name"), h5py.Dataset) else None
-        desc = read_cellstr(f, g["description_list"]) if isinstance(g.get("description_list"), h5py.Dataset) else []
+        name = (
+            read_char(g["yarp_robot_name"])
+            if isinstance(g.get("yarp_robot_name"), h5py.Dataset)
+            else None
+        )
+        desc = (
+            read_cellstr(f, g["description_list"])
+            if isinstance(g.get("description_list"), h5py.Dataset)
+            else []
+        )
         ver = read_char(f["version"]) if isinstance(f.get("version"), h5py.Dataset) else None
     except Exception:
         f.close()
@@ -305,8 +331,9 @@ def _open_log(path: Path, root: str | None) -> _Log:
     return _Log(path, f, r, leaves, name, desc, ver)
 
 
-def list_channels(path: str | os.PathLike, *, root: str | None = None,
-                  with_samples: bool = True) -> list[str]:
+def list_channels(
+    path: str | os.PathLike, *, root: str | None = None, with_samples: bool = True
+) -> list[str]:
     """The channel names of a robot log (``joints_state::positions``, ...), sorted.
 
     ``with_samples=False`` also lists the channels created without samples.
@@ -333,7 +360,8 @@ def _timestamps(lg: _Log, leaf: _Leaf) -> np.ndarray:
         k = int(np.argmax(d <= 0))
         raise RobometryFormatError(
             f"{lg.path}: channel {leaf.key}: timestamps must increase strictly (sample {k + 1} at "
-            f"{t[k + 1]:.6f} s follows {t[k]:.6f} s)")
+            f"{t[k + 1]:.6f} s follows {t[k]:.6f} s)"
+        )
     return t
 
 
@@ -341,12 +369,14 @@ def _width(lg: _Log, leaf: _Leaf, n_t: int) -> int:
     ds = leaf.group.get("data")
     if not isinstance(ds, h5py.Dataset) or ds.dtype.kind not in "fiub":
         what = "missing" if ds is None else f"a {type(ds).__name__} of MATLAB class {_mclass(ds)!r}"
-        raise RobometryFormatError(f"{lg.path}: channel {leaf.key} is not a numeric channel (its "
-                                   f"data is {what})")
+        raise RobometryFormatError(
+            f"{lg.path}: channel {leaf.key} is not a numeric channel (its data is {what})"
+        )
     if ds.ndim == 0 or ds.shape[0] != n_t:
         raise RobometryFormatError(
             f"{lg.path}: channel {leaf.key}: data of h5py shape {ds.shape} does not have its "
-            f"{n_t} samples on the first axis (MATLAB's last dimension), as the logger writes them")
+            f"{n_t} samples on the first axis (MATLAB's last dimension), as the logger writes them"
+        )
     return int(np.prod(ds.shape[1:], dtype=np.int64)) if ds.ndim > 1 else 1
 
 
@@ -357,17 +387,25 @@ def _element_names(lg: _Log, leaf: _Leaf, width: int) -> list[str]:
         names = read_cellstr(lg.f, ds)
     generic = all(n == f"element_{i}" for i, n in enumerate(names))
     if (not names or generic) and len(lg.description_list) == width:
-        return list(lg.description_list)   # logs migrated from before elements_names
+        return list(lg.description_list)  # logs migrated from before elements_names
     if not names:
         return [f"element_{i}" for i in range(width)]
     if len(names) != width:
-        raise RobometryFormatError(f"{lg.path}: channel {leaf.key}: {len(names)} elements_names "
-                                   f"for data of {width} elements")
+        raise RobometryFormatError(
+            f"{lg.path}: channel {leaf.key}: {len(names)} elements_names "
+            f"for data of {width} elements"
+        )
     return names
 
 
-def _blocks(ds: h5py.Dataset, width: int, start: int, stop: int,
-            chunk_rows: int, tick: Callable[[int], None]) -> Iterator[tuple[int, np.ndarray]]:
+def _blocks(
+    ds: h5py.Dataset,
+    width: int,
+    start: int,
+    stop: int,
+    chunk_rows: int,
+    tick: Callable[[int], None],
+) -> Iterator[tuple[int, np.ndarray]]:
     """Rows ``[start, stop)`` of ``ds`` as (first row, (rows, width) float64 view), block by block."""
     if ds.chunks:  # whole storage chunks per read
         c = ds.chunks[0]
@@ -377,14 +415,20 @@ def _blocks(ds: h5py.Dataset, width: int, start: int, stop: int,
     a = start
     while a < stop:
         b = min(a + rows, stop)
-        ds.read_direct(buf, np.s_[a:b], np.s_[0:b - a])
+        ds.read_direct(buf, np.s_[a:b], np.s_[0 : b - a])
         tick(b - a)
-        yield a, buf[:b - a].reshape(b - a, width)
+        yield a, buf[: b - a].reshape(b - a, width)
         a = b
 
 
-def _gather(ds: h5py.Dataset, width: int, rows: np.ndarray, cols: np.ndarray, chunk_rows: int,
-            tick: Callable[[int], None]) -> np.ndarray:
+def _gather(
+    ds: h5py.Dataset,
+    width: int,
+    rows: np.ndarray,
+    cols: np.ndarray,
+    chunk_rows: int,
+    tick: Callable[[int], None],
+) -> np.ndarray:
     """``data[rows][:, cols]`` (rows sorted, unique), streamed by blocks of rows."""
     out = np.empty((len(rows), len(cols)), dtype=np.float64)
     if len(rows) == 0:
@@ -399,11 +443,11 @@ def _gather(ds: h5py.Dataset, width: int, rows: np.ndarray, cols: np.ndarray, ch
 class _Plan:
     """How to get values at the output times from rows of a native series."""
 
-    rows: np.ndarray          # sorted unique rows to read
-    i0: np.ndarray            # positions in rows of the left sample
-    i1: np.ndarray            # positions in rows of the right sample
-    w: np.ndarray             # weight of the right sample
-    before: np.ndarray        # output times before the first sample (bool)
+    rows: np.ndarray  # sorted unique rows to read
+    i0: np.ndarray  # positions in rows of the left sample
+    i1: np.ndarray  # positions in rows of the right sample
+    w: np.ndarray  # weight of the right sample
+    before: np.ndarray  # output times before the first sample (bool)
 
     def apply(self, vals: np.ndarray) -> np.ndarray:
         w = self.w[:, None]
@@ -462,19 +506,26 @@ def _pick_camera(lg: _Log, pattern: str | None) -> tuple[_Leaf | None, str]:
         if leaf is None:
             raise MissingChannelError(
                 f"{lg.path}: no camera channel {key}; the file has: {', '.join(lg.present)}",
-                missing=[key], present=lg.present)
+                missing=[key],
+                present=lg.present,
+            )
         if not leaf.samples:
             return None, f"camera channel {key} has no samples (frame times not logged)"
         return leaf, ""
     matches = sorted(k for k in lg.leaves if fnmatch.fnmatchcase(k, key))
     full = [k for k in matches if lg.leaves[k].samples]
     if not full:
-        why = (f"camera channel(s) {', '.join(matches)} without samples (frame times not logged)"
-               if matches else f"no channel matches {key}")
+        why = (
+            f"camera channel(s) {', '.join(matches)} without samples (frame times not logged)"
+            if matches
+            else f"no channel matches {key}"
+        )
         return None, why
     if len(full) > 1:
-        raise RobometryFormatError(f"{lg.path}: several camera channels match {key}: "
-                                   f"{', '.join(full)}; choose one with ImportConfig(camera=...)")
+        raise RobometryFormatError(
+            f"{lg.path}: several camera channels match {key}: "
+            f"{', '.join(full)}; choose one with ImportConfig(camera=...)"
+        )
     return lg.leaves[full[0]], ""
 
 
@@ -484,13 +535,16 @@ def _lowpass(cfg: ImportConfig, fs: float, path: Path, key: str):
     if not cfg.current_lowpass_hz < fs / 2:
         raise RobometryFormatError(
             f"{path}: channel {key} is sampled at {fs:g} Hz, too slow for a "
-            f"{cfg.current_lowpass_hz:g} Hz low-pass (it must be below {fs / 2:g} Hz)")
-    return signal.butter(cfg.current_filter_order, cfg.current_lowpass_hz, btype="low", fs=fs,
-                         output="sos")
+            f"{cfg.current_lowpass_hz:g} Hz low-pass (it must be below {fs / 2:g} Hz)"
+        )
+    return signal.butter(
+        cfg.current_filter_order, cfg.current_lowpass_hz, btype="low", fs=fs, output="sos"
+    )
 
 
-def read_mat(path: str | os.PathLike, config: ImportConfig = ImportConfig(), *,
-             progress: bool = False) -> Recording:
+def read_mat(
+    path: str | os.PathLike, config: ImportConfig = ImportConfig(), *, progress: bool = False
+) -> Recording:
     """Read a robot-logger ``.mat`` (MATLAB v7.3) file as a 10 Hz :class:`Recording`.
 
     Time base: with camera frame times (``config.camera``), the frames inside the joints' time
@@ -522,10 +576,17 @@ def _read(lg: _Log, cfg: ImportConfig, progress: bool) -> Recording:
     from tqdm.auto import tqdm
 
     path = lg.path
-    keys = {"joints": _key(cfg.joints), "currents": _key(cfg.currents), "walking": _key(cfg.walking)}
+    keys = {
+        "joints": _key(cfg.joints),
+        "currents": _key(cfg.currents),
+        "walking": _key(cfg.walking),
+    }
     optional = {"currents", "walking"} if cfg.fill_missing else set()
-    missing = [keys[k] for k in ("joints", "currents", "walking")
-               if not (keys[k] in lg.leaves and lg.leaves[keys[k]].samples) and k not in optional]
+    missing = [
+        keys[k]
+        for k in ("joints", "currents", "walking")
+        if not (keys[k] in lg.leaves and lg.leaves[keys[k]].samples) and k not in optional
+    ]
     if missing:
         empty = [m for m in missing if m in lg.leaves]
         raise MissingChannelError(
@@ -534,7 +595,9 @@ def _read(lg: _Log, cfg: ImportConfig, progress: bool) -> Recording:
             + f"; the file has: {', '.join(lg.present) or 'no channel with samples'}. "
             "Set the channel names with ImportConfig(joints=..., currents=..., walking=...)"
             + ("" if cfg.fill_missing else ", or fill_missing=True for absent currents/walking"),
-            missing=missing, present=lg.present)
+            missing=missing,
+            present=lg.present,
+        )
 
     # joints: names, required set, time base ------------------------------------------
     jleaf = lg.leaves[keys["joints"]]
@@ -545,7 +608,10 @@ def _read(lg: _Log, cfg: ImportConfig, progress: bool) -> Recording:
     if jmiss:
         raise MissingElementsError(
             f"{path}: channel {jleaf.key} lacks joint(s) {', '.join(jmiss)}; it has "
-            f"{', '.join(jnames)}", missing=jmiss, present=jnames)
+            f"{', '.join(jnames)}",
+            missing=jmiss,
+            present=jnames,
+        )
     lcols, _ = _index(jnames, LEG_JOINT_NAMES)
     legs = [jnames[c] for c in lcols]
 
@@ -563,14 +629,29 @@ def _read(lg: _Log, cfg: ImportConfig, progress: bool) -> Recording:
             t_out = tc[keep]
             cw = _width(lg, cam, len(tc))
             frame_index = _gather(cam.data, cw, keep, np.array([0]), cfg.chunk_rows, lambda n: None)
-            info.update(time_base="camera", camera=cam.key, camera_rate_hz=cam_rate,
-                        camera_stride=stride, camera_frames=int(len(tc)),
-                        camera_frames_outside_joints=int(len(tc) - len(inside)))
+            info.update(
+                time_base="camera",
+                camera=cam.key,
+                camera_rate_hz=cam_rate,
+                camera_stride=stride,
+                camera_frames=int(len(tc)),
+                camera_frames_outside_joints=int(len(tc) - len(inside)),
+            )
             if cam_rate and abs(cam_rate / stride - cfg.rate_hz) > 0.1 * cfg.rate_hz:
-                log.warning("%s: camera %s at %.3g Hz / stride %d gives %.3g Hz, not %.3g Hz",
-                            path, cam.key, cam_rate, stride, cam_rate / stride, cfg.rate_hz)
+                log.warning(
+                    "%s: camera %s at %.3g Hz / stride %d gives %.3g Hz, not %.3g Hz",
+                    path,
+                    cam.key,
+                    cam_rate,
+                    stride,
+                    cam_rate / stride,
+                    cfg.rate_hz,
+                )
         else:
-            cam, why_not = None, f"camera channel {cam.key} has no frame inside the joints' time range"
+            cam, why_not = (
+                None,
+                f"camera channel {cam.key} has no frame inside the joints' time range",
+            )
     if cam is None:
         n = int(np.floor((tj[-1] - tj[0]) * cfg.rate_hz + 1e-9)) + 1
         t_out = tj[0] + np.arange(n) / cfg.rate_hz
@@ -597,9 +678,9 @@ def _read(lg: _Log, cfg: ImportConfig, progress: bool) -> Recording:
         cols = np.array(jcols + lcols)
         vals = _gather(jleaf.data, jw, jplan.rows, cols, cfg.chunk_rows, tick)
         q = jplan.apply(vals)
-        chans["joints"] = Channel("joints", JOINT_NAMES, q[:, :len(JOINT_NAMES)], "rad")
+        chans["joints"] = Channel("joints", JOINT_NAMES, q[:, : len(JOINT_NAMES)], "rad")
         if legs:
-            chans["legs"] = Channel("legs", tuple(legs), q[:, len(JOINT_NAMES):], "rad")
+            chans["legs"] = Channel("legs", tuple(legs), q[:, len(JOINT_NAMES) :], "rad")
 
         # velocities (optional) ----------------------------------------------------------
         used["velocities"] = None
@@ -610,9 +691,12 @@ def _read(lg: _Log, cfg: ImportConfig, progress: bool) -> Recording:
             vcols, _ = _index(vnames, (*JOINT_NAMES, *legs))
             if vcols:
                 vplan = _plan(tv, t_out, cfg.align)
-                vv = vplan.apply(_gather(vleaf.data, vw, vplan.rows, np.array(vcols), cfg.chunk_rows, tick))
-                chans["joint_velocities"] = Channel("joint_velocities", tuple(vnames[c] for c in vcols),
-                                                    vv, "rad/s")
+                vv = vplan.apply(
+                    _gather(vleaf.data, vw, vplan.rows, np.array(vcols), cfg.chunk_rows, tick)
+                )
+                chans["joint_velocities"] = Channel(
+                    "joint_velocities", tuple(vnames[c] for c in vcols), vv, "rad/s"
+                )
                 used["velocities"], native["velocities"] = vleaf.key, _rate(tv)
 
         # currents: low-pass at the native rate, then sample ------------------------------
@@ -626,21 +710,28 @@ def _read(lg: _Log, cfg: ImportConfig, progress: bool) -> Recording:
                 raise MissingElementsError(
                     f"{path}: channel {cleaf.key} lacks the current(s) of {', '.join(cmiss)}; it "
                     f"has {', '.join(cnames)} (fill_missing=True fills them with zeros)",
-                    missing=cmiss, present=cnames)
+                    missing=cmiss,
+                    present=cnames,
+                )
             fs = _rate(tcur) or 0.0
             cur = np.zeros((len(t_out), len(CURRENT_NAMES)))
             have = [j for j, c in enumerate(CURRENT_NAMES) if c not in cmiss]
             filled += [f"currents.{c}" for c in cmiss]
             if have:
                 cur[:, have] = cfg.current_scale * _currents(
-                    lg, cleaf, cwid, tcur, np.array(ccols), t_out, cfg, fs, tick)
+                    lg, cleaf, cwid, tcur, np.array(ccols), t_out, cfg, fs, tick
+                )
             chans["currents"] = Channel("currents", CURRENT_NAMES, cur, "A")
             used["currents"], native["currents"] = cleaf.key, (fs or None)
             if cfg.current_lowpass_hz is not None:
-                filt_info = {"type": "butterworth low-pass", "order": cfg.current_filter_order,
-                             "cutoff_hz": cfg.current_lowpass_hz, "applied_at_hz": fs,
-                             "zero_phase": cfg.current_zero_phase,
-                             "initial_state": "steady state at the first sample"}
+                filt_info = {
+                    "type": "butterworth low-pass",
+                    "order": cfg.current_filter_order,
+                    "cutoff_hz": cfg.current_lowpass_hz,
+                    "applied_at_hz": fs,
+                    "zero_phase": cfg.current_zero_phase,
+                    "initial_state": "steady state at the first sample",
+                }
         else:
             chans["currents"] = Channel("currents", CURRENT_NAMES, np.zeros((len(t_out), 8)), "A")
             filled.append("currents")
@@ -656,16 +747,22 @@ def _read(lg: _Log, cfg: ImportConfig, progress: bool) -> Recording:
                 if wmiss:
                     raise MissingElementsError(
                         f"{path}: channel {wleaf.key} lacks element(s) {', '.join(wmiss)}; it has "
-                        f"{', '.join(wnames)}", missing=wmiss, present=wnames)
+                        f"{', '.join(wnames)}",
+                        missing=wmiss,
+                        present=wnames,
+                    )
             elif ww == 3:
                 wcols = [0, 1, 2]
             else:
                 raise RobometryFormatError(
                     f"{path}: channel {wleaf.key} has {ww} elements ({', '.join(wnames)}), not the "
                     "3 of a walking command; name the forward, lateral and yaw-rate elements with "
-                    "ImportConfig(walking_elements=(...))")
+                    "ImportConfig(walking_elements=(...))"
+                )
             wplan = _plan(tw, t_out, "previous")
-            walk = wplan.apply(_gather(wleaf.data, ww, wplan.rows, np.array(wcols), cfg.chunk_rows, tick))
+            walk = wplan.apply(
+                _gather(wleaf.data, ww, wplan.rows, np.array(wcols), cfg.chunk_rows, tick)
+            )
             walk[wplan.before] = 0.0
             used["walking"], native["walking"] = wleaf.key, _rate(tw)
             info["walking_elements"] = [wnames[c] for c in wcols]
@@ -683,32 +780,50 @@ def _read(lg: _Log, cfg: ImportConfig, progress: bool) -> Recording:
         used["camera"] = info["camera"]
 
     from neme.io.labels import fingerprint
+
     fp = fingerprint(path)
     robot, robot_from = _robot_name(lg.yarp_robot_name)
     if info["time_base"] == "camera":
-        method = (f"camera-aligned: one frame in {info['camera_stride']} of {info['camera']} "
-                  f"({info['camera_rate_hz']} Hz), from the first frame inside the joints' time "
-                  "range; ")
+        method = (
+            f"camera-aligned: one frame in {info['camera_stride']} of {info['camera']} "
+            f"({info['camera_rate_hz']} Hz), from the first frame inside the joints' time "
+            "range; "
+        )
     else:
-        method = (f"joint time base resampled to t0 + k/{cfg.rate_hz:g} Hz (no camera frame "
-                  f"times: {info['camera_note']}); ")
-    method += (f"joints{', velocities' if 'joint_velocities' in chans else ''} and currents "
-               f"{'linear interpolation' if cfg.align == 'linear' else 'previous sample'} at the "
-               "output times; walking zero-order hold (0 before the first command)")
+        method = (
+            f"joint time base resampled to t0 + k/{cfg.rate_hz:g} Hz (no camera frame "
+            f"times: {info['camera_note']}); "
+        )
+    method += (
+        f"joints{', velocities' if 'joint_velocities' in chans else ''} and currents "
+        f"{'linear interpolation' if cfg.align == 'linear' else 'previous sample'} at the "
+        "output times; walking zero-order hold (0 before the first command)"
+    )
     if filt_info:
-        method += (f"; currents low-passed before sampling (Butterworth, order "
-                   f"{filt_info['order']}, {filt_info['cutoff_hz']:g} Hz, "
-                   f"{'zero-phase' if cfg.current_zero_phase else 'causal'}, at "
-                   f"{filt_info['applied_at_hz']:g} Hz)")
+        method += (
+            f"; currents low-passed before sampling (Butterworth, order "
+            f"{filt_info['order']}, {filt_info['cutoff_hz']:g} Hz, "
+            f"{'zero-phase' if cfg.current_zero_phase else 'causal'}, at "
+            f"{filt_info['applied_at_hz']:g} Hz)"
+        )
     extra: dict = {
         "import": {
             "format": "robometry (YARP robot logger, MATLAB v7.3 .mat)",
             "format_version": lg.version or "0.0.1 (no version variable)",
-            "file": fp["file"], "size": fp["size"], "sha256_head_tail": fp["sha256_head_tail"],
-            "root": lg.root, "yarp_robot_name": lg.yarp_robot_name, "robot_from": robot_from,
-            "channels": used, "native_rates_hz": native, "method": method,
-            "currents_filter": filt_info, "current_scale": cfg.current_scale,
-            "joint_samples": int(len(tj)), **info, "config": cfg.to_dict(),
+            "file": fp["file"],
+            "size": fp["size"],
+            "sha256_head_tail": fp["sha256_head_tail"],
+            "root": lg.root,
+            "yarp_robot_name": lg.yarp_robot_name,
+            "robot_from": robot_from,
+            "channels": used,
+            "native_rates_hz": native,
+            "method": method,
+            "currents_filter": filt_info,
+            "current_scale": cfg.current_scale,
+            "joint_samples": int(len(tj)),
+            **info,
+            "config": cfg.to_dict(),
         },
         "resampled": {"rate_hz": cfg.rate_hz, "source_rate_hz": native["joints"], "method": method},
     }
@@ -718,8 +833,17 @@ def _read(lg: _Log, cfg: ImportConfig, progress: bool) -> Recording:
     return Recording(t_out, chans, meta)
 
 
-def _currents(lg: _Log, leaf: _Leaf, width: int, t: np.ndarray, cols: np.ndarray,
-              t_out: np.ndarray, cfg: ImportConfig, fs: float, tick) -> np.ndarray:
+def _currents(
+    lg: _Log,
+    leaf: _Leaf,
+    width: int,
+    t: np.ndarray,
+    cols: np.ndarray,
+    t_out: np.ndarray,
+    cfg: ImportConfig,
+    fs: float,
+    tick,
+) -> np.ndarray:
     """The currents at ``t_out``: low-passed at their native rate ``fs``, then sampled."""
     sos = _lowpass(cfg, fs, lg.path, leaf.key) if len(t) > 1 else None
     plan = _plan(t, t_out, cfg.align)
@@ -729,7 +853,7 @@ def _currents(lg: _Log, leaf: _Leaf, width: int, t: np.ndarray, cols: np.ndarray
     if cfg.current_zero_phase:
         x = np.empty((last, len(cols)))
         for a, block in _blocks(leaf.data, width, 0, last, cfg.chunk_rows, tick):
-            x[a:a + len(block)] = block[:, cols]
+            x[a : a + len(block)] = block[:, cols]
         pad = min(3 * (2 * len(sos) + 1), last - 1)
         y = signal.sosfiltfilt(sos, x, axis=0, padlen=pad) if last > 1 else x
         return plan.apply(y[plan.rows])
@@ -752,9 +876,15 @@ def _target(path: Path, out: Path) -> Path:
     return out / f"{path.stem}.mcap"
 
 
-def import_mat(path: str | os.PathLike, out: str | os.PathLike,
-               config: ImportConfig = ImportConfig(), *, overwrite: bool = False,
-               compression: str | None = "zstd", progress: bool = False) -> Path:
+def import_mat(
+    path: str | os.PathLike,
+    out: str | os.PathLike,
+    config: ImportConfig = ImportConfig(),
+    *,
+    overwrite: bool = False,
+    compression: str | None = "zstd",
+    progress: bool = False,
+) -> Path:
     """Import a robot-logger ``.mat`` as a NeME MCAP recording; returns the MCAP's path.
 
     ``out`` is the ``.mcap`` file, or a folder (created if needed) that gets

@@ -65,8 +65,8 @@ SUFFIXES = (".npz", ".parquet", ".csv", ".mcap")
 
 _N_JOINTS = len(JOINT_NAMES)
 _N_ACTION = len(ACTION_NAMES)
-_RATE_RATIO = 1.1        # rollout and recording rates further apart than this: "resample first"
-_FEW = 4                 # runs of frame indices quoted in a message
+_RATE_RATIO = 1.1  # rollout and recording rates further apart than this: "resample first"
+_FEW = 4  # runs of frame indices quoted in a message
 _MCAP_META_KEY = "rollout"
 
 
@@ -96,11 +96,16 @@ def _frames(idx: np.ndarray, note: str = "") -> str:
     breaks = np.flatnonzero(np.diff(idx) != 1) + 1
     starts = idx[np.concatenate([[0], breaks])]
     ends = idx[np.concatenate([breaks - 1, [len(idx) - 1]])]
-    parts = [f"{a}" if a == b else f"{a}..{b}" for a, b in zip(starts[:_FEW].tolist(), ends[:_FEW].tolist())]
+    parts = [
+        f"{a}" if a == b else f"{a}..{b}"
+        for a, b in zip(starts[:_FEW].tolist(), ends[:_FEW].tolist())
+    ]
     text = ", ".join(parts) + (", ..." if len(starts) > _FEW else "")
     inner = [f"{len(idx)} frames"] if len(idx) > 1 else []
     inner += [note] if note else []
-    return f"{'frame' if len(idx) == 1 else 'frames'} {text}" + (f" ({'; '.join(inner)})" if inner else "")
+    return f"{'frame' if len(idx) == 1 else 'frames'} {text}" + (
+        f" ({'; '.join(inner)})" if inner else ""
+    )
 
 
 def _label(recording_id: str, policy: str = "", checkpoint: str = "") -> str:
@@ -129,7 +134,9 @@ def _num(x: float) -> str:
 def _span(t: np.ndarray, t0: float) -> str:
     """``t = 19.5..19.9 s from the recording's start`` for sorted times ``t``."""
     a, b = float(t[0] - t0), float(t[-1] - t0)
-    return (f"t = {_num(a)} s" if a == b else f"t = {_num(a)}..{_num(b)} s") + " from the recording's start"
+    return (
+        f"t = {_num(a)} s" if a == b else f"t = {_num(a)}..{_num(b)} s"
+    ) + " from the recording's start"
 
 
 # ======================================================================================
@@ -147,8 +154,10 @@ def _check_arrays(t: np.ndarray, a: np.ndarray, where: str) -> tuple[np.ndarray,
     if len(t) == 0:
         raise RolloutError(f"{where}: the rollout has no frames")
     if a.ndim != 2 or a.shape[1] != _N_ACTION:
-        raise RolloutError(f"{where}: actions must have shape (T, {_N_ACTION}) (ACTION_NAMES order: "
-                           f"21 joints then 3 walking commands), not {a.shape}")
+        raise RolloutError(
+            f"{where}: actions must have shape (T, {_N_ACTION}) (ACTION_NAMES order: "
+            f"21 joints then 3 walking commands), not {a.shape}"
+        )
     if len(a) != len(t):
         raise RolloutError(f"{where}: {len(a)} action rows for {len(t)} timestamps")
     bad_t = np.flatnonzero(~np.isfinite(t))
@@ -159,8 +168,10 @@ def _check_arrays(t: np.ndarray, a: np.ndarray, where: str) -> tuple[np.ndarray,
         rows = np.flatnonzero(bad.any(axis=1))
         cols = [ACTION_NAMES[j] for j in np.flatnonzero(bad.any(axis=0))]
         col_text = ", ".join(cols[:6]) + (f" and {len(cols) - 6} more" if len(cols) > 6 else "")
-        raise RolloutError(f"{where}: actions are not finite (NaN or inf) at {_frames(rows)}, "
-                           f"in column(s) {col_text}")
+        raise RolloutError(
+            f"{where}: actions are not finite (NaN or inf) at {_frames(rows)}, "
+            f"in column(s) {col_text}"
+        )
     if len(t) > 1:
         steps = np.diff(t)
         back = np.flatnonzero(steps <= 0) + 1
@@ -169,7 +180,8 @@ def _check_arrays(t: np.ndarray, a: np.ndarray, where: str) -> tuple[np.ndarray,
             verb = "does" if len(back) == 1 else "do"
             raise RolloutError(
                 f"{where}: timestamps must increase strictly, but {_frames(back)} {verb} not "
-                f"come after the frame before (frame {k} at {t[k]:.6f} s, frame {k - 1} at {t[k - 1]:.6f} s)")
+                f"come after the frame before (frame {k} at {t[k]:.6f} s, frame {k - 1} at {t[k - 1]:.6f} s)"
+            )
     return t, a
 
 
@@ -206,8 +218,9 @@ class Rollout:
     def __post_init__(self) -> None:
         for name in ("recording_id", "policy", "checkpoint"):
             if not isinstance(getattr(self, name), str):
-                raise TypeError(f"Rollout.{name} must be a string, not "
-                                f"{type(getattr(self, name)).__name__}")
+                raise TypeError(
+                    f"Rollout.{name} must be a string, not {type(getattr(self, name)).__name__}"
+                )
         t, a = _check_arrays(self.timestamps, self.actions, self.describe())
         object.__setattr__(self, "timestamps", t)
         object.__setattr__(self, "actions", a)
@@ -271,8 +284,9 @@ def _nearest_gap(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
     return np.minimum(np.abs(dst - src[lo]), np.abs(dst - src[hi]))
 
 
-def align_rollout(rollout: Rollout, recording: Recording, *,
-                  tolerance_s: float | None = None) -> Rollout:
+def align_rollout(
+    rollout: Rollout, recording: Recording, *, tolerance_s: float | None = None
+) -> Rollout:
     """Check that ``rollout`` covers every frame of ``recording``; return it on the recording's times.
 
     Example:
@@ -303,7 +317,8 @@ def align_rollout(rollout: Rollout, recording: Recording, *,
     if rollout.recording_id and recording.meta.id and rollout.recording_id != recording.meta.id:
         raise RolloutAlignmentError(
             f"{who} cannot be aligned to recording {recording.meta.id!r}: it was made for another "
-            "recording (pass recording_id=... when reading it if the file name is not the id)")
+            "recording (pass recording_id=... when reading it if the file name is not the id)"
+        )
     period = float(np.median(np.diff(t_rec))) if len(t_rec) > 1 else float("nan")
     if tolerance_s is None:
         tol = 0.5 * period if len(t_rec) > 1 else 1e-3
@@ -323,11 +338,16 @@ def align_rollout(rollout: Rollout, recording: Recording, *,
             raise RolloutAlignmentError(
                 f"{who} is at {1.0 / p_ro:.4g} Hz ({n_ro} frames), the recording at "
                 f"{1.0 / period:.4g} Hz ({n_rec} frames)"
-                + ("" if covers else "; it does not cover the recording either "
-                   f"(it spans {_num(t_ro[0] - t0)}..{_num(t_ro[-1] - t0)} s from the recording's "
-                   f"start, the recording 0..{_num(t_rec[-1] - t0)} s)")
+                + (
+                    ""
+                    if covers
+                    else "; it does not cover the recording either "
+                    f"(it spans {_num(t_ro[0] - t0)}..{_num(t_ro[-1] - t0)} s from the recording's "
+                    f"start, the recording 0..{_num(t_rec[-1] - t0)} s)"
+                )
                 + ": resample the rollout onto the recording's timestamps first (NeME does not "
-                "interpolate a policy's actions)")
+                "interpolate a policy's actions)"
+            )
 
     if n_ro == n_rec:
         gap = np.abs(t_ro - t_rec)
@@ -336,12 +356,15 @@ def align_rollout(rollout: Rollout, recording: Recording, *,
             offset = t_ro[bad] - t_rec[bad]
             hint = ""
             if len(bad) == n_rec and np.ptp(t_ro - t_rec) <= tol:
-                hint = (f"; the whole rollout is offset by {_seconds(float(np.median(t_ro - t_rec)), True)}: "
-                        "were its timestamps written on another clock (e.g. seconds since the "
-                        "start rather than the recording's timestamps)?")
+                hint = (
+                    f"; the whole rollout is offset by {_seconds(float(np.median(t_ro - t_rec)), True)}: "
+                    "were its timestamps written on another clock (e.g. seconds since the "
+                    "start rather than the recording's timestamps)?"
+                )
             raise RolloutAlignmentError(
                 f"{who}: timestamps of {_frames(bad)} differ from the recording's by up to "
-                f"{_seconds(float(np.max(np.abs(offset))))} (tolerance {_seconds(tol)}){hint}")
+                f"{_seconds(float(np.max(np.abs(offset))))} (tolerance {_seconds(tol)}){hint}"
+            )
         return dataclasses.replace(rollout, recording_id=rid, timestamps=t_rec.copy())
 
     head = f"{who} has {n_ro} frames, the recording {n_rec}"
@@ -349,13 +372,17 @@ def align_rollout(rollout: Rollout, recording: Recording, *,
     extra = np.flatnonzero(_nearest_gap(t_rec, t_ro) > tol)
     parts = []
     if len(missing) == n_rec:
-        parts.append(f"no rollout frame is near a recording frame: the rollout spans "
-                     f"{_num(t_ro[0] - t0)}..{_num(t_ro[-1] - t0)} s from the recording's start, "
-                     f"the recording 0..{_num(t_rec[-1] - t0)} s; were its timestamps written on "
-                     "another clock?")
+        parts.append(
+            f"no rollout frame is near a recording frame: the rollout spans "
+            f"{_num(t_ro[0] - t0)}..{_num(t_ro[-1] - t0)} s from the recording's start, "
+            f"the recording 0..{_num(t_rec[-1] - t0)} s; were its timestamps written on "
+            "another clock?"
+        )
     elif len(missing):
-        parts.append(f"{_frames(missing, _span(t_rec[missing], t0))} "
-                     + ("are missing" if len(missing) > 1 else "is missing"))
+        parts.append(
+            f"{_frames(missing, _span(t_rec[missing], t0))} "
+            + ("are missing" if len(missing) > 1 else "is missing")
+        )
     if len(extra) and len(missing) < n_rec:
         before = int(np.sum(t_ro[extra] < t_rec[0]))
         after = int(np.sum(t_ro[extra] > t_rec[-1]))
@@ -368,12 +395,16 @@ def align_rollout(rollout: Rollout, recording: Recording, *,
         if inside:
             where.append(f"{inside} between its frames")
         verb = "matches" if len(extra) == 1 else "match"
-        parts.append(f"rollout {_frames(extra, _span(t_ro[extra], t0))} {verb} no recording "
-                     f"frame ({', '.join(where)}); a rollout has exactly one frame per recording "
-                     "frame")
+        parts.append(
+            f"rollout {_frames(extra, _span(t_ro[extra], t0))} {verb} no recording "
+            f"frame ({', '.join(where)}); a rollout has exactly one frame per recording "
+            "frame"
+        )
     if not parts:
-        parts.append("some rollout frames fall within the tolerance of the same recording frame, "
-                     "so they cannot be paired one to one")
+        parts.append(
+            "some rollout frames fall within the tolerance of the same recording frame, "
+            "so they cannot be paired one to one"
+        )
     raise RolloutAlignmentError(f"{head}: {'; '.join(parts)} (tolerance {_seconds(tol)})")
 
 
@@ -383,8 +414,10 @@ def align_rollout(rollout: Rollout, recording: Recording, *,
 def _format_of(path: Path) -> str:
     suf = path.suffix.lower()
     if suf not in SUFFIXES:
-        raise RolloutError(f"{path}: unknown rollout format {path.suffix or '(no suffix)'!r}; "
-                           f"use one of {', '.join(SUFFIXES)}")
+        raise RolloutError(
+            f"{path}: unknown rollout format {path.suffix or '(no suffix)'!r}; "
+            f"use one of {', '.join(SUFFIXES)}"
+        )
     return suf
 
 
@@ -400,7 +433,8 @@ def _names_order(names: Sequence[str], where: str, what: str) -> np.ndarray:
         raise RolloutError(
             f"{where}: {what} must be the {_N_ACTION} ACTION_NAMES"
             + (f"; missing: {', '.join(missing)}" if missing else "")
-            + (f"; unknown: {', '.join(unknown)}" if unknown else ""))
+            + (f"; unknown: {', '.join(unknown)}" if unknown else "")
+        )
     return np.array([names.index(n) for n in ACTION_NAMES])
 
 
@@ -421,13 +455,18 @@ def _read_npz(path: Path) -> tuple[np.ndarray, np.ndarray, dict[str, str]]:
                 raise RolloutError(f"{where}: a single .npy array, not an .npz archive")
             lack = [k for k in (TIME_COLUMN, ACTION_KEY) if k not in z.files]
             if lack:
-                raise RolloutError(f"{where}: no array(s) {', '.join(map(repr, lack))} "
-                                   f"(arrays in the file: {', '.join(z.files) or 'none'})")
+                raise RolloutError(
+                    f"{where}: no array(s) {', '.join(map(repr, lack))} "
+                    f"(arrays in the file: {', '.join(z.files) or 'none'})"
+                )
             t = z[TIME_COLUMN]
             a = z[ACTION_KEY]
             names = z[NAMES_KEY] if NAMES_KEY in z.files else None
-            meta = {k: s for k in ("recording_id", "policy", "checkpoint")
-                    if (s := _npz_string(z, k, where)) is not None}
+            meta = {
+                k: s
+                for k in ("recording_id", "policy", "checkpoint")
+                if (s := _npz_string(z, k, where)) is not None
+            }
     except (zipfile.BadZipFile, OSError, EOFError) as e:
         raise RolloutError(f"{where}: not a readable .npz archive ({e})") from None
     except ValueError as e:  # object arrays (pickles) are refused, as are damaged headers
@@ -439,8 +478,9 @@ def _read_npz(path: Path) -> tuple[np.ndarray, np.ndarray, dict[str, str]]:
         if names.ndim != 1 or names.dtype.kind != "U":
             raise RolloutError(f"{where}: array 'names' must be a 1-D array of strings")
         if a.ndim != 2 or a.shape[1] != len(names):
-            raise RolloutError(f"{where}: array 'action' of shape {a.shape} does not match "
-                               f"its {len(names)} names")
+            raise RolloutError(
+                f"{where}: array 'action' of shape {a.shape} does not match its {len(names)} names"
+            )
         order = _names_order(names.tolist(), where, "array 'names'")
         a = a[:, order]
     return t, a, meta
@@ -457,8 +497,10 @@ def _from_columns(columns: Mapping[str, np.ndarray], where: str) -> tuple[np.nda
     """``t_s`` and the 24 action columns (any order, extra columns ignored) from a table."""
     missing = [c for c in (TIME_COLUMN, *ACTION_NAMES) if c not in columns]
     if missing:
-        raise RolloutError(f"{where}: missing column(s) {', '.join(missing)} (a rollout table has "
-                           f"'{TIME_COLUMN}' and the {_N_ACTION} ACTION_NAMES columns)")
+        raise RolloutError(
+            f"{where}: missing column(s) {', '.join(missing)} (a rollout table has "
+            f"'{TIME_COLUMN}' and the {_N_ACTION} ACTION_NAMES columns)"
+        )
     out = []
     for c in (TIME_COLUMN, *ACTION_NAMES):
         v = columns[c]
@@ -468,18 +510,21 @@ def _from_columns(columns: Mapping[str, np.ndarray], where: str) -> tuple[np.nda
         if v.dtype.kind == "b":
             raise RolloutError(f"{where}: column {c!r} holds booleans, not numbers")
         import pandas as pd
+
         num = pd.to_numeric(pd.Series(v), errors="coerce").to_numpy(dtype=np.float64)
         present = ~pd.isna(pd.Series(v)).to_numpy()
         bad = np.flatnonzero(present & np.isnan(num))
         if len(bad):
-            raise RolloutError(f"{where}: column {c!r} is not numeric at {_frames(bad)} "
-                               f"(e.g. {v[bad[0]]!r})")
+            raise RolloutError(
+                f"{where}: column {c!r} is not numeric at {_frames(bad)} (e.g. {v[bad[0]]!r})"
+            )
         out.append(num)
     return out[0], np.stack(out[1:], axis=1)
 
 
 def _read_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
     import pandas as pd
+
     where = str(path)
     try:
         with open(path, newline="", encoding="utf-8") as f:
@@ -487,8 +532,10 @@ def _read_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
         _check_duplicate_columns([h.strip() for h in header], where)
         df = pd.read_csv(path, float_precision="round_trip", skipinitialspace=True)
     except pd.errors.EmptyDataError:
-        raise RolloutError(f"{where}: the file is empty (a rollout CSV has a header row "
-                           f"'{TIME_COLUMN},{ACTION_NAMES[0]},...' and one row per frame)") from None
+        raise RolloutError(
+            f"{where}: the file is empty (a rollout CSV has a header row "
+            f"'{TIME_COLUMN},{ACTION_NAMES[0]},...' and one row per frame)"
+        ) from None
     except (pd.errors.ParserError, UnicodeDecodeError, csv.Error) as e:
         raise RolloutError(f"{where}: not a readable CSV table ({e})") from None
     df.columns = [str(c).strip() for c in df.columns]
@@ -505,6 +552,7 @@ def _parquet():
 
 def _read_parquet(path: Path) -> tuple[np.ndarray, np.ndarray, dict[str, str]]:
     import pyarrow as pa
+
     pq = _parquet()
     where = str(path)
     try:
@@ -530,6 +578,7 @@ def _read_parquet(path: Path) -> tuple[np.ndarray, np.ndarray, dict[str, str]]:
 
 def _read_mcap(path: Path) -> tuple[np.ndarray, np.ndarray, dict[str, str]]:
     from neme.io.mcap import TOPIC_WALKING, read_recording
+
     try:
         rec = read_recording(path, resample=False, fill_missing=True)
     except (NemeIOError, RecordingError) as e:
@@ -537,9 +586,11 @@ def _read_mcap(path: Path) -> tuple[np.ndarray, np.ndarray, dict[str, str]]:
         raise RolloutError(msg if str(path) in msg else f"{path}: {msg}") from e
     filled = rec.meta.extra.get("filled", [])
     if "walking" in filled:
-        raise RolloutError(f"{path}: no {TOPIC_WALKING} topic (geometry_msgs/msg/Twist): a "
-                           "rollout is the whole 24-dim action, so it needs the walking command "
-                           "(write zeros if the policy does not walk)")
+        raise RolloutError(
+            f"{path}: no {TOPIC_WALKING} topic (geometry_msgs/msg/Twist): a "
+            "rollout is the whole 24-dim action, so it needs the walking command "
+            "(write zeros if the policy does not walk)"
+        )
     meta = {"recording_id": rec.meta.id}
     info = rec.meta.extra.get(_MCAP_META_KEY)
     if isinstance(info, Mapping):
@@ -547,8 +598,13 @@ def _read_mcap(path: Path) -> tuple[np.ndarray, np.ndarray, dict[str, str]]:
     return rec.timestamps, rec.action, meta
 
 
-def read_rollout(path: str | os.PathLike, *, recording_id: str | None = None, policy: str = "",
-                 checkpoint: str = "") -> Rollout:
+def read_rollout(
+    path: str | os.PathLike,
+    *,
+    recording_id: str | None = None,
+    policy: str = "",
+    checkpoint: str = "",
+) -> Rollout:
     """Read a rollout file; the format follows the suffix (``.npz .parquet .csv .mcap``).
 
     Example:
@@ -581,8 +637,13 @@ def read_rollout(path: str | os.PathLike, *, recording_id: str | None = None, po
     else:
         t, a, meta = _read_mcap(path)
     t, a = _check_arrays(t, a, str(path))
-    return Rollout(recording_id if recording_id is not None else (meta.get("recording_id") or path.stem),
-                   t, a, policy or meta.get("policy", ""), checkpoint or meta.get("checkpoint", ""))
+    return Rollout(
+        recording_id if recording_id is not None else (meta.get("recording_id") or path.stem),
+        t,
+        a,
+        policy or meta.get("policy", ""),
+        checkpoint or meta.get("checkpoint", ""),
+    )
 
 
 # ======================================================================================
@@ -598,14 +659,20 @@ def _csv_text(rollout: Rollout) -> str:
 def _write_parquet(path: Path, rollout: Rollout, overwrite: bool) -> None:
     import pandas as pd
     import pyarrow as pa
+
     pq = _parquet()
-    df = pd.DataFrame(np.column_stack([rollout.timestamps, rollout.actions]),
-                      columns=[TIME_COLUMN, *ACTION_NAMES])
+    df = pd.DataFrame(
+        np.column_stack([rollout.timestamps, rollout.actions]), columns=[TIME_COLUMN, *ACTION_NAMES]
+    )
     table = pa.Table.from_pandas(df, preserve_index=False)
     meta = dict(table.schema.metadata or {})
-    meta[b"neme.rollout"] = json.dumps({"recording_id": rollout.recording_id,
-                                        "policy": rollout.policy,
-                                        "checkpoint": rollout.checkpoint}).encode()
+    meta[b"neme.rollout"] = json.dumps(
+        {
+            "recording_id": rollout.recording_id,
+            "policy": rollout.policy,
+            "checkpoint": rollout.checkpoint,
+        }
+    ).encode()
     table = table.replace_schema_metadata(meta)
     with atomic_file(path, "wb", overwrite=overwrite) as f:
         pq.write_table(table, f, compression="zstd")
@@ -618,11 +685,21 @@ def _rollout_recording(rollout: Rollout) -> Recording:
     requires the ``/motor_currents`` topic, and reading a rollout ignores them.
     """
     n = len(rollout)
-    rec = Recording.from_arrays(rollout.timestamps, joints=rollout.joints, walking=rollout.walking,
-                                currents=np.zeros((n, len(CURRENT_NAMES))), id=rollout.recording_id,
-                                source="rollout")
-    extra = {_MCAP_META_KEY: {"policy": rollout.policy, "checkpoint": rollout.checkpoint,
-                              "currents": "not part of a rollout; written as zeros"}}
+    rec = Recording.from_arrays(
+        rollout.timestamps,
+        joints=rollout.joints,
+        walking=rollout.walking,
+        currents=np.zeros((n, len(CURRENT_NAMES))),
+        id=rollout.recording_id,
+        source="rollout",
+    )
+    extra = {
+        _MCAP_META_KEY: {
+            "policy": rollout.policy,
+            "checkpoint": rollout.checkpoint,
+            "currents": "not part of a rollout; written as zeros",
+        }
+    }
     return dataclasses.replace(rec, meta=dataclasses.replace(rec.meta, extra=extra))
 
 
@@ -647,12 +724,19 @@ def write_rollout(path: str | os.PathLike, rollout: Rollout, *, overwrite: bool 
         raise TypeError(f"write_rollout needs a Rollout, not {type(rollout).__name__}")
     if not overwrite and path.exists():
         from neme.io.atomic import TargetExistsError
+
         raise TargetExistsError(f"{path} exists; not overwritten (pass overwrite=True)")
     if fmt == ".npz":
         with atomic_file(path, "wb", overwrite=overwrite) as f:
-            np.savez_compressed(f, t_s=rollout.timestamps, action=rollout.actions,
-                                names=np.array(ACTION_NAMES), recording_id=np.array(rollout.recording_id),
-                                policy=np.array(rollout.policy), checkpoint=np.array(rollout.checkpoint))
+            np.savez_compressed(
+                f,
+                t_s=rollout.timestamps,
+                action=rollout.actions,
+                names=np.array(ACTION_NAMES),
+                recording_id=np.array(rollout.recording_id),
+                policy=np.array(rollout.policy),
+                checkpoint=np.array(rollout.checkpoint),
+            )
     elif fmt == ".csv":
         with atomic_file(path, "w", overwrite=overwrite) as f:
             f.write(_csv_text(rollout))
@@ -660,6 +744,7 @@ def write_rollout(path: str | os.PathLike, rollout: Rollout, *, overwrite: bool 
         _write_parquet(path, rollout, overwrite)
     else:
         from neme.io.mcap import write_recording
+
         write_recording(path, _rollout_recording(rollout), overwrite=overwrite)
     return path
 
@@ -738,8 +823,10 @@ class Policy:
         for c in self.checkpoints:
             if c.name == name:
                 return c
-        raise PolicyError(f"policy {self.name!r} ({self.root}) has no checkpoint {name!r}; "
-                          f"checkpoints: {', '.join(self.checkpoint_names) or 'none'}")
+        raise PolicyError(
+            f"policy {self.name!r} ({self.root}) has no checkpoint {name!r}; "
+            f"checkpoints: {', '.join(self.checkpoint_names) or 'none'}"
+        )
 
     def rollout_dir(self, checkpoint: str) -> Path:
         """``<root>/rollouts/<checkpoint>`` (which need not exist yet)."""
@@ -769,7 +856,8 @@ class Policy:
             if p.stem in found:
                 raise PolicyError(
                     f"policy {self.name!r} checkpoint {checkpoint!r}: two rollouts for recording "
-                    f"{p.stem!r}: {found[p.stem]} and {p}; keep one")
+                    f"{p.stem!r}: {found[p.stem]} and {p}; keep one"
+                )
             found[p.stem] = p
         return {k: found[k] for k in sorted(found, key=natural_key)}
 
@@ -787,13 +875,17 @@ class Policy:
         paths = self.rollout_paths(checkpoint)
         if recording_id not in paths:
             have = list(paths)
-            listed = ", ".join(have[:10]) + (f" and {len(have) - 10} more" if len(have) > 10 else "")
+            listed = ", ".join(have[:10]) + (
+                f" and {len(have) - 10} more" if len(have) > 10 else ""
+            )
             raise PolicyError(
                 f"policy {self.name!r} checkpoint {checkpoint!r} has no rollout for recording "
                 f"{recording_id!r} in {self.root / ROLLOUTS_DIR / checkpoint}; "
-                + (f"it has rollouts for {listed}" if have else "it has no rollouts"))
-        return read_rollout(paths[recording_id], recording_id=recording_id, policy=self.name,
-                            checkpoint=checkpoint)
+                + (f"it has rollouts for {listed}" if have else "it has no rollouts")
+            )
+        return read_rollout(
+            paths[recording_id], recording_id=recording_id, policy=self.name, checkpoint=checkpoint
+        )
 
     def weights_dir(self, checkpoint: str) -> Path | None:
         """``<root>/checkpoints/<checkpoint>`` (the weights of a baseline policy) if it exists."""
@@ -808,19 +900,25 @@ class Policy:
 
 
 def _is_number(v: object) -> bool:
-    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(
+        v, (bool, np.bool_)
+    )
 
 
 def _check_checkpoint_name(name: object, where: str, k: int) -> str:
     if not isinstance(name, str) or not name.strip():
         raise PolicyError(f"{where}: checkpoint {k} needs a non-empty string 'name', not {name!r}")
     if name in (".", "..") or "/" in name or "\\" in name or name.startswith("."):
-        raise PolicyError(f"{where}: checkpoint name {name!r} must be usable as a folder name "
-                          "(no slashes, not starting with '.')")
+        raise PolicyError(
+            f"{where}: checkpoint name {name!r} must be usable as a folder name "
+            "(no slashes, not starting with '.')"
+        )
     return name
 
 
-def _parse_manifest(doc: object, where: str, folder: Path) -> tuple[str, tuple[CheckpointInfo, ...], dict]:
+def _parse_manifest(
+    doc: object, where: str, folder: Path
+) -> tuple[str, tuple[CheckpointInfo, ...], dict]:
     if not isinstance(doc, dict):
         raise PolicyError(f"{where}: must be a JSON object, not {type(doc).__name__}")
     fmt = doc.get("format")
@@ -830,15 +928,19 @@ def _parse_manifest(doc: object, where: str, folder: Path) -> tuple[str, tuple[C
     if not isinstance(version, int) or isinstance(version, bool) or version < 1:
         raise PolicyError(f"{where}: 'version' must be a positive integer, not {version!r}")
     if version > POLICY_VERSION:
-        raise PolicyError(f"{where}: version {version} is newer than this NeME reads "
-                          f"(up to {POLICY_VERSION}); update NeME")
+        raise PolicyError(
+            f"{where}: version {version} is newer than this NeME reads "
+            f"(up to {POLICY_VERSION}); update NeME"
+        )
     name = doc.get("name", folder.name)
     if not isinstance(name, str) or not name.strip():
         raise PolicyError(f"{where}: 'name' must be a non-empty string, not {name!r}")
     cks = doc.get("checkpoints")
     if not isinstance(cks, list):
-        raise PolicyError(f"{where}: 'checkpoints' must be a list of objects with a 'name' "
-                          f"(e.g. [{{\"name\": \"epoch_01\", \"epoch\": 1}}]), not {cks!r}")
+        raise PolicyError(
+            f"{where}: 'checkpoints' must be a list of objects with a 'name' "
+            f'(e.g. [{{"name": "epoch_01", "epoch": 1}}]), not {cks!r}'
+        )
     out = []
     seen: dict[str, int] = {}
     for k, c in enumerate(cks):
@@ -846,13 +948,15 @@ def _parse_manifest(doc: object, where: str, folder: Path) -> tuple[str, tuple[C
             raise PolicyError(f"{where}: checkpoint {k} must be an object, not {c!r}")
         cname = _check_checkpoint_name(c.get("name"), where, k)
         if cname in seen:
-            raise PolicyError(f"{where}: checkpoint name {cname!r} appears twice "
-                              f"(entries {seen[cname]} and {k})")
+            raise PolicyError(
+                f"{where}: checkpoint name {cname!r} appears twice (entries {seen[cname]} and {k})"
+            )
         seen[cname] = k
         epoch = c.get("epoch")
         if epoch is not None and (isinstance(epoch, bool) or not isinstance(epoch, int)):
-            raise PolicyError(f"{where}: checkpoint {cname!r}: 'epoch' must be an integer, "
-                              f"not {epoch!r}")
+            raise PolicyError(
+                f"{where}: checkpoint {cname!r}: 'epoch' must be an integer, not {epoch!r}"
+            )
         metrics = {m: float(v) for m, v in c.items() if m != "epoch" and _is_number(v)}
         out.append(CheckpointInfo(cname, types.MappingProxyType(metrics), epoch))
     meta = {k: v for k, v in doc.items() if k not in ("format", "version", "name", "checkpoints")}
@@ -862,8 +966,10 @@ def _parse_manifest(doc: object, where: str, folder: Path) -> tuple[str, tuple[C
 def _subfolders(folder: Path) -> list[str]:
     if not folder.is_dir():
         return []
-    return sorted((p.name for p in folder.iterdir() if p.is_dir() and not p.name.startswith(".")),
-                  key=natural_key)
+    return sorted(
+        (p.name for p in folder.iterdir() if p.is_dir() and not p.name.startswith(".")),
+        key=natural_key,
+    )
 
 
 def load_policy(directory: str | os.PathLike) -> Policy:
@@ -893,8 +999,9 @@ def load_policy(directory: str | os.PathLike) -> Policy:
         except UnicodeDecodeError as e:
             raise PolicyError(f"{manifest}: not UTF-8 text ({e})") from None
         except json.JSONDecodeError as e:
-            raise PolicyError(f"{manifest}: not valid JSON (line {e.lineno}, column {e.colno}: "
-                              f"{e.msg})") from None
+            raise PolicyError(
+                f"{manifest}: not valid JSON (line {e.lineno}, column {e.colno}: {e.msg})"
+            ) from None
         name, checkpoints, meta = _parse_manifest(doc, str(manifest), root)
         known = {c.name for c in checkpoints}
         stray = [s for s in _subfolders(rollouts) if s not in known]
@@ -902,13 +1009,17 @@ def load_policy(directory: str | os.PathLike) -> Policy:
             raise PolicyError(
                 f"{rollouts}: folder(s) {', '.join(stray)} are not checkpoints of {manifest} "
                 f"(it lists {', '.join(sorted(known, key=natural_key)) or 'none'}); add them "
-                "to its 'checkpoints' or move them away")
+                "to its 'checkpoints' or move them away"
+            )
     elif rollouts.is_dir():
         name, meta = root.name, {}
-        checkpoints = tuple(CheckpointInfo(s, types.MappingProxyType({})) for s in _subfolders(rollouts))
+        checkpoints = tuple(
+            CheckpointInfo(s, types.MappingProxyType({})) for s in _subfolders(rollouts)
+        )
     else:
-        raise PolicyError(f"{root} is not a policy folder: it has neither {MANIFEST} nor "
-                          f"{ROLLOUTS_DIR}/")
+        raise PolicyError(
+            f"{root} is not a policy folder: it has neither {MANIFEST} nor {ROLLOUTS_DIR}/"
+        )
     return Policy(name, root, checkpoints, types.MappingProxyType(meta))
 
 
@@ -936,8 +1047,10 @@ def list_policies(data_root: str | os.PathLike) -> list[Policy]:
             continue
         pol = load_policy(p)
         if pol.name in out:
-            raise PolicyError(f"two policy folders are named {pol.name!r}: {out[pol.name].root} and "
-                              f"{p}; policy names must be unique")
+            raise PolicyError(
+                f"two policy folders are named {pol.name!r}: {out[pol.name].root} and "
+                f"{p}; policy names must be unique"
+            )
         out[pol.name] = pol
     return [out[k] for k in sorted(out, key=natural_key)]
 
@@ -954,8 +1067,12 @@ def _json_default(o: object):
     raise TypeError(f"{type(o).__name__} is not JSON serialisable")
 
 
-def write_policy_manifest(directory: str | os.PathLike, name: str,
-                          checkpoints: Sequence[Mapping | CheckpointInfo], **meta: object) -> Path:
+def write_policy_manifest(
+    directory: str | os.PathLike,
+    name: str,
+    checkpoints: Sequence[Mapping | CheckpointInfo],
+    **meta: object,
+) -> Path:
     """Write ``<directory>/policy.json`` atomically (checked as :func:`load_policy` checks it).
 
     Example:
@@ -980,10 +1097,17 @@ def write_policy_manifest(directory: str | os.PathLike, name: str,
     root = Path(directory)
     clash = sorted(set(meta) & {"format", "version", "name", "checkpoints"})
     if clash:
-        raise PolicyError(f"write_policy_manifest: {', '.join(clash)} cannot be given as extra keys")
+        raise PolicyError(
+            f"write_policy_manifest: {', '.join(clash)} cannot be given as extra keys"
+        )
     entries = [c.to_dict() if isinstance(c, CheckpointInfo) else dict(c) for c in checkpoints]
-    doc = {"format": POLICY_FORMAT, "version": POLICY_VERSION, "name": name, **meta,
-           "checkpoints": entries}
+    doc = {
+        "format": POLICY_FORMAT,
+        "version": POLICY_VERSION,
+        "name": name,
+        **meta,
+        "checkpoints": entries,
+    }
     try:
         text = json.dumps(doc, indent=2, default=_json_default, allow_nan=False)
     except (TypeError, ValueError) as e:
@@ -995,6 +1119,20 @@ def write_policy_manifest(directory: str | os.PathLike, name: str,
     return path
 
 
-__all__ = ["Rollout", "RolloutError", "RolloutAlignmentError", "read_rollout", "write_rollout",
-           "align_rollout", "PolicyError", "CheckpointInfo", "Policy", "load_policy",
-           "list_policies", "write_policy_manifest", "natural_key", "POLICIES_DIR", "SUFFIXES"]
+__all__ = [
+    "Rollout",
+    "RolloutError",
+    "RolloutAlignmentError",
+    "read_rollout",
+    "write_rollout",
+    "align_rollout",
+    "PolicyError",
+    "CheckpointInfo",
+    "Policy",
+    "load_policy",
+    "list_policies",
+    "write_policy_manifest",
+    "natural_key",
+    "POLICIES_DIR",
+    "SUFFIXES",
+]

@@ -16,13 +16,21 @@ Models are deterministic on CPU for a given seed (no non-deterministic op is use
 from neme.models.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from neme.models.common import SequenceClassifier
 from neme.models.registry import (
-                                  ARCHITECTURES,
-                                  ModelConfig,
-                                  ModelConfigError,
-                                  build_model,
-                                  default_options,
+    ARCHITECTURES,
+    ModelConfig,
+    ModelConfigError,
+    build_model,
+    default_options,
 )
 
-__all__ = ["ARCHITECTURES", "CheckpointError", "ModelConfig", "ModelConfigError",
-           "SequenceClassifier", "build_model", "default_options", "load_checkpoint",
-           "save_checkpoint"]
+__all__ = [
+    "ARCHITECTURES",
+    "CheckpointError",
+    "ModelConfig",
+    "ModelConfigError",
+    "SequenceClassifier",
+    "build_model",
+    "default_options",
+    "load_checkpoint",
+    "save_checkpoint",
+]

@@ -71,8 +71,10 @@ def _jsonable(value: Any, where: str) -> Any:
         raise CheckpointError(f"extra{where} = {value} is not a finite number; JSON cannot hold it")
     if value is None or isinstance(value, (bool, int, float, str)):
         return value
-    raise CheckpointError(f"extra{where} has type {type(value).__name__}, which is not JSON "
-                          "(use dicts, lists, str, numbers, numpy arrays or tensors)")
+    raise CheckpointError(
+        f"extra{where} has type {type(value).__name__}, which is not JSON "
+        "(use dicts, lists, str, numbers, numpy arrays or tensors)"
+    )
 
 
 def _write_atomic(path: Path, data: bytes) -> None:
@@ -95,8 +97,12 @@ def _fresh_model(config: ModelConfig) -> nn.Module:
         return build_model(config)
 
 
-def save_checkpoint(directory: str | os.PathLike, model: nn.Module, config: ModelConfig,
-                    extra: dict[str, Any] | None = None) -> Path:
+def save_checkpoint(
+    directory: str | os.PathLike,
+    model: nn.Module,
+    config: ModelConfig,
+    extra: dict[str, Any] | None = None,
+) -> Path:
     """Write ``model.safetensors`` and ``config.json`` into ``directory`` (created if needed).
 
     Returns the directory. Raises :class:`CheckpointError` if ``extra`` is not JSON-able or
@@ -110,9 +116,13 @@ def save_checkpoint(directory: str | os.PathLike, model: nn.Module, config: Mode
     state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
     _check_state(state, expected, f"model passed to save_checkpoint for {config.architecture}")
     blob = save(state, metadata={"format": FORMAT})
-    meta = {"format": FORMAT, "version": VERSION, "model": config.to_dict(),
-            "weights": {"file": WEIGHTS, "sha256": hashlib.sha256(blob).hexdigest()},
-            "extra": _jsonable(dict(extra or {}), "")}
+    meta = {
+        "format": FORMAT,
+        "version": VERSION,
+        "model": config.to_dict(),
+        "weights": {"file": WEIGHTS, "sha256": hashlib.sha256(blob).hexdigest()},
+        "extra": _jsonable(dict(extra or {}), ""),
+    }
     text = json.dumps(meta, indent=2, sort_keys=False, allow_nan=False) + "\n"
     _write_atomic(directory / WEIGHTS, blob)
     _write_atomic(directory / CONFIG, text.encode())
@@ -122,12 +132,17 @@ def save_checkpoint(directory: str | os.PathLike, model: nn.Module, config: Mode
 def _check_state(state: dict, expected: dict, what: str) -> None:
     missing = sorted(set(expected) - set(state))
     unexpected = sorted(set(state) - set(expected))
-    shapes = [f"{k}: {tuple(state[k].shape)} != {tuple(v.shape)}" for k, v in expected.items()
-              if k in state and tuple(state[k].shape) != tuple(v.shape)]
+    shapes = [
+        f"{k}: {tuple(state[k].shape)} != {tuple(v.shape)}"
+        for k, v in expected.items()
+        if k in state and tuple(state[k].shape) != tuple(v.shape)
+    ]
     if missing or unexpected or shapes:
-        raise CheckpointError(f"{what}: weights do not match the config: missing {missing[:5]}, "
-                              f"unexpected {unexpected[:5]}, shape mismatches (found != "
-                              f"expected) {shapes[:5]}")
+        raise CheckpointError(
+            f"{what}: weights do not match the config: missing {missing[:5]}, "
+            f"unexpected {unexpected[:5]}, shape mismatches (found != "
+            f"expected) {shapes[:5]}"
+        )
 
 
 def load_checkpoint(directory: str | os.PathLike) -> tuple[nn.Module, ModelConfig, dict]:
@@ -145,26 +160,32 @@ def load_checkpoint(directory: str | os.PathLike) -> tuple[nn.Module, ModelConfi
     directory = Path(directory)
     if not directory.is_dir():
         raise CheckpointError(f"checkpoint directory {directory} does not exist")
-    pickles = sorted(p.name for p in directory.iterdir()
-                     if p.suffix.lower() in PICKLE_SUFFIXES)
+    pickles = sorted(p.name for p in directory.iterdir() if p.suffix.lower() in PICKLE_SUFFIXES)
     if pickles:
-        raise CheckpointError(f"refusing to load {directory}: it contains pickle-capable "
-                              f"file(s) {pickles}; NeME never unpickles. Load them yourself only "
-                              "if you trust their source, then re-save with save_checkpoint")
+        raise CheckpointError(
+            f"refusing to load {directory}: it contains pickle-capable "
+            f"file(s) {pickles}; NeME never unpickles. Load them yourself only "
+            "if you trust their source, then re-save with save_checkpoint"
+        )
     for name in (CONFIG, WEIGHTS):
         if not (directory / name).is_file():
-            raise CheckpointError(f"checkpoint {directory} has no {name} (a NeME checkpoint "
-                                  f"holds {CONFIG} and {WEIGHTS}, written by save_checkpoint)")
+            raise CheckpointError(
+                f"checkpoint {directory} has no {name} (a NeME checkpoint "
+                f"holds {CONFIG} and {WEIGHTS}, written by save_checkpoint)"
+            )
     try:
         meta = json.loads((directory / CONFIG).read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise CheckpointError(f"{directory / CONFIG} is not valid JSON: {exc}") from exc
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-        raise CheckpointError(f"{directory / CONFIG} is not a NeME checkpoint config "
-                              f"(expected \"format\": \"{FORMAT}\")")
+        raise CheckpointError(
+            f'{directory / CONFIG} is not a NeME checkpoint config (expected "format": "{FORMAT}")'
+        )
     if meta.get("version") != VERSION:
-        raise CheckpointError(f"{directory / CONFIG} has version {meta.get('version')!r}; "
-                              f"this NeME reads version {VERSION}")
+        raise CheckpointError(
+            f"{directory / CONFIG} has version {meta.get('version')!r}; "
+            f"this NeME reads version {VERSION}"
+        )
     try:
         config = ModelConfig.from_dict(meta["model"])
     except (KeyError, TypeError, ModelConfigError) as exc:
@@ -172,9 +193,11 @@ def load_checkpoint(directory: str | os.PathLike) -> tuple[nn.Module, ModelConfi
     blob = (directory / WEIGHTS).read_bytes()
     digest = hashlib.sha256(blob).hexdigest()
     if digest != (meta.get("weights") or {}).get("sha256"):
-        raise CheckpointError(f"{directory / WEIGHTS} does not match the SHA-256 recorded in "
-                              f"{CONFIG} (the weights or the config were modified, or the "
-                              "save was interrupted); re-save the checkpoint")
+        raise CheckpointError(
+            f"{directory / WEIGHTS} does not match the SHA-256 recorded in "
+            f"{CONFIG} (the weights or the config were modified, or the "
+            "save was interrupted); re-save the checkpoint"
+        )
     try:
         state = load(blob)
     except Exception as exc:

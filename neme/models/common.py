@@ -63,8 +63,10 @@ class SequenceClassifier(nn.Module):
         """(B, L, F) windows -> (B, L', h) per-time-step outputs of the last block
         (L' = L; the transformer puts its CLS token first, L' = 1 + L)."""
         if x.dim() != 3 or x.shape[-1] != self.input_proj.in_features:
-            raise ModelConfigError(f"expected windows of shape (batch, length, "
-                             f"{self.input_proj.in_features}), got {tuple(x.shape)}")
+            raise ModelConfigError(
+                f"expected windows of shape (batch, length, "
+                f"{self.input_proj.in_features}), got {tuple(x.shape)}"
+            )
         return self.encode(self.input_proj(x))
 
     def pool(self, feats: torch.Tensor) -> torch.Tensor:

@@ -28,11 +28,23 @@ DEFAULTS: dict = {
 class LSTMClassifier(SequenceClassifier):
     """Projection, LSTM stack, pooling, LayerNorm + Linear head. See the module docstring."""
 
-    def __init__(self, input_dim: int, hidden: int, layers: int, num_classes: int,
-                 dropout: float = 0.0, pooling: str = "last"):
+    def __init__(
+        self,
+        input_dim: int,
+        hidden: int,
+        layers: int,
+        num_classes: int,
+        dropout: float = 0.0,
+        pooling: str = "last",
+    ):
         super().__init__(input_dim, hidden, num_classes, pooling)
-        self.lstm = nn.LSTM(hidden, hidden, num_layers=layers, batch_first=True,
-                            dropout=dropout if layers > 1 else 0.0)
+        self.lstm = nn.LSTM(
+            hidden,
+            hidden,
+            num_layers=layers,
+            batch_first=True,
+            dropout=dropout if layers > 1 else 0.0,
+        )
 
     def encode(self, h: torch.Tensor) -> torch.Tensor:
         return self.lstm(h)[0]
@@ -40,5 +52,11 @@ class LSTMClassifier(SequenceClassifier):
 
 def build(config) -> LSTMClassifier:
     o = config.resolved_options()
-    return LSTMClassifier(config.input_dim, config.hidden, config.layers, config.num_classes,
-                          config.dropout, o["pooling"])
+    return LSTMClassifier(
+        config.input_dim,
+        config.hidden,
+        config.layers,
+        config.num_classes,
+        config.dropout,
+        o["pooling"],
+    )

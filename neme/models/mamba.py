@@ -48,17 +48,17 @@ from neme.models.common import (
 
 #: Architecture options (``ModelConfig.options``) and their defaults.
 DEFAULTS: dict = {
-    "d_state": 16,          # SSM state size N
-    "d_conv": 4,            # causal conv kernel
-    "expand": 2,            # d_inner = expand * hidden
-    "dt_rank": None,        # None: ceil(hidden / 16)
-    "dt_min": 0.001,        # dt init range (log-uniform)
+    "d_state": 16,  # SSM state size N
+    "d_conv": 4,  # causal conv kernel
+    "expand": 2,  # d_inner = expand * hidden
+    "dt_rank": None,  # None: ceil(hidden / 16)
+    "dt_min": 0.001,  # dt init range (log-uniform)
     "dt_max": 0.1,
     "dt_init_floor": 1e-4,
-    "norm": "rms",          # block pre-norm: "rms" or "layer"
-    "scan": "recurrent",    # "recurrent" (fused loop), "parallel" (associative scan) or
-                            # "sequential" (plain reference); see the module docstring
-    "pooling": "last",      # "last" or "mean"
+    "norm": "rms",  # block pre-norm: "rms" or "layer"
+    "scan": "recurrent",  # "recurrent" (fused loop), "parallel" (associative scan) or
+    # "sequential" (plain reference); see the module docstring
+    "pooling": "last",  # "last" or "mean"
 }
 
 
@@ -76,29 +76,49 @@ def linear_scan(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return b
 
 
-def selective_scan_parallel(x: torch.Tensor, dt: torch.Tensor, a: torch.Tensor,
-                            b: torch.Tensor, c: torch.Tensor, d: torch.Tensor) -> torch.Tensor:
+def selective_scan_parallel(
+    x: torch.Tensor,
+    dt: torch.Tensor,
+    a: torch.Tensor,
+    b: torch.Tensor,
+    c: torch.Tensor,
+    d: torch.Tensor,
+) -> torch.Tensor:
     """Selective scan. x, dt: (B, L, D); a: (D, N); b, c: (B, L, N); d: (D,) -> y (B, L, D)."""
-    decay = torch.exp(dt[..., None] * a)                     # (B, L, D, N)
-    inp = (dt * x)[..., None] * b[:, :, None, :]              # dt_t B_t x_t
+    decay = torch.exp(dt[..., None] * a)  # (B, L, D, N)
+    inp = (dt * x)[..., None] * b[:, :, None, :]  # dt_t B_t x_t
     h = linear_scan(decay, inp)
     return torch.einsum("bldn,bln->bld", h, c) + x * d
 
 
-def selective_scan_sequential(x: torch.Tensor, dt: torch.Tensor, a: torch.Tensor,
-                              b: torch.Tensor, c: torch.Tensor, d: torch.Tensor) -> torch.Tensor:
+def selective_scan_sequential(
+    x: torch.Tensor,
+    dt: torch.Tensor,
+    a: torch.Tensor,
+    b: torch.Tensor,
+    c: torch.Tensor,
+    d: torch.Tensor,
+) -> torch.Tensor:
     """Step-by-step reference of :func:`selective_scan_parallel`."""
     h = x.new_zeros(x.shape[0], x.shape[2], a.shape[1])
     ys = []
     for t in range(x.shape[1]):
-        h = torch.exp(dt[:, t, :, None] * a) * h \
+        h = (
+            torch.exp(dt[:, t, :, None] * a) * h
             + (dt[:, t] * x[:, t])[..., None] * b[:, t, None, :]
+        )
         ys.append(torch.einsum("bdn,bn->bd", h, c[:, t]))
     return torch.stack(ys, dim=1) + x * d
 
 
-def selective_scan_recurrent(x: torch.Tensor, dt: torch.Tensor, a: torch.Tensor,
-                             b: torch.Tensor, c: torch.Tensor, d: torch.Tensor) -> torch.Tensor:
+def selective_scan_recurrent(
+    x: torch.Tensor,
+    dt: torch.Tensor,
+    a: torch.Tensor,
+    b: torch.Tensor,
+    c: torch.Tensor,
+    d: torch.Tensor,
+) -> torch.Tensor:
     """Same as :func:`selective_scan_sequential`, fused for CPU: never builds (B, L, D, N)."""
     h = x.new_zeros(x.shape[0], x.shape[2], a.shape[1])
     dtx = dt * x
@@ -110,16 +130,28 @@ def selective_scan_recurrent(x: torch.Tensor, dt: torch.Tensor, a: torch.Tensor,
     return torch.stack(ys, dim=1) + x * d
 
 
-_SCANS = {"recurrent": selective_scan_recurrent, "parallel": selective_scan_parallel,
-          "sequential": selective_scan_sequential}
+_SCANS = {
+    "recurrent": selective_scan_recurrent,
+    "parallel": selective_scan_parallel,
+    "sequential": selective_scan_sequential,
+}
 
 
 class MambaMixer(nn.Module):
     """The selective SSM mixer of a Mamba block. (B, L, h) -> (B, L, h)."""
 
-    def __init__(self, hidden: int, d_state: int = 16, d_conv: int = 4, expand: int = 2,
-                 dt_rank: int | None = None, dt_min: float = 0.001, dt_max: float = 0.1,
-                 dt_init_floor: float = 1e-4, scan: str = "recurrent"):
+    def __init__(
+        self,
+        hidden: int,
+        d_state: int = 16,
+        d_conv: int = 4,
+        expand: int = 2,
+        dt_rank: int | None = None,
+        dt_min: float = 0.001,
+        dt_max: float = 0.1,
+        dt_init_floor: float = 1e-4,
+        scan: str = "recurrent",
+    ):
         super().__init__()
         if scan not in _SCANS:
             raise ModelConfigError(f"mamba scan={scan!r} is not one of {tuple(_SCANS)}")
@@ -131,12 +163,13 @@ class MambaMixer(nn.Module):
         self.conv = CausalConv1d(inner, d_conv)
         self.x_proj = nn.Linear(inner, self.dt_rank + 2 * d_state, bias=False)
         self.dt_proj = nn.Linear(self.dt_rank, inner)
-        self.A_log = nn.Parameter(torch.log(torch.arange(1, d_state + 1, dtype=torch.float32))
-                                  .repeat(inner, 1))
+        self.A_log = nn.Parameter(
+            torch.log(torch.arange(1, d_state + 1, dtype=torch.float32)).repeat(inner, 1)
+        )
         self.D = nn.Parameter(torch.ones(inner))
         self.out_proj = nn.Linear(inner, hidden, bias=False)
         with torch.no_grad():
-            std = self.dt_rank ** -0.5
+            std = self.dt_rank**-0.5
             self.dt_proj.weight.uniform_(-std, std)
             self.dt_proj.bias.copy_(init_dt_bias(inner, dt_min, dt_max, dt_init_floor))
 
@@ -165,11 +198,21 @@ class MambaBlock(nn.Module):
 class MambaClassifier(SequenceClassifier):
     """Projection, a stack of Mamba blocks, pooling, LayerNorm + Linear head."""
 
-    def __init__(self, input_dim: int, hidden: int, layers: int, num_classes: int,
-                 dropout: float = 0.0, pooling: str = "last", norm: str = "rms", **mixer):
+    def __init__(
+        self,
+        input_dim: int,
+        hidden: int,
+        layers: int,
+        num_classes: int,
+        dropout: float = 0.0,
+        pooling: str = "last",
+        norm: str = "rms",
+        **mixer,
+    ):
         super().__init__(input_dim, hidden, num_classes, pooling)
-        self.blocks = nn.ModuleList(MambaBlock(hidden, norm, dropout, **mixer)
-                                    for _ in range(layers))
+        self.blocks = nn.ModuleList(
+            MambaBlock(hidden, norm, dropout, **mixer) for _ in range(layers)
+        )
 
     def encode(self, h: torch.Tensor) -> torch.Tensor:
         for block in self.blocks:
@@ -179,5 +222,6 @@ class MambaClassifier(SequenceClassifier):
 
 def build(config) -> MambaClassifier:
     o = config.resolved_options()
-    return MambaClassifier(config.input_dim, config.hidden, config.layers, config.num_classes,
-                           config.dropout, **o)
+    return MambaClassifier(
+        config.input_dim, config.hidden, config.layers, config.num_classes, config.dropout, **o
+    )

@@ -30,8 +30,13 @@ from neme.fields import check_fields
 from neme.models import lstm, mamba, mamba2, transformer, xlstm
 from neme.models.common import ModelConfigError
 
-_MODULES = {"lstm": lstm, "transformer": transformer, "xlstm": xlstm, "mamba": mamba,
-            "mamba2": mamba2}
+_MODULES = {
+    "lstm": lstm,
+    "transformer": transformer,
+    "xlstm": xlstm,
+    "mamba": mamba,
+    "mamba2": mamba2,
+}
 
 #: The architectures :func:`build_model` knows, in the paper's order.
 ARCHITECTURES: tuple[str, ...] = tuple(_MODULES)
@@ -50,8 +55,10 @@ def default_options(architecture: str) -> dict[str, Any]:
 
 def _check_architecture(architecture: str) -> None:
     if architecture not in _MODULES:
-        raise ModelConfigError(f"unknown architecture {architecture!r}; valid architectures: "
-                               f"{', '.join(ARCHITECTURES)}")
+        raise ModelConfigError(
+            f"unknown architecture {architecture!r}; valid architectures: "
+            f"{', '.join(ARCHITECTURES)}"
+        )
 
 
 @dataclass(frozen=True)
@@ -84,16 +91,20 @@ class ModelConfig:
         for name in ("input_dim", "num_classes", "hidden", "layers", "window"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ModelConfigError(f"ModelConfig.{name}={value!r} must be a positive int "
-                                       f"(paper grid: hidden {PAPER_HIDDEN}, layers "
-                                       f"{PAPER_LAYERS}, window {PAPER_WINDOWS})")
+                raise ModelConfigError(
+                    f"ModelConfig.{name}={value!r} must be a positive int "
+                    f"(paper grid: hidden {PAPER_HIDDEN}, layers "
+                    f"{PAPER_LAYERS}, window {PAPER_WINDOWS})"
+                )
         if not 0.0 <= float(self.dropout) < 1.0:
             raise ModelConfigError(f"ModelConfig.dropout={self.dropout!r} must be in [0, 1)")
         defaults = _MODULES[self.architecture].DEFAULTS
         unknown = sorted(set(self.options) - set(defaults))
         if unknown:
-            raise ModelConfigError(f"unknown {self.architecture} option(s) {unknown}; valid "
-                                   f"options (with defaults): {defaults}")
+            raise ModelConfigError(
+                f"unknown {self.architecture} option(s) {unknown}; valid "
+                f"options (with defaults): {defaults}"
+            )
 
     def resolved_options(self) -> dict[str, Any]:
         """The module defaults updated with ``options``."""
@@ -120,8 +131,9 @@ class ModelConfig:
             _check_architecture(d["architecture"])
             defaults = _MODULES[d["architecture"]].DEFAULTS
             # store only what differs from today's defaults so equality is by meaning
-            d["options"] = {k: v for k, v in d["options"].items()
-                            if k not in defaults or defaults[k] != v}
+            d["options"] = {
+                k: v for k, v in d["options"].items() if k not in defaults or defaults[k] != v
+            }
         return cls(**d)
 
     def __eq__(self, other: object) -> bool:
@@ -155,8 +167,9 @@ def build_model(config: ModelConfig, seed: int | None = None) -> nn.Module:
     try:
         return builder(config)
     except (ValueError, TypeError) as exc:
-        raise ModelConfigError(f"cannot build {config.architecture} from {config.to_dict()}: "
-                               f"{exc}") from exc
+        raise ModelConfigError(
+            f"cannot build {config.architecture} from {config.to_dict()}: {exc}"
+        ) from exc
 
 
 def _divisors(n: int) -> list[int]:
@@ -169,12 +182,15 @@ def _check_sizes(config: ModelConfig) -> None:
     if arch == "transformer":
         heads = o["heads"] if o["heads"] is not None else transformer.default_heads(h)
         if h % heads:
-            raise ModelConfigError(f"transformer heads={heads} does not divide hidden={h}; "
-                                   f"valid heads for hidden {h}: {_divisors(h)}")
+            raise ModelConfigError(
+                f"transformer heads={heads} does not divide hidden={h}; "
+                f"valid heads for hidden {h}: {_divisors(h)}"
+            )
         max_len = o["max_len"] or config.window
         if max_len < config.window:
-            raise ModelConfigError(f"transformer max_len={max_len} is shorter than "
-                                   f"window={config.window}")
+            raise ModelConfigError(
+                f"transformer max_len={max_len} is shorter than window={config.window}"
+            )
     elif arch == "xlstm":
         inner = int(round(o["proj_factor_m"] * h))
         try:
@@ -182,15 +198,21 @@ def _check_sizes(config: ModelConfig) -> None:
         except ValueError as exc:
             raise ModelConfigError(str(exc)) from None
         if "m" in pattern and inner % o["heads"]:
-            raise ModelConfigError(f"xlstm heads={o['heads']} does not divide the mLSTM width "
-                                   f"{inner} (proj_factor_m * hidden); valid: "
-                                   f"{_divisors(inner)}")
+            raise ModelConfigError(
+                f"xlstm heads={o['heads']} does not divide the mLSTM width "
+                f"{inner} (proj_factor_m * hidden); valid: "
+                f"{_divisors(inner)}"
+            )
         if "s" in pattern and h % o["slstm_heads"]:
-            raise ModelConfigError(f"xlstm slstm_heads={o['slstm_heads']} does not divide "
-                                   f"hidden={h}; valid: {_divisors(h)}")
+            raise ModelConfigError(
+                f"xlstm slstm_heads={o['slstm_heads']} does not divide "
+                f"hidden={h}; valid: {_divisors(h)}"
+            )
     elif arch == "mamba2":
         inner = o["expand"] * h
         if inner % o["headdim"]:
-            raise ModelConfigError(f"mamba2 headdim={o['headdim']} does not divide d_inner="
-                                   f"{inner} (expand * hidden); valid headdims: "
-                                   f"{_divisors(inner)}")
+            raise ModelConfigError(
+                f"mamba2 headdim={o['headdim']} does not divide d_inner="
+                f"{inner} (expand * hidden); valid headdims: "
+                f"{_divisors(inner)}"
+            )

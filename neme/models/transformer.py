@@ -27,12 +27,12 @@ from neme.models.common import ModelConfigError, SequenceClassifier
 
 #: Architecture options (``ModelConfig.options``) and their defaults.
 DEFAULTS: dict = {
-    "heads": None,             # None: 4 if h >= 64 and 4 | h, else 2 if 2 | h, else 1
-    "ff_mult": 4,              # dim_feedforward = ff_mult * h
-    "positional": "learned",   # "learned" or "sinusoidal"
-    "max_len": None,           # longest window accepted; None: the config's window
-    "pooling": "cls",          # "cls" (the CLS token's output) or "mean" over frames
-    "activation": "gelu",      # "gelu" or "relu"
+    "heads": None,  # None: 4 if h >= 64 and 4 | h, else 2 if 2 | h, else 1
+    "ff_mult": 4,  # dim_feedforward = ff_mult * h
+    "positional": "learned",  # "learned" or "sinusoidal"
+    "max_len": None,  # longest window accepted; None: the config's window
+    "pooling": "cls",  # "cls" (the CLS token's output) or "mean" over frames
+    "activation": "gelu",  # "gelu" or "relu"
 }
 
 
@@ -56,12 +56,21 @@ def sinusoidal_embeddings(length: int, dim: int) -> torch.Tensor:
 class TransformerClassifier(SequenceClassifier):
     """Projection, CLS token + positions, pre-norm TransformerEncoder, CLS pooling, head."""
 
-    def __init__(self, input_dim: int, hidden: int, layers: int, num_classes: int,
-                 dropout: float = 0.0, heads: int | None = None, ff_mult: int = 4,
-                 positional: str = "learned", max_len: int = 64, pooling: str = "cls",
-                 activation: str = "gelu"):
-        super().__init__(input_dim, hidden, num_classes,
-                         "last" if pooling == "cls" else pooling)
+    def __init__(
+        self,
+        input_dim: int,
+        hidden: int,
+        layers: int,
+        num_classes: int,
+        dropout: float = 0.0,
+        heads: int | None = None,
+        ff_mult: int = 4,
+        positional: str = "learned",
+        max_len: int = 64,
+        pooling: str = "cls",
+        activation: str = "gelu",
+    ):
+        super().__init__(input_dim, hidden, num_classes, "last" if pooling == "cls" else pooling)
         self.pooling = pooling
         heads = default_heads(hidden) if heads is None else heads
         if hidden % heads:
@@ -71,21 +80,32 @@ class TransformerClassifier(SequenceClassifier):
         if positional == "learned":
             self.pos_embedding = nn.Parameter(torch.randn(1, max_len + 1, hidden) * 0.02)
         elif positional == "sinusoidal":
-            self.register_buffer("pos_embedding", sinusoidal_embeddings(max_len + 1, hidden)[None],
-                                 persistent=False)
+            self.register_buffer(
+                "pos_embedding", sinusoidal_embeddings(max_len + 1, hidden)[None], persistent=False
+            )
         else:
-            raise ModelConfigError(f"positional={positional!r} is not one of ('learned', 'sinusoidal')")
-        layer = nn.TransformerEncoderLayer(hidden, heads, dim_feedforward=ff_mult * hidden,
-                                           dropout=dropout, activation=activation,
-                                           batch_first=True, norm_first=True)
+            raise ModelConfigError(
+                f"positional={positional!r} is not one of ('learned', 'sinusoidal')"
+            )
+        layer = nn.TransformerEncoderLayer(
+            hidden,
+            heads,
+            dim_feedforward=ff_mult * hidden,
+            dropout=dropout,
+            activation=activation,
+            batch_first=True,
+            norm_first=True,
+        )
         self.encoder = nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
 
     def encode(self, h: torch.Tensor) -> torch.Tensor:
         """(B, L, h) -> (B, 1 + L, h): position 0 is the CLS token's output."""
         if h.shape[1] > self.max_len:
-            raise ModelConfigError(f"window of {h.shape[1]} frames is longer than max_len="
-                             f"{self.max_len} positional embeddings; rebuild with a larger "
-                             "window (ModelConfig.window) or options['max_len']")
+            raise ModelConfigError(
+                f"window of {h.shape[1]} frames is longer than max_len="
+                f"{self.max_len} positional embeddings; rebuild with a larger "
+                "window (ModelConfig.window) or options['max_len']"
+            )
         h = torch.cat([self.cls_token.expand(h.shape[0], -1, -1), h], dim=1)
         return self.encoder(h + self.pos_embedding[:, : h.shape[1]])
 
@@ -96,6 +116,15 @@ class TransformerClassifier(SequenceClassifier):
 def build(config) -> TransformerClassifier:
     o = config.resolved_options()
     return TransformerClassifier(
-        config.input_dim, config.hidden, config.layers, config.num_classes, config.dropout,
-        heads=o["heads"], ff_mult=o["ff_mult"], positional=o["positional"],
-        max_len=o["max_len"] or config.window, pooling=o["pooling"], activation=o["activation"])
+        config.input_dim,
+        config.hidden,
+        config.layers,
+        config.num_classes,
+        config.dropout,
+        heads=o["heads"],
+        ff_mult=o["ff_mult"],
+        positional=o["positional"],
+        max_len=o["max_len"] or config.window,
+        pooling=o["pooling"],
+        activation=o["activation"],
+    )

@@ -45,38 +45,40 @@ from neme.models.common import CausalConv1d, ModelConfigError, SequenceClassifie
 
 #: Architecture options (``ModelConfig.options``) and their defaults.
 DEFAULTS: dict = {
-    "pattern": "alternate",   # "alternate" (m, s, m, ...), "mlstm", "slstm", or e.g. "mms"
-    "heads": 4,               # mLSTM heads (must divide proj_factor_m * h)
-    "slstm_heads": 4,         # sLSTM heads (must divide h)
-    "proj_factor_m": 2.0,     # mLSTM block up-projection factor
+    "pattern": "alternate",  # "alternate" (m, s, m, ...), "mlstm", "slstm", or e.g. "mms"
+    "heads": 4,  # mLSTM heads (must divide proj_factor_m * h)
+    "slstm_heads": 4,  # sLSTM heads (must divide h)
+    "proj_factor_m": 2.0,  # mLSTM block up-projection factor
     "ffn_factor": 4.0 / 3.0,  # sLSTM block feed-forward factor
-    "conv_kernel": 4,         # causal depthwise conv kernel in both blocks
-    "mlstm_mode": "parallel", # "parallel" (L x L form) or "sequential" (reference loop)
-    "pooling": "last",        # "last" or "mean"
+    "conv_kernel": 4,  # causal depthwise conv kernel in both blocks
+    "mlstm_mode": "parallel",  # "parallel" (L x L form) or "sequential" (reference loop)
+    "pooling": "last",  # "last" or "mean"
 }
 
 _EPS = 1e-6
 
 
-def mlstm_parallel(q: torch.Tensor, k: torch.Tensor, v: torch.Tensor, i_pre: torch.Tensor,
-                   f_pre: torch.Tensor) -> torch.Tensor:
+def mlstm_parallel(
+    q: torch.Tensor, k: torch.Tensor, v: torch.Tensor, i_pre: torch.Tensor, f_pre: torch.Tensor
+) -> torch.Tensor:
     """Stabilised parallel mLSTM: q, k, v (B, NH, L, d); gate pre-activations (B, NH, L).
 
     Returns h~ (B, NH, L, d) before the output gate. Equal to :func:`mlstm_sequential`.
     """
     length, d = q.shape[-2], q.shape[-1]
-    cum = torch.cumsum(F.logsigmoid(f_pre), dim=-1)                       # b_t = sum log f
-    log_d = cum[..., :, None] - cum[..., None, :] + i_pre[..., None, :]   # b_t - b_s + i~_s
+    cum = torch.cumsum(F.logsigmoid(f_pre), dim=-1)  # b_t = sum log f
+    log_d = cum[..., :, None] - cum[..., None, :] + i_pre[..., None, :]  # b_t - b_s + i~_s
     causal = torch.ones(length, length, dtype=torch.bool, device=q.device).tril()
     log_d = log_d.masked_fill(~causal, float("-inf"))
-    m = log_d.amax(dim=-1, keepdim=True)                                  # m_t, (.., L, 1)
+    m = log_d.amax(dim=-1, keepdim=True)  # m_t, (.., L, 1)
     c = (q @ k.transpose(-1, -2)) * (torch.exp(log_d - m) / math.sqrt(d))
     n = torch.maximum(c.sum(dim=-1, keepdim=True).abs(), torch.exp(-m))
     return (c / (n + _EPS)) @ v
 
 
-def mlstm_sequential(q: torch.Tensor, k: torch.Tensor, v: torch.Tensor, i_pre: torch.Tensor,
-                     f_pre: torch.Tensor) -> torch.Tensor:
+def mlstm_sequential(
+    q: torch.Tensor, k: torch.Tensor, v: torch.Tensor, i_pre: torch.Tensor, f_pre: torch.Tensor
+) -> torch.Tensor:
     """Step-by-step reference of :func:`mlstm_parallel` (matrix memory C, normaliser n, m)."""
     b, nh, length, d = q.shape
     c_mem = q.new_zeros(b, nh, d, d)
@@ -116,13 +118,22 @@ class HeadwiseNorm(nn.Module):
 class MLSTMBlock(nn.Module):
     """Residual pre-up-projection mLSTM block (paper Fig. 10). (B, L, h) -> (B, L, h)."""
 
-    def __init__(self, hidden: int, heads: int = 4, proj_factor: float = 2.0,
-                 conv_kernel: int = 4, dropout: float = 0.0, mode: str = "parallel"):
+    def __init__(
+        self,
+        hidden: int,
+        heads: int = 4,
+        proj_factor: float = 2.0,
+        conv_kernel: int = 4,
+        dropout: float = 0.0,
+        mode: str = "parallel",
+    ):
         super().__init__()
         inner = int(round(proj_factor * hidden))
         if inner % heads:
-            raise ModelConfigError(f"xLSTM heads={heads} does not divide the mLSTM width "
-                             f"{inner} (= proj_factor_m * hidden)")
+            raise ModelConfigError(
+                f"xLSTM heads={heads} does not divide the mLSTM width "
+                f"{inner} (= proj_factor_m * hidden)"
+            )
         if mode not in ("parallel", "sequential"):
             raise ModelConfigError(f"mlstm_mode={mode!r} is not one of ('parallel', 'sequential')")
         self.heads, self.mode = heads, mode
@@ -153,7 +164,7 @@ class MLSTMBlock(nn.Module):
         xc = F.silu(self.conv(xm))
         q, k, v = self.q(xc), self.k(xc), self.v(xm)
         qkv = torch.cat([q, k, v], dim=-1)
-        i_pre = self.igate(qkv).transpose(1, 2)   # (B, NH, L)
+        i_pre = self.igate(qkv).transpose(1, 2)  # (B, NH, L)
         f_pre = self.fgate(qkv).transpose(1, 2)
         cell = mlstm_parallel if self.mode == "parallel" else mlstm_sequential
         h = cell(self._split(q), self._split(k), self._split(v), i_pre, f_pre)
@@ -192,8 +203,14 @@ def slstm_sequential(wx: torch.Tensor, r: torch.Tensor) -> torch.Tensor:
 class SLSTMBlock(nn.Module):
     """Residual post-up-projection sLSTM block (paper Fig. 9). (B, L, h) -> (B, L, h)."""
 
-    def __init__(self, hidden: int, heads: int = 4, conv_kernel: int = 4,
-                 ffn_factor: float = 4.0 / 3.0, dropout: float = 0.0):
+    def __init__(
+        self,
+        hidden: int,
+        heads: int = 4,
+        conv_kernel: int = 4,
+        ffn_factor: float = 4.0 / 3.0,
+        dropout: float = 0.0,
+    ):
         super().__init__()
         if hidden % heads:
             raise ModelConfigError(f"xLSTM slstm_heads={heads} does not divide hidden={hidden}")
@@ -203,7 +220,7 @@ class SLSTMBlock(nn.Module):
         self.conv = CausalConv1d(hidden, conv_kernel)
         self.w_if = nn.Linear(hidden, 2 * hidden)
         self.w_zo = nn.Linear(hidden, 2 * hidden)
-        self.r = nn.Parameter(torch.empty(heads, d, 4, d).uniform_(-d ** -0.5, d ** -0.5))
+        self.r = nn.Parameter(torch.empty(heads, d, 4, d).uniform_(-(d**-0.5), d**-0.5))
         self.outnorm = HeadwiseNorm(heads, hidden)
         ff = int(round(ffn_factor * hidden))
         self.ffn_norm = nn.LayerNorm(hidden)
@@ -235,24 +252,39 @@ def block_pattern(pattern: str, layers: int) -> str:
         return "s" * layers
     if len(pattern) == layers and set(pattern) <= {"m", "s"}:
         return pattern
-    raise ModelConfigError(f"xLSTM pattern={pattern!r} is not 'alternate', 'mlstm', 'slstm' or a "
-                     f"string of {layers} letters m/s (one per layer)")
+    raise ModelConfigError(
+        f"xLSTM pattern={pattern!r} is not 'alternate', 'mlstm', 'slstm' or a "
+        f"string of {layers} letters m/s (one per layer)"
+    )
 
 
 class XLSTMClassifier(SequenceClassifier):
     """Projection, a stack of mLSTM/sLSTM residual blocks, pooling, LayerNorm + Linear head."""
 
-    def __init__(self, input_dim: int, hidden: int, layers: int, num_classes: int,
-                 dropout: float = 0.0, pattern: str = "alternate", heads: int = 4,
-                 slstm_heads: int = 4, proj_factor_m: float = 2.0,
-                 ffn_factor: float = 4.0 / 3.0, conv_kernel: int = 4,
-                 mlstm_mode: str = "parallel", pooling: str = "last"):
+    def __init__(
+        self,
+        input_dim: int,
+        hidden: int,
+        layers: int,
+        num_classes: int,
+        dropout: float = 0.0,
+        pattern: str = "alternate",
+        heads: int = 4,
+        slstm_heads: int = 4,
+        proj_factor_m: float = 2.0,
+        ffn_factor: float = 4.0 / 3.0,
+        conv_kernel: int = 4,
+        mlstm_mode: str = "parallel",
+        pooling: str = "last",
+    ):
         super().__init__(input_dim, hidden, num_classes, pooling)
         self.pattern = block_pattern(pattern, layers)
         self.blocks = nn.ModuleList(
             MLSTMBlock(hidden, heads, proj_factor_m, conv_kernel, dropout, mlstm_mode)
-            if kind == "m" else SLSTMBlock(hidden, slstm_heads, conv_kernel, ffn_factor, dropout)
-            for kind in self.pattern)
+            if kind == "m"
+            else SLSTMBlock(hidden, slstm_heads, conv_kernel, ffn_factor, dropout)
+            for kind in self.pattern
+        )
 
     def encode(self, h: torch.Tensor) -> torch.Tensor:
         for block in self.blocks:
@@ -262,5 +294,6 @@ class XLSTMClassifier(SequenceClassifier):
 
 def build(config) -> XLSTMClassifier:
     o = config.resolved_options()
-    return XLSTMClassifier(config.input_dim, config.hidden, config.layers, config.num_classes,
-                           config.dropout, **o)
+    return XLSTMClassifier(
+        config.input_dim, config.hidden, config.layers, config.num_classes, config.dropout, **o
+    )

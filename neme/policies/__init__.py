@@ -14,25 +14,39 @@ with a checkpoint per epoch, offline open-loop rollouts, the two baselines).
 """
 
 from neme.policies.observations import (
-                                        VARIANTS,
-                                        ObservationError,
-                                        ObservationSpec,
-                                        keypoints_3d,
-                                        observe,
-                                        project_keypoints,
+    VARIANTS,
+    ObservationError,
+    ObservationSpec,
+    keypoints_3d,
+    observe,
+    project_keypoints,
 )
 from neme.policies.xbg import (
-                                        BASELINES,
-                                        PolicyConfig,
-                                        PolicyError,
-                                        PolicyExistsError,
-                                        XBGPolicy,
-                                        build_baselines,
-                                        checkpoint_name,
-                                        rollout_policy,
-                                        train_policy,
+    BASELINES,
+    PolicyConfig,
+    PolicyError,
+    PolicyExistsError,
+    XBGPolicy,
+    build_baselines,
+    checkpoint_name,
+    rollout_policy,
+    train_policy,
 )
 
-__all__ = ["BASELINES", "VARIANTS", "ObservationError", "ObservationSpec", "PolicyConfig",
-           "PolicyError", "PolicyExistsError", "XBGPolicy", "build_baselines", "checkpoint_name",
-           "keypoints_3d", "observe", "project_keypoints", "rollout_policy", "train_policy"]
+__all__ = [
+    "BASELINES",
+    "VARIANTS",
+    "ObservationError",
+    "ObservationSpec",
+    "PolicyConfig",
+    "PolicyError",
+    "PolicyExistsError",
+    "XBGPolicy",
+    "build_baselines",
+    "checkpoint_name",
+    "keypoints_3d",
+    "observe",
+    "project_keypoints",
+    "rollout_policy",
+    "train_policy",
+]

@@ -62,7 +62,7 @@ from neme.synth.human_motion import KEYPOINTS, ROBOT_HEAD_Z_M
 VARIANTS: dict[str, str] = {
     "full": "XBG: the human's 15 keypoints in 3-D (RGB + depth) + joints + motor currents",
     "image2d": "XBG-RGB: the keypoints on the head camera's image plane (RGB only, no depth) "
-               "+ joints + motor currents",
+    "+ joints + motor currents",
 }
 #: The channel holding the human's skeleton (``<keypoint>.x/.y/.z`` columns, metres).
 HUMAN_CHANNEL = "human"
@@ -95,21 +95,26 @@ class ObservationSpec:
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
-            raise ObservationError(f"unknown observation variant {self.variant!r}; valid: "
-                                   f"{', '.join(VARIANTS)}")
+            raise ObservationError(
+                f"unknown observation variant {self.variant!r}; valid: {', '.join(VARIANTS)}"
+            )
         for name in ("keypoints", "proprioception", "camera_position_m", "fov_deg"):
             object.__setattr__(self, name, tuple(getattr(self, name)))
         unknown = [k for k in self.keypoints if k not in KEYPOINTS]
         if unknown or not self.keypoints or len(set(self.keypoints)) != len(self.keypoints):
-            raise ObservationError(f"keypoints {list(self.keypoints)} must be distinct names "
-                                   f"among {list(KEYPOINTS)} (unknown: {unknown})")
+            raise ObservationError(
+                f"keypoints {list(self.keypoints)} must be distinct names "
+                f"among {list(KEYPOINTS)} (unknown: {unknown})"
+            )
         bad = [c for c in self.proprioception if c not in _PROPRIOCEPTION]
         if bad:
-            raise ObservationError(f"unknown proprioception channel(s) {bad}; valid: "
-                                   f"{', '.join(_PROPRIOCEPTION)}")
+            raise ObservationError(
+                f"unknown proprioception channel(s) {bad}; valid: {', '.join(_PROPRIOCEPTION)}"
+            )
         if len(self.camera_position_m) != 3:
-            raise ObservationError(f"camera_position_m must be (x, y, z), got "
-                                   f"{self.camera_position_m}")
+            raise ObservationError(
+                f"camera_position_m must be (x, y, z), got {self.camera_position_m}"
+            )
         if not self.min_depth_m > 0:
             raise ObservationError(f"min_depth_m={self.min_depth_m!r} must be > 0")
         if len(self.fov_deg) != 2 or not all(0 < f < 180 for f in self.fov_deg):
@@ -118,8 +123,10 @@ class ObservationSpec:
     @property
     def image_bounds(self) -> tuple[float, float]:
         """``(u_max, v_max)``: the half-extent of the image plane at unit depth."""
-        return (float(np.tan(np.radians(self.fov_deg[0]) / 2)),
-                float(np.tan(np.radians(self.fov_deg[1]) / 2)))
+        return (
+            float(np.tan(np.radians(self.fov_deg[0]) / 2)),
+            float(np.tan(np.radians(self.fov_deg[1]) / 2)),
+        )
 
     def feature_names(self) -> list[str]:
         """One name per feature column, in order (``human.head.x``, ``image.head.u``, ...)."""
@@ -163,20 +170,24 @@ def keypoints_3d(recording: Recording, keypoints: tuple[str, ...] = KEYPOINTS) -
         raise ObservationError(
             f"recording {rid!r} has no {HUMAN_CHANNEL!r} channel (the /human/skeleton topic, "
             f"{len(keypoints)} keypoints x/y/z in root_link); the policies observe the human, "
-            f"so they need it (channels present: {sorted(recording.channels)})")
+            f"so they need it (channels present: {sorted(recording.channels)})"
+        )
     index = {n: i for i, n in enumerate(ch.names)}
     wanted = [f"{k}.{a}" for k in keypoints for a in "xyz"]
     missing = [c for c in wanted if c not in index]
     if missing:
-        raise ObservationError(f"recording {rid!r}: the {HUMAN_CHANNEL!r} channel lacks "
-                               f"column(s) {missing[:6]}{'...' if len(missing) > 6 else ''} "
-                               f"({len(missing)} of {len(wanted)} needed)")
+        raise ObservationError(
+            f"recording {rid!r}: the {HUMAN_CHANNEL!r} channel lacks "
+            f"column(s) {missing[:6]}{'...' if len(missing) > 6 else ''} "
+            f"({len(missing)} of {len(wanted)} needed)"
+        )
     cols = np.array([index[c] for c in wanted])
     return np.asarray(ch.data[:, cols], dtype=np.float64).reshape(len(ch.data), len(keypoints), 3)
 
 
-def project_keypoints(points: np.ndarray, spec: ObservationSpec = ObservationSpec("image2d")
-                      ) -> np.ndarray:
+def project_keypoints(
+    points: np.ndarray, spec: ObservationSpec = ObservationSpec("image2d")
+) -> np.ndarray:
     """Pinhole projection (..., 3) points in ``root_link`` -> (..., 2) image-plane ``(u, v)``.
 
     ``u = -(y - y_cam) / d``, ``v = (z - z_cam) / d`` with the depth ``d = x - x_cam`` clamped
@@ -206,13 +217,17 @@ def observe(recording: Recording, spec: ObservationSpec) -> np.ndarray:
     """
     kp = keypoints_3d(recording, spec.keypoints)
     n = len(recording)
-    human = kp.reshape(n, -1) if spec.variant == "full" else \
-        project_keypoints(kp, spec).reshape(n, -1)
-    parts = [human] + [np.asarray(recording.channels[c].data, dtype=np.float64)
-                       for c in spec.proprioception]
+    human = (
+        kp.reshape(n, -1) if spec.variant == "full" else project_keypoints(kp, spec).reshape(n, -1)
+    )
+    parts = [human] + [
+        np.asarray(recording.channels[c].data, dtype=np.float64) for c in spec.proprioception
+    ]
     out = np.concatenate(parts, axis=1)
     if not np.all(np.isfinite(out)):
         rows = np.flatnonzero(~np.isfinite(out).all(axis=1))
-        raise ObservationError(f"recording {recording.meta.id or '<unnamed>'!r}: non-finite "
-                               f"observation at {len(rows)} frame(s), first at frame {rows[0]}")
+        raise ObservationError(
+            f"recording {recording.meta.id or '<unnamed>'!r}: non-finite "
+            f"observation at {len(rows)} frame(s), first at frame {rows[0]}"
+        )
     return out

@@ -13,17 +13,29 @@ their styles, subject-wise splits, recording ids, seed, config, durations): see
 """
 
 from neme.synth.config import (
-                               EPOCH_ISO,
-                               EPOCH_S,
-                               MAX_JOINT_ACCELERATION,
-                               MAX_JOINT_VELOCITY,
-                               SynthConfig,
+    EPOCH_ISO,
+    EPOCH_S,
+    MAX_JOINT_ACCELERATION,
+    MAX_JOINT_VELOCITY,
+    SynthConfig,
 )
 from neme.synth.dataset import generate_dataset, load_manifest
 from neme.synth.human_motion import KEYPOINTS
 from neme.synth.session import generate_session
 from neme.synth.subjects import Subject, draw_subject, draw_subjects, split_subjects
 
-__all__ = ["SynthConfig", "Subject", "draw_subject", "draw_subjects", "split_subjects",
-           "generate_session", "generate_dataset", "load_manifest", "KEYPOINTS",
-           "MAX_JOINT_VELOCITY", "MAX_JOINT_ACCELERATION", "EPOCH_S", "EPOCH_ISO"]
+__all__ = [
+    "SynthConfig",
+    "Subject",
+    "draw_subject",
+    "draw_subjects",
+    "split_subjects",
+    "generate_session",
+    "generate_dataset",
+    "load_manifest",
+    "KEYPOINTS",
+    "MAX_JOINT_VELOCITY",
+    "MAX_JOINT_ACCELERATION",
+    "EPOCH_S",
+    "EPOCH_ISO",
+]

@@ -39,8 +39,12 @@ class RobotAdapter:
 
     def gravity_torques(self, q: np.ndarray, payload_kg: np.ndarray) -> np.ndarray:
         """Torques [N m] holding the arms at ``q`` (T, 21) with ``payload_kg`` (T,): (T, 8)."""
-        return np.asarray(self._kin.gravity_torques(np.asarray(q, float), np.asarray(payload_kg, float),
-                                                    joints=CURRENT_NAMES), float)
+        return np.asarray(
+            self._kin.gravity_torques(
+                np.asarray(q, float), np.asarray(payload_kg, float), joints=CURRENT_NAMES
+            ),
+            float,
+        )
 
 
 @functools.lru_cache(maxsize=1)

@@ -59,7 +59,12 @@ EPOCH_ISO = "2026-01-01T00:00:00Z"
 #: the human takes back; ``pick_chain`` is pick -> pick_walk -> pick_still (each chain is also
 #: one pick event); ``aborted`` cues are labelled still and scale with difficulty.
 DEFAULT_EVENTS_PER_HOUR: Mapping[str, float] = {
-    "wave": 45.0, "shake": 45.0, "pick": 28.0, "pick_chain": 15.0, "walk": 30.0, "aborted": 20.0,
+    "wave": 45.0,
+    "shake": 45.0,
+    "pick": 28.0,
+    "pick_chain": 15.0,
+    "walk": 30.0,
+    "aborted": 20.0,
 }
 
 
@@ -75,7 +80,9 @@ class SynthConfig:
 
     difficulty: float = 1.0
     rate_hz: float = 100.0
-    events_per_hour: Mapping[str, float] = field(default_factory=lambda: dict(DEFAULT_EVENTS_PER_HOUR))
+    events_per_hour: Mapping[str, float] = field(
+        default_factory=lambda: dict(DEFAULT_EVENTS_PER_HOUR)
+    )
     sessions_per_subject: int = 1
     split: tuple[float, float, float] = (0.625, 0.125, 0.25)
     robot: str = "ergoCubSN001"
@@ -88,8 +95,10 @@ class SynthConfig:
             raise ConfigError(f"SynthConfig.rate_hz must be positive, got {self.rate_hz}")
         unknown = set(self.events_per_hour) - set(DEFAULT_EVENTS_PER_HOUR)
         if unknown:
-            raise ConfigError(f"SynthConfig.events_per_hour: unknown kinds {sorted(unknown)}; "
-                             f"known: {sorted(DEFAULT_EVENTS_PER_HOUR)}")
+            raise ConfigError(
+                f"SynthConfig.events_per_hour: unknown kinds {sorted(unknown)}; "
+                f"known: {sorted(DEFAULT_EVENTS_PER_HOUR)}"
+            )
         if self.sessions_per_subject < 1:
             raise ConfigError("SynthConfig.sessions_per_subject must be >= 1")
 

@@ -34,9 +34,9 @@ class MotorModel:
 
     gear_ratio: tuple[float, float, float, float] = (100.0, 100.0, 100.0, 100.0)
     torque_constant: tuple[float, float, float, float] = (0.111, 0.111, 0.111, 0.111)  # N m / A
-    viscous: tuple[float, float, float, float] = (0.08, 0.07, 0.05, 0.05)   # A / (rad/s)
+    viscous: tuple[float, float, float, float] = (0.08, 0.07, 0.05, 0.05)  # A / (rad/s)
     coulomb: tuple[float, float, float, float] = (0.05, 0.04, 0.035, 0.035)  # A
-    noise_a: float = 0.03                                                   # A, before filtering
+    noise_a: float = 0.03  # A, before filtering
 
     def per_motor(self, name: str) -> np.ndarray:
         return np.tile(np.asarray(getattr(self, name), float), 2)
@@ -50,9 +50,16 @@ def lowpass(x: np.ndarray, rate_hz: float, cutoff_hz: float = CUTOFF_HZ) -> np.n
     return y
 
 
-def motor_currents(torques: np.ndarray, velocities: np.ndarray, *, rng: np.random.Generator,
-                   rate_hz: float, motor: MotorModel = MotorModel(), noise_scale: float = 1.0,
-                   filtered: bool = True) -> np.ndarray:
+def motor_currents(
+    torques: np.ndarray,
+    velocities: np.ndarray,
+    *,
+    rng: np.random.Generator,
+    rate_hz: float,
+    motor: MotorModel = MotorModel(),
+    noise_scale: float = 1.0,
+    filtered: bool = True,
+) -> np.ndarray:
     """Currents [A] (T, 8) from joint torques [N m] and joint velocities [rad/s] (T, 8)."""
     k = motor.per_motor("gear_ratio") * motor.per_motor("torque_constant")
     i = torques / k

@@ -48,24 +48,42 @@ def _job(args: tuple) -> dict:
     subject_d, session, minutes, seed, config_d, split, out = args
     subject = Subject.from_dict(subject_d)
     config = SynthConfig.from_dict(config_d)
-    rec = generate_session(subject, minutes=minutes, seed=seed, config=config, session=session,
-                           split=split)
+    rec = generate_session(
+        subject, minutes=minutes, seed=seed, config=config, session=session, split=split
+    )
     path = Path(out) / "recordings" / f"{rec.meta.id}.mcap"
     from neme.io.mcap import write_recording
+
     write_recording(path, rec)  # atomic; refuses to replace an existing recording
     behaviours = {}
     for name in NAMES:
         mine = [s for s in rec.segments if s.behaviour == name]
         behaviours[name] = [len(mine), round(sum(s.duration_s for s in mine), 3)]
-    return {"id": rec.meta.id, "path": f"recordings/{rec.meta.id}.mcap", "subject": subject.id,
-            "session": session, "split": split, "seed": seed, "frames": len(rec),
-            "rate_hz": config.rate_hz, "duration_s": round(len(rec) / config.rate_hz, 6),
-            "start_s": float(rec.timestamps[0]), "behaviours": behaviours}
+    return {
+        "id": rec.meta.id,
+        "path": f"recordings/{rec.meta.id}.mcap",
+        "subject": subject.id,
+        "session": session,
+        "split": split,
+        "seed": seed,
+        "frames": len(rec),
+        "rate_hz": config.rate_hz,
+        "duration_s": round(len(rec) / config.rate_hz, 6),
+        "start_s": float(rec.timestamps[0]),
+        "behaviours": behaviours,
+    }
 
 
-def generate_dataset(out_dir: str | os.PathLike, *, minutes: float = 64, subjects: int = 8,
-                     seed: int = 0, config: SynthConfig = SynthConfig(), progress: bool = True,
-                     workers: int = 2) -> Path:
+def generate_dataset(
+    out_dir: str | os.PathLike,
+    *,
+    minutes: float = 64,
+    subjects: int = 8,
+    seed: int = 0,
+    config: SynthConfig = SynthConfig(),
+    progress: bool = True,
+    workers: int = 2,
+) -> Path:
     """Write the synthetic dataset to ``out_dir``; returns ``out_dir``.
 
     ``minutes`` is the total over all subjects, split evenly over ``subjects`` x
@@ -74,20 +92,28 @@ def generate_dataset(out_dir: str | os.PathLike, *, minutes: float = 64, subject
     """
     out = Path(out_dir)
     if subjects < 3:
-        raise ConfigError(f"generate_dataset needs at least 3 subjects (train/validation/test), got {subjects}")
+        raise ConfigError(
+            f"generate_dataset needs at least 3 subjects (train/validation/test), got {subjects}"
+        )
     if minutes <= 0:
         raise ConfigError(f"minutes must be positive, got {minutes}")
     if (out / MANIFEST).exists() or any((out / "recordings").glob("*.mcap")):
-        raise DatasetError(f"{out} already holds a dataset: recordings are never overwritten; "
-                           f"choose another folder or remove this one first")
+        raise DatasetError(
+            f"{out} already holds a dataset: recordings are never overwritten; "
+            f"choose another folder or remove this one first"
+        )
     (out / "recordings").mkdir(parents=True, exist_ok=True)
     people = draw_subjects(subjects, seed=seed, config=config)
     splits = split_subjects(people, seed=seed, fractions=config.split)
     split_of = {sid: name for name, ids in splits.items() for sid in ids}
     per = minutes / (subjects * config.sessions_per_subject)
-    jobs = [(s.to_dict(), k, per, _session_seed(seed, s, k), config.to_dict(), split_of[s.id], str(out))
-            for s in people for k in range(1, config.sessions_per_subject + 1)]
+    jobs = [
+        (s.to_dict(), k, per, _session_seed(seed, s, k), config.to_dict(), split_of[s.id], str(out))
+        for s in people
+        for k in range(1, config.sessions_per_subject + 1)
+    ]
     from tqdm.auto import tqdm
+
     bar = tqdm(total=len(jobs), desc="synthesising", unit="rec", disable=not progress)
     results = []
     try:
@@ -97,6 +123,7 @@ def generate_dataset(out_dir: str | os.PathLike, *, minutes: float = 64, subject
                 bar.update()
         else:
             import multiprocessing as mp
+
             ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
             with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
                 for r in pool.map(_job, jobs):
@@ -111,8 +138,10 @@ def generate_dataset(out_dir: str | os.PathLike, *, minutes: float = 64, subject
         "epoch": EPOCH_ISO,
         "minutes": float(minutes),
         "config": config.to_dict(),
-        "bounds": {"joint_velocity_rad_s": MAX_JOINT_VELOCITY,
-                   "joint_acceleration_rad_s2": MAX_JOINT_ACCELERATION},
+        "bounds": {
+            "joint_velocity_rad_s": MAX_JOINT_VELOCITY,
+            "joint_acceleration_rad_s2": MAX_JOINT_ACCELERATION,
+        },
         "subjects": [s.to_dict() | {"split": split_of[s.id]} for s in people],
         "splits": splits,
         "recordings": results,

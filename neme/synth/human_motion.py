@@ -29,8 +29,21 @@ from neme.synth.subjects import Subject
 from neme.synth.trajectory import Keyframes, Oscillation, smooth_noise
 
 KEYPOINTS: tuple[str, ...] = (
-    "head", "neck", "l_shoulder", "r_shoulder", "l_elbow", "r_elbow", "l_wrist", "r_wrist",
-    "l_hip", "r_hip", "l_knee", "r_knee", "l_ankle", "r_ankle", "pelvis",
+    "head",
+    "neck",
+    "l_shoulder",
+    "r_shoulder",
+    "l_elbow",
+    "r_elbow",
+    "l_wrist",
+    "r_wrist",
+    "l_hip",
+    "r_hip",
+    "l_knee",
+    "r_knee",
+    "l_ankle",
+    "r_ankle",
+    "pelvis",
 )
 ROOT_HEIGHT_M = 0.78
 ROBOT_HEAD_Z_M = 0.55
@@ -55,7 +68,7 @@ def column_names() -> list[str]:
 def _arm(pose: np.ndarray, side: str, values: np.ndarray) -> np.ndarray:
     out = pose.copy()
     o = 0 if side == "l" else 4
-    out[o:o + 4] = values
+    out[o : o + 4] = values
     return out
 
 
@@ -84,8 +97,10 @@ def _wander(p: _Plan, t_from: float, t_until: float, cfg: SynthConfig) -> None:
     s, rng = p.s, p.rng
     t = max(t_from, p.pos.end)
     while True:
-        target = (float(np.clip(s.distance_m + rng.uniform(-0.3, 0.4), 0.95, 1.8)),
-                  float(rng.uniform(-1, 1) * s.lateral_range_m))
+        target = (
+            float(np.clip(s.distance_m + rng.uniform(-0.3, 0.4), 0.95, 1.8)),
+            float(rng.uniform(-1, 1) * s.lateral_range_m),
+        )
         d = float(np.hypot(*(np.asarray(target) - p.pos.pose)))
         dur = max(1.2, 1.875 * d / rng.uniform(0.5, 0.9))
         if t + dur > t_until:
@@ -94,7 +109,7 @@ def _wander(p: _Plan, t_from: float, t_until: float, cfg: SynthConfig) -> None:
         t = p.pos.end + rng.uniform(1.0, 5.0)
     # distractor gestures (confusable with cues), more with difficulty
     t = max(t_from, p.arms.end) + 0.5
-    rate = 0.02 + 0.08 * cfg.difficulty                    # per second of still
+    rate = 0.02 + 0.08 * cfg.difficulty  # per second of still
     while t < t_until - 3.0:
         t += rng.exponential(1.0 / rate)
         if t > t_until - 3.0:
@@ -131,8 +146,17 @@ def _event(p: _Plan, ev: EventMotion, T0: float, cfg: SynthConfig) -> None:
         t_up = p.gesture(cue, _scaled(_WAVE, s), 0.6)
         t_end = ph["waved"] - rng.uniform(0.0, 0.6)
         f = s.human_wave_freq_hz * rng.uniform(0.9, 1.1)
-        p.osc.append(Oscillation(t_up - 0.1, t_end, 0.3, f, np.array([0.5, 0.15, 0.5, 0.15]) * s.gesture_scale,
-                                 np.array([0.0, 0.8, np.pi, np.pi + 0.8]), (3, 2, 7, 6)))
+        p.osc.append(
+            Oscillation(
+                t_up - 0.1,
+                t_end,
+                0.3,
+                f,
+                np.array([0.5, 0.15, 0.5, 0.15]) * s.gesture_scale,
+                np.array([0.0, 0.8, np.pi, np.pi + 0.8]),
+                (3, 2, 7, 6),
+            )
+        )
         p.gesture(t_end, _REST, 0.7)
         return
     if kind == "shake":
@@ -142,8 +166,17 @@ def _event(p: _Plan, ev: EventMotion, T0: float, cfg: SynthConfig) -> None:
         p.gesture(cue, hand, 0.7)
         f = float(ev.params["freq"])
         cols = (2, 0) if s.handedness == "l" else (6, 4)
-        p.osc.append(Oscillation(ph["contact"], ph["shaken"], 0.3, f, np.array([0.15, 0.08]),
-                                 np.array([0.0, np.pi]), cols))
+        p.osc.append(
+            Oscillation(
+                ph["contact"],
+                ph["shaken"],
+                0.3,
+                f,
+                np.array([0.15, 0.08]),
+                np.array([0.0, np.pi]),
+                cols,
+            )
+        )
         p.gesture(ph["shaken"] + 0.2, _REST, 0.8)
         return
     if kind in ("pick", "pick_chain"):
@@ -172,18 +205,36 @@ def _beckon(p: _Plan, cue: float, cruise: float, stopped: float, cfg: SynthConfi
     t_up = p.gesture(cue, _scaled(_BECKON, s), 0.5)
     t_end = max(cruise, t_up + 1.0) + rng.uniform(0.0, 1.0)
     f = rng.uniform(0.9, 1.4)
-    p.osc.append(Oscillation(t_up, t_end, 0.3, f, np.array([0.45, 0.45]) * s.gesture_scale,
-                             np.array([0.0, 0.3]), (2, 6)))
+    p.osc.append(
+        Oscillation(
+            t_up,
+            t_end,
+            0.3,
+            f,
+            np.array([0.45, 0.45]) * s.gesture_scale,
+            np.array([0.0, 0.3]),
+            (2, 6),
+        )
+    )
     p.gesture(t_end, _REST, 0.6)
     # keeps walking backwards while the robot follows; the robot closes in as it stops
-    p.pos.move(p.pos.end + 0.5, max(1.0, stopped - p.pos.end - 0.5),
-               np.array([back + rng.normal(0, 0.05), float(np.clip(y + rng.normal(0, 0.3), -1, 1))]))
+    p.pos.move(
+        p.pos.end + 0.5,
+        max(1.0, stopped - p.pos.end - 0.5),
+        np.array([back + rng.normal(0, 0.05), float(np.clip(y + rng.normal(0, 0.3), -1, 1))]),
+    )
     p.pos.move(stopped - 1.2, 1.6, np.array([max(0.95, back - 0.25), p.pos.pose[1]]))
 
 
-def human_motion(t: np.ndarray, events: list[tuple[float, EventMotion]], subject: Subject,
-                 rng: np.random.Generator, config: SynthConfig, robot_forward: np.ndarray,
-                 rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
+def human_motion(
+    t: np.ndarray,
+    events: list[tuple[float, EventMotion]],
+    subject: Subject,
+    rng: np.random.Generator,
+    config: SynthConfig,
+    robot_forward: np.ndarray,
+    rate_hz: float,
+) -> tuple[np.ndarray, np.ndarray]:
     """Skeleton keypoints (T, 45), with noise, and the true head position (T, 3).
 
     ``events`` are ``(onset_s, event)`` pairs in session time; ``robot_forward`` the robot's
@@ -216,8 +267,11 @@ def human_motion(t: np.ndarray, events: list[tuple[float, EventMotion]], subject
     f = np.stack([np.cos(facing), np.sin(facing), np.zeros(n)], axis=1)
     left = np.stack([-np.sin(facing), np.cos(facing), np.zeros(n)], axis=1)
     up = np.array([0.0, 0.0, 1.0])
-    move_dir = np.where(speed[:, None] > 0.05,
-                        np.concatenate([world_v / np.maximum(speed, 1e-6)[:, None], np.zeros((n, 1))], 1), f)
+    move_dir = np.where(
+        speed[:, None] > 0.05,
+        np.concatenate([world_v / np.maximum(speed, 1e-6)[:, None], np.zeros((n, 1))], 1),
+        f,
+    )
     gait_amp = np.clip(0.45 * speed, 0.0, 0.4)
     phase = 2 * np.pi * np.cumsum(0.5 + 0.6 * np.clip(speed, 0, 1.5)) / rate_hz
     bob = -0.015 * (gait_amp / 0.4) * (1 + np.cos(2 * phase)) / 2
@@ -230,8 +284,10 @@ def human_motion(t: np.ndarray, events: list[tuple[float, EventMotion]], subject
     head = pelvis + up * 0.40 * H + f * (1.3 * lean[:, None])
 
     def direction(el, az, out):
-        return (np.sin(el)[:, None] * (np.cos(az)[:, None] * f + np.sin(az)[:, None] * out)
-                - np.cos(el)[:, None] * up)
+        return (
+            np.sin(el)[:, None] * (np.cos(az)[:, None] * f + np.sin(az)[:, None] * out)
+            - np.cos(el)[:, None] * up
+        )
 
     pts = {"head": head, "neck": neck, "pelvis": pelvis}
     for side, o, sign in (("l", 0, 1.0), ("r", 4, -1.0)):
@@ -245,11 +301,23 @@ def human_motion(t: np.ndarray, events: list[tuple[float, EventMotion]], subject
         shin = thigh - 1.5 * gait_amp * ((1 + np.sin(p_leg + 0.6)) / 2) ** 2
         knee = hip + 0.245 * H * (np.sin(thigh)[:, None] * move_dir - np.cos(thigh)[:, None] * up)
         ankle = knee + 0.25 * H * (np.sin(shin)[:, None] * move_dir - np.cos(shin)[:, None] * up)
-        pts.update({f"{side}_shoulder": sh, f"{side}_elbow": el, f"{side}_wrist": wr,
-                    f"{side}_hip": hip, f"{side}_knee": knee, f"{side}_ankle": ankle})
+        pts.update(
+            {
+                f"{side}_shoulder": sh,
+                f"{side}_elbow": el,
+                f"{side}_wrist": wr,
+                f"{side}_hip": hip,
+                f"{side}_knee": knee,
+                f"{side}_ankle": ankle,
+            }
+        )
     skel = np.concatenate([pts[k] for k in KEYPOINTS], axis=1)
     true_head = head.copy()
     jitter = config.scaled(0.006, 0.035)
     bias = config.scaled(0.005, 0.03)
-    skel = skel + jitter * rng.standard_normal(skel.shape) + smooth_noise(rng, n, skel.shape[1], bias, 1.0, rate_hz)
+    skel = (
+        skel
+        + jitter * rng.standard_normal(skel.shape)
+        + smooth_noise(rng, n, skel.shape[1], bias, 1.0, rate_hz)
+    )
     return skel, true_head

@@ -39,8 +39,15 @@ from neme.synth.trajectory import (
 
 J = {n: i for i, n in enumerate(JOINT_NAMES)}
 LEG = {n: i for i, n in enumerate(LEG_JOINT_NAMES)}
-ARM_JOINTS = ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow", "wrist_roll",
-              "wrist_pitch", "wrist_yaw")
+ARM_JOINTS = (
+    "shoulder_pitch",
+    "shoulder_roll",
+    "shoulder_yaw",
+    "elbow",
+    "wrist_roll",
+    "wrist_pitch",
+    "wrist_yaw",
+)
 
 # design budgets, leaving head-room under MAX_JOINT_VELOCITY / MAX_JOINT_ACCELERATION for the
 # head tracking, tremor and overlapping ramps
@@ -74,12 +81,16 @@ def rest_pose(subject: Subject, rng: np.random.Generator, difficulty: float = 1.
     q = np.zeros(len(JOINT_NAMES))
     q[J["torso_pitch"]] = 0.04 + 0.02 * k * rng.standard_normal()
     for side in ("l", "r"):
-        q = set_arm(q, side, shoulder_pitch=-0.08 - 0.2 * ra + 0.04 * k * rng.standard_normal(),
-                    shoulder_roll=0.14 + 0.03 * k * rng.standard_normal(),
-                    shoulder_yaw=0.02 * k * rng.standard_normal(),
-                    elbow=0.25 + 0.5 * ra + 0.06 * k * rng.standard_normal(),
-                    wrist_yaw=0.35 * ra + 0.05 * k * rng.standard_normal(),
-                    wrist_pitch=0.02 * k * rng.standard_normal())
+        q = set_arm(
+            q,
+            side,
+            shoulder_pitch=-0.08 - 0.2 * ra + 0.04 * k * rng.standard_normal(),
+            shoulder_roll=0.14 + 0.03 * k * rng.standard_normal(),
+            shoulder_yaw=0.02 * k * rng.standard_normal(),
+            elbow=0.25 + 0.5 * ra + 0.06 * k * rng.standard_normal(),
+            wrist_yaw=0.35 * ra + 0.05 * k * rng.standard_normal(),
+            wrist_pitch=0.02 * k * rng.standard_normal(),
+        )
     return q
 
 
@@ -108,11 +119,19 @@ class WalkPlan:
     forward: float
     lateral: float
     yaw_rate: float
-    swing: float            # arm swing amplitude [rad] (0 when holding the payload)
+    swing: float  # arm swing amplitude [rad] (0 when holding the payload)
 
     def shifted(self, dt: float) -> WalkPlan:
-        return WalkPlan(self.t0 + dt, self.t_up + dt, self.t_down + dt, self.t1 + dt,
-                        self.forward, self.lateral, self.yaw_rate, self.swing)
+        return WalkPlan(
+            self.t0 + dt,
+            self.t_up + dt,
+            self.t_down + dt,
+            self.t1 + dt,
+            self.forward,
+            self.lateral,
+            self.yaw_rate,
+            self.swing,
+        )
 
     def envelope(self, t: np.ndarray) -> np.ndarray:
         return envelope(t, self.t0, self.t1, self.t_up - self.t0, self.t1 - self.t_down)
@@ -161,13 +180,23 @@ class _Builder:
         self.timing = subject.timing
 
     def move(self, t: float, pose: np.ndarray, at_least: float = 0.8) -> float:
-        d = min_jerk_duration(pose - self.keys.pose, _V_MOVE * self.speed, _A_MOVE,
-                              at_least=at_least * self.timing / self.speed)
+        d = min_jerk_duration(
+            pose - self.keys.pose,
+            _V_MOVE * self.speed,
+            _A_MOVE,
+            at_least=at_least * self.timing / self.speed,
+        )
         return self.keys.move(t, d, pose)
 
 
-def _osc(t0: float, t1: float, freq: float, amps: dict[int, float], phases: dict[int, float],
-         ramp: float = 0.4) -> Oscillation:
+def _osc(
+    t0: float,
+    t1: float,
+    freq: float,
+    amps: dict[int, float],
+    phases: dict[int, float],
+    ramp: float = 0.4,
+) -> Oscillation:
     cols = tuple(amps)
     a = np.array([capped_amplitude(amps[c], freq, _V_OSC, _A_OSC) for c in cols])
     return Oscillation(t0, t1, ramp, freq, a, np.array([phases.get(c, 0.0) for c in cols]), cols)
@@ -184,19 +213,41 @@ def _wave(cue, s, rest, cfg, rng) -> EventMotion:
     conf = 0.0 if both else float(np.clip(cfg.difficulty * rng.uniform(0.0, 1.1), 0.0, 0.75))
     # the operator's own wave: side-to-side (shoulder yaw) or fore-aft (shoulder pitch and elbow,
     # like a handshake's), and partial, smaller waves, both growing with difficulty
-    axis = 0.0 if both else float(np.clip(s.wave_axis * min(1.0, 1.4 * cfg.difficulty)
-                                          + 0.15 * rng.standard_normal(), 0.0, 1.0))
+    axis = (
+        0.0
+        if both
+        else float(
+            np.clip(
+                s.wave_axis * min(1.0, 1.4 * cfg.difficulty) + 0.15 * rng.standard_normal(),
+                0.0,
+                1.0,
+            )
+        )
+    )
     axis = axis if cfg.difficulty > 0 else 0.0
     partial = float(np.clip(1.0 - min(cfg.difficulty, 1.0) * rng.uniform(0.0, 0.7), 0.35, 1.0))
     h, a = s.wave_height, s.amplitude * partial
     b = _Builder(rest, s)
     pose = rest.copy()
     for side in sides:
-        wave = dict(shoulder_pitch=-0.35 - 0.35 * h, shoulder_roll=0.85 + 0.4 * h * a,
-                    shoulder_yaw=0.25, elbow=1.5 + 0.1 * a, wrist_roll=0.0, wrist_pitch=0.0,
-                    wrist_yaw=0.0)
-        shakeish = dict(shoulder_pitch=-0.8, shoulder_roll=0.3, shoulder_yaw=0.1, elbow=1.0,
-                        wrist_roll=0.0, wrist_pitch=0.0, wrist_yaw=0.3)
+        wave = dict(
+            shoulder_pitch=-0.35 - 0.35 * h,
+            shoulder_roll=0.85 + 0.4 * h * a,
+            shoulder_yaw=0.25,
+            elbow=1.5 + 0.1 * a,
+            wrist_roll=0.0,
+            wrist_pitch=0.0,
+            wrist_yaw=0.0,
+        )
+        shakeish = dict(
+            shoulder_pitch=-0.8,
+            shoulder_roll=0.3,
+            shoulder_yaw=0.1,
+            elbow=1.0,
+            wrist_roll=0.0,
+            wrist_pitch=0.0,
+            wrist_yaw=0.3,
+        )
         pose = set_arm(pose, side, **{k: (1 - conf) * wave[k] + conf * shakeish[k] for k in wave})
     t_up = b.move(0.0, pose, at_least=0.9)
     freq = s.wave_freq_hz * _u(rng, 0.9, 1.1)
@@ -216,10 +267,16 @@ def _wave(cue, s, rest, cfg, rng) -> EventMotion:
     osc = [_osc(t_up - 0.1, t_osc, freq, amps, phases)]
     t_down = b.move(t_osc + 0.05, rest, at_least=1.0)
     end = t_down + _u(rng, 0.1, 0.4)
-    return EventMotion("wave", cue, [("wave", 0.0, end)], b.keys, osc,
-                       phases={"cue": -cue.delay_s, "raised": t_up, "waved": t_osc, "lowered": t_down},
-                       side="both" if both else s.handedness,
-                       params={"freq": freq, "confusion": conf, "axis": axis, "partial": partial})
+    return EventMotion(
+        "wave",
+        cue,
+        [("wave", 0.0, end)],
+        b.keys,
+        osc,
+        phases={"cue": -cue.delay_s, "raised": t_up, "waved": t_osc, "lowered": t_down},
+        side="both" if both else s.handedness,
+        params={"freq": freq, "confusion": conf, "axis": axis, "partial": partial},
+    )
 
 
 def _shake(cue, s, rest, cfg, rng) -> EventMotion:
@@ -227,12 +284,26 @@ def _shake(cue, s, rest, cfg, rng) -> EventMotion:
     b = _Builder(rest, s)
     # the more confusable, the higher and more bent the offered arm (towards a one-arm wave)
     conf = float(np.clip(cfg.difficulty * rng.uniform(0.0, 1.1), 0.0, 0.75))
-    up = float(np.clip(0.4 * conf + s.shake_height * min(1.0, 1.4 * cfg.difficulty)
-                       + 0.1 * rng.standard_normal(), 0.0, 1.0))
-    pose = set_arm(rest, side, shoulder_pitch=-0.72 - 0.15 * s.amplitude - 0.1 * up,
-                   shoulder_roll=0.22 + 0.5 * up, shoulder_yaw=0.05 + 0.15 * up,
-                   elbow=0.75 + 0.1 * rng.standard_normal() + 0.6 * up, wrist_roll=0.0,
-                   wrist_pitch=0.0, wrist_yaw=0.3 * (1 - up))
+    up = float(
+        np.clip(
+            0.4 * conf
+            + s.shake_height * min(1.0, 1.4 * cfg.difficulty)
+            + 0.1 * rng.standard_normal(),
+            0.0,
+            1.0,
+        )
+    )
+    pose = set_arm(
+        rest,
+        side,
+        shoulder_pitch=-0.72 - 0.15 * s.amplitude - 0.1 * up,
+        shoulder_roll=0.22 + 0.5 * up,
+        shoulder_yaw=0.05 + 0.15 * up,
+        elbow=0.75 + 0.1 * rng.standard_normal() + 0.6 * up,
+        wrist_roll=0.0,
+        wrist_pitch=0.0,
+        wrist_yaw=0.3 * (1 - up),
+    )
     pose[J["torso_pitch"]] += 0.06
     t_out = b.move(0.0, pose, at_least=0.9)
     t_contact = t_out + _u(rng, 0.3, 0.9) * s.timing
@@ -240,32 +311,66 @@ def _shake(cue, s, rest, cfg, rng) -> EventMotion:
     t_shaken = t_contact + _u(rng, 1.5, 3.5) * s.timing
     partial = float(np.clip(1.0 - min(cfg.difficulty, 1.0) * rng.uniform(0.0, 0.6), 0.4, 1.0))
     amp = s.shake_amp_rad * (1 + 0.6 * conf) * partial
-    amps = {_col(side, "shoulder_pitch"): amp, _col(side, "elbow"): 0.8 * amp,
-            _col(side, "shoulder_yaw"): 0.1 * conf, _col(side, "wrist_pitch"): 0.08 * conf}
+    amps = {
+        _col(side, "shoulder_pitch"): amp,
+        _col(side, "elbow"): 0.8 * amp,
+        _col(side, "shoulder_yaw"): 0.1 * conf,
+        _col(side, "wrist_pitch"): 0.08 * conf,
+    }
     phases = {_col(side, "elbow"): np.pi, _col(side, "wrist_pitch"): 0.5}
     osc = [_osc(t_contact, t_shaken, freq, amps, phases, ramp=0.3)]
     t_back = b.move(t_shaken + _u(rng, 0.1, 0.4), rest, at_least=1.0)
     end = t_back + _u(rng, 0.1, 0.4)
-    return EventMotion("shake", cue, [("shake", 0.0, end)], b.keys, osc,
-                       phases={"cue": -cue.delay_s, "extended": t_out, "contact": t_contact,
-                               "shaken": t_shaken, "retracted": t_back},
-                       side=side, params={"freq": freq, "confusion": conf})
+    return EventMotion(
+        "shake",
+        cue,
+        [("shake", 0.0, end)],
+        b.keys,
+        osc,
+        phases={
+            "cue": -cue.delay_s,
+            "extended": t_out,
+            "contact": t_contact,
+            "shaken": t_shaken,
+            "retracted": t_back,
+        },
+        side=side,
+        params={"freq": freq, "confusion": conf},
+    )
 
 
-def _hold_pose(s: Subject, rest: np.ndarray, rng: np.random.Generator,
-               difficulty: float = 0.0) -> np.ndarray:
+def _hold_pose(
+    s: Subject, rest: np.ndarray, rng: np.random.Generator, difficulty: float = 0.0
+) -> np.ndarray:
     """Both arms forward, palms up, holding the payload; held low and close to the body as
     ``subject.hold_close`` and ``difficulty`` grow (a light payload against the belly)."""
     hh = s.hold_height
-    close = float(np.clip(s.hold_close * min(1.0, 1.4 * difficulty) + 0.1 * rng.standard_normal(),
-                          0.0, 1.0)) if difficulty > 0 else 0.0 * rng.standard_normal()
+    close = (
+        float(
+            np.clip(
+                s.hold_close * min(1.0, 1.4 * difficulty) + 0.1 * rng.standard_normal(), 0.0, 1.0
+            )
+        )
+        if difficulty > 0
+        else 0.0 * rng.standard_normal()
+    )
     pose = rest.copy()
-    sp = (-0.55 - 0.3 * hh) * (1 - close) + (-0.25 - 0.1 * hh) * close + 0.04 * rng.standard_normal()
+    sp = (
+        (-0.55 - 0.3 * hh) * (1 - close) + (-0.25 - 0.1 * hh) * close + 0.04 * rng.standard_normal()
+    )
     el = (1.25 - 0.2 * hh) * (1 - close) + 1.2 * close + 0.05 * rng.standard_normal()
     for side in ("l", "r"):
-        pose = set_arm(pose, side, shoulder_pitch=sp, shoulder_roll=0.2 - 0.04 * close,
-                       shoulder_yaw=0.05, elbow=el, wrist_roll=0.0, wrist_pitch=-0.1,
-                       wrist_yaw=1.0 - 0.3 * close)
+        pose = set_arm(
+            pose,
+            side,
+            shoulder_pitch=sp,
+            shoulder_roll=0.2 - 0.04 * close,
+            shoulder_yaw=0.05,
+            elbow=el,
+            wrist_roll=0.0,
+            wrist_pitch=-0.1,
+            wrist_yaw=1.0 - 0.3 * close,
+        )
     pose[J["torso_pitch"]] += 0.05 * (1 - close)
     return pose
 
@@ -278,11 +383,14 @@ def _sagged(pose: np.ndarray, mass: float) -> np.ndarray:
     return out
 
 
-def _walk_plan(t0: float, s: Subject, rng: np.random.Generator, swing: float,
-               max_total: float = 14.0) -> WalkPlan:
-    up = _u(rng, 0.8, 1.4) / s.speed ** 0.5
+def _walk_plan(
+    t0: float, s: Subject, rng: np.random.Generator, swing: float, max_total: float = 14.0
+) -> WalkPlan:
+    up = _u(rng, 0.8, 1.4) / s.speed**0.5
     down = _u(rng, 0.7, 1.2)
-    cruise = float(np.clip(s.walk_duration_s * _u(rng, 0.7, 1.3) * s.timing, 2.0, max_total - up - down))
+    cruise = float(
+        np.clip(s.walk_duration_s * _u(rng, 0.7, 1.3) * s.timing, 2.0, max_total - up - down)
+    )
     fwd = float(np.clip(s.walk_speed * _u(rng, 0.8, 1.2), 0.1, 0.35))
     lat = float(np.clip(0.03 * rng.standard_normal(), -0.08, 0.08))
     yaw = float(np.clip(0.08 * rng.standard_normal(), -0.2, 0.2))
@@ -327,9 +435,18 @@ def _pick(cue, s, rest, cfg, rng, chain: bool) -> EventMotion:
         labels.append(("pick_still", labels[-1][2], end))
     else:
         labels = [("pick", 0.0, end)]
-    return EventMotion("pick_chain" if chain else "pick", cue, labels, b.keys, [], walks,
-                       [PayloadPlan(t_on, t_off, mass)], phases, side="both",
-                       params={"mass_kg": mass})
+    return EventMotion(
+        "pick_chain" if chain else "pick",
+        cue,
+        labels,
+        b.keys,
+        [],
+        walks,
+        [PayloadPlan(t_on, t_off, mass)],
+        phases,
+        side="both",
+        params={"mass_kg": mass},
+    )
 
 
 def _walk(cue, s, rest, cfg, rng) -> EventMotion:
@@ -345,25 +462,40 @@ def _walk(cue, s, rest, cfg, rng) -> EventMotion:
         b.keys.move(0.0, w.t_up - w.t0 + 0.2, ready_pose(rest, amount))
         b.keys.move(w.t_down, w.t1 - w.t_down + 0.3, rest)
     end = max(w.t1, b.keys.end) + 0.3
-    return EventMotion("walk", cue, [("walk", 0.0, end)], b.keys, [], [w],
-                       phases={"cue": -cue.delay_s, "cruise": w.t_up, "stop": w.t_down,
-                               "stopped": w.t1},
-                       side="both", params={"ready": amount, "held": float(held)})
+    return EventMotion(
+        "walk",
+        cue,
+        [("walk", 0.0, end)],
+        b.keys,
+        [],
+        [w],
+        phases={"cue": -cue.delay_s, "cruise": w.t_up, "stop": w.t_down, "stopped": w.t1},
+        side="both",
+        params={"ready": amount, "held": float(held)},
+    )
 
 
 def _aborted(cue, s, rest, cfg, rng) -> EventMotion:
     kind = str(rng.choice(["wave", "shake", "pick"]))
     frac = _u(rng, 0.12, 0.35 + 0.3 * min(cfg.difficulty, 1.0))
-    target = {"wave": lambda: _wave(cue, s, rest, cfg, rng).keys.poses[1],
-              "shake": lambda: _shake(cue, s, rest, cfg, rng).keys.poses[1],
-              "pick": lambda: _hold_pose(s, rest, rng, cfg.difficulty)}[kind]()
+    target = {
+        "wave": lambda: _wave(cue, s, rest, cfg, rng).keys.poses[1],
+        "shake": lambda: _shake(cue, s, rest, cfg, rng).keys.poses[1],
+        "pick": lambda: _hold_pose(s, rest, rng, cfg.difficulty),
+    }[kind]()
     b = _Builder(rest, s)
     t = b.move(0.0, rest + frac * (target - rest), at_least=0.6)
     t = b.move(t + _u(rng, 0.2, 0.6), rest, at_least=0.6)
     end = t + _u(rng, 0.2, 0.5)
-    return EventMotion("aborted", cue, [("still", 0.0, end)], b.keys,
-                       phases={"cue": -cue.delay_s, "given_up": t}, side=s.handedness,
-                       params={"as": kind, "fraction": frac})
+    return EventMotion(
+        "aborted",
+        cue,
+        [("still", 0.0, end)],
+        b.keys,
+        phases={"cue": -cue.delay_s, "given_up": t},
+        side=s.handedness,
+        params={"as": kind, "fraction": frac},
+    )
 
 
 def realise_event(cue: Cue, subject: Subject, rest: np.ndarray, config: SynthConfig) -> EventMotion:
@@ -384,6 +516,7 @@ def realise_event(cue: Cue, subject: Subject, rest: np.ndarray, config: SynthCon
 
 # --- session-level signals ------------------------------------------------------------------
 
+
 def walking_command(t: np.ndarray, walks: list[WalkPlan], bearing: np.ndarray) -> np.ndarray:
     """The walking command (T, 3): forward, lateral, yaw rate; exactly zero outside the walks.
 
@@ -403,8 +536,9 @@ def walking_command(t: np.ndarray, walks: list[WalkPlan], bearing: np.ndarray) -
     return out
 
 
-def gait(t: np.ndarray, walks: list[WalkPlan], command: np.ndarray, rate_hz: float,
-         leg_rest: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def gait(
+    t: np.ndarray, walks: list[WalkPlan], command: np.ndarray, rate_hz: float, leg_rest: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Leg joints (T, 12), gait phase (T,) and gait intensity (T,) driven by the command.
 
     The stride frequency grows with the forward speed; hips, knees and ankles follow the phase

@@ -42,8 +42,9 @@ class Cue:
     seed: int
 
 
-def plan_cues(subject: Subject, *, minutes: float, rng: np.random.Generator,
-              config: SynthConfig) -> list[Cue]:
+def plan_cues(
+    subject: Subject, *, minutes: float, rng: np.random.Generator, config: SynthConfig
+) -> list[Cue]:
     """The ordered cues of a session of ``minutes`` with ``subject``."""
     hours = minutes / 60.0
     kinds: list[str] = []
@@ -56,14 +57,22 @@ def plan_cues(subject: Subject, *, minutes: float, rng: np.random.Generator,
     order = rng.permutation(len(kinds))
     cues = []
     for i in order:
-        delay = float(np.clip(subject.reaction_delay_s + subject.delay_jitter_s * rng.standard_normal(),
-                              0.3, 1.5))
+        delay = float(
+            np.clip(
+                subject.reaction_delay_s + subject.delay_jitter_s * rng.standard_normal(), 0.3, 1.5
+            )
+        )
         cues.append(Cue(kinds[i], round(delay, 4), int(rng.integers(2**31))))
     return cues
 
 
-def place_events(durations: list[float], leads: list[float], total_s: float,
-                 rng: np.random.Generator, rate_hz: float) -> tuple[list[int], list[int]]:
+def place_events(
+    durations: list[float],
+    leads: list[float],
+    total_s: float,
+    rng: np.random.Generator,
+    rate_hz: float,
+) -> tuple[list[int], list[int]]:
     """Onset frames of events of the given ``durations`` in a session of ``total_s``.
 
     Every gap before an event is at least ``max(MIN_GAP_S, lead + 1)``; the remaining still

@@ -48,9 +48,9 @@ AUTHOR = "synthetic ground truth"
 #: (2^-17 rad, about 7.6 urad), current sensing (2^-10 A, about 1 mA), the skeleton from the
 #: depth camera (2^-10 m, about 1 mm). Powers of two keep the rounded values exact in float64,
 #: which also lets the MCAP chunks compress about twice as well as unrounded noise.
-ENCODER_RESOLUTION_RAD = 2.0 ** -17
-CURRENT_RESOLUTION_A = 2.0 ** -10
-DEPTH_RESOLUTION_M = 2.0 ** -10
+ENCODER_RESOLUTION_RAD = 2.0**-17
+CURRENT_RESOLUTION_A = 2.0**-10
+DEPTH_RESOLUTION_M = 2.0**-10
 
 
 def quantise(x: np.ndarray, step: float) -> np.ndarray:
@@ -82,9 +82,15 @@ def _lag(x: np.ndarray, tau_s: float, rate_hz: float) -> np.ndarray:
     return y
 
 
-def generate_session(subject: Subject, *, minutes: float, seed: int,
-                     config: SynthConfig = SynthConfig(), session: int = 1,
-                     split: str | None = None) -> Recording:
+def generate_session(
+    subject: Subject,
+    *,
+    minutes: float,
+    seed: int,
+    config: SynthConfig = SynthConfig(),
+    session: int = 1,
+    split: str | None = None,
+) -> Recording:
     """A session of ``minutes`` with ``subject`` (pure; deterministic for ``seed``).
 
     Channels: ``joints`` (21, rad), ``walking`` (3), ``currents`` (8, A), ``legs`` (12, rad),
@@ -119,13 +125,21 @@ def generate_session(subject: Subject, *, minutes: float, seed: int,
         if f0 > cursor:
             segments.append(("still", cursor, f0))
         keys.extend(ev.keys.shifted(T0))
-        osc += [type(o)(o.t0 + T0, o.t1 + T0, o.ramp, o.freq, o.amp, o.phase, o.columns) for o in ev.oscillations]
+        osc += [
+            type(o)(o.t0 + T0, o.t1 + T0, o.ramp, o.freq, o.amp, o.phase, o.columns)
+            for o in ev.oscillations
+        ]
         walks += [w.shifted(T0) for w in ev.walks]
         payloads += [p.shifted(T0) for p in ev.payloads]
         end = f0
         for name, a, b in ev.labels:
             fa, fb = f0 + int(round(a * rate)), f0 + int(round(b * rate))
-            if name == "still" and segments and segments[-1][0] == "still" and segments[-1][2] == fa:
+            if (
+                name == "still"
+                and segments
+                and segments[-1][0] == "still"
+                and segments[-1][2] == fa
+            ):
                 segments[-1] = ("still", segments[-1][1], fb)
             else:
                 segments.append((name, fa, fb))
@@ -154,12 +168,17 @@ def generate_session(subject: Subject, *, minutes: float, seed: int,
     for name, a, b in segments:
         if name in ("walk", "pick_walk"):
             walking_frames[a:b] = True
-    walking[~walking_frames] = 0.0          # frame rounding of the label bounds: exactly zero
+    walking[~walking_frames] = 0.0  # frame rounding of the label bounds: exactly zero
     legs, phase, _intensity = rm.gait(t, walks, walking, rate, leg_rest)
     q += rm.arm_swing(t, phase, walks)
 
-    look = _lag(np.stack([bearing, np.arctan2(head[:, 2] - ROBOT_HEAD_Z_M, np.hypot(head[:, 0], head[:, 1]))], 1),
-                subject.head_lag_s, rate)
+    look = _lag(
+        np.stack(
+            [bearing, np.arctan2(head[:, 2] - ROBOT_HEAD_Z_M, np.hypot(head[:, 0], head[:, 1]))], 1
+        ),
+        subject.head_lag_s,
+        rate,
+    )
     q[:, JOINT_NAMES.index("torso_yaw")] += 0.15 * look[:, 0]
     q[:, JOINT_NAMES.index("neck_yaw")] += 0.8 * look[:, 0]
     q[:, JOINT_NAMES.index("neck_pitch")] += 0.7 * look[:, 1] - 0.05
@@ -180,11 +199,12 @@ def generate_session(subject: Subject, *, minutes: float, seed: int,
     if idx[-1] != n - 1:
         idx = np.append(idx, n - 1)
     tau_s = r.gravity_torques(q[idx], payload[idx])
-    tau = np.stack([np.interp(np.arange(n), idx, tau_s[:, j]) for j in range(tau_s.shape[1])], axis=1)
+    tau = np.stack(
+        [np.interp(np.arange(n), idx, tau_s[:, j]) for j in range(tau_s.shape[1])], axis=1
+    )
     cols = [JOINT_NAMES.index(c) for c in CURRENT_NAMES]
     qdot = np.gradient(q[:, cols], axis=0) * rate
-    currents = motor_currents(tau, qdot, rng=rng, rate_hz=rate,
-                              noise_scale=0.5 + config.difficulty)
+    currents = motor_currents(tau, qdot, rng=rng, rate_hz=rate, noise_scale=0.5 + config.difficulty)
 
     t0 = session_epoch(subject, session)
     ts = t0 + np.arange(n) / rate
@@ -197,16 +217,28 @@ def generate_session(subject: Subject, *, minutes: float, seed: int,
     chans = {
         "joints": Channel("joints", JOINT_NAMES, quantise(q, ENCODER_RESOLUTION_RAD), "rad"),
         "walking": Channel("walking", WALKING_NAMES, walking, "m/s, m/s, rad/s"),
-        "currents": Channel("currents", CURRENT_NAMES, quantise(currents, CURRENT_RESOLUTION_A), "A"),
+        "currents": Channel(
+            "currents", CURRENT_NAMES, quantise(currents, CURRENT_RESOLUTION_A), "A"
+        ),
         "legs": Channel("legs", LEG_JOINT_NAMES, quantise(legs, ENCODER_RESOLUTION_RAD), "rad"),
         "human": Channel("human", tuple(column_names()), quantise(human, DEPTH_RESOLUTION_M), "m"),
     }
-    extra = {"seed": int(seed), "difficulty": float(config.difficulty), "session": int(session),
-             "rate_hz": float(rate), "generator": "neme.synth"}
+    extra = {
+        "seed": int(seed),
+        "difficulty": float(config.difficulty),
+        "session": int(session),
+        "rate_hz": float(rate),
+        "generator": "neme.synth",
+    }
     if split is not None:
         extra["split"] = split
-    meta = RecordingMeta(id=session_id(subject, session), robot=config.robot, subject=subject.id,
-                         source="synthetic", extra=extra)
+    meta = RecordingMeta(
+        id=session_id(subject, session),
+        robot=config.robot,
+        subject=subject.id,
+        source="synthetic",
+        extra=extra,
+    )
     return Recording(ts, chans, meta, segs)
 
 
@@ -227,8 +259,9 @@ READY_MIN_GAP_S = 8.0
 _WALKING = ("walk", "pick_walk")
 
 
-def _annotate(segments: list[tuple[str, int, int]], rate: float, rng: np.random.Generator,
-              config: SynthConfig) -> list[tuple[str, int, int]]:
+def _annotate(
+    segments: list[tuple[str, int, int]], rate: float, rng: np.random.Generator, config: SynthConfig
+) -> list[tuple[str, int, int]]:
     """Move the label boundaries as a human annotator would put them.
 
     Each session has its annotator's convention (onsets marked late or early, offsets marked
@@ -272,8 +305,17 @@ def _annotate(segments: list[tuple[str, int, int]], rate: float, rng: np.random.
     return _merge_still(out)
 
 
-def _idle(keys: Keyframes, osc: list, rest: np.ndarray, t_from: float, t_until: float,
-          p_ready: float, subject: Subject, rng: np.random.Generator, config: SynthConfig) -> None:
+def _idle(
+    keys: Keyframes,
+    osc: list,
+    rest: np.ndarray,
+    t_from: float,
+    t_until: float,
+    p_ready: float,
+    subject: Subject,
+    rng: np.random.Generator,
+    config: SynthConfig,
+) -> None:
     """The operator's arms while nothing is cued: fidgets, and sometimes arms half-raised.
 
     Fidgets (:meth:`SynthConfig.fidgets_per_min` times ``subject.fidget`` per minute) are what a
@@ -302,25 +344,38 @@ def _idle(keys: Keyframes, osc: list, rest: np.ndarray, t_from: float, t_until: 
     while True:
         kind = int(rng.choice(4, p=[0.35, 0.25, 0.25, 0.15]))
         side = s.handedness if rng.random() < 0.7 else ("l" if s.handedness == "r" else "r")
-        if kind == 0:      # adjust one arm
-            pose = rm.set_arm(rest, side,
-                              shoulder_pitch=rest[rm._col(side, "shoulder_pitch")] - rng.uniform(0.1, 0.45),
-                              shoulder_roll=rest[rm._col(side, "shoulder_roll")] + rng.uniform(0.0, 0.3),
-                              elbow=rest[rm._col(side, "elbow")] + rng.uniform(0.1, 0.7))
+        if kind == 0:  # adjust one arm
+            pose = rm.set_arm(
+                rest,
+                side,
+                shoulder_pitch=rest[rm._col(side, "shoulder_pitch")] - rng.uniform(0.1, 0.45),
+                shoulder_roll=rest[rm._col(side, "shoulder_roll")] + rng.uniform(0.0, 0.3),
+                elbow=rest[rm._col(side, "elbow")] + rng.uniform(0.1, 0.7),
+            )
             hold, wiggle = rng.uniform(0.3, 1.5), 0.0
-        elif kind == 1:    # a half-started gesture: forearm up (wave-like) or forward (shake-like)
+        elif kind == 1:  # a half-started gesture: forearm up (wave-like) or forward (shake-like)
             frac = rng.uniform(0.2, 0.35 + 0.45 * min(d, 1.0))
-            target = rm.set_arm(rest, side, shoulder_pitch=-0.75, shoulder_roll=0.3 + 0.6 * rng.random(),
-                                shoulder_yaw=0.15, elbow=1.0 + 0.5 * rng.random(), wrist_yaw=0.3)
+            target = rm.set_arm(
+                rest,
+                side,
+                shoulder_pitch=-0.75,
+                shoulder_roll=0.3 + 0.6 * rng.random(),
+                shoulder_yaw=0.15,
+                elbow=1.0 + 0.5 * rng.random(),
+                wrist_yaw=0.3,
+            )
             pose = rest + frac * (target - rest)
             hold, wiggle = rng.uniform(0.2, 1.0), 0.0
-        elif kind == 2:    # talking with one hand: forearm forward, small oscillation
-            pose = rm.set_arm(rest, side,
-                              shoulder_pitch=rest[rm._col(side, "shoulder_pitch")] - rng.uniform(0.1, 0.4),
-                              elbow=max(rest[rm._col(side, "elbow")], 0.6) + rng.uniform(0.1, 0.5),
-                              wrist_yaw=rng.uniform(0.0, 0.6))
+        elif kind == 2:  # talking with one hand: forearm forward, small oscillation
+            pose = rm.set_arm(
+                rest,
+                side,
+                shoulder_pitch=rest[rm._col(side, "shoulder_pitch")] - rng.uniform(0.1, 0.4),
+                elbow=max(rest[rm._col(side, "elbow")], 0.6) + rng.uniform(0.1, 0.5),
+                wrist_yaw=rng.uniform(0.0, 0.6),
+            )
             hold, wiggle = rng.uniform(1.0, 3.0), rng.uniform(0.03, 0.04 + 0.08 * min(d, 1.0))
-        else:              # both forearms briefly forward
+        else:  # both forearms briefly forward
             pose = rm.ready_pose(rest, float(rng.uniform(0.2, 0.6)))
             hold, wiggle = rng.uniform(0.5, 2.5), 0.0
         dur_in = rm.min_jerk_duration(pose - rest, 1.0 * s.speed, 8.0, at_least=0.6 * s.timing)
@@ -329,7 +384,10 @@ def _idle(keys: Keyframes, osc: list, rest: np.ndarray, t_from: float, t_until: 
         t1 = keys.move(t, dur_in, pose)
         if wiggle > 0:
             f = float(rng.uniform(1.0, 2.2))
-            cols = {rm._col(side, "elbow"): wiggle, rm._col(side, "wrist_pitch"): 0.8 * wiggle,
-                    rm._col(side, "shoulder_pitch"): 0.5 * wiggle}
+            cols = {
+                rm._col(side, "elbow"): wiggle,
+                rm._col(side, "wrist_pitch"): 0.8 * wiggle,
+                rm._col(side, "shoulder_pitch"): 0.5 * wiggle,
+            }
             osc.append(rm._osc(t1, t1 + hold, f, cols, {rm._col(side, "elbow"): np.pi}, ramp=0.3))
         t = keys.move(t1 + hold, dur_in, rest) + float(rng.exponential(1.0 / rate))

@@ -33,36 +33,36 @@ class Subject:
 
     id: str
     index: int
-    height_m: float             # the human's height (skeleton scale)
-    handedness: str             # "r" or "l": the hand the human offers, the robot shakes/waves with
-    speed: float                # robot motion speed factor (1 = population mean)
-    amplitude: float            # robot gesture amplitude factor
-    reaction_delay_s: float     # mean delay from the human's cue to the robot's response
-    delay_jitter_s: float       # std of that delay from event to event
-    wave_both_arms: float       # probability that the robot waves with both arms
-    wave_freq_hz: float         # robot wave frequency
-    wave_height: float          # 0 low .. 1 high (shoulder roll / pitch of the wave pose)
-    human_wave_freq_hz: float   # the human's own wave frequency
-    shake_freq_hz: float        # handshake oscillation frequency
-    shake_amp_rad: float        # handshake oscillation amplitude (shoulder pitch)
-    hold_height: float          # 0 low .. 1 high: how the payload is held
-    hold_time_s: float          # mean time the payload is held before it is taken back
-    walk_speed: float           # mean forward walking command [m/s]
-    walk_duration_s: float      # mean cruise time of a walk
-    arm_swing_rad: float        # arm swing while walking
-    idle_sway: float            # idle sway of the human and of the operator (1 = mean)
-    distance_m: float           # preferred distance of the human in front of the robot
-    lateral_range_m: float      # how far left/right the human wanders
-    gesture_scale: float        # the human's gesture amplitude factor
-    timing: float               # duration factor of gestures and holds (>1 slower)
-    head_lag_s: float           # time constant of the head following the human
-    ready_habit: float          # propensity to keep the arms half-raised when idle
-    rest_arm: float             # 0 arms hanging .. 1 forearms forward: the operator's rest posture
-    fidget: float               # how much the operator fidgets while idle (1 = mean)
-    wave_axis: float            # 0 side-to-side (shoulder yaw) .. 1 fore-aft (pitch/elbow) wave
-    hold_close: float           # 0 payload held out in front .. 1 held low, close to the body
-    swing_habit: float          # probability that the arms swing while walking (else held)
-    shake_height: float         # 0 low, straight arm .. 1 high, bent forearm (wave-like) handshake
+    height_m: float  # the human's height (skeleton scale)
+    handedness: str  # "r" or "l": the hand the human offers, the robot shakes/waves with
+    speed: float  # robot motion speed factor (1 = population mean)
+    amplitude: float  # robot gesture amplitude factor
+    reaction_delay_s: float  # mean delay from the human's cue to the robot's response
+    delay_jitter_s: float  # std of that delay from event to event
+    wave_both_arms: float  # probability that the robot waves with both arms
+    wave_freq_hz: float  # robot wave frequency
+    wave_height: float  # 0 low .. 1 high (shoulder roll / pitch of the wave pose)
+    human_wave_freq_hz: float  # the human's own wave frequency
+    shake_freq_hz: float  # handshake oscillation frequency
+    shake_amp_rad: float  # handshake oscillation amplitude (shoulder pitch)
+    hold_height: float  # 0 low .. 1 high: how the payload is held
+    hold_time_s: float  # mean time the payload is held before it is taken back
+    walk_speed: float  # mean forward walking command [m/s]
+    walk_duration_s: float  # mean cruise time of a walk
+    arm_swing_rad: float  # arm swing while walking
+    idle_sway: float  # idle sway of the human and of the operator (1 = mean)
+    distance_m: float  # preferred distance of the human in front of the robot
+    lateral_range_m: float  # how far left/right the human wanders
+    gesture_scale: float  # the human's gesture amplitude factor
+    timing: float  # duration factor of gestures and holds (>1 slower)
+    head_lag_s: float  # time constant of the head following the human
+    ready_habit: float  # propensity to keep the arms half-raised when idle
+    rest_arm: float  # 0 arms hanging .. 1 forearms forward: the operator's rest posture
+    fidget: float  # how much the operator fidgets while idle (1 = mean)
+    wave_axis: float  # 0 side-to-side (shoulder yaw) .. 1 fore-aft (pitch/elbow) wave
+    hold_close: float  # 0 payload held out in front .. 1 held low, close to the body
+    swing_habit: float  # probability that the arms swing while walking (else held)
+    shake_height: float  # 0 low, straight arm .. 1 high, bent forearm (wave-like) handshake
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -116,8 +116,12 @@ def draw_subject(index: int, *, seed: int, config: SynthConfig = SynthConfig()) 
         u = rng.standard_normal()
         values[name] = float(np.clip(mean + dev * spread * u, lo, hi))
     handed = "r" if rng.random() < 0.8 else "l"
-    return Subject(id=f"s{index:02d}", index=int(index), handedness=handed,
-                   **{k: round(v, 4) for k, v in values.items()})
+    return Subject(
+        id=f"s{index:02d}",
+        index=int(index),
+        handedness=handed,
+        **{k: round(v, 4) for k, v in values.items()},
+    )
 
 
 def draw_subjects(n: int, *, seed: int, config: SynthConfig = SynthConfig()) -> list[Subject]:
@@ -125,8 +129,12 @@ def draw_subjects(n: int, *, seed: int, config: SynthConfig = SynthConfig()) -> 
     return [draw_subject(i, seed=seed, config=config) for i in range(1, n + 1)]
 
 
-def split_subjects(subjects: list[Subject], *, seed: int,
-                   fractions: tuple[float, float, float] = (0.625, 0.125, 0.25)) -> dict[str, list[str]]:
+def split_subjects(
+    subjects: list[Subject],
+    *,
+    seed: int,
+    fractions: tuple[float, float, float] = (0.625, 0.125, 0.25),
+) -> dict[str, list[str]]:
     """Disjoint train / validation / test subject ids (at least one in validation and test).
 
     With 8 subjects and the default fractions: 5 / 1 / 2.
@@ -141,6 +149,6 @@ def split_subjects(subjects: list[Subject], *, seed: int,
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 104729]))
     order = [subjects[i].id for i in rng.permutation(n)]
     test = sorted(order[:n_test])
-    val = sorted(order[n_test:n_test + n_val])
-    train = sorted(order[n_test + n_val:])
+    val = sorted(order[n_test : n_test + n_val])
+    train = sorted(order[n_test + n_val :])
     return {"train": train, "validation": val, "test": test}

@@ -34,14 +34,17 @@ def smoothstep(s: np.ndarray) -> np.ndarray:
     return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
 
 
-def min_jerk_duration(delta: float | np.ndarray, v_max: float, a_max: float,
-                      at_least: float = 0.0) -> float:
+def min_jerk_duration(
+    delta: float | np.ndarray, v_max: float, a_max: float, at_least: float = 0.0
+) -> float:
     """The shortest minimum-jerk duration moving by ``delta`` within ``v_max`` and ``a_max``."""
     d = float(np.max(np.abs(delta))) if np.size(delta) else 0.0
     return max(at_least, _PEAK_V * d / v_max, float(np.sqrt(_PEAK_A * d / a_max)), 1e-3)
 
 
-def envelope(t: np.ndarray, t0: float, t1: float, ramp_in: float, ramp_out: float | None = None) -> np.ndarray:
+def envelope(
+    t: np.ndarray, t0: float, t1: float, ramp_in: float, ramp_out: float | None = None
+) -> np.ndarray:
     """1 inside ``[t0 + ramp_in, t1 - ramp_out]``, 0 outside ``[t0, t1]``, minimum-jerk ramps."""
     ramp_out = ramp_in if ramp_out is None else ramp_out
     up = smoothstep((t - t0) / max(ramp_in, 1e-6))
@@ -128,7 +131,9 @@ class Oscillation:
         tt = t[lo:hi]
         env = envelope(tt, self.t0, self.t1, self.ramp)
         arg = 2.0 * np.pi * self.freq * (tt - self.t0)
-        out[lo:hi, list(self.columns)] += env[:, None] * self.amp * np.sin(arg[:, None] + self.phase)
+        out[lo:hi, list(self.columns)] += (
+            env[:, None] * self.amp * np.sin(arg[:, None] + self.phase)
+        )
 
 
 def capped_amplitude(amp: float, freq: float, v_max: float, a_max: float) -> float:
@@ -137,8 +142,14 @@ def capped_amplitude(amp: float, freq: float, v_max: float, a_max: float) -> flo
     return float(min(amp, v_max / w, a_max / (w * w)))
 
 
-def smooth_noise(rng: np.random.Generator, n: int, d: int, std: float | np.ndarray,
-                 timescale_s: float, rate_hz: float) -> np.ndarray:
+def smooth_noise(
+    rng: np.random.Generator,
+    n: int,
+    d: int,
+    std: float | np.ndarray,
+    timescale_s: float,
+    rate_hz: float,
+) -> np.ndarray:
     """Gaussian noise low-passed with a Gaussian kernel of ``timescale_s`` (unit variance * std).
 
     Generated at a coarse rate and smoothed, so its derivatives stay small: velocity std about
@@ -161,7 +172,9 @@ def smooth_noise(rng: np.random.Generator, n: int, d: int, std: float | np.ndarr
     return out * np.asarray(std, float)
 
 
-def soft_limit(q: np.ndarray, lower: np.ndarray, upper: np.ndarray, width: float = 0.1) -> np.ndarray:
+def soft_limit(
+    q: np.ndarray, lower: np.ndarray, upper: np.ndarray, width: float = 0.1
+) -> np.ndarray:
     """Saturate ``q`` smoothly into ``[lower, upper]``: unchanged more than ``width`` inside.
 
     C1 with slope <= 1, so it never increases a velocity; used as a last guard only.
