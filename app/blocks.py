@@ -481,7 +481,7 @@ def build_blocks(
             if t.lanes is not None and "probabilities" not in t.lanes:
                 t.lanes = [*t.lanes, "probabilities"]
             rec = data.read(s.recording_id)
-            from neme.figures import probabilities_figure
+            from neme.evaluation.figures import probabilities_figure
 
             fig = probabilities_figure(preds, {"labels": s.segments, "ground truth": rec.segments})
             return (s, t, fig, *annotation_outputs(s, t, full=True))

@@ -333,8 +333,8 @@ class DataRoot:
         hit = self._configs.get(path)
         if hit is not None and hit[0] == key:
             return hit[1]
-        from neme.models.checkpoint import FORMAT
-        from neme.train import CHECKPOINT_KIND
+        from neme.classifier.models.checkpoint import FORMAT
+        from neme.classifier.train import CHECKPOINT_KIND
 
         try:
             doc = json.loads(path.read_text(encoding="utf-8"))
@@ -382,14 +382,14 @@ class DataRoot:
         )
 
     def predictions(self, recording_id: str, checkpoint: str | Path):
-        """NeME's per-frame probabilities (:class:`neme.predict.Predictions`) for a recording.
+        """NeME's per-frame probabilities (:class:`neme.classifier.predict.Predictions`) for a recording.
 
         ``checkpoint`` is a name from :meth:`neme_checkpoints`, or a :class:`~pathlib.Path`
         to a checkpoint folder for scripted use (a string is never taken as a path). A
         predictions file beside the recording is used when it was made by the same weights for
         the same frames; otherwise NeME runs (nothing is written). Results are cached.
         """
-        from neme.predict import Predictor, predictions_path, read_predictions
+        from neme.classifier.predict import Predictor, predictions_path, read_predictions
 
         folder = checkpoint if isinstance(checkpoint, Path) else self.checkpoint_path(checkpoint)
         rec = self.read(recording_id)

@@ -12,10 +12,10 @@ Example:
     {'index': 0, 'behaviour': 'still', 'label': 'Standstill', 'start_s': ..., 'dtw': 1.93, ...}
     >>> data.alignment_figure("xbg", "epoch_08", "s01_session1", 3, "r_hand_palm")  # doctest: +SKIP
 
-Everything shown is computed by the library: scores by :func:`neme.scoring.score_policy` (its
+Everything shown is computed by the library: scores by :func:`neme.evaluation.scoring.score_policy` (its
 cache in the policy folder is used and kept up to date), predictions by
-:class:`neme.predict.Predictor`, DTW by :mod:`neme.dtw`, figures by :mod:`neme.figures` and
-:mod:`neme.report`. This module only finds things by name under one data root and keeps what
+:class:`neme.classifier.predict.Predictor`, DTW by :mod:`neme.evaluation.dtw`, figures by :mod:`neme.evaluation.figures` and
+:mod:`neme.evaluation.report`. This module only finds things by name under one data root and keeps what
 it computed in memory (thread-safe: concurrent requests for the same item compute it once).
 
 The data root holds ``dataset.json`` (the test split names the recordings that are scored),
@@ -36,9 +36,10 @@ import numpy as np
 import pandas as pd
 
 from neme.behaviours import behaviour
-from neme.dtw import Alignment, DTWConventions, DTWResult, alignment, class_dtw
+from neme.classifier.predict import Predictions, Predictor
 from neme.errors import NemeError
-from neme.figures import (
+from neme.evaluation.dtw import Alignment, DTWConventions, DTWResult, alignment, class_dtw
+from neme.evaluation.figures import (
     MF1_CLASSES,
     dtw_alignment_figure,
     mf1_bars,
@@ -46,11 +47,10 @@ from neme.figures import (
     policy_comparison_table,
     probabilities_figure,
 )
+from neme.evaluation.report import NO_TRIALS, has_trials, table2
+from neme.evaluation.scoring import AVERAGE, PolicyScores, score_policy
 from neme.io.rollouts import Policy, list_policies
-from neme.predict import Predictions, Predictor
 from neme.recording import Recording, Segment
-from neme.report import NO_TRIALS, has_trials, table2
-from neme.scoring import AVERAGE, PolicyScores, score_policy
 
 NEME_DIR = "neme"
 DEFAULT_NEME = "lstm_L32"
@@ -132,7 +132,7 @@ class EvaluationData:
         split: the dataset split whose recordings are scored (every checkpoint's rollouts must
             be for these).
         conventions: DTW conventions of the chunks and alignments; the scores use the default
-            ones (:func:`neme.scoring.score_policy`), so keep the default to compare with them.
+            ones (:func:`neme.evaluation.scoring.score_policy`), so keep the default to compare with them.
         kinematics: forward kinematics (default ergoCub, as the scores).
     """
 
@@ -279,7 +279,7 @@ class EvaluationData:
         return self._recs.get(recording_id, lambda: read_recording(paths[recording_id]))
 
     def test_recordings(self) -> list[Recording]:
-        """Every recording of the split (what :func:`neme.scoring.score_policy` scores on)."""
+        """Every recording of the split (what :func:`neme.evaluation.scoring.score_policy` scores on)."""
         return [self.recording(rid) for rid in self.recordings()]
 
     def predictor(self, neme: str | None = None) -> Predictor:
@@ -309,11 +309,11 @@ class EvaluationData:
         )
 
     def success(self) -> pd.DataFrame | None:
-        """Success rates (:func:`neme.success.success_rates`) of every trial log under the root
+        """Success rates (:func:`neme.evaluation.success.success_rates`) of every trial log under the root
         (each policy's ``trials.csv`` and ``<root>/trials.csv``); None when there is none."""
 
         def make():
-            from neme.success import read_trials, success_rates
+            from neme.evaluation.success import read_trials, success_rates
 
             paths = [p for p in (pol.trials_path() for pol in self._policy_map().values()) if p]
             if (self.root / "trials.csv").is_file():
@@ -415,7 +415,7 @@ class EvaluationData:
           and ``average``/``all``: mA, mF1 in %, dtw, windows, chunks, the checkpoint's metrics);
         - ``"summary"``: a two-row frame (label, policy, checkpoint, epoch, val_loss if known,
           and the table-2 averages mA, mF1, dtw);
-        - ``"mf1_figure"``: :func:`neme.figures.mf1_bars` of the four classes and their average;
+        - ``"mf1_figure"``: :func:`neme.evaluation.figures.mf1_bars` of the four classes and their average;
         - ``"table2"``, ``"table2_html"``: table 2 of the two rows (S from the trial logs, empty
           without one) as a frame and as an HTML fragment;
         - ``"figure1_a"``, ``"figure1_b"``: each policy's criteria over checkpoints with its
@@ -473,7 +473,7 @@ class EvaluationData:
         }
 
     def dtw(self, policy: str, checkpoint: str, recording_id: str) -> DTWResult:
-        """Per-class DTW of one rollout against its recording (:func:`neme.dtw.class_dtw`)."""
+        """Per-class DTW of one rollout against its recording (:func:`neme.evaluation.dtw.class_dtw`)."""
         rec = self.recording(recording_id)
         return self._dtw.get(
             (policy, checkpoint, recording_id),
@@ -525,7 +525,7 @@ class EvaluationData:
     def alignment(
         self, policy: str, checkpoint: str, recording_id: str, chunk_index: int, keypoint: str | int
     ) -> ChunkAlignment:
-        """One keypoint's DTW alignment (:func:`neme.dtw.alignment`) in one chunk of a rollout.
+        """One keypoint's DTW alignment (:func:`neme.evaluation.dtw.alignment`) in one chunk of a rollout.
 
         Example:
             >>> # al = data.alignment("xbg", "epoch_08", "s01_session1", 3, "r_hand_palm")
@@ -564,7 +564,7 @@ class EvaluationData:
     def alignment_figure(
         self, policy: str, checkpoint: str, recording_id: str, chunk_index: int, keypoint: str | int
     ):
-        """The DTW alignment panel: :func:`neme.figures.dtw_alignment_figure` of one chunk."""
+        """The DTW alignment panel: :func:`neme.evaluation.figures.dtw_alignment_figure` of one chunk."""
         al = self.alignment(policy, checkpoint, recording_id, chunk_index, keypoint)
         c = al.chunk
         title = (

@@ -475,7 +475,7 @@ def view_payload(
         recording: the recording drawn.
         suggestions: NeME's suggestions: segments (``source="model"``, with ``confidence``) or
             predictions (an object with ``timestamps``, ``probabilities``, ``classes`` like
-            :class:`neme.predict.Predictions`); None hides the suggestion track.
+            :class:`neme.classifier.predict.Predictions`); None hides the suggestion track.
         probabilities: predictions (as above) or a (frames, 7) array aligned with the
             recording; None hides the probabilities lane.
         view: ``(start_s, end_s)`` in seconds from the first frame; None: the whole recording.

@@ -1,4 +1,4 @@
-"""Per-keypoint DTW (neme.dtw.keypoint_dtw) against a bare dtaidistance loop, plus the FK it needs.
+"""Per-keypoint DTW (neme.evaluation.dtw.keypoint_dtw) against a bare dtaidistance loop, plus the FK it needs.
 
 Usage::
 
@@ -12,7 +12,7 @@ the sum of Euclidean distances along the optimal path, per keypoint and chunk:
 
 - baseline: ``dtaidistance.dtw_ndim.distance(a, b, use_c=True, inner_dist="euclidean")`` on
   every (chunk, keypoint) pair, on series already laid out as C-contiguous (T, 3) arrays;
-- neme.dtw: ``keypoint_dtw(pred, ref)`` on each (T, 21, 3) chunk (layout included).
+- neme.evaluation.dtw: ``keypoint_dtw(pred, ref)`` on each (T, 21, 3) chunk (layout included).
 
 Prints cells/s (sum over pairs of T x T', per keypoint, divided by seconds) of both, their
 ratio, the largest relative difference, and the FK time for the same frames.
@@ -26,7 +26,7 @@ import time
 import numpy as np
 from dtaidistance import dtw_ndim
 
-from neme.dtw import DTWConventions, implementation, keypoint_dtw
+from neme.evaluation.dtw import DTWConventions, implementation, keypoint_dtw
 from robot_model import Kinematics, load_ergocub
 
 
@@ -126,7 +126,7 @@ def main() -> None:
         f"bare dtw_ndim.distance loop: {cells / timings['baseline']:14,.0f} cells/s  ({timings['baseline']:.3f} s)"
     )
     print(
-        f"neme.dtw.keypoint_dtw      : {cells / timings['neme']:14,.0f} cells/s  ({timings['neme']:.3f} s)"
+        f"neme.evaluation.dtw.keypoint_dtw      : {cells / timings['neme']:14,.0f} cells/s  ({timings['neme']:.3f} s)"
     )
     print(f"ratio neme / baseline      : {timings['baseline'] / timings['neme']:14.2f} x")
     print(f"max relative difference    : {rel:.3e}")

@@ -20,7 +20,7 @@ import time
 import torch
 from torch import nn
 
-from neme.models import ModelConfig, build_model
+from neme.classifier.models import ModelConfig, build_model
 
 
 class BareLSTM(nn.Module):

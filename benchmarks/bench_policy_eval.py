@@ -22,7 +22,7 @@ Example output (data/demo, 2 CPU threads)::
     DTW baseline, the chunks of xbg epoch_12 and xbg_rgb epoch_12, median of 3:
       196 chunks of 37-545 frames, 21 keypoints x 3-D: 4116 pairs, 59,539,200 cells
       bare dtw_ndim.distance      184,776,848 cells/s  (0.322 s)
-      neme.dtw.keypoint_dtw       222,865,759 cells/s  (0.267 s)
+      neme.evaluation.dtw.keypoint_dtw       222,865,759 cells/s  (0.267 s)
       ratio neme / bare                  1.21 x  (cells/s)
       max relative difference       2.812e-16  (bare x 100 / reference frames)
       against class_dtw             0.000e+00  (same chunks, per keypoint)
@@ -42,7 +42,7 @@ Two plain baselines, in the same run:
   against the meta-evaluation time per checkpoint;
 - DTW: the chunk pairs ``class_dtw`` scores for the last checkpoint of each policy (the
   forward kinematics of the rollout's and the recording's joints, one chunk per ground-truth
-  segment, frames with start_s <= t < end_s), scored with ``neme.dtw.keypoint_dtw`` and with
+  segment, frames with start_s <= t < end_s), scored with ``neme.evaluation.dtw.keypoint_dtw`` and with
   a bare loop of ``dtaidistance.dtw_ndim.distance(a_k, b_k, use_c=True,
   inner_dist="euclidean")`` per keypoint per chunk (series already laid out as C-contiguous
   (T, 3) arrays). Cells are the sum of T x T' over keypoint pairs. keypoint_dtw divides the
@@ -97,10 +97,10 @@ def data_complete(root: Path) -> str | None:
 
 def build_data(root: Path, say) -> None:
     """The synthetic dataset, both baseline policies and the NeME checkpoint, in ``root``."""
-    from neme.models import ModelConfig
-    from neme.policies import build_baselines
+    from neme.classifier.models import ModelConfig
+    from neme.classifier.train import TrainConfig, train
+    from neme.evaluation.policies import build_baselines
     from neme.synth import generate_dataset
-    from neme.train import TrainConfig, train
 
     start = time.perf_counter()
     generate_dataset(root, minutes=64, subjects=8, seed=0, progress=False)
@@ -124,8 +124,8 @@ def build_data(root: Path, say) -> None:
 
 def score_once(root: Path) -> dict:
     """One timed run of the whole scoring, with its parts."""
+    from neme.evaluation.scoring import load_split_recordings, score_policies
     from neme.io.rollouts import list_policies
-    from neme.scoring import load_split_recordings, score_policies
 
     start = time.perf_counter()
     policies = list_policies(root)
@@ -161,7 +161,7 @@ def median_of(fn, repeat: int):
 def collect_chunks(policy, checkpoint: str, recordings: dict, kin) -> tuple[list, int]:
     """The (predicted, teleoperated) keypoint chunks class_dtw scores for one checkpoint, and
     the frames its forward kinematics covers (both trajectories)."""
-    from neme.dtw import MIN_CHUNK_FRAMES
+    from neme.evaluation.dtw import MIN_CHUNK_FRAMES
 
     chunks, fk_frames = [], 0
     for rid in sorted(policy.rollout_paths(checkpoint)):
@@ -184,7 +184,7 @@ def collect_chunks(policy, checkpoint: str, recordings: dict, kin) -> tuple[list
 
 def class_dtw_values(policy, checkpoint: str, recordings: dict, kin) -> np.ndarray:
     """class_dtw's own per-keypoint values for the checkpoint's chunks, in the same order."""
-    from neme.dtw import class_dtw
+    from neme.evaluation.dtw import class_dtw
 
     out = []
     for rid in sorted(policy.rollout_paths(checkpoint)):
@@ -198,9 +198,9 @@ def dtw_baseline(root: Path, repeat: int) -> dict:
     """keypoint_dtw against a bare dtaidistance loop on the chunks of one checkpoint per policy."""
     from dtaidistance import dtw_ndim
 
-    from neme.dtw import DTWConventions, implementation, keypoint_dtw
+    from neme.evaluation.dtw import DTWConventions, implementation, keypoint_dtw
+    from neme.evaluation.scoring import load_split_recordings
     from neme.io.rollouts import load_policy
-    from neme.scoring import load_split_recordings
     from robot_model import Kinematics, load_ergocub
 
     kin = Kinematics(load_ergocub(visuals=False))
@@ -274,9 +274,9 @@ def dtw_baseline(root: Path, repeat: int) -> dict:
 
 def neme_baseline(root: Path, repeat: int) -> dict:
     """predict_proba and evaluate_recordings on the teleoperated actions of the test recordings."""
-    from neme.evaluate import evaluate_recordings
-    from neme.predict import Predictor
-    from neme.scoring import load_split_recordings
+    from neme.classifier.evaluate import evaluate_recordings
+    from neme.classifier.predict import Predictor
+    from neme.evaluation.scoring import load_split_recordings
 
     predictor = Predictor.from_checkpoint(root / "neme" / NEME_NAME)
     recordings = load_split_recordings(root, "test")
@@ -312,9 +312,9 @@ def main() -> None:
     start = time.perf_counter()
     import torch
 
-    import neme.dtw
+    import neme.evaluation.dtw
+    import neme.evaluation.scoring
     import neme.io.mcap
-    import neme.scoring
     import neme.synth  # noqa: F401  (dataset_split_paths reads dataset.json through it)
     import robot_model  # noqa: F401
 
@@ -438,7 +438,7 @@ def main() -> None:
         f"  bare dtw_ndim.distance   {dtw['bare_cells_per_s']:>14,.0f} cells/s  ({dtw['bare_s']:.3f} s)"
     )
     print(
-        f"  neme.dtw.keypoint_dtw    {dtw['neme_cells_per_s']:>14,.0f} cells/s  ({dtw['neme_s']:.3f} s)"
+        f"  neme.evaluation.dtw.keypoint_dtw    {dtw['neme_cells_per_s']:>14,.0f} cells/s  ({dtw['neme_s']:.3f} s)"
     )
     print(f"  ratio neme / bare        {dtw['speed_ratio_neme_over_bare']:14.2f} x  (cells/s)")
     print(

@@ -20,10 +20,10 @@ import numpy as np
 import torch
 from torch import nn
 
-from neme.models import ModelConfig, build_model, save_checkpoint
-from neme.predict import Predictor
+from neme.classifier.models import ModelConfig, build_model, save_checkpoint
+from neme.classifier.predict import Predictor
+from neme.classifier.windows import Normalizer
 from neme.recording import ACTION_NAMES
-from neme.windows import Normalizer
 
 
 def best_of(fn, repeats: int) -> float:

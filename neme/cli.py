@@ -164,8 +164,8 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    from neme.models import ModelConfig
-    from neme.train import TrainConfig, train
+    from neme.classifier.models import ModelConfig
+    from neme.classifier.train import TrainConfig, train
 
     config = TrainConfig(
         ModelConfig(
@@ -204,7 +204,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from neme.sweep import run_sweep
+    from neme.classifier.sweep import run_sweep
 
     result = run_sweep(
         Path(args.dataset),
@@ -226,7 +226,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    from neme.evaluate import EvaluationError, dataset_split_paths, evaluate_checkpoint
+    from neme.classifier.evaluate import EvaluationError, dataset_split_paths, evaluate_checkpoint
 
     paths = [Path(p) for p in args.recordings]
     if args.dataset:
@@ -244,7 +244,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def _cmd_predict(args: argparse.Namespace) -> int:
-    from neme.predict import predict_file
+    from neme.classifier.predict import predict_file
 
     t0 = time.perf_counter()
     preds, path = predict_file(
@@ -265,7 +265,7 @@ DEFAULT_NEME = Path("neme") / "lstm_L32"
 
 
 def _neme_checkpoint(args: argparse.Namespace) -> Path:
-    from neme.evaluate import EvaluationError
+    from neme.classifier.evaluate import EvaluationError
 
     path = Path(args.neme) if args.neme else Path(args.data) / DEFAULT_NEME
     if not (path / "config.json").is_file():
@@ -302,7 +302,7 @@ def _policies(args: argparse.Namespace):
 
 
 def _scores(args: argparse.Namespace, policies):
-    from neme.scoring import load_split_recordings, score_policies
+    from neme.evaluation.scoring import load_split_recordings, score_policies
 
     recordings = load_split_recordings(Path(args.data), args.split)
     return score_policies(
@@ -319,7 +319,7 @@ def _trials(args: argparse.Namespace, policies):
     """Every trial log that applies: --trials files, each policy's trials.csv, <data>/trials.csv."""
     import pandas as pd
 
-    from neme.success import read_trials, success_rates
+    from neme.evaluation.success import read_trials, success_rates
 
     paths = [Path(p) for p in (args.trials or [])]
     paths += [p for p in (pol.trials_path() for pol in policies) if p is not None]
@@ -433,7 +433,7 @@ def _cmd_app(args: argparse.Namespace) -> int:
 
 
 def _cmd_policy_train(args: argparse.Namespace) -> int:
-    from neme.policies import build_baselines
+    from neme.evaluation.policies import build_baselines
 
     t0 = time.perf_counter()
     out = build_baselines(
@@ -514,8 +514,8 @@ def _cmd_score(args: argparse.Namespace) -> int:
 def _cmd_select(args: argparse.Namespace) -> int:
     import pandas as pd
 
-    from neme.report import selection_table
-    from neme.selection import rank_policies, select
+    from neme.evaluation.report import selection_table
+    from neme.evaluation.selection import rank_policies, select
 
     if args.table:
         table = pd.read_csv(args.table)
@@ -524,7 +524,7 @@ def _cmd_select(args: argparse.Namespace) -> int:
             table["checkpoint"] = "epoch_" + table["epoch"].astype(str).str.zfill(2)
         print(select(table).format())
         if args.plot:
-            from neme.report import criteria_figure
+            from neme.evaluation.report import criteria_figure
 
             criteria_figure(table, Path(args.table).stem).write_html(
                 args.plot, include_plotlyjs=True
@@ -549,7 +549,7 @@ def _cmd_select(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from neme.report import markdown_table, write_report
+    from neme.evaluation.report import markdown_table, write_report
 
     policies = _policies(args)
     all_scores = _scores(args, policies)

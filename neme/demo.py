@@ -45,8 +45,8 @@ class DemoData:
 
 def demo_train_config():
     """The NeME training run of the demo (see the module docstring)."""
-    from neme.models import ModelConfig
-    from neme.train import TrainConfig
+    from neme.classifier.models import ModelConfig
+    from neme.classifier.train import TrainConfig
 
     return TrainConfig(
         ModelConfig("lstm", hidden=64, layers=1, window=32),
@@ -70,9 +70,9 @@ def build_demo(
     score: bool = True,
 ) -> DemoData:
     """Build whatever the demo data root lacks (see the module docstring)."""
-    from neme.policies import build_baselines
+    from neme.classifier.train import train
+    from neme.evaluation.policies import build_baselines
     from neme.synth import generate_dataset
-    from neme.train import train
 
     root = Path(root)
     built: dict[str, float] = {}
@@ -91,8 +91,8 @@ def build_demo(
     policies = build_baselines(root, root, progress=progress, epochs=policy_epochs, seed=seed)
     built["policies"] = time.perf_counter() - t
     if score:
+        from neme.evaluation.scoring import load_split_recordings, score_policies
         from neme.io.rollouts import load_policy
-        from neme.scoring import load_split_recordings, score_policies
 
         t = time.perf_counter()
         score_policies(

@@ -20,7 +20,7 @@ macro-F1, per-class F1, the confusion matrix (rows = truth, columns = prediction
 "always still" baseline accuracy; at the end a summary table (mean over data seeds and runs).
 
 The model is local to this script on purpose (the probe measures the data, not the model code),
-so the numbers do not move when ``neme.models`` changes.
+so the numbers do not move when ``neme.classifier.models`` changes.
 """
 
 from __future__ import annotations

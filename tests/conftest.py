@@ -115,11 +115,11 @@ def eval_root(tmp_path_factory) -> Path:
     import numpy as np
 
     from neme.behaviours import NAMES
-    from neme.models import ModelConfig, build_model, save_checkpoint
+    from neme.classifier.models import ModelConfig, build_model, save_checkpoint
+    from neme.classifier.windows import Normalizer
+    from neme.evaluation.scoring import load_split_recordings
     from neme.recording import ACTION_NAMES
-    from neme.scoring import load_split_recordings
     from neme.synth import SynthConfig, generate_dataset
-    from neme.windows import Normalizer
 
     root = tmp_path_factory.mktemp("data_root")
     generate_dataset(

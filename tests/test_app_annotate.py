@@ -246,9 +246,9 @@ def test_payload_is_json_ready_and_relative_to_the_first_frame(data: DataRoot) -
 @pytest.fixture
 def checkpoint(root: Path) -> Path:
     from neme.behaviours import NAMES
-    from neme.models import ModelConfig, build_model, save_checkpoint
+    from neme.classifier.models import ModelConfig, build_model, save_checkpoint
+    from neme.classifier.train import CHECKPOINT_KIND
     from neme.recording import ACTION_NAMES
-    from neme.train import CHECKPOINT_KIND
 
     config = ModelConfig("lstm", hidden=8, window=4)
     extra = {

@@ -11,10 +11,10 @@ from conftest import NOISE
 
 from app.evaluate import EvaluationData, EvaluationDataError
 from neme.behaviours import NAMES
-from neme.figures import MF1_CLASSES
+from neme.classifier.predict import Predictor
+from neme.evaluation.figures import MF1_CLASSES
+from neme.evaluation.scoring import load_split_recordings, score_policy
 from neme.io.rollouts import load_policy
-from neme.predict import Predictor
-from neme.scoring import load_split_recordings, score_policy
 
 
 @pytest.fixture(scope="module")

@@ -183,7 +183,7 @@ def test_suggestions_as_runs_and_sampled_at_pixels_when_too_many():
 
 
 def test_predictions_give_suggestions_and_stacked_probabilities():
-    class Preds:  # the shape of neme.predict.Predictions
+    class Preds:  # the shape of neme.classifier.predict.Predictions
         def __init__(self, t, p):
             self.timestamps, self.probabilities, self.classes = t, p, NAMES
 

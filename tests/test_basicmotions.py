@@ -13,9 +13,9 @@ import pytest
 pytest.importorskip("aeon")
 pytestmark = pytest.mark.slow  # a real training run of 30 epochs
 
-from neme.datasets import load_basic_motions
-from neme.models import ModelConfig
-from neme.train import TrainConfig, train
+from neme.classifier.datasets import load_basic_motions
+from neme.classifier.models import ModelConfig
+from neme.classifier.train import TrainConfig, train
 
 
 def test_lstm_on_basic_motions(tmp_path):

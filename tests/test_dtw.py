@@ -1,4 +1,4 @@
-"""neme.dtw: agreement with tslearn, known cases, per-class DTW on the robot, alignments."""
+"""neme.evaluation.dtw: agreement with tslearn, known cases, per-class DTW on the robot, alignments."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from tslearn.metrics import dtw_path_from_metric
 
-from neme.dtw import (
+from neme.evaluation.dtw import (
     PAPER_BEHAVIOURS,
     DTWBackendError,
     DTWConventions,

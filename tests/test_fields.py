@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import pytest
 
-from neme.models.registry import ModelConfig, ModelConfigError
-from neme.policies.observations import ObservationError, ObservationSpec
-from neme.policies.xbg import PolicyConfig, PolicyError
-from neme.train import TrainConfig, TrainError
+from neme.classifier.models.registry import ModelConfig, ModelConfigError
+from neme.classifier.train import TrainConfig, TrainError
+from neme.evaluation.policies.observations import ObservationError, ObservationSpec
+from neme.evaluation.policies.xbg import PolicyConfig, PolicyError
 
 
 @pytest.mark.parametrize(

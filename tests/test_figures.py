@@ -7,8 +7,9 @@ import pandas as pd
 import pytest
 
 from neme.behaviours import BEHAVIOURS, NAMES
-from neme.dtw import DTWConventions, alignment
-from neme.figures import (
+from neme.classifier.predict import Predictions
+from neme.evaluation.dtw import DTWConventions, alignment
+from neme.evaluation.figures import (
     MF1_CLASSES,
     FigureError,
     dtw_alignment_figure,
@@ -18,9 +19,8 @@ from neme.figures import (
     policy_comparison_table,
     probabilities_figure,
 )
-from neme.predict import Predictions
+from neme.evaluation.scoring import AVERAGE, PolicyScores
 from neme.recording import Segment
-from neme.scoring import AVERAGE, PolicyScores
 
 T0 = 1_767_225_600.0
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from neme.metrics import (
+from neme.classifier.metrics import (
     MetricsError,
     accuracy,
     classification_report,

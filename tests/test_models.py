@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from neme.models import (
+from neme.classifier.models import (
     ARCHITECTURES,
     CheckpointError,
     ModelConfig,
@@ -18,13 +18,13 @@ from neme.models import (
     load_checkpoint,
     save_checkpoint,
 )
-from neme.models.mamba import (
+from neme.classifier.models.mamba import (
     selective_scan_parallel,
     selective_scan_recurrent,
     selective_scan_sequential,
 )
-from neme.models.mamba2 import ssd_chunked, ssd_sequential
-from neme.models.xlstm import mlstm_parallel, mlstm_sequential
+from neme.classifier.models.mamba2 import ssd_chunked, ssd_sequential
+from neme.classifier.models.xlstm import mlstm_parallel, mlstm_sequential
 
 RECURRENT = ("lstm", "xlstm", "mamba", "mamba2")
 LENGTHS = (1, 5, 16, 17, 33, 64)

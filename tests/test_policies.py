@@ -9,10 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from neme.io.mcap import read_recording
-from neme.io.rollouts import align_rollout, load_policy
-from neme.models import ModelConfig, build_model, save_checkpoint
-from neme.policies import (
+from neme.classifier.models import ModelConfig, build_model, save_checkpoint
+from neme.evaluation.policies import (
     ObservationError,
     ObservationSpec,
     PolicyConfig,
@@ -26,6 +24,8 @@ from neme.policies import (
     rollout_policy,
     train_policy,
 )
+from neme.io.mcap import read_recording
+from neme.io.rollouts import align_rollout, load_policy
 from neme.recording import ACTION_NAMES, Channel, Recording
 from neme.synth import load_manifest
 

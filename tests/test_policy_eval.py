@@ -12,14 +12,14 @@ import pytest
 from conftest import NOISE, figures_in_html, noisy
 
 from neme.behaviours import NAMES
+from neme.classifier.evaluate import TABLE2_CLASSES, evaluate_recordings, meta_evaluate
+from neme.classifier.predict import Predictor
 from neme.cli import main
-from neme.evaluate import TABLE2_CLASSES, evaluate_recordings, meta_evaluate
+from neme.evaluation.report import NO_TRIALS, ReportError, selection_table, table2, write_report
+from neme.evaluation.scoring import AVERAGE, ScoringError, load_split_recordings, score_policy
+from neme.evaluation.selection import select
+from neme.evaluation.success import success_rates
 from neme.io.rollouts import Rollout, RolloutAlignmentError, load_policy, write_rollout
-from neme.predict import Predictor
-from neme.report import NO_TRIALS, ReportError, selection_table, table2, write_report
-from neme.scoring import AVERAGE, ScoringError, load_split_recordings, score_policy
-from neme.selection import select
-from neme.success import success_rates
 
 FIGURE1 = Path(__file__).parent / "fixtures" / "figure1.csv"
 
@@ -102,7 +102,7 @@ def trial_log(path: Path, sr_by_checkpoint: dict[str, float], policy: str = "noi
 
 
 def test_trial_log_gives_sr_in_table2_and_dtw_agrees_with_it(scores, tmp_path):
-    from neme.success import read_trials
+    from neme.evaluation.success import read_trials
 
     success = success_rates(
         read_trials(
@@ -142,8 +142,8 @@ def test_report_without_trial_log_says_so_and_leaves_sr_empty(scores, tmp_path):
 
 
 def test_report_shows_the_sr_band_from_a_trial_log(scores, tmp_path):
-    from neme.report import figure1
-    from neme.success import read_trials
+    from neme.evaluation.report import figure1
+    from neme.evaluation.success import read_trials
 
     log = read_trials(
         trial_log(tmp_path / "t.csv", {"epoch_01": 0.9, "epoch_02": 0.6, "epoch_03": 0.2})
@@ -258,7 +258,7 @@ def test_cli_without_a_neme_checkpoint_says_how_to_make_one(root, tmp_path, caps
 
 
 def test_trial_log_may_name_checkpoints_by_epoch_and_unknown_ones_are_reported(scores, tmp_path):
-    from neme.success import read_trials
+    from neme.evaluation.success import read_trials
 
     log = read_trials(trial_log(tmp_path / "t.csv", {"1": 0.9, "2": 0.6, "3": 0.2, "7": 0.5}))
     assert log["checkpoint"].dtype.kind == "i"  # read as epoch numbers

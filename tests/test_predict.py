@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 import torch
 
+from neme.classifier.models import ModelConfig, build_model, save_checkpoint
+from neme.classifier.predict import PredictionError, Predictor, predictions_path, read_predictions
+from neme.classifier.windows import Normalizer
 from neme.cli import main
-from neme.models import ModelConfig, build_model, save_checkpoint
-from neme.predict import PredictionError, Predictor, predictions_path, read_predictions
 from neme.recording import ACTION_NAMES
-from neme.windows import Normalizer
 
 L = 8
 

@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from neme.selection import (
+from neme.evaluation.selection import (
     CRITERIA,
     SelectionError,
     agreement,

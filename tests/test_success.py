@@ -12,7 +12,7 @@ import pytest
 from scipy import stats
 
 from neme.behaviours import UnknownBehaviourError
-from neme.success import (
+from neme.evaluation.success import (
     COLUMNS,
     TrialLogError,
     canonical_behaviour,

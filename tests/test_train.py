@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 import torch
 
-import neme.train as train_mod
+import neme.classifier.train as train_mod
 from neme.behaviours import NAMES
-from neme.datasets import PreparedData, load_dataset
-from neme.models import ModelConfig, load_checkpoint
+from neme.classifier.datasets import PreparedData, load_dataset
+from neme.classifier.models import ModelConfig, load_checkpoint
+from neme.classifier.sweep import Grid, run_sweep, select
+from neme.classifier.train import TrainConfig, TrainError, train
+from neme.classifier.windows import Normalizer, Series, WindowSet
 from neme.recording import ACTION_NAMES
-from neme.sweep import Grid, run_sweep, select
-from neme.train import TrainConfig, TrainError, train
-from neme.windows import Normalizer, Series, WindowSet
 
 TINY = ModelConfig("lstm", hidden=16, layers=1)
 
@@ -107,9 +107,9 @@ def test_noise_only_on_training_batches(data, tmp_path, monkeypatch):
     n_train = len(WindowSet.from_series(data.splits["train"], cfg.window, cfg.stride))
     assert len(calls) == 2 * -(-n_train // cfg.batch_size)  # one per training batch
     # the saved test metrics are those of clean inputs: re-evaluating gives the same numbers
-    from neme.evaluate import evaluate_recordings
+    from neme.classifier.evaluate import evaluate_recordings
+    from neme.classifier.predict import Predictor
     from neme.io.mcap import read_recording
-    from neme.predict import Predictor
     from neme.synth import load_manifest
 
     root = data.identity["root"]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from neme.windows import (
+from neme.classifier.windows import (
     LABEL_RULE,
     Normalizer,
     Series,

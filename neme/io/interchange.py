@@ -239,7 +239,9 @@ def _segments_of(labels: LabelState | Iterable[Segment]) -> list[Segment]:
 
 def _behaviour_name(value: Any) -> str:
     """``"pick_walk"`` for ``"pick_walk"``, ``"Pick + walk"`` or ``"walk with payload"``."""
-    from neme.success import canonical_behaviour  # the vocabulary's aliases (display names...)
+    from neme.evaluation.success import (
+        canonical_behaviour,  # the vocabulary's aliases (display names...)
+    )
 
     if not isinstance(value, str):
         raise UnknownBehaviourError(f"a behaviour must be a string, not {value!r}")

@@ -2,7 +2,7 @@
 
 Example:
     >>> import numpy as np
-    >>> from neme.policies.observations import ObservationSpec, project_keypoints
+    >>> from neme.evaluation.policies.observations import ObservationSpec, project_keypoints
     >>> spec = ObservationSpec("image2d")
     >>> spec.num_features, ObservationSpec("full").num_features    # 30 + 21 + 8, 45 + 21 + 8
     (59, 74)

@@ -1,8 +1,8 @@
 """Training a NeME classifier: windows, normalisation, AdamW, early stopping, checkpoint.
 
 Example:
-    >>> from neme.models import ModelConfig
-    >>> from neme.train import TrainConfig, train
+    >>> from neme.classifier.models import ModelConfig
+    >>> from neme.classifier.train import TrainConfig, train
     >>> config = TrainConfig(ModelConfig("lstm", hidden=64, layers=1), lr=1e-3, sigma=0.01,
     ...                      window=32, seed=0)
     >>> result = train(config, "data/demo", "runs/lstm_L32")     # doctest: +SKIP
@@ -13,7 +13,7 @@ Protocol (paper, section 4 "Training the Neural Meta Evaluator"):
 
 - windows of ``window`` frames at 10 Hz over the configured features (default the 24-dim
   action), label = behaviour at the last frame, boundary handling ``boundary``
-  (:mod:`neme.windows`); training windows every ``stride`` frames, validation and test windows
+  (:mod:`neme.classifier.windows`); training windows every ``stride`` frames, validation and test windows
   every ``eval_stride`` frames;
 - normalisation (mean/std per feature) fitted on the training windows' frames only;
 - Gaussian noise ``sigma`` on the normalised training inputs, fresh each batch;
@@ -47,13 +47,13 @@ import numpy as np
 import torch
 from torch import nn
 
-from neme.datasets import PreparedData, load_dataset
+from neme.classifier.datasets import PreparedData, load_dataset
+from neme.classifier.metrics import classification_report
+from neme.classifier.models import ModelConfig, build_model, save_checkpoint
+from neme.classifier.windows import BOUNDARY_MODES, LABEL_RULE, Normalizer, WindowSet, add_noise
 from neme.errors import NemeError
 from neme.fields import check_fields
-from neme.metrics import classification_report
-from neme.models import ModelConfig, build_model, save_checkpoint
 from neme.recording import ACTION_NAMES
-from neme.windows import BOUNDARY_MODES, LABEL_RULE, Normalizer, WindowSet, add_noise
 
 log = logging.getLogger(__name__)
 
@@ -174,7 +174,7 @@ def _cross_entropy(logits: np.ndarray, labels: np.ndarray) -> float:
 
 
 def evaluate_windows(model: nn.Module, windows: WindowSet, classes: tuple[str, ...]) -> dict:
-    """Cross-entropy ``loss`` plus :func:`neme.metrics.classification_report` of the windows."""
+    """Cross-entropy ``loss`` plus :func:`neme.classifier.metrics.classification_report` of the windows."""
     logits = predict_logits(model, windows)
     report = classification_report(windows.labels, logits.argmax(axis=1), classes)
     report["loss"] = _cross_entropy(logits.astype(np.float64), windows.labels)

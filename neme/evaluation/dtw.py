@@ -3,7 +3,7 @@
 Example::
 
     from robot_model import Kinematics, load_ergocub
-    from neme.dtw import DTWConventions, class_dtw, combine
+    from neme.evaluation.dtw import DTWConventions, class_dtw, combine
 
     kin = Kinematics(load_ergocub(visuals=False))
     result = class_dtw(predicted_actions, recording, kin)   # (T, 24) predicted vs recording.joints
@@ -88,7 +88,7 @@ def _backend() -> tuple[ModuleType, str]:
         dtaidistance = importlib.import_module("dtaidistance")
     except ImportError as exc:
         raise DTWBackendError(
-            f"neme.dtw needs dtaidistance and its C implementation: pip install '{_REQUIREMENT}'"
+            f"neme.evaluation.dtw needs dtaidistance and its C implementation: pip install '{_REQUIREMENT}'"
         ) from exc
     version = str(getattr(dtaidistance, "__version__", "unknown"))
     try:

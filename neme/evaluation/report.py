@@ -1,7 +1,7 @@
 """Tables and figures of policy evaluation: the paper's table 2 and figure 1.
 
 Example:
-    >>> from neme.report import table2, figure1, write_report
+    >>> from neme.evaluation.report import table2, figure1, write_report
     >>> t = table2(scores, success)               # one row per policy          # doctest: +SKIP
     >>> print(markdown_table(t))                                              # doctest: +SKIP
     >>> figure1(scores[0], success).write_html("figure1_xbg.html")            # doctest: +SKIP
@@ -11,8 +11,8 @@ Example:
 handshake, payload reception, standstill) and their average, the columns mA, mF1 (percent),
 D (DTW, cm) and S (success rate, percent). Each policy is shown at one checkpoint: by default
 the one its table-2-average mF1 picks (``checkpoint="mF1"``; any criterion of
-:data:`neme.selection.CRITERIA`, ``"last"``, or a checkpoint name). S comes from the policy's
-trial log (:mod:`neme.success`) at that checkpoint; without one the cells are empty and the
+:data:`neme.evaluation.selection.CRITERIA`, ``"last"``, or a checkpoint name). S comes from the policy's
+trial log (:mod:`neme.evaluation.success`) at that checkpoint; without one the cells are empty and the
 report says that no trial log exists. **No success rate is ever estimated or invented.**
 
 **Figure 1** plots, for one policy, every criterion over its checkpoints (validation loss,
@@ -34,10 +34,10 @@ import numpy as np
 import pandas as pd
 
 from neme.behaviours import behaviour
+from neme.classifier.evaluate import TABLE2_CLASSES
 from neme.errors import NemeError
-from neme.evaluate import TABLE2_CLASSES
+from neme.evaluation.scoring import AVERAGE, PolicyScores
 from neme.io.atomic import atomic_file
-from neme.scoring import AVERAGE, PolicyScores
 
 NO_TRIALS = "no trial log: success rates were not measured for this policy"
 _MEASURES = ("mA", "mF1", "D", "S")
@@ -114,7 +114,7 @@ def chosen_checkpoint(
     scores: PolicyScores, success: pd.DataFrame | None = None, checkpoint: str = "mF1"
 ) -> str:
     """The checkpoint a report shows for a policy: picked by a criterion, ``last``, or named."""
-    from neme.selection import CRITERIA, pick
+    from neme.evaluation.selection import CRITERIA, pick
 
     table = selection_table(scores, success)
     names = list(table["checkpoint"])
@@ -234,7 +234,7 @@ def criteria_figure(table: pd.DataFrame, title: str = "criteria over checkpoints
     """
     import plotly.graph_objects as go
 
-    from neme.selection import CRITERIA, pick
+    from neme.evaluation.selection import CRITERIA, pick
 
     table = table.rename(
         columns={c: {"mf1": "mF1", "ma": "mA"}.get(c.lower(), c) for c in table.columns}
@@ -359,7 +359,7 @@ def write_report(
 ) -> ReportFiles:
     """Table 2 (md, csv, html), selection per policy (md, csv), figure 1 per policy (html),
     all scores (csv) and ``report.json`` (NeME identity, DTW conventions, checkpoints shown)."""
-    from neme.selection import select
+    from neme.evaluation.selection import select
 
     for s in scores[1:]:
         for what, a, b in (

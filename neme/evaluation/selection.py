@@ -2,7 +2,7 @@
 
 Example:
     >>> import pandas as pd
-    >>> from neme.selection import select
+    >>> from neme.evaluation.selection import select
     >>> table = pd.DataFrame({"checkpoint": [1, 2, 3], "val_loss": [0.8, 0.9, 1.0],
     ...                       "mF1": [60.0, 71.0, 65.0], "sr": [30.0, 70.0, 75.0]})
     >>> s = select(table)

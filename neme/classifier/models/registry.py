@@ -2,7 +2,7 @@
 
 Example:
     >>> import torch
-    >>> from neme.models import ModelConfig, build_model
+    >>> from neme.classifier.models import ModelConfig, build_model
     >>> config = ModelConfig("transformer", hidden=64, layers=3, window=32,
     ...                      options={"positional": "sinusoidal"})
     >>> model = build_model(config)
@@ -26,9 +26,9 @@ from typing import Any
 import torch
 from torch import nn
 
+from neme.classifier.models import lstm, mamba, mamba2, transformer, xlstm
+from neme.classifier.models.common import ModelConfigError
 from neme.fields import check_fields
-from neme.models import lstm, mamba, mamba2, transformer, xlstm
-from neme.models.common import ModelConfigError
 
 _MODULES = {
     "lstm": lstm,

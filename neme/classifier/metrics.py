@@ -1,7 +1,7 @@
 """Classification metrics in numpy: accuracy, per-class and macro F1, confusion matrix.
 
 Example:
-    >>> from neme.metrics import classification_report, format_report
+    >>> from neme.classifier.metrics import classification_report, format_report
     >>> r = classification_report([0, 0, 1, 2], [0, 1, 1, 2], ["wave", "shake", "pick", "walk"])
     >>> r["accuracy"], round(r["macro_f1"], 4)
     (0.75, 0.7778)

@@ -2,7 +2,7 @@
 
 Example:
     >>> import tempfile, torch
-    >>> from neme.models import ModelConfig, build_model, save_checkpoint, load_checkpoint
+    >>> from neme.classifier.models import ModelConfig, build_model, save_checkpoint, load_checkpoint
     >>> model = build_model(ModelConfig("lstm", hidden=16), seed=0)
     >>> d = tempfile.mkdtemp()
     >>> _ = save_checkpoint(d, model, ModelConfig("lstm", hidden=16),
@@ -39,8 +39,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from neme.classifier.models.registry import ModelConfig, ModelConfigError, build_model
 from neme.errors import NemeError
-from neme.models.registry import ModelConfig, ModelConfigError, build_model
 
 WEIGHTS = "model.safetensors"
 CONFIG = "config.json"

@@ -2,7 +2,7 @@
 
 Example:
     >>> import torch
-    >>> from neme.models import ModelConfig, build_model
+    >>> from neme.classifier.models import ModelConfig, build_model
     >>> model = build_model(ModelConfig("mamba2", hidden=64, layers=3))
     >>> model(torch.zeros(8, 32, 24)).shape
     torch.Size([8, 7])
@@ -29,7 +29,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from neme.models.common import (
+from neme.classifier.models.common import (
     CausalConv1d,
     ModelConfigError,
     RMSNorm,

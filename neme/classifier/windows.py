@@ -2,7 +2,7 @@
 
 Example:
     >>> import numpy as np
-    >>> from neme.windows import Series, WindowSet
+    >>> from neme.classifier.windows import Series, WindowSet
     >>> x = np.arange(20, dtype=float).reshape(10, 2)
     >>> labels = np.array([0, 0, 0, 0, 1, 1, 1, 1, 1, 1])
     >>> ws = WindowSet.from_series([Series(x, labels, id="r1")], length=4, stride=2)

@@ -1,7 +1,7 @@
 """XBG-like behaviour-cloning policies: training, checkpoints, offline open-loop rollouts.
 
 Example:
-    >>> from neme.policies import PolicyConfig, train_policy, rollout_policy, XBGPolicy
+    >>> from neme.evaluation.policies import PolicyConfig, train_policy, rollout_policy, XBGPolicy
     >>> config = PolicyConfig(variant="full", epochs=12, seed=0)
     >>> entries = train_policy("data/demo", "data/demo/policies/xbg", config)   # doctest: +SKIP
     >>> [e["name"] for e in entries][:2]                                        # doctest: +SKIP
@@ -14,7 +14,7 @@ Example:
 
 The paper (section 4) evaluates two versions of eXteroceptive Behaviour Generation: ``XBG``
 (RGB + depth + proprioception) and ``XBG-RGB`` (no depth). Here both are an LSTM over windows
-of observations (:mod:`neme.policies.observations`: the human's keypoints in 3-D, or on the
+of observations (:mod:`neme.evaluation.policies.observations`: the human's keypoints in 3-D, or on the
 head camera's image plane, plus joints and motor currents); the action ``a_t`` is the 24-dim
 vector of the 21 upper-body joint positions and the 3 walking commands.
 
@@ -31,7 +31,7 @@ Protocol (:class:`PolicyConfig`, the paper's defaults):
   checkpoint after every epoch (``checkpoints/epoch_NN``) with the epoch's training loss (mean
   over its batches) and its validation loss (the same loss over every validation window);
 - deterministic for a seed: initial weights, shuffling, deterministic algorithms and a fixed
-  thread count (:func:`neme.train.deterministic_torch`); wall-clock times stay out of the
+  thread count (:func:`neme.classifier.train.deterministic_torch`); wall-clock times stay out of the
   files, so the same data and config give the same bytes.
 
 Rollouts (:meth:`XBGPolicy.predict_actions`) are open loop and offline: the recorded
@@ -44,7 +44,7 @@ of the first frame alone is used. A rollout is aligned to the recording's timest
 Layout of a policy folder (``<data root>/policies/<name>/``, see :mod:`neme.io.rollouts`)::
 
     policy.json                       name, description, observation, training, checkpoints
-    checkpoints/epoch_NN/             model.safetensors + config.json (neme.models checkpoint)
+    checkpoints/epoch_NN/             model.safetensors + config.json (neme.classifier.models checkpoint)
     rollouts/epoch_NN/<recording>.npz one rollout per checkpoint and recording
 """
 
@@ -66,6 +66,9 @@ import numpy as np
 import torch
 from torch import nn
 
+from neme.classifier.models import ModelConfig, build_model, load_checkpoint, save_checkpoint
+from neme.classifier.windows import Normalizer
+from neme.evaluation.policies.observations import VARIANTS, ObservationSpec, observe
 from neme.fields import check_fields
 from neme.io import rollouts as _rollouts
 from neme.io.rollouts import (
@@ -77,10 +80,7 @@ from neme.io.rollouts import (
     write_policy_manifest,
     write_rollout,
 )
-from neme.models import ModelConfig, build_model, load_checkpoint, save_checkpoint
-from neme.policies.observations import VARIANTS, ObservationSpec, observe
 from neme.recording import ACTION_NAMES, CANONICAL_RATE_HZ, Recording
-from neme.windows import Normalizer
 
 log = logging.getLogger(__name__)
 
@@ -135,7 +135,7 @@ class PolicyConfig:
         window: frames per input window (16 = 1.6 s at 10 Hz).
         horizon: the target is the action this many frames after the window's last frame.
         hidden, layers: LSTM width and depth.
-        architecture: the :mod:`neme.models` sequence model used as a regressor (``"lstm"``).
+        architecture: the :mod:`neme.classifier.models` sequence model used as a regressor (``"lstm"``).
         epochs: epochs, one checkpoint each.
         lr: Adam learning rate.
         batch_size: windows per optimisation step.
@@ -183,7 +183,7 @@ class PolicyConfig:
             )
 
     def model_config(self) -> ModelConfig:
-        """The :class:`~neme.models.ModelConfig` of the network (24 outputs, regression)."""
+        """The :class:`~neme.classifier.models.ModelConfig` of the network (24 outputs, regression)."""
         return ModelConfig(
             self.architecture,
             input_dim=self.observation.num_features,
@@ -399,8 +399,8 @@ def train_policy(
     """
     from tqdm.auto import tqdm
 
+    from neme.classifier.train import deterministic_torch
     from neme.synth import load_manifest
-    from neme.train import deterministic_torch
 
     root, out = Path(dataset_root), Path(out_dir)
     name = name or out.name
@@ -642,8 +642,8 @@ def rollout_policy(
     """
     from tqdm.auto import tqdm
 
+    from neme.classifier.train import deterministic_torch
     from neme.synth import load_manifest
-    from neme.train import deterministic_torch
 
     pdir, root = Path(policy_dir), Path(dataset_root)
     checkpoints = list(load_policy(pdir).checkpoint_names)

@@ -1,19 +1,19 @@
 """Behaviour-cloning policies for ergoCub whose rollouts NeME evaluates (XBG, XBG-RGB).
 
 Example:
-    >>> from neme.policies import PolicyConfig, ObservationSpec
+    >>> from neme.evaluation.policies import PolicyConfig, ObservationSpec
     >>> PolicyConfig().window, PolicyConfig().horizon, PolicyConfig().epochs
     (16, 10, 12)
     >>> ObservationSpec("image2d").num_features       # keypoints (u, v) + joints + currents
     59
     >>> # build_baselines("data/demo", "data/demo")   # trains xbg + xbg_rgb, writes rollouts
 
-Modules: :mod:`neme.policies.observations` (what a policy sees: the human's keypoints in 3-D or
-on the head camera's image plane, plus proprioception) and :mod:`neme.policies.xbg` (training
+Modules: :mod:`neme.evaluation.policies.observations` (what a policy sees: the human's keypoints in 3-D or
+on the head camera's image plane, plus proprioception) and :mod:`neme.evaluation.policies.xbg` (training
 with a checkpoint per epoch, offline open-loop rollouts, the two baselines).
 """
 
-from neme.policies.observations import (
+from neme.evaluation.policies.observations import (
     VARIANTS,
     ObservationError,
     ObservationSpec,
@@ -21,7 +21,7 @@ from neme.policies.observations import (
     observe,
     project_keypoints,
 )
-from neme.policies.xbg import (
+from neme.evaluation.policies.xbg import (
     BASELINES,
     PolicyConfig,
     PolicyError,

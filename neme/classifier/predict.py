@@ -2,7 +2,7 @@
 
 Example:
     >>> from neme.io.mcap import read_recording
-    >>> from neme.predict import Predictor, predictions_path
+    >>> from neme.classifier.predict import Predictor, predictions_path
     >>> predictor = Predictor.from_checkpoint("runs/lstm_L32")           # doctest: +SKIP
     >>> preds = predictor.predict_recording(read_recording("s01_session1.mcap"))  # doctest: +SKIP
     >>> preds.probabilities.shape            # (frames, behaviours)           # doctest: +SKIP
@@ -36,10 +36,10 @@ import numpy as np
 import torch
 from torch import nn
 
+from neme.classifier.models import ModelConfig, load_checkpoint
+from neme.classifier.windows import Normalizer
 from neme.errors import NemeError
 from neme.io.atomic import atomic_file
-from neme.models import ModelConfig, load_checkpoint
-from neme.windows import Normalizer
 
 PREDICTIONS_FORMAT = "neme.predictions"
 PREDICTIONS_VERSION = 1
@@ -201,7 +201,7 @@ class Predictor:
             if key not in extra:
                 raise PredictionError(
                     f"checkpoint lacks extra[{key!r}]: it was not written by "
-                    "neme.train (retrain or re-save it with neme train)"
+                    "neme.classifier.train (retrain or re-save it with neme train)"
                 )
         self.model = model.eval()
         self.config = config

@@ -1,7 +1,7 @@
 """Success rates of policies measured on the real robot: trial logs, Wilson and bootstrap intervals.
 
 Example:
-    >>> from neme.success import read_trials, success_rates   # doctest: +SKIP
+    >>> from neme.evaluation.success import read_trials, success_rates   # doctest: +SKIP
     >>> trials = read_trials("trials.csv")                                  # doctest: +SKIP
     >>> rates = success_rates(trials, classes=["wave", "shake", "pick", "still"])  # doctest: +SKIP
     >>> rates[rates.behaviour == "overall"][["checkpoint", "sr", "boot_lo", "boot_hi"]]  # doctest: +SKIP

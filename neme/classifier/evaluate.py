@@ -2,12 +2,12 @@
 confusion matrix.
 
 Example:
-    >>> from neme.evaluate import evaluate_checkpoint
+    >>> from neme.classifier.evaluate import evaluate_checkpoint
     >>> result = evaluate_checkpoint("runs/lstm_L32", ["data/demo/recordings/s02_session1.mcap"])  # doctest: +SKIP
     >>> result.report["accuracy"], result.report["macro_f1"]                                      # doctest: +SKIP
     (0.74, 0.68)
 
-The items scored are the windows training uses (:mod:`neme.windows`): full windows of the
+The items scored are the windows training uses (:mod:`neme.classifier.windows`): full windows of the
 checkpoint's length L (no padding), every ``stride`` frames, with the checkpoint's label rule
 (behaviour at the last frame) and boundary mode; windows whose last frame is unlabelled are
 skipped.
@@ -19,10 +19,10 @@ compared with the recording's ground truth. Per class: meta-accuracy mA = the re
 class (the fraction of its windows NeME recognises in the policy's trajectory) and meta-F1 mF1
 = its F1. Averages: over the four classes of the paper's table 2 (:data:`TABLE2_CLASSES`:
 handwave, handshake, payload reception, standstill; the paper's "Average" columns) and over
-all seven (mean recall over the classes with windows; macro-F1 as :mod:`neme.metrics`). Labels are the recording's ground truth, or its sidecar labels
+all seven (mean recall over the classes with windows; macro-F1 as :mod:`neme.classifier.metrics`). Labels are the recording's ground truth, or its sidecar labels
 (``labels="sidecar"``, :class:`neme.io.labels.LabelStore`). The prediction of a window is the
-argmax of :meth:`neme.predict.Predictor.predict_proba` at its last frame (so evaluation and
-the predictions file agree). Metrics: :mod:`neme.metrics`.
+argmax of :meth:`neme.classifier.predict.Predictor.predict_proba` at its last frame (so evaluation and
+the predictions file agree). Metrics: :mod:`neme.classifier.metrics`.
 """
 
 from __future__ import annotations
@@ -34,11 +34,11 @@ from pathlib import Path
 
 import numpy as np
 
+from neme.classifier.metrics import classification_report, format_report
+from neme.classifier.predict import Predictor
+from neme.classifier.windows import window_ends
 from neme.errors import NemeError
-from neme.metrics import classification_report, format_report
-from neme.predict import Predictor
 from neme.recording import Recording
-from neme.windows import window_ends
 
 LABEL_SOURCES = ("ground_truth", "sidecar")
 #: The classes of the paper's table 2 (handwave, handshake, payload reception, standstill).

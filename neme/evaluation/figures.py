@@ -1,7 +1,7 @@
 """Plotly figures of policy evaluation, each a pure function of library results.
 
 Example:
-    >>> from neme.figures import mf1_bars
+    >>> from neme.evaluation.figures import mf1_bars
     >>> fig = mf1_bars({"xbg epoch_08": {"wave": 71.0, "shake": 64.5, "pick": 80.0,
     ...                                  "still": 90.0, "average": 76.4},
     ...                 "xbg_rgb epoch_05": {"wave": 62.0, "shake": 70.0, "pick": 75.5,
@@ -9,16 +9,16 @@ Example:
     >>> [bar.name for bar in fig.data], list(fig.data[0].y)
     (['xbg epoch_08', 'xbg_rgb epoch_05'], [71.0, 64.5, 80.0, 90.0, 76.4])
 
-- :func:`probabilities_figure`: NeME's per-frame probabilities (:class:`neme.predict.Predictions`)
+- :func:`probabilities_figure`: NeME's per-frame probabilities (:class:`neme.classifier.predict.Predictions`)
   over time, one line per behaviour in its colour, with segment lanes (ground truth, suggestions)
   underneath; long recordings are min/max decimated per line (:func:`minmax_indices`).
 - :func:`mf1_bars`: per-class meta-F1 of several policies or checkpoints, grouped bars.
-- :func:`dtw_alignment_figure`: one keypoint's DTW alignment (:class:`neme.dtw.Alignment`): the
+- :func:`dtw_alignment_figure`: one keypoint's DTW alignment (:class:`neme.evaluation.dtw.Alignment`): the
   accumulated cost matrix with the warping path, and the predicted and teleoperated coordinates
   with the matched frames joined.
-- :func:`model_selection_figure`: the paper's figure 1 (:func:`neme.report.figure1`) with chosen
+- :func:`model_selection_figure`: the paper's figure 1 (:func:`neme.evaluation.report.figure1`) with chosen
   checkpoints marked.
-- :func:`policy_comparison_table`: table 2 (:func:`neme.report.table2`) as an HTML fragment whose
+- :func:`policy_comparison_table`: table 2 (:func:`neme.evaluation.report.table2`) as an HTML fragment whose
   style applies to itself only (to embed in a page).
 
 Times on the x axis are seconds since the recording's first frame.
@@ -37,15 +37,15 @@ import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
 from neme.behaviours import behaviour
+from neme.classifier.evaluate import TABLE2_CLASSES
 from neme.errors import NemeError
-from neme.evaluate import TABLE2_CLASSES
+from neme.evaluation.scoring import ALL, AVERAGE
 from neme.recording import Segment
-from neme.scoring import ALL, AVERAGE
 
 if TYPE_CHECKING:  # pragma: no cover
-    from neme.dtw import Alignment
-    from neme.predict import Predictions
-    from neme.scoring import PolicyScores
+    from neme.classifier.predict import Predictions
+    from neme.evaluation.dtw import Alignment
+    from neme.evaluation.scoring import PolicyScores
 
 #: The classes of :func:`mf1_bars` by default: the paper's table 2 and their average.
 MF1_CLASSES: tuple[str, ...] = (*TABLE2_CLASSES, AVERAGE)
@@ -155,7 +155,7 @@ def probabilities_figure(
     """NeME's probabilities over time: one line per behaviour, segment lanes underneath.
 
     Example:
-        >>> from neme.predict import Predictions
+        >>> from neme.classifier.predict import Predictions
         >>> p = np.full((50, 7), 1 / 7, dtype=np.float32)
         >>> preds = Predictions(100 + np.arange(50) / 10.0, p, ("wave", "shake", "pick", "walk",
         ...                     "pick_walk", "still", "pick_still"), recording_id="s01_session1")
@@ -164,7 +164,7 @@ def probabilities_figure(
         (8, 'Handwave')
 
     Args:
-        predictions: from :meth:`neme.predict.Predictor.predict_recording`.
+        predictions: from :meth:`neme.classifier.predict.Predictor.predict_recording`.
         segments: segments on the recording's clock: one list (the lane ``"ground truth"``) or
             lane name -> list (e.g. ground truth and NeME suggestions); None for no lanes.
         max_points: points per line at most; longer recordings are min/max decimated per
@@ -328,7 +328,7 @@ def dtw_alignment_figure(
     """One keypoint's DTW: the accumulated cost with the warping path, and the aligned curves.
 
     Example:
-        >>> from neme.dtw import alignment
+        >>> from neme.evaluation.dtw import alignment
         >>> ref = np.stack([np.sin(np.arange(30) / 5.0)] * 3, axis=1) * 0.1
         >>> pred = ref[np.r_[0, 0, 0, np.arange(27)]]        # three frames late
         >>> al = alignment(pred, ref)
@@ -343,7 +343,7 @@ def dtw_alignment_figure(
     The title gives the normalised DTW, the cost and the path length, in the conventions' unit.
 
     Args:
-        alignment: from :func:`neme.dtw.alignment`.
+        alignment: from :func:`neme.evaluation.dtw.alignment`.
         pred_kp, ref_kp: the keypoint's positions (T, 3) and (T', 3) in metres, as aligned.
         title: prefix of the title (e.g. the policy, checkpoint and chunk).
         keypoint_name: the keypoint's frame name.
@@ -467,7 +467,7 @@ def dtw_alignment_figure(
 
 
 def _checkpoint_x(table: pd.DataFrame, checkpoint: str) -> float:
-    """The x of ``checkpoint`` in :func:`neme.report.criteria_figure` (epoch, else position)."""
+    """The x of ``checkpoint`` in :func:`neme.evaluation.report.criteria_figure` (epoch, else position)."""
     names = list(table["checkpoint"].astype(str))
     if checkpoint not in names:
         raise FigureError(
@@ -482,7 +482,7 @@ def _checkpoint_x(table: pd.DataFrame, checkpoint: str) -> float:
 def model_selection_figure(
     scores: PolicyScores, success: pd.DataFrame | None = None, checkpoints: Sequence[str] = ()
 ) -> go.Figure:
-    """The paper's figure 1 of one policy (:func:`neme.report.figure1`), checkpoints marked.
+    """The paper's figure 1 of one policy (:func:`neme.evaluation.report.figure1`), checkpoints marked.
 
     Example:
         >>> # fig = model_selection_figure(scores, None, ["epoch_08"])   # a dotted line at epoch 8
@@ -492,7 +492,7 @@ def model_selection_figure(
     Raises:
         FigureError: a checkpoint the scores do not have.
     """
-    from neme.report import figure1, selection_table
+    from neme.evaluation.report import figure1, selection_table
 
     fig = figure1(scores, success)
     table = selection_table(scores, success)
@@ -516,7 +516,7 @@ def _cell(v, digits: int) -> str:
 def policy_comparison_table(
     t2: pd.DataFrame, notes: Sequence[str] = (), *, unit: str = "cm"
 ) -> str:
-    """Table 2 (:func:`neme.report.table2`) as an HTML fragment styled only within itself.
+    """Table 2 (:func:`neme.evaluation.report.table2`) as an HTML fragment styled only within itself.
 
     Example:
         >>> cols = pd.MultiIndex.from_tuples([("Handwave", "mF1"), ("Handwave", "S")])

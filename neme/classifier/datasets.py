@@ -1,15 +1,15 @@
 """Datasets as per-split labelled series: a NeME dataset folder, or UEA BasicMotions.
 
 Example:
-    >>> from neme.datasets import load_dataset
+    >>> from neme.classifier.datasets import load_dataset
     >>> data = load_dataset("data/demo")                       # doctest: +SKIP
     >>> [len(data.splits[s]) for s in ("train", "validation", "test")]   # doctest: +SKIP
     [10, 2, 4]
     >>> data.identity["manifest_sha256"][:8]                   # doctest: +SKIP
     '3f1c9a2e'
 
-A :class:`PreparedData` is what :func:`neme.train.train` consumes: for each split a list of
-:class:`neme.windows.Series` (features (T, F) + per-frame class ids), the feature names, the
+A :class:`PreparedData` is what :func:`neme.classifier.train.train` consumes: for each split a list of
+:class:`neme.classifier.windows.Series` (features (T, F) + per-frame class ids), the feature names, the
 class names by id and the identity of the data (so a checkpoint says what it was trained on).
 Splits are by subject, as the dataset's ``dataset.json`` says.
 """
@@ -25,9 +25,9 @@ from pathlib import Path
 import numpy as np
 
 from neme.behaviours import NAMES
+from neme.classifier.windows import Series
 from neme.errors import NemeError
 from neme.recording import ACTION_NAMES, Recording, Segment
-from neme.windows import Series
 
 SPLITS: tuple[str, ...] = ("train", "validation", "test")
 

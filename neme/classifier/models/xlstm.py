@@ -2,7 +2,7 @@
 
 Example:
     >>> import torch
-    >>> from neme.models import ModelConfig, build_model
+    >>> from neme.classifier.models import ModelConfig, build_model
     >>> model = build_model(ModelConfig("xlstm", hidden=64, layers=3))   # blocks m, s, m
     >>> model(torch.zeros(8, 32, 24)).shape
     torch.Size([8, 7])
@@ -41,7 +41,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from neme.models.common import CausalConv1d, ModelConfigError, SequenceClassifier
+from neme.classifier.models.common import CausalConv1d, ModelConfigError, SequenceClassifier
 
 #: Architecture options (``ModelConfig.options``) and their defaults.
 DEFAULTS: dict = {

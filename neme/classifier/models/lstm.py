@@ -2,7 +2,7 @@
 
 Example:
     >>> import torch
-    >>> from neme.models import ModelConfig, build_model
+    >>> from neme.classifier.models import ModelConfig, build_model
     >>> model = build_model(ModelConfig("lstm", hidden=64, layers=1))
     >>> model(torch.zeros(8, 32, 24)).shape
     torch.Size([8, 7])
@@ -17,7 +17,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from neme.models.common import SequenceClassifier
+from neme.classifier.models.common import SequenceClassifier
 
 #: Architecture options (``ModelConfig.options``) and their defaults.
 DEFAULTS: dict = {

@@ -2,7 +2,7 @@
 
 Example:
     >>> import torch
-    >>> from neme.models import ModelConfig, build_model
+    >>> from neme.classifier.models import ModelConfig, build_model
     >>> model = build_model(ModelConfig("mamba2", hidden=64, layers=1, window=32), seed=0)
     >>> model(torch.zeros(8, 32, 24)).shape      # (batch, length, features) -> logits
     torch.Size([8, 7])
@@ -13,9 +13,9 @@ LayerNorm + Linear head; ``model.features(x)`` gives the per-time-step block out
 Models are deterministic on CPU for a given seed (no non-deterministic op is used).
 """
 
-from neme.models.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from neme.models.common import SequenceClassifier
-from neme.models.registry import (
+from neme.classifier.models.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from neme.classifier.models.common import SequenceClassifier
+from neme.classifier.models.registry import (
     ARCHITECTURES,
     ModelConfig,
     ModelConfigError,

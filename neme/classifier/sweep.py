@@ -1,7 +1,7 @@
 """The hyper-parameter sweep of the paper's table 1: grid, parallel resumable runs, selection.
 
 Example:
-    >>> from neme.sweep import GRIDS, run_sweep
+    >>> from neme.classifier.sweep import GRIDS, run_sweep
     >>> GRIDS["reduced"].size(seeds=3)
     45
     >>> result = run_sweep("data/demo", "runs/sweep", grid="reduced", workers=2)  # doctest: +SKIP
@@ -25,7 +25,7 @@ Protocol:
    over the seeds of test accuracy and test macro-F1, in percent.
 
 Runs: each run lives in ``<out>/runs/<slug>/`` (slug = readable config + 8 hex digits of
-the config's SHA-256) with ``checkpoint/`` (:func:`neme.train.train`) and ``done.json``
+the config's SHA-256) with ``checkpoint/`` (:func:`neme.classifier.train.train`) and ``done.json``
 (written atomically after the checkpoint); a run with both is finished and is never redone,
 so an interrupted sweep resumes where it stopped. Runs go to a pool of ``workers`` processes
 (one torch thread each). ``<out>/runs.csv`` lists every finished run (with its wall and
@@ -48,11 +48,11 @@ from pathlib import Path
 
 import numpy as np
 
-from neme.datasets import PreparedData, load_dataset
+from neme.classifier.datasets import PreparedData, load_dataset
+from neme.classifier.models import ARCHITECTURES, ModelConfig
+from neme.classifier.train import TrainConfig, train
 from neme.errors import NemeError
 from neme.io.atomic import atomic_file
-from neme.models import ARCHITECTURES, ModelConfig
-from neme.train import TrainConfig, train
 
 log = logging.getLogger(__name__)
 

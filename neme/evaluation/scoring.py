@@ -2,7 +2,7 @@
 
 Example:
     >>> from neme.io.rollouts import load_policy
-    >>> from neme.scoring import score_policy, load_split_recordings
+    >>> from neme.evaluation.scoring import score_policy, load_split_recordings
     >>> recs = load_split_recordings("data/demo", "test")                       # doctest: +SKIP
     >>> scores = score_policy(load_policy("data/demo/policies/xbg"), recs,
     ...                       "data/demo/neme/lstm_L32")                        # doctest: +SKIP
@@ -11,10 +11,10 @@ Example:
 For each checkpoint of the policy and each recording it has a rollout for:
 
 1. the rollout is aligned to the recording (:func:`neme.io.rollouts.align_rollout`);
-2. NeME reads the rollout's actions (:func:`neme.evaluate.meta_evaluate`): per-class mA
+2. NeME reads the rollout's actions (:func:`neme.classifier.evaluate.meta_evaluate`): per-class mA
    (recall) and mF1 over the windows of all recordings together;
 3. forward kinematics of the predicted and teleoperated joints and DTW per ground-truth
-   segment (:func:`neme.dtw.class_dtw`), combined over recordings (each chunk counts once).
+   segment (:func:`neme.evaluation.dtw.class_dtw`), combined over recordings (each chunk counts once).
 
 Every checkpoint must have rollouts for the same recordings, so the numbers compare.
 Results are tidy rows (:attr:`PolicyScores.rows`): one per (checkpoint, behaviour), plus the
@@ -43,8 +43,8 @@ import numpy as np
 import pandas as pd
 
 from neme.behaviours import NAMES
+from neme.classifier.evaluate import TABLE2_CLASSES, EvaluationError, meta_evaluate
 from neme.errors import NemeError
-from neme.evaluate import TABLE2_CLASSES, EvaluationError, meta_evaluate
 from neme.io.atomic import atomic_file
 from neme.recording import Recording
 
@@ -89,7 +89,7 @@ class PolicyScores:
 
 def load_split_recordings(root: str | os.PathLike, split: str = "test") -> list[Recording]:
     """The recordings of one split of a dataset folder, read at 10 Hz, sorted by id."""
-    from neme.evaluate import dataset_split_paths
+    from neme.classifier.evaluate import dataset_split_paths
     from neme.io.mcap import read_recording
 
     return [read_recording(p) for p in dataset_split_paths(root, split)]
@@ -196,11 +196,11 @@ def score_policy(
         recordings: the reference recordings (ground truth, teleoperated actions); each
             checkpoint's rollouts must be for recordings among these, and all checkpoints
             for the same ones.
-        neme: a NeME checkpoint folder or a loaded :class:`neme.predict.Predictor`.
+        neme: a NeME checkpoint folder or a loaded :class:`neme.classifier.predict.Predictor`.
         kinematics: a :class:`robot_model.Kinematics` (default: ergoCub from
             :func:`robot_model.load_ergocub`: a real description when installed, else the
             embedded one, whose kinematics are the same).
-        conventions: :class:`neme.dtw.DTWConventions` (the default ones if None).
+        conventions: :class:`neme.evaluation.dtw.DTWConventions` (the default ones if None).
         stride: frames between scored windows.
         cache: read and write ``<policy>/scores/``.
 
@@ -210,8 +210,8 @@ def score_policy(
     """
     from tqdm.auto import tqdm
 
-    from neme.dtw import DTWConventions, class_dtw, combine
-    from neme.predict import Predictor
+    from neme.classifier.predict import Predictor
+    from neme.evaluation.dtw import DTWConventions, class_dtw, combine
 
     predictor = neme if isinstance(neme, Predictor) else Predictor.from_checkpoint(neme)
     conventions = conventions or DTWConventions()
@@ -322,7 +322,7 @@ def _write_cache(path: Path, policy: str, neme: dict, conventions: dict, entries
 
 def score_policies(policies, recordings: Sequence[Recording], neme, **kwargs) -> list[PolicyScores]:
     """:func:`score_policy` for several policies with one NeME, kinematics and conventions."""
-    from neme.predict import Predictor
+    from neme.classifier.predict import Predictor
 
     if not policies:
         raise EvaluationError("no policies to score")

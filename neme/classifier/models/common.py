@@ -1,6 +1,6 @@
 """Pieces shared by every NeME classifier: input projection, pooling, norms, causal conv, head.
 
-Every classifier in :mod:`neme.models` has the same outer shape::
+Every classifier in :mod:`neme.classifier.models` has the same outer shape::
 
     x (B, L, F) --input_proj--> (B, L, h) --blocks--> features (B, L', h)   (L' = L, or
                                                    1 + L for the transformer: CLS first)
@@ -11,7 +11,7 @@ provides :meth:`SequenceClassifier.encode` (the blocks).
 
 Example:
     >>> import torch
-    >>> from neme.models import ModelConfig, build_model
+    >>> from neme.classifier.models import ModelConfig, build_model
     >>> model = build_model(ModelConfig("mamba", hidden=16))
     >>> model.features(torch.zeros(2, 32, 24)).shape   # per-time-step outputs of the blocks
     torch.Size([2, 32, 16])

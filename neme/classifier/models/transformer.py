@@ -2,7 +2,7 @@
 
 Example:
     >>> import torch
-    >>> from neme.models import ModelConfig, build_model
+    >>> from neme.classifier.models import ModelConfig, build_model
     >>> model = build_model(ModelConfig("transformer", hidden=64, layers=3, window=32))
     >>> model(torch.zeros(8, 32, 24)).shape
     torch.Size([8, 7])
@@ -23,7 +23,7 @@ import math
 import torch
 from torch import nn
 
-from neme.models.common import ModelConfigError, SequenceClassifier
+from neme.classifier.models.common import ModelConfigError, SequenceClassifier
 
 #: Architecture options (``ModelConfig.options``) and their defaults.
 DEFAULTS: dict = {
