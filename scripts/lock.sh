@@ -4,6 +4,9 @@
 #   requirements/lock-runtime.txt   the package alone, at the same versions (a subset)
 # The resolver is pip-tools' pip-compile, in a throw-away environment; run this on the platform
 # the locks are for, then run the suite (bash scripts/test.sh) before committing them.
+#   bash scripts/lock.sh             keep today's pins where the ranges still allow them (a new
+#                                    dependency or a changed range is resolved, nothing else moves)
+#   bash scripts/lock.sh --upgrade   the newest versions the ranges allow, for every package
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -15,7 +18,9 @@ trap 'rm -rf "$TOOLS"' EXIT
 "$TOOLS/bin/python" -m pip install -q --disable-pip-version-check "pip-tools==7.6.2" \
     2> >(grep -v "WARNING: Location" >&2)
 
-COMPILE=("$TOOLS/bin/pip-compile" -q --generate-hashes --allow-unsafe --strip-extras
+UPGRADE=()
+[[ "${1:-}" == "--upgrade" ]] && UPGRADE=(--upgrade)
+COMPILE=("$TOOLS/bin/pip-compile" "${UPGRADE[@]}" -q --generate-hashes --allow-unsafe --strip-extras
          --no-emit-index-url --no-emit-find-links --newline LF)
 echo "[lock] resolving the test environment"
 "${COMPILE[@]}" --extra test -o requirements/lock-test.txt pyproject.toml \
