@@ -12,18 +12,16 @@ Example::
     print(f"http://127.0.0.1:{scene.port}/")   # the viser page (the app proxies it, see app.proxy)
     scene.close()
 
-The robot is built once from the description's visual model: boxes, cylinders, spheres and
-capsules become viser primitives, mesh files (STL, read with :func:`read_stl`; other formats
-through trimesh) are loaded once per file and cached for the whole process. Links that no
-driven joint separates are rigid together, so each robot is a handful of moving nodes: one per
-driven joint (its child link), carrying the visuals of every link it moves. The poses of those
-nodes for every frame of a recording are computed once, in blocks of frames with the batched
-:meth:`Kinematics.poses` and stored as float32 positions and quaternions (:class:`PoseTrack`):
-:meth:`RobotScene.load` returns at once and a background thread fills the track (about a
-second for 3 hours at 10 Hz), a frame shown before its block is ready computes just that block.
-:meth:`RobotScene.set_frame` then only assigns ``position``/``wxyz`` inside one
-``server.atomic()``. Loading another recording keeps the robot's nodes (the meshes are sent
-to the browser once) and changes their poses.
+The robot is drawn from its :func:`robot_model.robot_visual`: boxes, cylinders and spheres
+become viser primitives, capsules and mesh files (:func:`robot_model.load_mesh`, read once per
+process) become meshes, each under the moving node (anchor link) that carries it, so a robot
+is a handful of moving nodes. Their poses for every frame of a recording are a
+:class:`robot_model.PoseTrack` (float32 positions and quaternions, computed in blocks of
+batched forward kinematics): :meth:`RobotScene.load` returns at once and a background thread
+fills the track (about a second for 3 hours at 10 Hz), a frame shown before its block is ready
+computes just that block. :meth:`RobotScene.set_frame` then only assigns ``position``/``wxyz``
+inside one ``server.atomic()``. Loading another recording keeps the robot's nodes (the meshes
+are sent to the browser once) and changes their poses.
 
 World frame: z up, the floor at z = 0, the robot's ``root_link`` above it at the sole height
 (0.78 m for ergoCub), x forward from the robot, y to its left; the human's skeleton (the
@@ -42,18 +40,21 @@ import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 
 from neme.errors import NemeError
 from robot_model import Kinematics, RobotModel, load_ergocub
+from robot_model.visual import (
+    PoseTrack,
+    VisualError,
+    VisualPart,
+    capsule_mesh,
+    load_mesh,
+    robot_visual,
+)
 
 log = logging.getLogger(__name__)
-
-#: Height of ergoCub's root_link above the floor [m], used when the model has no ``l_sole``.
-ROOT_HEIGHT_M = 0.78
 
 #: Keypoints with a trail when :meth:`RobotScene.set_trail` is given none.
 DEFAULT_TRAIL_KEYPOINTS: tuple[str, ...] = ("l_hand_palm", "r_hand_palm")
@@ -95,7 +96,6 @@ HUMAN_BONES: tuple[tuple[str, str], ...] = (
     ("r_knee", "r_ankle"),
 )
 
-_CHUNK = 2048  # frames per forward-kinematics block (keeps the work arrays in cache)
 _SESSION_RE = re.compile(r"^[A-Za-z0-9_-]{1,128}$")
 
 
@@ -111,429 +111,18 @@ class SceneLimitError(NemeError, RuntimeError):
     """Too many scenes are open and every one of them has a connected browser."""
 
 
-class MeshFormatError(NemeError, ValueError):
-    """A mesh file could not be read."""
-
-
-# ======================================================================================
-# meshes
-# ======================================================================================
-@dataclass(frozen=True)
-class TriangleMesh:
-    """An indexed triangle mesh: vertices (V, 3) float32 and faces (F, 3) int32.
-
-    Example::
-
-        mesh = read_stl("part.stl")
-        mesh.vertices.shape, mesh.faces.shape      # ((V, 3), (F, 3))
-    """
-
-    vertices: np.ndarray
-    faces: np.ndarray
-
-    def __post_init__(self) -> None:
-        for arr in (self.vertices, self.faces):
-            arr.flags.writeable = False  # shared by every scene through the cache
-
-
-def _indexed(corners: np.ndarray) -> TriangleMesh:
-    """Merge the identical corners (F, 3, 3) of a triangle soup into an indexed mesh."""
-    flat = np.ascontiguousarray(corners.reshape(-1, 3), dtype=np.float32)
-    if len(flat) == 0:
-        return TriangleMesh(np.zeros((0, 3), np.float32), np.zeros((0, 3), np.int32))
-    # Exact duplicates only (STL writers repeat each shared corner bit for bit).
-    keys = flat.view(np.dtype((np.void, flat.dtype.itemsize * 3))).ravel()
-    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
-    return TriangleMesh(flat[first], inverse.reshape(-1, 3).astype(np.int32))
-
-
-def read_stl(path: str | Path) -> TriangleMesh:
-    """Read a binary or ASCII STL file into an indexed triangle mesh (units as in the file).
-
-    Example::
-
-        mesh = read_stl("meshes/simmechanics/sim_ecub_1-1_head.stl")
-        mesh.vertices.max(axis=0) - mesh.vertices.min(axis=0)     # size, in the file's units
-
-    Binary STL: an 80-byte header, a little-endian uint32 triangle count, then 50 bytes per
-    triangle (normal, three corners as float32, a uint16 attribute). A file whose size matches
-    that layout is binary (even when the header starts with ``solid``, as some exporters
-    write); otherwise it is parsed as ASCII (``vertex x y z`` lines).
-
-    Raises:
-        MeshFormatError: neither a well-formed binary nor an ASCII STL.
-    """
-    path = Path(path)
-    data = path.read_bytes()
-    if len(data) >= 84:
-        count = int(np.frombuffer(data, "<u4", count=1, offset=80)[0])
-        if len(data) == 84 + 50 * count:
-            record = np.dtype([("normal", "<f4", 3), ("corners", "<f4", (3, 3)), ("attr", "<u2")])
-            triangles = np.frombuffer(data, record, count=count, offset=84)
-            return _indexed(triangles["corners"])
-    head = data[:512].lstrip().lower()
-    if not head.startswith(b"solid"):
-        raise MeshFormatError(
-            f"{path}: not an STL file (size {len(data)} bytes does not match a "
-            "binary STL and it does not start with 'solid')"
-        )
-    text = data.decode("ascii", errors="replace")
-    numbers = re.findall(r"vertex\s+(\S+)\s+(\S+)\s+(\S+)", text)
-    try:
-        corners = np.array(numbers, dtype=np.float32)
-    except ValueError as exc:
-        raise MeshFormatError(f"{path}: bad vertex coordinates in ASCII STL ({exc})") from None
-    if len(corners) == 0 or len(corners) % 3:
-        raise MeshFormatError(
-            f"{path}: ASCII STL with {len(corners)} vertices (expected a positive multiple of 3)"
-        )
-    return _indexed(corners.reshape(-1, 3, 3))
-
-
-_MESH_CACHE: dict[tuple[str, int, int], TriangleMesh] = {}
-_MESH_LOCK = threading.Lock()
-
-
-def load_mesh(path: str | Path) -> TriangleMesh:
-    """A mesh file as a :class:`TriangleMesh`, read once per process (cached by path and mtime).
-
-    Example::
-
-        a = load_mesh("part.stl"); b = load_mesh("part.stl")
-        assert a is b
-
-    STL is read by :func:`read_stl`; other formats (OBJ, DAE, PLY...) through trimesh.
-    """
-    path = Path(path).resolve()
-    stat = path.stat()
-    key = (str(path), stat.st_mtime_ns, stat.st_size)
-    with _MESH_LOCK:
-        cached = _MESH_CACHE.get(key)
-    if cached is not None:
-        return cached
-    if path.suffix.lower() == ".stl":
-        mesh = read_stl(path)
-    else:
-        try:
-            import trimesh
-        except ImportError:  # pragma: no cover - trimesh comes with viser
-            raise MeshFormatError(f"{path}: reading {path.suffix} meshes needs trimesh") from None
-        loaded = trimesh.load(path, force="mesh")
-        mesh = TriangleMesh(
-            np.asarray(loaded.vertices, np.float32), np.asarray(loaded.faces, np.int32)
-        )
-    with _MESH_LOCK:
-        return _MESH_CACHE.setdefault(key, mesh)
-
-
-def capsule_mesh(
-    radius: float, half_length: float, segments: int = 24, rings: int = 6
-) -> TriangleMesh:
-    """A capsule along z (a cylinder of half-length ``half_length`` with hemispherical caps).
-
-    Example::
-
-        mesh = capsule_mesh(0.05, 0.1)
-        float(mesh.vertices[:, 2].max())           # 0.15
-    """
-    phi = np.linspace(0.0, np.pi / 2, rings + 1)  # 0 at the equator, pi/2 at the pole
-    upper = [(radius * np.cos(p), half_length + radius * np.sin(p)) for p in phi]
-    profile = [(r, -z) for r, z in reversed(upper)] + upper  # (ring radius, z), bottom to top
-    theta = np.linspace(0.0, 2 * np.pi, segments, endpoint=False)
-    r = np.array([p[0] for p in profile])[:, None]
-    z = np.array([p[1] for p in profile])[:, None]
-    verts = np.stack(
-        [r * np.cos(theta), r * np.sin(theta), np.broadcast_to(z, r.shape[:1] + theta.shape)], -1
-    )
-    n_rings = len(profile)
-    idx = np.arange(n_rings * segments).reshape(n_rings, segments)
-    a, b = idx[:-1], np.roll(idx[:-1], -1, axis=1)
-    c, d = idx[1:], np.roll(idx[1:], -1, axis=1)
-    faces = np.concatenate(
-        [np.stack([a, b, d], -1).reshape(-1, 3), np.stack([a, d, c], -1).reshape(-1, 3)]
-    )
-    return TriangleMesh(verts.reshape(-1, 3).astype(np.float32), faces.astype(np.int32))
-
-
-# ======================================================================================
-# rotations
-# ======================================================================================
-def rotation_to_wxyz(R: np.ndarray) -> np.ndarray:
-    """Unit quaternions (..., 4) as w, x, y, z (w >= 0) of rotation matrices (..., 3, 3).
-
-    Example::
-
-        rotation_to_wxyz(np.eye(3))                 # array([1., 0., 0., 0.])
-
-    Vectorised Shepperd's method: for every matrix the largest of 4w^2, 4x^2, 4y^2, 4z^2
-    (from the trace and the diagonal) is taken as the pivot, which keeps the division stable
-    for all rotations, half-turns included.
-    """
-    R = np.asarray(R, dtype=np.float64)
-    if R.shape[-2:] != (3, 3):
-        raise ValueError(f"rotation matrices must have shape (..., 3, 3), not {R.shape}")
-    lead = R.shape[:-2]
-    m = np.ascontiguousarray(R.reshape(-1, 9).T)  # 9 contiguous rows: m00, m01, ..., m22
-    m00, m01, m02, m10, m11, m12, m20, m21, m22 = m
-    n = m.shape[1]
-    # cand[k] is 4 q_k (w, x, y, z): exact up to scale, accurate where pivot k is the largest.
-    cand = np.empty((4, 4, n))
-    cand[0, 0] = 1 + m00 + m11 + m22
-    cand[1, 1] = 1 + m00 - m11 - m22
-    cand[2, 2] = 1 - m00 + m11 - m22
-    cand[3, 3] = 1 - m00 - m11 + m22
-    cand[0, 1], cand[0, 2], cand[0, 3] = m21 - m12, m02 - m20, m10 - m01
-    cand[1, 2], cand[1, 3], cand[2, 3] = m01 + m10, m02 + m20, m12 + m21
-    for i, j in ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)):
-        cand[j, i] = cand[i, j]
-    best = np.argmax(np.stack([cand[k, k] for k in range(4)]), axis=0)
-    q = cand[best, :, np.arange(n)]  # (n, 4)
-    q /= np.sqrt(np.einsum("ij,ij->i", q, q))[:, None]
-    q[q[:, 0] < 0] *= -1.0
-    return q.reshape(lead + (4,))
-
-
-def _pose_to_pq(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Positions (..., 3) and wxyz (..., 4) of homogeneous matrices (..., 4, 4)."""
-    return M[..., :3, 3].copy(), rotation_to_wxyz(M[..., :3, :3])
-
-
-# ======================================================================================
-# the robot's visual description
-# ======================================================================================
-@dataclass(frozen=True)
-class VisualPart:
-    """One visual geometry, placed relative to the moving node (anchor link) that carries it."""
-
-    name: str
-    link: str
-    anchor: str
-    shape: str  # "box" | "cylinder" | "sphere" | "capsule" | "mesh"
-    size: tuple[float, ...]  # box: full dimensions; cylinder: radius, height; sphere: radius;
-    #                          capsule: radius, half-length; mesh: ()
-    mesh_path: str | None
-    scale: tuple[float, float, float]
-    rgba: tuple[float, float, float, float]
-    position: np.ndarray = field(repr=False)
-    wxyz: np.ndarray = field(repr=False)
-
-
-@dataclass(frozen=True)
-class RobotVisual:
-    """A robot ready to draw: its visual parts grouped by the driven joint that moves them.
-
-    Example::
-
-        visual = robot_visual(load_ergocub())
-        visual.anchors[:3], len(visual.parts)
-    """
-
-    robot: RobotModel = field(repr=False)
-    kinematics: Kinematics = field(repr=False)
-    parts: tuple[VisualPart, ...]
-    anchors: tuple[str, ...]  # moving nodes: child links of driven joints that carry visuals
-    fixed: dict[str, tuple[np.ndarray, np.ndarray]] = field(repr=False)  # base-fixed nodes: pose
-    root_height: float
-
-    def check_joints(self, joints) -> np.ndarray:
-        """``joints`` as a (T, J) float64 array, or :class:`SceneError`."""
-        q = np.asarray(joints, dtype=np.float64)
-        n = len(self.kinematics.joint_names)
-        if q.ndim != 2 or q.shape[1] != n or len(q) == 0:
-            raise SceneError(
-                f"joints have shape {q.shape}; expected (T, {n}) in the order "
-                f"{', '.join(self.kinematics.joint_names)}"
-            )
-        if not np.all(np.isfinite(q)):
-            raise SceneError("joints are not all finite")
-        return q
-
-    def anchor_poses(self, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Positions (T, A, 3) and wxyz (T, A, 4) of the anchors for joints (T, J), at once.
-
-        Example::
-
-            pos, wxyz = visual.anchor_poses(np.zeros((10, 21)))
-        """
-        q = self.check_joints(joints)
-        track = PoseTrack(self, q)
-        track.fill()
-        return track.positions, track.wxyz
-
-
-class PoseTrack:
-    """The anchors' poses for every frame of a trajectory, as float32, computed block by block.
-
-    Example::
-
-        track = PoseTrack(visual, joints)          # nothing computed yet
-        threading.Thread(target=track.fill).start()   # everything, in the background
-        pos, wxyz = track.frame(1234)               # computes frame 1234's block now if needed
-
-    Blocks of ``_CHUNK`` frames are computed with one batched :meth:`Kinematics.poses` each,
-    on demand (a frame asked for before :meth:`fill` reached it) or by :meth:`fill`; a
-    :class:`RobotScene` starts :meth:`fill` in a thread when a recording is loaded, so loading
-    returns at once and showing a frame never waits for more than one block.
-    """
-
-    def __init__(self, visual: RobotVisual, joints: np.ndarray) -> None:
-        self.visual = visual
-        self.joints = joints
-        T, A = len(joints), len(visual.anchors)
-        self.positions = np.empty((T, A, 3), np.float32)
-        self.wxyz = np.empty((T, A, 4), np.float32)
-        self._ready = np.zeros(-(-T // _CHUNK), dtype=bool)
-        self._lock = threading.Lock()
-        self.cancelled = threading.Event()
-
-    @property
-    def complete(self) -> bool:
-        return bool(self._ready.all())
-
-    def _block(self, b: int) -> None:
-        if self._ready[b]:
-            return
-        with self._lock:
-            if self._ready[b]:
-                return
-            start = b * _CHUNK
-            q = self.joints[start : start + _CHUNK]
-            if len(self.visual.anchors):
-                M = self.visual.kinematics.poses(q, frames=self.visual.anchors)
-                p, w = _pose_to_pq(M)
-                self.positions[start : start + len(q)] = p
-                self.wxyz[start : start + len(q)] = w
-            self._ready[b] = True
-
-    def frame(self, i: int) -> tuple[np.ndarray, np.ndarray]:
-        """Positions (A, 3) and wxyz (A, 4) of the anchors at frame ``i``."""
-        self._block(i // _CHUNK)
-        return self.positions[i], self.wxyz[i]
-
-    def fill(self) -> None:
-        """Compute every block not computed yet (stops early when :attr:`cancelled` is set)."""
-        for b in range(len(self._ready)):
-            if self.cancelled.is_set():
-                return
-            self._block(b)
-
-
-def _shape_of(geometry) -> tuple[str, tuple[float, ...]] | None:
-    kind = type(geometry).__name__
-    if kind == "Box":
-        return "box", tuple(float(v) * 2 for v in geometry.halfSide)
-    if kind == "Cylinder":
-        return "cylinder", (float(geometry.radius), 2 * float(geometry.halfLength))
-    if kind == "Sphere":
-        return "sphere", (float(geometry.radius),)
-    if kind == "Capsule":
-        return "capsule", (float(geometry.radius), float(geometry.halfLength))
-    return None
-
-
-_VISUAL_CACHE: dict[int, RobotVisual] = {}
-_VISUAL_LOCK = threading.Lock()
-
-
-def robot_visual(robot: RobotModel) -> RobotVisual:
-    """The drawable description of a robot (built once per loaded model, then cached).
-
-    Example::
-
-        visual = robot_visual(load_ergocub(prefer_real=False))
-        [p.shape for p in visual.parts][:3]         # ['box', 'cylinder', 'cylinder']
-
-    Each visual geometry is attached to the nearest driven joint above its link (its child
-    link is the anchor); joints that are not driven stay at their neutral value, so the
-    placement of a geometry relative to its anchor is constant and computed here once.
-    Geometries below no driven joint (the legs, the pelvis) are fixed to the base.
-    """
-    with _VISUAL_LOCK:
-        cached = _VISUAL_CACHE.get(id(robot))
-        if cached is not None and cached.robot is robot:
-            return cached
-    if robot.visual_model is None:
-        raise SceneError(
-            f"robot {robot.name!r} was loaded without visuals; load it with visuals=True"
-        )
-    kin = Kinematics(robot)
-    model = robot.model
-    driven = {int(model.getJointId(n)) for n in kin.joint_names}
-
-    def anchor_of(joint_id: int) -> tuple[str, bool]:
-        jid = joint_id
-        while jid > 0 and jid not in driven:
-            jid = int(model.parents[jid])
-        if jid == 0:
-            return kin.base_frame or model.frames[1].name, False
-        for frame in model.frames:  # the joint's child link (first body frame on it)
-            if frame.parentJoint == jid and frame.type == pin.FrameType.BODY:
-                return frame.name, True
-        raise SceneError(f"joint {model.names[jid]!r} has no child link")  # pragma: no cover
-
-    geoms = list(robot.visual_model.geometryObjects)
-    links = sorted({model.frames[g.parentFrame].name for g in geoms})
-    link_anchor = {
-        link: anchor_of(model.frames[model.getFrameId(link)].parentJoint) for link in links
-    }
-    anchor_names = sorted({a for a, _ in link_anchor.values()})
-    names = list(dict.fromkeys(links + anchor_names))
-    neutral = kin.poses(np.zeros((1, len(kin.joint_names))), frames=names)[0]
-    pose = dict(zip(names, neutral))
-    parts: list[VisualPart] = []
-    for g in geoms:
-        frame = model.frames[g.parentFrame]
-        if frame.parentJoint != g.parentJoint:
-            raise SceneError(f"geometry {g.name!r}: its frame {frame.name!r} is on another joint")
-        local = frame.placement.inverse() * g.placement  # geometry in its link
-        anchor, _moving = link_anchor[frame.name]
-        rel = np.linalg.inv(pose[anchor]) @ pose[frame.name] @ np.asarray(local.homogeneous)
-        shape = _shape_of(g.geometry)
-        mesh_path = str(g.meshPath) if getattr(g, "meshPath", "") else None
-        if shape is None:
-            if mesh_path is None or not Path(mesh_path).is_file():
-                log.warning(
-                    "geometry %s (%s) of %s is neither a primitive nor a mesh file; not drawn",
-                    g.name,
-                    type(g.geometry).__name__,
-                    frame.name,
-                )
-                continue
-            shape = ("mesh", ())
-        p, w = _pose_to_pq(rel)
-        rgba = tuple(float(c) for c in np.asarray(g.meshColor).reshape(-1)[:4])
-        parts.append(
-            VisualPart(
-                g.name,
-                frame.name,
-                anchor,
-                shape[0],
-                shape[1],
-                mesh_path if shape[0] == "mesh" else None,
-                tuple(float(s) for s in np.asarray(g.meshScale).reshape(-1)[:3]),  # type: ignore[arg-type]
-                rgba if len(rgba) == 4 else (0.8, 0.8, 0.8, 1.0),  # type: ignore[arg-type]
-                p,
-                w,
-            )
-        )
-    used = {p.anchor for p in parts}
-    driven_anchors = {a for a, is_moving in link_anchor.values() if is_moving}
-    moving = tuple(a for a in anchor_names if a in used and a in driven_anchors)
-    fixed = {a: _pose_to_pq(pose[a]) for a in sorted(used) if a not in moving}
-    root_height = ROOT_HEIGHT_M
-    if model.existFrame("l_sole"):
-        root_height = float(
-            -kin.poses(np.zeros((1, len(kin.joint_names))), frames=["l_sole"])[0, 0, 2, 3]
-        )
-    visual = RobotVisual(robot, kin, tuple(parts), moving, fixed, root_height)
-    with _VISUAL_LOCK:
-        _VISUAL_CACHE[id(robot)] = visual
-    return visual
-
-
 # ======================================================================================
 # a robot in the scene
 # ======================================================================================
+@contextlib.contextmanager
+def _as_scene_error():
+    """Tell a robot's visual errors (joints of the wrong shape, no visuals) as the scene's own."""
+    try:
+        yield
+    except VisualError as exc:
+        raise SceneError(str(exc)) from exc
+
+
 def _rgb(rgba: Sequence[float]) -> tuple[int, int, int]:
     return tuple(int(round(255 * min(max(c, 0.0), 1.0))) for c in rgba[:3])  # type: ignore[return-value]
 
@@ -648,7 +237,8 @@ class RobotScene:
         import viser
 
         self.robot = robot if robot is not None else default_robot()
-        self.visual = robot_visual(self.robot)
+        with _as_scene_error():
+            self.visual = robot_visual(self.robot)
         self._lock = threading.RLock()
         self._callbacks: list[FrameCallback] = []
         self._robots: dict[str, _Robot] = {}
@@ -891,8 +481,10 @@ class RobotScene:
         """
         self._check_open()
         switch = robot is not None and robot is not self.robot
-        visual = robot_visual(robot) if switch else self.visual  # type: ignore[arg-type]
-        joints = visual.check_joints(recording.joints)
+        with _as_scene_error():
+            visual = robot_visual(robot) if switch else self.visual  # type: ignore[arg-type]
+        with _as_scene_error():
+            joints = visual.check_joints(recording.joints)
         times = np.asarray(recording.time, dtype=np.float64)
         if len(joints) != len(times):
             raise SceneError(
@@ -997,7 +589,8 @@ class RobotScene:
         re-adding a name replaces that ghost. Colours and offsets default to the next free ones.
         """
         self._check_open()
-        q = self.visual.check_joints(getattr(joints, "joints", joints))
+        with _as_scene_error():
+            q = self.visual.check_joints(getattr(joints, "joints", joints))
         if len(q) != self.n_frames:
             raise SceneError(
                 f"robot {name!r}: joints have shape {q.shape}; expected ({self.n_frames}, "

@@ -29,9 +29,9 @@ from pathlib import Path
 import numpy as np
 
 from app.proxy import scene_router
-from app.scene import RobotScene, SceneManager, rotation_to_wxyz
+from app.scene import RobotScene, SceneManager
 from neme.recording import Recording
-from robot_model import load_ergocub
+from robot_model import load_ergocub, rotation_to_wxyz
 
 CHROMIUM_ARGS = [
     "--headless",

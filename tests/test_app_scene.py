@@ -7,7 +7,6 @@ import dataclasses
 import io
 import math
 import socket
-import struct
 import threading
 import time
 
@@ -23,20 +22,10 @@ from websockets.asyncio.client import connect as ws_connect
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 
 from app.proxy import scene_router, scene_src
-from app.scene import (
-    MeshFormatError,
-    PoseTrack,
-    RobotScene,
-    SceneError,
-    SceneManager,
-    capsule_mesh,
-    load_mesh,
-    read_stl,
-    rotation_to_wxyz,
-)
+from app.scene import RobotScene, SceneError, SceneManager
 from neme.recording import Channel, Recording
 from neme.synth.human_motion import column_names
-from robot_model import Kinematics, load_ergocub
+from robot_model import Kinematics, load_ergocub, load_mesh
 
 RATE_HZ = 10.0
 T = 200
@@ -102,75 +91,6 @@ def same_rotation(wxyz: np.ndarray, R: np.ndarray) -> bool:
     return abs(abs(float(np.dot(wxyz, (w, x, y, z)))) - 1.0) < 1e-5
 
 
-# ---------------------------------------------------------------------------- meshes, rotations
-def tetrahedron() -> np.ndarray:
-    p = np.array([[0, 0, 0], [1, 0, 0], [0, 2, 0], [0, 0, 3]], np.float32)
-    return p[[[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]]  # (4 faces, 3 corners, 3)
-
-
-def test_read_stl_reads_binary_and_ascii_files(tmp_path):
-    tris = tetrahedron()
-    binary = tmp_path / "tet.stl"
-    with open(
-        binary, "wb"
-    ) as f:  # a binary STL whose header starts with "solid", as some exporters do
-        f.write(b"solid tetrahedron".ljust(80, b" "))
-        f.write(struct.pack("<I", len(tris)))
-        for tri in tris:
-            f.write(struct.pack("<3f", 0, 0, 0) + tri.astype("<f4").tobytes() + b"\0\0")
-    ascii_ = tmp_path / "tet_ascii.stl"
-    facets = "".join(
-        "facet normal 0 0 0\n outer loop\n"
-        + "".join(f"  vertex {x:e} {y:e} {z:e}\n" for x, y, z in tri)
-        + " endloop\nendfacet\n"
-        for tri in tris
-    )
-    ascii_.write_text(f"solid tet\n{facets}endsolid tet\n")
-    for path in (binary, ascii_):
-        mesh = read_stl(path)
-        assert mesh.vertices.shape == (4, 3) and mesh.faces.shape == (4, 3)  # shared corners merged
-        np.testing.assert_allclose(mesh.vertices[mesh.faces], tris)
-        assert mesh.vertices.dtype == np.float32 and mesh.faces.dtype == np.int32
-    bad = tmp_path / "bad.stl"
-    bad.write_bytes(b"\x00" * 90)
-    with pytest.raises(MeshFormatError):
-        read_stl(bad)
-
-
-def test_load_mesh_reads_each_file_once(tmp_path):
-    path = tmp_path / "part.stl"
-    tris = tetrahedron()
-    path.write_bytes(
-        b"\0" * 80
-        + struct.pack("<I", 4)
-        + b"".join(np.zeros(3, "<f4").tobytes() + t.astype("<f4").tobytes() + b"\0\0" for t in tris)
-    )
-    assert load_mesh(path) is load_mesh(str(path))
-    assert not load_mesh(path).vertices.flags.writeable
-
-
-def test_rotation_to_wxyz_matches_pinocchio_including_half_turns():
-    rng = np.random.default_rng(3)
-    axes = [[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 0], [1, -1, 0], [0, 1, -1], [-1, 1, 1]]
-    rotations = [pin.exp3(v) for v in rng.normal(size=(100, 3))]
-    rotations += [pin.exp3(np.pi * np.array(a, float) / np.linalg.norm(a)) for a in axes] + [
-        np.eye(3)
-    ]
-    q = rotation_to_wxyz(np.array(rotations))
-    assert q.shape == (len(rotations), 4) and np.all(q[:, 0] >= 0)
-    for (w, x, y, z), R in zip(q, rotations):
-        np.testing.assert_allclose(pin.Quaternion(w, x, y, z).toRotationMatrix(), R, atol=1e-12)
-
-
-def test_capsule_mesh_spans_cylinder_and_caps():
-    mesh = capsule_mesh(0.05, 0.1)
-    assert np.isclose(mesh.vertices[:, 2].max(), 0.15) and np.isclose(
-        mesh.vertices[:, 2].min(), -0.15
-    )
-    assert np.isclose(np.hypot(mesh.vertices[:, 0], mesh.vertices[:, 1]).max(), 0.05, atol=1e-6)
-    assert mesh.faces.max() < len(mesh.vertices)
-
-
 # ---------------------------------------------------------------------------- the scene
 def test_scene_has_one_node_per_visual_geometry(scene, robot):
     nodes = scene.geometry_nodes()
@@ -209,21 +129,6 @@ def test_every_geometry_is_where_pinocchio_places_it(scene, robot, recording, ki
         np.testing.assert_allclose(
             pose_of(anchor) @ pose_of(part), expected, atol=1e-6, err_msg=g.name
         )
-
-
-def test_poses_are_computed_by_blocks_on_demand_and_in_the_background(scene, kin):
-    q = make_recording(5000, seed=4).joints  # 3 blocks of frames
-    track = PoseTrack(scene.visual, q)
-    assert not track.complete
-    pos, wxyz = track.frame(4999)  # computes the last block only
-    hand = scene.visual.anchors.index("l_hand_palm")
-    M = kin.poses(q[[0, 2500, 4999]], frames=["l_hand_palm"])[:, 0]
-    np.testing.assert_allclose(pos[hand], M[2, :3, 3], atol=1e-6)
-    assert not track.complete
-    track.fill()
-    assert track.complete
-    np.testing.assert_allclose(track.positions[[0, 2500], hand], M[:2, :3, 3], atol=1e-6)
-    assert same_rotation(track.wxyz[2500, hand], M[1, :3, :3])
 
 
 def test_loading_another_recording_keeps_the_nodes_and_drops_the_ghosts(robot, kin):
@@ -278,6 +183,8 @@ def test_ghosts_stand_beside_and_follow_the_same_clock(robot, recording, kin):
         np.testing.assert_allclose(s.link_node("l_hand_palm").position, own, atol=1e-6)
         with pytest.raises(SceneError, match="one row per frame"):
             s.add_robot("short", other[:10])
+        with pytest.raises(SceneError, match=r"expected \(T, 21\)"):  # the visual's check
+            s.add_robot("narrow", other[:, :20])
         s.remove_robot("policy B")
         assert "policy B" not in s.robots
         assert (
