@@ -27,7 +27,7 @@ from neme.evaluation.policies import (
 from neme.io.mcap import read_recording
 from neme.io.rollouts import align_rollout, load_policy
 from neme.recording import ACTION_NAMES, Channel, Recording
-from neme.synth import load_manifest
+from neme.workspace import Workspace
 
 EPOCHS = 3
 TINY = dict(hidden=16, epochs=EPOCHS, lr=3e-3, batch_size=64, seed=0)
@@ -53,9 +53,7 @@ def trained(dataset, tmp_path_factory) -> tuple[Path, list[dict]]:
 
 
 def split_recordings(root: Path, split: str) -> list[Recording]:
-    m = load_manifest(root)
-    subjects = set(m["splits"][split])
-    return [read_recording(root / r["path"]) for r in m["recordings"] if r["subject"] in subjects]
+    return Workspace(root).read_split(split)
 
 
 def replace_channel(rec: Recording, name: str, data: np.ndarray) -> Recording:
@@ -124,14 +122,12 @@ def test_training_on_recordings_without_the_human_names_the_first_one(dataset, t
     root = tmp_path / "blind"
     (root / "recordings").mkdir(parents=True)
     shutil.copy(dataset / "dataset.json", root / "dataset.json")
-    manifest = load_manifest(dataset)
-    for r in manifest["recordings"]:
-        rec = read_recording(dataset / r["path"])
+    ws = Workspace(dataset)
+    for r in ws.recordings():
+        rec = read_recording(dataset / r.path)
         chans = {k: v for k, v in rec.channels.items() if k != "human"}
-        write_recording(root / r["path"], dataclasses.replace(rec, channels=chans))
-    first = sorted(
-        r["id"] for r in manifest["recordings"] if r["subject"] in manifest["splits"]["train"]
-    )[0]
+        write_recording(root / r.path, dataclasses.replace(rec, channels=chans))
+    first = ws.recordings("train")[0].id
     with pytest.raises(ObservationError, match=rf"{first!r} has no 'human' channel"):
         train_policy(root, tmp_path / "policy", PolicyConfig("full", **TINY), progress=False)
     assert not (tmp_path / "policy").exists()
