@@ -376,24 +376,21 @@ class AnnotationSession:
     # history ---------------------------------------------------------------------------------
     def undo(self) -> bool:
         """Go back to the previous state, and save it (as a new version)."""
-        self._require_open()
-        state = self.history.undo()
-        if state is None:
-            self._set("unchanged", "nothing to undo")
-            return False
-        self._segments = state
-        self._save("undo")
-        return True
+        return self._step("undo")
 
     def redo(self) -> bool:
         """Re-apply the last undone state, and save it."""
+        return self._step("redo")
+
+    def _step(self, direction: str) -> bool:
+        """Move through the history (``"undo"`` or ``"redo"``) and save the state reached."""
         self._require_open()
-        state = self.history.redo()
+        state = getattr(self.history, direction)()
         if state is None:
-            self._set("unchanged", "nothing to redo")
+            self._set("unchanged", f"nothing to {direction}")
             return False
         self._segments = state
-        self._save("redo")
+        self._save(direction)
         return True
 
     def reload(self) -> bool:

@@ -108,7 +108,7 @@ def build_blocks(
 ) -> gr.Blocks:
     """The Gradio page for ``data`` (see the module docstring); ``scene_host``: see
     :func:`app.proxy.scene_src`."""
-    evaluation = EvaluationData(data.root)
+    evaluation = EvaluationData(data.workspace)
     ids = data.ids()
     neme_names = [n for n, _ in data.neme_checkpoints()]
     policies = evaluation.policies()

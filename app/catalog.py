@@ -14,21 +14,21 @@ path typed in; :meth:`DataRoot.path_of` refuses anything else (``"../x"``, ``"/e
 with :class:`UnknownRecordingError`. Checkpoints likewise are chosen by name from
 :meth:`DataRoot.neme_checkpoints`.
 
-The layout (``data/README.md``): ``<root>/recordings/*.mcap`` (a recording's id is the id in
-its ``neme.recording`` metadata, else the file name without ``.mcap``), label sidecars
-``<file>.labels.json`` beside them, NeME checkpoints in ``<root>/neme/<name>/`` and sweep runs
-under ``<root>/runs/``. Listings are cached by file identity (mtime, size, inode), so they are
-cheap to call on every refresh; a saved sidecar shows up at once (saves replace the file).
-One :class:`DataRoot` is shared by every browser tab (copying it returns the same object).
+The layout is :class:`neme.workspace.Workspace`'s (``data/README.md``): every
+``recordings/*.mcap`` is listed (a recording's id is the id in its ``neme.recording``
+metadata, else the file name without ``.mcap``), with label sidecars ``<file>.labels.json``
+beside them; subjects and splits come from the manifest (``dataset.json``) by the workspace's
+split rule, and NeME checkpoints are the workspace's classifiers (``neme/<name>/`` and
+``runs/**``). Listings are cached by file identity (mtime, size, inode), so they are cheap to
+call on every refresh; a saved sidecar shows up at once (saves replace the file). One
+:class:`DataRoot` is shared by every browser tab (copying it returns the same object).
 """
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 import os
-import struct
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -41,6 +41,7 @@ from neme.io import NemeIOError
 from neme.io.labels import CorruptLabelsError, LabelError, LabelState, LabelStore, sidecar_path
 from neme.recording import CANONICAL_RATE_HZ, Recording
 from neme.segments import coverage
+from neme.workspace import ManifestError, UnknownClassifierError, Workspace
 
 log = logging.getLogger(__name__)
 
@@ -89,7 +90,6 @@ class _Info:
     start_s: float | None
     duration_s: float | None
     subject: str
-    split: str
     problem: str
 
 
@@ -99,30 +99,6 @@ def _stat_key(path: Path) -> _StatKey | None:
     except OSError:
         return None
     return (st.st_mtime_ns, st.st_size, st.st_ino)
-
-
-def _seconds(ns: int) -> float:
-    """Nanoseconds to seconds exactly as the MCAP reader converts timestamps."""
-    return float(ns // 1_000_000_000) + float(ns % 1_000_000_000) / 1e9
-
-
-def _joint_span(path: Path, topic: str | None) -> tuple[float, float] | None:
-    """First and last joint-state times (s): the frames' span, which the file's overall span
-    may exceed (a ground-truth boundary is published at the end of the last frame)."""
-    if not topic:
-        return None
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
-
-    try:
-        with open(path, "rb") as f:
-            reader = make_reader(f)
-            first = next(reader.iter_messages(topics=[topic]))[2].log_time
-            last = next(reader.iter_messages(topics=[topic], reverse=True))[2].log_time
-    except (StopIteration, McapError, ValueError, OSError, EOFError, struct.error) as e:
-        log.debug("%s: no joint-state span (%s)", path, e)
-        return None
-    return _seconds(first), _seconds(last)
 
 
 def _frames(duration_s: float | None) -> int | None:
@@ -146,9 +122,14 @@ class DataRoot:
     """
 
     def __init__(
-        self, root: str | os.PathLike, *, max_recordings: int = 4, max_predictions: int = 8
+        self,
+        root: str | os.PathLike | Workspace,
+        *,
+        max_recordings: int = 4,
+        max_predictions: int = 8,
     ) -> None:
-        self.root = Path(root)
+        self.workspace = root if isinstance(root, Workspace) else Workspace(root)
+        self.root = self.workspace.root
         if not self.root.is_dir():
             raise DataRootError(f"data root {self.root} does not exist or is not a folder")
         self.max_recordings = int(max_recordings)
@@ -158,7 +139,6 @@ class DataRoot:
         self._labels: dict[Path, tuple[_StatKey | None, LabelState | None, str]] = {}
         self._reads: OrderedDict[str, tuple[_StatKey, Recording]] = OrderedDict()
         self._preds: OrderedDict[tuple, object] = OrderedDict()
-        self._configs: dict[Path, tuple[_StatKey, dict | None]] = {}
 
     def __deepcopy__(self, memo: dict) -> DataRoot:
         return self  # one catalog shared by every tab (its caches are guarded by a lock)
@@ -179,22 +159,16 @@ class DataRoot:
         try:
             info = recording_info(path)
             meta = info.get("metadata") or {}
-            span = _joint_span(path, info.get("joint_topic"))
-            start, dur = (
-                (span[0], span[1] - span[0])
-                if span
-                else (float(info["start_s"]), float(info["duration_s"]))
-            )
+            if info.get("joint_start_s") is not None:
+                start = info["joint_start_s"]
+                dur = info["joint_end_s"] - start
+            else:
+                start, dur = float(info["start_s"]), float(info["duration_s"])
             out = _Info(
-                str(meta.get("id") or path.stem),
-                start,
-                dur,
-                str(meta.get("subject") or ""),
-                str(meta.get("split") or ""),
-                "",
+                str(meta.get("id") or path.stem), start, dur, str(meta.get("subject") or ""), ""
             )
         except (NemeIOError, ValueError, OSError, KeyError) as e:
-            out = _Info(path.stem, None, None, "", "", f"no summary: {e}")
+            out = _Info(path.stem, None, None, "", f"no summary: {e}")
         self._infos[path] = (key, out)
         return out
 
@@ -216,13 +190,29 @@ class DataRoot:
         self._labels[path] = (key, state, problem)
         return state, problem
 
+    def _manifest_places(self) -> dict[Path, tuple[str, str]]:
+        """File -> (subject, split) of the recordings the manifest lists (by the workspace's
+        split rule); empty without a manifest, or with one that is not valid (logged)."""
+        ws = self.workspace
+        if not ws.has_manifest():
+            return {}
+        try:
+            return {
+                (self.root / e.path).resolve(): (e.subject, ws.split_of(e) or "")
+                for e in ws.recordings()
+            }
+        except (ManifestError, NemeIOError, OSError) as e:
+            log.warning("%s: subjects and splits not shown (%s)", ws.manifest_path, e)
+            return {}
+
     def recordings(self) -> list[RecordingEntry]:
         """Every ``recordings/*.mcap`` of the root, sorted by id (see :class:`RecordingEntry`).
 
-        Two files claiming the same id are listed by their file names instead.
+        Two files claiming the same id are listed by their file names instead. Subject and
+        split are the manifest's (the file's own subject when the manifest does not list it).
         """
-        folder = self.root / "recordings"
-        files = sorted(p for p in folder.glob("*.mcap") if p.is_file()) if folder.is_dir() else []
+        files = self.workspace.recording_files()
+        places = self._manifest_places()
         with self._lock:
             infos = []
             for p in files:
@@ -249,6 +239,7 @@ class DataRoot:
                     grid = info.start_s + np.arange(frames) / CANONICAL_RATE_HZ
                     progress = coverage(state.segments, grid)
                 state = state or LabelState()
+                subject, split = places.get(p.resolve(), (info.subject, ""))
                 entries.append(
                     RecordingEntry(
                         rid,
@@ -259,8 +250,8 @@ class DataRoot:
                         state.author,
                         state.saved_at,
                         state.version,
-                        info.subject,
-                        info.split,
+                        subject,
+                        split,
                         "; ".join(x for x in (info.problem, problem) if x),
                     )
                 )
@@ -328,43 +319,11 @@ class DataRoot:
         return LabelStore(self.path_of(recording_id), recording_id=recording_id)
 
     # checkpoints -----------------------------------------------------------------------------
-    def _config(self, path: Path) -> dict | None:
-        key = _stat_key(path)
-        hit = self._configs.get(path)
-        if hit is not None and hit[0] == key:
-            return hit[1]
-        from neme.classifier.models.checkpoint import FORMAT
-        from neme.classifier.train import CHECKPOINT_KIND
-
-        try:
-            doc = json.loads(path.read_text(encoding="utf-8"))
-            ok = (
-                isinstance(doc, dict)
-                and doc.get("format") == FORMAT
-                and (doc.get("extra") or {}).get("kind", CHECKPOINT_KIND) == CHECKPOINT_KIND
-            )
-        except (OSError, ValueError):
-            doc, ok = None, False
-        out = doc if ok else None
-        if key is not None:
-            self._configs[path] = (key, out)
-        return out
-
     def neme_checkpoints(self) -> list[tuple[str, Path]]:
-        """NeME classifier checkpoints: ``(name, folder)`` for ``<root>/neme/<name>/`` (named
-        ``<name>``) then for every checkpoint under ``<root>/runs/`` (named by its path from the
-        root, without a trailing ``/checkpoint``: ``runs/<slug>``)."""
-        out: list[tuple[str, Path]] = []
-        with self._lock:
-            for cfg in sorted((self.root / "neme").glob("*/config.json")):
-                if self._config(cfg) is not None:
-                    out.append((cfg.parent.name, cfg.parent))
-            for cfg in sorted((self.root / "runs").glob("**/config.json")):
-                if self._config(cfg) is not None:
-                    name = cfg.parent.relative_to(self.root).as_posix()
-                    name = name[: -len("/checkpoint")] if name.endswith("/checkpoint") else name
-                    out.append((name, cfg.parent))
-        return out
+        """NeME classifier checkpoints as ``(name, folder)``: the workspace's classifiers
+        (:meth:`neme.workspace.Workspace.classifiers`: ``<root>/neme/<name>/`` named ``<name>``,
+        then every checkpoint under ``<root>/runs/`` named ``runs/<slug>``)."""
+        return [(c.name, c.path) for c in self.workspace.classifiers()]
 
     def checkpoint_path(self, name: str) -> Path:
         """The folder of the checkpoint called ``name`` in :meth:`neme_checkpoints`.
@@ -372,14 +331,10 @@ class DataRoot:
         Raises:
             UnknownCheckpointError: naming the known checkpoints.
         """
-        found = self.neme_checkpoints()
-        for n, p in found:
-            if n == name:
-                return p
-        raise UnknownCheckpointError(
-            f"no NeME checkpoint {name!r} in {self.root}; known: "
-            f"{', '.join(n for n, _ in found) or 'none (train one with neme train)'}"
-        )
+        try:
+            return self.workspace.classifier(name).path
+        except UnknownClassifierError as e:
+            raise UnknownCheckpointError(str(e)) from None
 
     def predictions(self, recording_id: str, checkpoint: str | Path):
         """NeME's per-frame probabilities (:class:`neme.classifier.predict.Predictions`) for a recording.
@@ -393,8 +348,10 @@ class DataRoot:
 
         folder = checkpoint if isinstance(checkpoint, Path) else self.checkpoint_path(checkpoint)
         rec = self.read(recording_id)
-        cfg_path = folder / "config.json"
-        cfg = self._config(cfg_path) or {}
+        from neme.classifier.models.checkpoint import CONFIG
+
+        cfg_path = folder / CONFIG
+        cfg = self.workspace.classifier_config(folder)
         sha = (cfg.get("weights") or {}).get("sha256")
         key = (
             recording_id,

@@ -18,9 +18,11 @@ cache in the policy folder is used and kept up to date), predictions by
 :mod:`neme.evaluation.report`. This module only finds things by name under one data root and keeps what
 it computed in memory (thread-safe: concurrent requests for the same item compute it once).
 
-The data root holds ``dataset.json`` (the test split names the recordings that are scored),
-``neme/<name>/`` (NeME checkpoints) and ``policies/<name>/`` (:mod:`neme.io.rollouts`). Items
-are chosen by name; an unknown name raises :class:`EvaluationDataError` listing the known ones.
+The data root is a :class:`neme.workspace.Workspace`: its manifest's split (``test`` by
+default) names the recordings that are scored, its classifiers are the NeME checkpoints, its
+``policies/<name>/`` the policies (:mod:`neme.io.rollouts`), its trial logs the success rates,
+and each recording is analysed with the kinematics of the robot it was recorded on. Items are
+chosen by name; an unknown name raises :class:`EvaluationDataError` listing the known ones.
 """
 
 from __future__ import annotations
@@ -49,11 +51,10 @@ from neme.evaluation.figures import (
 )
 from neme.evaluation.report import NO_TRIALS, has_trials, table2
 from neme.evaluation.scoring import AVERAGE, PolicyScores, score_policy
-from neme.io.rollouts import Policy, list_policies
+from neme.io.rollouts import Policy
 from neme.recording import Recording, Segment
+from neme.workspace import ManifestError, UnknownClassifierError, Workspace
 
-NEME_DIR = "neme"
-DEFAULT_NEME = "lstm_L32"
 _V = TypeVar("_V")
 
 
@@ -126,26 +127,28 @@ class EvaluationData:
         >>> # data = EvaluationData("data/demo"); data.scores("xbg").per_checkpoint()
 
     Args:
-        root: the data root.
-        neme: the NeME checkpoint used when none is named (default ``lstm_L32`` if present,
-            else the first by name).
+        root: the data root (a folder, or a :class:`neme.workspace.Workspace` to share).
+        neme: the NeME checkpoint used when none is named (default: the workspace's default
+            classifier, ``lstm_L32`` if present, else the first under ``neme/``).
         split: the dataset split whose recordings are scored (every checkpoint's rollouts must
             be for these).
         conventions: DTW conventions of the chunks and alignments; the scores use the default
             ones (:func:`neme.evaluation.scoring.score_policy`), so keep the default to compare with them.
-        kinematics: forward kinematics (default ergoCub, as the scores).
+        kinematics: forward kinematics for every recording (default: each recording's own
+            robot's, :meth:`neme.workspace.Workspace.kinematics`, as the scores).
     """
 
     def __init__(
         self,
-        root: str | Path,
+        root: str | Path | Workspace,
         *,
         neme: str | None = None,
         split: str = "test",
         conventions: DTWConventions | None = None,
         kinematics=None,
     ):
-        self.root = Path(root)
+        self.workspace = root if isinstance(root, Workspace) else Workspace(root)
+        self.root = self.workspace.root
         self.split = split
         self.conventions = conventions or DTWConventions()
         self._kinematics = kinematics
@@ -166,7 +169,7 @@ class EvaluationData:
     def _policy_map(self) -> dict[str, Policy]:
         with self._lock:
             if self._policies is None:
-                self._policies = {p.name: p for p in list_policies(self.root)}
+                self._policies = {p.name: p for p in self.workspace.policies()}
             return self._policies
 
     def refresh(self) -> None:
@@ -207,76 +210,65 @@ class EvaluationData:
         return pol
 
     def nemes(self) -> list[str]:
-        """The NeME checkpoints under ``<root>/neme`` (folders with ``config.json``), sorted."""
-        folder = self.root / NEME_DIR
-        if not folder.is_dir():
-            return []
-        return sorted(p.name for p in folder.iterdir() if (p / "config.json").is_file())
+        """The NeME checkpoints of the workspace (:meth:`neme.workspace.Workspace.classifiers`:
+        ``neme/<name>`` by name, then ``runs/...``)."""
+        return [c.name for c in self.workspace.classifiers()]
 
     @property
     def default_neme(self) -> str:
         """The NeME checkpoint used when none is named."""
-        known = self.nemes()
         if self._neme is not None:
+            known = self.nemes()
             if self._neme not in known:
                 raise _unknown("NeME checkpoint", self._neme, known)
             return self._neme
-        if not known:
-            raise EvaluationDataError(
-                f"no NeME checkpoint in {self.root / NEME_DIR} (a folder "
-                "with config.json, written by `neme train`)"
-            )
-        return DEFAULT_NEME if DEFAULT_NEME in known else known[0]
+        try:
+            return self.workspace.default_classifier().name
+        except UnknownClassifierError as exc:
+            raise EvaluationDataError(str(exc)) from None
 
     def _recording_paths(self) -> dict[str, Path]:
         with self._lock:
             if self._manifest is None:
-                from neme.synth import load_manifest
-                from neme.synth.dataset import DatasetError
-
                 try:
-                    manifest = load_manifest(self.root)
-                except DatasetError as exc:
+                    entries = self.workspace.recordings(self.split)
+                except ManifestError as exc:
                     raise EvaluationDataError(str(exc)) from None
-                splits = manifest["splits"]
-                if self.split not in splits:
-                    raise _unknown("split", self.split, splits)
-                subjects = set(splits[self.split])
-                self._manifest = {
-                    r["id"]: self.root / r["path"]
-                    for r in sorted(manifest["recordings"], key=lambda r: r["id"])
-                    if r["subject"] in subjects
-                }
+                self._manifest = {e.id: self.root / e.path for e in entries}
             return self._manifest
 
     def recordings(self) -> list[str]:
         """The ids of the split's recordings (those the policies are scored on), sorted."""
         return list(self._recording_paths())
 
-    def keypoints(self) -> list[str]:
-        """The names of the 21 keypoints DTW compares (the kinematics' frames)."""
-        return list(self.kinematics.keypoint_frames)
+    def keypoints(self, recording_id: str | None = None) -> list[str]:
+        """The names of the 21 keypoints DTW compares: the frames of the kinematics of
+        ``recording_id`` (default the split's first recording)."""
+        ids = [recording_id] if recording_id is not None else self.recordings()[:1]
+        if not ids:
+            kin = self._kinematics or self.workspace.kinematics_for(None)
+        else:
+            kin = self.kinematics(ids[0])
+        return list(kin.keypoint_frames)
 
     # ---------------------------------------------------------------- loading
 
-    @property
-    def kinematics(self):
-        """The forward kinematics (loaded on first use)."""
-        with self._lock:
-            if self._kinematics is None:
-                from robot_model import Kinematics, load_ergocub
-
-                self._kinematics = Kinematics(load_ergocub(visuals=False))
+    def kinematics(self, recording_id: str):
+        """The forward kinematics of the recording's own robot (or the one given to the
+        constructor), each description loaded once."""
+        if self._kinematics is not None:
             return self._kinematics
+        return self.workspace.kinematics(self.recording(recording_id))
+
+    def _kinematics_of(self, rec: Recording):
+        return self._kinematics if self._kinematics is not None else self.workspace.kinematics(rec)
 
     def recording(self, recording_id: str) -> Recording:
         """The recording ``recording_id`` of the split, read at 10 Hz."""
         paths = self._recording_paths()
         if recording_id not in paths:
             raise _unknown(f"{self.split} recording", recording_id, paths)
-        from neme.io.mcap import read_recording
-
-        return self._recs.get(recording_id, lambda: read_recording(paths[recording_id]))
+        return self._recs.get(recording_id, lambda: self.workspace.read(recording_id))
 
     def test_recordings(self) -> list[Recording]:
         """Every recording of the split (what :func:`neme.evaluation.scoring.score_policy` scores on)."""
@@ -288,7 +280,7 @@ class EvaluationData:
         if name not in self.nemes():
             raise _unknown("NeME checkpoint", name, self.nemes())
         return self._predictors.get(
-            name, lambda: Predictor.from_checkpoint(self.root / NEME_DIR / name)
+            name, lambda: Predictor.from_checkpoint(self.workspace.classifier(name).path)
         )
 
     def scores(self, policy: str, neme: str | None = None) -> PolicyScores:
@@ -302,7 +294,7 @@ class EvaluationData:
                 pol,
                 self.test_recordings(),
                 self.predictor(name),
-                kinematics=self.kinematics,
+                kinematics=self._kinematics_of,
                 cache=True,
                 progress=False,
             ),
@@ -313,13 +305,7 @@ class EvaluationData:
         (each policy's ``trials.csv`` and ``<root>/trials.csv``); None when there is none."""
 
         def make():
-            from neme.evaluation.success import read_trials, success_rates
-
-            paths = [p for p in (pol.trials_path() for pol in self._policy_map().values()) if p]
-            if (self.root / "trials.csv").is_file():
-                paths.append(self.root / "trials.csv")
-            frames = [read_trials(p) for p in dict.fromkeys(paths)]
-            return success_rates(pd.concat(frames, ignore_index=True)) if frames else None
+            return self.workspace.success_rates(list(self._policy_map().values()))
 
         return self._success.get("all", make)
 
@@ -480,7 +466,7 @@ class EvaluationData:
             lambda: class_dtw(
                 self.rollout_joints(policy, checkpoint, recording_id),
                 rec,
-                self.kinematics,
+                self._kinematics_of(rec),
                 self.conventions,
             ),
         )
@@ -512,8 +498,8 @@ class EvaluationData:
             for i, c in enumerate(result.chunks)
         ]
 
-    def _keypoint_index(self, keypoint: str | int) -> int:
-        names = self.keypoints()
+    def _keypoint_index(self, keypoint: str | int, recording_id: str | None = None) -> int:
+        names = self.keypoints(recording_id)
         if isinstance(keypoint, (int, np.integer)) and not isinstance(keypoint, bool):
             if not 0 <= keypoint < len(names):
                 raise _unknown("keypoint index", keypoint, range(len(names)))
@@ -539,8 +525,9 @@ class EvaluationData:
                 f"chunks (0..{len(chunks) - 1})"
             )
         chunk = chunks[int(chunk_index)]
-        k = self._keypoint_index(keypoint)
+        k = self._keypoint_index(keypoint, recording_id)
         rec = self.recording(recording_id)
+        kin = self._kinematics_of(rec)
         lo, hi = (
             int(x)
             for x in np.searchsorted(
@@ -548,13 +535,13 @@ class EvaluationData:
             )
         )
         pred_q = self.rollout_joints(policy, checkpoint, recording_id)[lo:hi]
-        kp = self.kinematics.keypoints(np.concatenate([pred_q, rec.joints[lo:hi]]))[:, k]
+        kp = kin.keypoints(np.concatenate([pred_q, rec.joints[lo:hi]]))[:, k]
         pred_kp, ref_kp = kp[: hi - lo], kp[hi - lo :]
         return ChunkAlignment(
             alignment(pred_kp, ref_kp, self.conventions),
             pred_kp,
             ref_kp,
-            self.keypoints()[k],
+            self.keypoints(recording_id)[k],
             chunk,
             policy,
             checkpoint,

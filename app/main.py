@@ -187,12 +187,11 @@ def serve(
     """Run the app until interrupted; with no data at ``data_root``, build the demo data first."""
     import uvicorn
 
+    from neme.workspace import Workspace
+
     root = Path(data_root)
-    if (
-        build_demo_data
-        and not (root / "dataset.json").is_file()
-        and not any((root / "recordings").glob("*.mcap"))
-    ):
+    workspace = Workspace(root)
+    if build_demo_data and not workspace.has_manifest() and not workspace.recording_files():
         from neme.demo import build_demo
 
         print(f"no data in {root}: building the demo data (a few minutes, once)")

@@ -77,7 +77,7 @@ import numpy as np
 
 from neme.behaviours import BEHAVIOURS, NAMES, UnknownBehaviourError, behaviour, behaviour_id
 from neme.errors import NemeError
-from neme.plot import GROUPS, decimate_for_display
+from neme.plot import GROUPS, minmax_indices
 from neme.recording import Recording, Segment
 
 STATIC_DIR = Path(__file__).resolve().parent / "static"
@@ -453,6 +453,29 @@ def _probabilities(rec: Recording, probabilities: Any, i0: int, i1: int, buckets
     }
 
 
+def _lane_lines(t: np.ndarray, data: np.ndarray, names, max_points: int) -> dict:
+    """A lane's lines: one shared ``x`` when every frame is drawn, else each series its own
+    min/max-decimated samples at their own times (``series[k]["x"]``), at most ``max_points``
+    each, so a peak of any joint is drawn where it happened."""
+    if len(t) <= max_points:
+        return {
+            "x": _floats(t, 3),
+            "series": [{"name": c, "y": _floats(data[:, k], 4)} for k, c in enumerate(names)],
+            "points": int(len(t)),
+            "decimated": False,
+        }
+    idx = minmax_indices(data, max_points)
+    return {
+        "x": None,
+        "series": [
+            {"name": c, "x": _floats(t[idx[:, k]], 3), "y": _floats(data[idx[:, k], k], 4)}
+            for k, c in enumerate(names)
+        ],
+        "points": int(len(idx)),
+        "decimated": True,
+    }
+
+
 def view_payload(
     recording: Recording,
     *,
@@ -517,16 +540,12 @@ def view_payload(
             continue
         ch = rec.channels[chan]
         data = ch.data[i0:i1][:, [ch.names.index(c) for c in cols]]
-        td, yd = decimate_for_display(ts, data, 2 * buckets)
         lanes.append(
             {
                 "key": key,
                 "title": title,
                 "unit": ch.unit,
-                "x": _floats(td, 3),
-                "series": [{"name": c, "y": _floats(yd[:, k], 4)} for k, c in enumerate(cols)],
-                "points": int(len(td)),
-                "decimated": bool(len(td) < len(ts)),
+                **_lane_lines(ts, data, cols, 2 * buckets),
             }
         )
     probs = None

@@ -27,7 +27,7 @@ Example output (data/demo, 2 CPU threads)::
       max relative difference       2.812e-16  (bare x 100 / reference frames)
       against class_dtw             0.000e+00  (same chunks, per keypoint)
 
-What is timed is ``score_policies(list_policies(root), load_split_recordings(root, "test"),
+What is timed is ``score_policies(list_policies(root), Workspace(root).read_split("test"),
 root / "neme" / "lstm_L32", cache=False, progress=False)``: every checkpoint of ``xbg`` and
 ``xbg_rgb`` on the test recordings, NeME meta-evaluation (mA, mF1) and per-class DTW. The
 total is split into reading the recordings, reading the rollouts, NeME, forward kinematics
@@ -67,13 +67,15 @@ from pathlib import Path
 
 import numpy as np
 
-NEME_NAME = "lstm_L32"
+from neme.workspace import DEFAULT_CLASSIFIER as NEME_NAME
+
 POLICIES = ("xbg", "xbg_rgb")
 CHECKPOINTS = 12
 
 
 def data_complete(root: Path) -> str | None:
     """None if ``root`` holds everything the benchmark scores, else what is missing."""
+    from neme.classifier.models.checkpoint import CONFIG, WEIGHTS
     from neme.io.rollouts import PolicyError, load_policy
 
     if not (root / "dataset.json").is_file():
@@ -81,7 +83,7 @@ def data_complete(root: Path) -> str | None:
     if not (root / "recordings").is_dir():
         return "recordings/"
     neme = root / "neme" / NEME_NAME
-    if not ((neme / "config.json").is_file() and (neme / "model.safetensors").is_file()):
+    if not ((neme / CONFIG).is_file() and (neme / WEIGHTS).is_file()):
         return f"neme/{NEME_NAME}"
     for name in POLICIES:
         try:
@@ -113,7 +115,6 @@ def build_data(root: Path, say) -> None:
         ModelConfig("lstm", hidden=64, layers=1, window=32),
         lr=1e-3,
         sigma=0.01,
-        window=32,
         stride=2,
         eval_stride=4,
     )
@@ -124,12 +125,13 @@ def build_data(root: Path, say) -> None:
 
 def score_once(root: Path) -> dict:
     """One timed run of the whole scoring, with its parts."""
-    from neme.evaluation.scoring import load_split_recordings, score_policies
+    from neme.evaluation.scoring import score_policies
     from neme.io.rollouts import list_policies
+    from neme.workspace import Workspace
 
     start = time.perf_counter()
     policies = list_policies(root)
-    recordings = load_split_recordings(root, "test")
+    recordings = Workspace(root).read_split("test")
     read_recordings = time.perf_counter() - start
     scores = score_policies(
         policies, recordings, root / "neme" / NEME_NAME, cache=False, progress=False
@@ -199,12 +201,12 @@ def dtw_baseline(root: Path, repeat: int) -> dict:
     from dtaidistance import dtw_ndim
 
     from neme.evaluation.dtw import DTWConventions, implementation, keypoint_dtw
-    from neme.evaluation.scoring import load_split_recordings
     from neme.io.rollouts import load_policy
+    from neme.workspace import Workspace
     from robot_model import Kinematics, load_ergocub
 
     kin = Kinematics(load_ergocub(visuals=False))
-    recordings = {r.meta.id: r for r in load_split_recordings(root, "test")}
+    recordings = {r.meta.id: r for r in Workspace(root).read_split("test")}
     conv = DTWConventions()
     chunks, used, per_policy = [], [], {}
     reference = []
@@ -276,10 +278,10 @@ def neme_baseline(root: Path, repeat: int) -> dict:
     """predict_proba and evaluate_recordings on the teleoperated actions of the test recordings."""
     from neme.classifier.evaluate import evaluate_recordings
     from neme.classifier.predict import Predictor
-    from neme.evaluation.scoring import load_split_recordings
+    from neme.workspace import Workspace
 
     predictor = Predictor.from_checkpoint(root / "neme" / NEME_NAME)
-    recordings = load_split_recordings(root, "test")
+    recordings = Workspace(root).read_split("test")
     features = [r.features(list(predictor.features)) for r in recordings]
     predictor.predict_proba(features[0][: predictor.batch_size])  # warm up
     t_proba, _, _ = median_of(lambda: [predictor.predict_proba(x) for x in features], repeat)
@@ -315,7 +317,7 @@ def main() -> None:
     import neme.evaluation.dtw
     import neme.evaluation.scoring
     import neme.io.mcap
-    import neme.synth  # noqa: F401  (dataset_split_paths reads dataset.json through it)
+    import neme.workspace  # noqa: F401  (reads dataset.json)
     import robot_model  # noqa: F401
 
     imports_s = time.perf_counter() - start

@@ -109,24 +109,40 @@ def _recording_summary(path: Path) -> str:
 
 
 def _dataset_summary(root: Path) -> str:
-    from neme.synth import load_manifest
+    from neme.workspace import SPLITS, Workspace
 
-    manifest = load_manifest(root)
+    ws = Workspace(root)
+    entries = ws.recordings()
+
+    def minutes(recs) -> float:
+        from neme.io.mcap import recording_info
+
+        total = 0.0
+        for r in recs:
+            if r.duration_s is None:
+                total += recording_info(root / r.path)["duration_s"]
+            else:
+                total += r.duration_s
+        return total / 60
+
+    synthetic = ws.manifest.synthetic
     lines = [
-        f"dataset {root}: {len(manifest['recordings'])} recordings, "
-        f"{sum(r['duration_s'] for r in manifest['recordings']) / 60:.1f} minutes, "
-        f"seed {manifest['seed']}"
+        f"dataset {root}: {len(entries)} recordings, {minutes(entries):.1f} minutes"
+        + (f", seed {synthetic.seed}" if synthetic is not None else "")
     ]
-    for split in ("train", "validation", "test"):
-        subjects = manifest["splits"].get(split, [])
-        recs = [r for r in manifest["recordings"] if r["subject"] in subjects]
+    splits = ws.splits()
+    for split in SPLITS:
+        recs = ws.recordings(split)
         lines.append(
-            f"  {split:<10} subjects {', '.join(subjects):<28} recordings {len(recs):>3}, "
-            f"{sum(r['duration_s'] for r in recs) / 60:6.1f} min"
+            f"  {split:<10} subjects {', '.join(splits[split]):<28} recordings {len(recs):>3}, "
+            f"{minutes(recs):6.1f} min"
         )
+    unsplit = [r for r in entries if ws.split_of(r) is None]
+    if unsplit:
+        lines.append(f"  {'no split':<10} {'':<37} recordings {len(unsplit):>3}")
     totals: dict[str, list[float]] = {}
-    for r in manifest["recordings"]:
-        for name, (count, secs) in r.get("behaviours", {}).items():
+    for r in entries:
+        for name, (count, secs) in (r.behaviours or {}).items():
             c, s = totals.setdefault(name, [0, 0.0])
             totals[name] = [c + count, s + secs]
     if totals:
@@ -163,30 +179,178 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _attribute_docs(cls: type) -> dict[str, str]:
+    """The ``Attributes:`` table of a class docstring: field name -> its text up to the first
+    ``"; "`` (the rest is detail for the reference), with reST roles and literals unwrapped."""
+    import inspect
+    import re
+
+    lines = (inspect.getdoc(cls) or "").splitlines()
+    if "Attributes:" not in [line.strip() for line in lines]:
+        return {}
+    start = [line.strip() for line in lines].index("Attributes:") + 1
+    entries: dict[str, list[str]] = {}
+    indent, current = None, None
+    for line in lines[start:]:
+        if not line.strip():
+            break
+        depth = len(line) - len(line.lstrip())
+        indent = depth if indent is None else indent
+        if depth < indent:
+            break
+        match = re.match(r"(\w+(?:, \w+)*): (.*)", line.strip())
+        if depth == indent and match:
+            current = match.group(1).split(", ")
+            for name in current:
+                entries[name] = [match.group(2)]
+        elif current:
+            for name in current:
+                entries[name].append(line.strip())
+    out = {}
+    for name, parts in entries.items():
+        text = re.sub(r":\w+:`~?([^`]+)`", r"\1", " ".join(parts))
+        out[name] = text.replace("``", "").split("; ")[0].rstrip(".")
+    return out
+
+
+def add_config_options(
+    parser: argparse.ArgumentParser,
+    cls: type,
+    names: Sequence[str],
+    flags: dict[str, str] | None = None,
+) -> tuple[str, ...]:
+    """Add an option per field ``names`` of the dataclass ``cls``; returns the names.
+
+    The flag is ``--field-name`` (or ``flags[field]``), the destination the field's name, the
+    default the field's, ``type`` from its annotation (``tuple[int, ...]`` takes one value or
+    more; ``X | None`` defaults to None), ``choices`` from ``metadata["choices"]`` and the help
+    from ``metadata["help"]`` or the class docstring's ``Attributes:`` table.
+
+    Example:
+        >>> import dataclasses
+        >>> @dataclasses.dataclass
+        ... class Config:
+        ...     '''Attributes:
+        ...         batch_size: windows per step.
+        ...         mode: how; see the guide.
+        ...     '''
+        ...     batch_size: int = 256
+        ...     mode: str = dataclasses.field(default="a", metadata={"choices": ("a", "b")})
+        >>> p = argparse.ArgumentParser(prog="demo")
+        >>> add_config_options(p, Config, ["batch_size", "mode"])
+        ('batch_size', 'mode')
+        >>> p.parse_args(["--batch-size", "8"])
+        Namespace(batch_size=8, mode='a')
+        >>> "windows per step" in p.format_help(), "{a,b}" in p.format_help()
+        (True, True)
+    """
+    import dataclasses
+    import types
+    import typing
+
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    docs = _attribute_docs(cls)
+    for name in names:
+        f = fields[name]
+        kind = hints[name]
+        if typing.get_origin(kind) in (typing.Union, types.UnionType):
+            args = [a for a in typing.get_args(kind) if a is not type(None)]
+            kind = next((a for a in args if a in (int, float, str) or typing.get_origin(a)), str)
+        if f.default is not dataclasses.MISSING:
+            default = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            default = f.default_factory()
+        else:
+            raise TypeError(f"{cls.__name__}.{name} has no default; it cannot be an option")
+        kw: dict = {"dest": name, "default": default}
+        if typing.get_origin(kind) is tuple:
+            kw.update(nargs="+", type=typing.get_args(kind)[0])
+            kw["default"] = None if default is None else list(default)
+        elif kind in (int, float, str):
+            kw["type"] = kind
+        else:
+            raise TypeError(f"{cls.__name__}.{name}: {kind} cannot be an option")
+        if "choices" in f.metadata:
+            kw["choices"] = tuple(f.metadata["choices"])
+        text = f.metadata.get("help", docs.get(name))
+        if text:
+            kw["help"] = text
+        parser.add_argument((flags or {}).get(name, "--" + name.replace("_", "-")), **kw)
+    return tuple(names)
+
+
+class _DeferredOptions(argparse.ArgumentParser):
+    """The subcommands' parser: one given ``add_options`` adds its options when first used
+    (parsing or help), since they come from config dataclasses whose modules import PyTorch,
+    which the other commands skip."""
+
+    add_options = None
+
+    def _ready(self) -> None:
+        add, self.add_options = self.add_options, None
+        if add is not None:
+            add(self)
+
+    def parse_known_args(self, args=None, namespace=None):
+        self._ready()
+        return super().parse_known_args(args, namespace)
+
+    def format_usage(self) -> str:
+        self._ready()
+        return super().format_usage()
+
+    def format_help(self) -> str:
+        self._ready()
+        return super().format_help()
+
+
+#: ``neme train``'s options: ModelConfig fields, then TrainConfig fields.
+_TRAIN_MODEL_OPTIONS = ("architecture", "layers", "hidden", "dropout", "window")
+_TRAIN_OPTIONS = (
+    "stride",
+    "eval_stride",
+    "boundary",
+    "lr",
+    "weight_decay",
+    "sigma",
+    "epochs",
+    "patience",
+    "batch_size",
+    "seed",
+)
+#: ``neme sweep``'s options: SweepConfig fields.
+_SWEEP_OPTIONS = ("grid", "seeds", "workers", "architectures", "windows")
+
+
+def _train_options(s: argparse.ArgumentParser) -> None:
+    from neme.classifier.models import ModelConfig
+    from neme.classifier.train import TrainConfig
+
+    s.add_argument("--dataset", required=True, help="dataset folder (dataset.json + recordings/)")
+    s.add_argument("--out", required=True, help="checkpoint folder to write")
+    add_config_options(s, ModelConfig, _TRAIN_MODEL_OPTIONS, {"architecture": "--arch"})
+    add_config_options(s, TrainConfig, _TRAIN_OPTIONS)
+    s.add_argument("--threads", type=int, default=2, help="torch threads (fixed, for determinism)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _sweep_options(s: argparse.ArgumentParser) -> None:
+    from neme.classifier.sweep import SweepConfig
+
+    s.add_argument("--dataset", required=True)
+    s.add_argument("--out", required=True, help="sweep folder (runs/<slug>/, runs.csv)")
+    add_config_options(s, SweepConfig, _SWEEP_OPTIONS, {"architectures": "--arch"})
+    s.add_argument("--results", default=None, help="folder for table1.md/.csv (default: --out)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
 def _cmd_train(args: argparse.Namespace) -> int:
     from neme.classifier.models import ModelConfig
     from neme.classifier.train import TrainConfig, train
 
-    config = TrainConfig(
-        ModelConfig(
-            args.arch,
-            hidden=args.hidden,
-            layers=args.layers,
-            dropout=args.dropout,
-            window=args.window,
-        ),
-        lr=args.lr,
-        epochs=args.epochs,
-        patience=args.patience,
-        batch_size=args.batch_size,
-        sigma=args.sigma,
-        window=args.window,
-        stride=args.stride,
-        eval_stride=args.eval_stride,
-        boundary=args.boundary,
-        seed=args.seed,
-        weight_decay=args.weight_decay,
-    )
+    model = ModelConfig(**{name: getattr(args, name) for name in _TRAIN_MODEL_OPTIONS})
+    config = TrainConfig(model, **{name: getattr(args, name) for name in _TRAIN_OPTIONS})
     result = train(
         config, Path(args.dataset), Path(args.out), progress=not args.quiet, threads=args.threads
     )
@@ -204,17 +368,13 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from neme.classifier.sweep import run_sweep
+    from neme.classifier.sweep import SweepConfig, run_sweep
 
     result = run_sweep(
         Path(args.dataset),
         Path(args.out),
-        grid=args.grid,
-        seeds=args.seeds,
-        workers=args.workers,
+        SweepConfig(**{name: getattr(args, name) for name in _SWEEP_OPTIONS}),
         progress=not args.quiet,
-        architectures=args.arch,
-        windows=args.windows,
         results_dir=Path(args.results) if args.results else None,
     )
     print(result.table_markdown)
@@ -226,11 +386,13 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    from neme.classifier.evaluate import EvaluationError, dataset_split_paths, evaluate_checkpoint
+    from neme.classifier.evaluate import EvaluationError, evaluate_checkpoint
+    from neme.workspace import Workspace
 
     paths = [Path(p) for p in args.recordings]
     if args.dataset:
-        paths += dataset_split_paths(Path(args.dataset), args.split)
+        ws = Workspace(Path(args.dataset))
+        paths += [ws.path(r.id) for r in ws.recordings(args.split)]
     if not paths:
         raise EvaluationError("give recordings, or --dataset DIR [--split test]")
     result = evaluate_checkpoint(
@@ -261,54 +423,52 @@ def _cmd_predict(args: argparse.Namespace) -> int:
     return 0
 
 
-DEFAULT_NEME = Path("neme") / "lstm_L32"
-
-
 def _neme_checkpoint(args: argparse.Namespace) -> Path:
     from neme.classifier.evaluate import EvaluationError
+    from neme.classifier.models.checkpoint import CONFIG
+    from neme.workspace import UnknownClassifierError, Workspace
 
-    path = Path(args.neme) if args.neme else Path(args.data) / DEFAULT_NEME
-    if not (path / "config.json").is_file():
+    if not args.neme:
+        try:
+            return Workspace(Path(args.data)).default_classifier().path
+        except UnknownClassifierError as exc:
+            raise EvaluationError(str(exc)) from None
+    path = Path(args.neme)
+    if not (path / CONFIG).is_file():
         raise EvaluationError(
-            f"no NeME checkpoint at {path}; train one with `neme train --dataset {args.data} "
-            f"--out {Path(args.data) / DEFAULT_NEME} --arch lstm --window 32` or pass --neme DIR"
+            f"no NeME checkpoint at {path} (no {CONFIG}); train one with `neme train "
+            f"--dataset {args.data} --out {path} --arch lstm --window 32` or pass another --neme DIR"
         )
     return path
 
 
 def _policies(args: argparse.Namespace):
-    from neme.io.rollouts import PolicyError, list_policies
+    from neme.io.rollouts import PolicyError
+    from neme.workspace import Workspace
 
-    found = list_policies(Path(args.data))
-    if not found:
-        raise PolicyError(
-            f"no policies in {Path(args.data) / 'policies'}; make the baselines "
-            f"with `neme policy train --dataset {args.data}` or add a policy folder "
-            "(see data/README.md)"
-        )
+    ws = Workspace(Path(args.data))
     wanted = getattr(args, "policy", None) or []
     if isinstance(wanted, str):
         wanted = [wanted]
-    if wanted:
-        by_name = {p.name: p for p in found}
-        missing = [w for w in wanted if w not in by_name]
-        if missing:
-            raise PolicyError(
-                f"no policy {', '.join(missing)} in {Path(args.data) / 'policies'}; "
-                f"policies: {', '.join(by_name)}"
-            )
-        found = [by_name[w] for w in wanted]
-    return found
+    if not ws.policies():
+        raise PolicyError(
+            f"no policies in {ws.policies_dir}; make the baselines "
+            f"with `neme policy train --dataset {args.data}` or add a policy folder "
+            "(see data/README.md)"
+        )
+    return ws.policies(wanted or None)
 
 
 def _scores(args: argparse.Namespace, policies):
-    from neme.evaluation.scoring import load_split_recordings, score_policies
+    from neme.evaluation.scoring import score_policies
+    from neme.workspace import Workspace
 
-    recordings = load_split_recordings(Path(args.data), args.split)
+    ws = Workspace(Path(args.data))
     return score_policies(
         policies,
-        recordings,
+        ws.read_split(args.split),
         _neme_checkpoint(args),
+        kinematics=ws.kinematics,
         stride=args.stride,
         cache=not args.no_cache,
         progress=not args.quiet,
@@ -317,19 +477,9 @@ def _scores(args: argparse.Namespace, policies):
 
 def _trials(args: argparse.Namespace, policies):
     """Every trial log that applies: --trials files, each policy's trials.csv, <data>/trials.csv."""
-    import pandas as pd
+    from neme.workspace import Workspace
 
-    from neme.evaluation.success import read_trials, success_rates
-
-    paths = [Path(p) for p in (args.trials or [])]
-    paths += [p for p in (pol.trials_path() for pol in policies) if p is not None]
-    root_log = Path(args.data) / "trials.csv"
-    if root_log.is_file():
-        paths.append(root_log)
-    frames = [read_trials(p) for p in dict.fromkeys(paths)]
-    if not frames:
-        return None
-    return success_rates(pd.concat(frames, ignore_index=True))
+    return Workspace(Path(args.data)).success_rates(policies, args.trials or ())
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -570,7 +720,10 @@ def _scoring_args(s: argparse.ArgumentParser, data_required: bool = True) -> Non
         help="data root: dataset.json, recordings/, policies/, neme/",
     )
     s.add_argument("--policy", nargs="+", help="policies to use (default: all)")
-    s.add_argument("--neme", help=f"NeME checkpoint (default: <data>/{DEFAULT_NEME})")
+    s.add_argument(
+        "--neme",
+        help="NeME checkpoint (default: <data>/neme/lstm_L32, else the first in <data>/neme)",
+    )
     s.add_argument("--split", default="test", choices=("train", "validation", "test"))
     s.add_argument("--stride", type=int, default=1, help="frames between scored windows")
     s.add_argument("--no-cache", action="store_true", help="score again, ignoring <policy>/scores/")
@@ -588,7 +741,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="show the traceback of an error too (a user error is one line otherwise)",
     )
-    sub = p.add_subparsers(dest="command", required=True)
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_DeferredOptions)
 
     s = sub.add_parser(
         "synth", help="generate the synthetic HRI dataset (MCAP recordings + splits)"
@@ -712,52 +865,11 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser(
         "train", help="train one NeME classifier on a dataset folder (checkpoint folder out)"
     )
-    s.add_argument("--dataset", required=True, help="dataset folder (dataset.json + recordings/)")
-    s.add_argument("--out", required=True, help="checkpoint folder to write")
-    s.add_argument("--arch", default="lstm", help="lstm, transformer, xlstm, mamba, mamba2")
-    s.add_argument("--layers", type=int, default=1)
-    s.add_argument("--hidden", type=int, default=64)
-    s.add_argument("--dropout", type=float, default=0.0)
-    s.add_argument("--window", type=int, default=32, help="window length L in frames at 10 Hz")
-    s.add_argument("--stride", type=int, default=1, help="frames between training windows")
-    s.add_argument(
-        "--eval-stride", type=int, default=1, help="frames between validation/test windows"
-    )
-    s.add_argument(
-        "--boundary",
-        default="keep",
-        choices=("keep", "drop", "pure"),
-        help="windows across a label boundary: keep (default), drop, pure",
-    )
-    s.add_argument("--lr", type=float, default=1e-3)
-    s.add_argument("--weight-decay", type=float, default=1e-2)
-    s.add_argument(
-        "--sigma", type=float, default=0.0, help="Gaussian input noise (normalised units)"
-    )
-    s.add_argument("--epochs", type=int, default=30)
-    s.add_argument("--patience", type=int, default=5)
-    s.add_argument("--batch-size", type=int, default=256)
-    s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--threads", type=int, default=2, help="torch threads (fixed, for determinism)")
-    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.add_options = _train_options
     s.set_defaults(func=_cmd_train)
 
     s = sub.add_parser("sweep", help="the table-1 grid: parallel, resumable runs, selection, table")
-    s.add_argument("--dataset", required=True)
-    s.add_argument("--out", required=True, help="sweep folder (runs/<slug>/, runs.csv)")
-    s.add_argument("--grid", default="reduced", choices=("reduced", "paper"))
-    s.add_argument(
-        "--seeds",
-        type=int,
-        nargs="+",
-        default=[0, 1, 2],
-        help="the first selects the grid point, all are averaged",
-    )
-    s.add_argument("--workers", type=int, default=2, help="parallel processes (1 thread each)")
-    s.add_argument("--arch", nargs="+", default=None, help="subset of architectures")
-    s.add_argument("--windows", type=int, nargs="+", default=None, help="subset of window lengths")
-    s.add_argument("--results", default=None, help="folder for table1.md/.csv (default: --out)")
-    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.add_options = _sweep_options
     s.set_defaults(func=_cmd_sweep)
 
     s = sub.add_parser(

@@ -30,8 +30,6 @@ from pathlib import Path
 
 log = logging.getLogger(__name__)
 
-DEMO_NEME = Path("neme") / "lstm_L32"
-
 
 @dataclass
 class DemoData:
@@ -52,7 +50,6 @@ def demo_train_config():
         ModelConfig("lstm", hidden=64, layers=1, window=32),
         lr=1e-3,
         sigma=0.01,
-        window=32,
         stride=2,
         eval_stride=4,
         seed=0,
@@ -70,19 +67,22 @@ def build_demo(
     score: bool = True,
 ) -> DemoData:
     """Build whatever the demo data root lacks (see the module docstring)."""
+    from neme.classifier.models.checkpoint import CONFIG
     from neme.classifier.train import train
     from neme.evaluation.policies import build_baselines
     from neme.synth import generate_dataset
+    from neme.workspace import DEFAULT_CLASSIFIER, Workspace
 
     root = Path(root)
+    ws = Workspace(root)
     built: dict[str, float] = {}
     t0 = time.perf_counter()
-    if not (root / "dataset.json").is_file():
+    if not ws.has_manifest():
         log.info("building the demo dataset in %s", root)
         generate_dataset(root, minutes=minutes, subjects=subjects, seed=seed, progress=progress)
         built["dataset"] = time.perf_counter() - t0
-    neme_dir = root / DEMO_NEME
-    if not (neme_dir / "config.json").is_file():
+    neme_dir = ws.classifier_dir(DEFAULT_CLASSIFIER)
+    if not (neme_dir / CONFIG).is_file():
         t = time.perf_counter()
         log.info("training the demo NeME (LSTM, L=32) into %s", neme_dir)
         train(demo_train_config(), root, neme_dir, progress=progress)
@@ -91,14 +91,15 @@ def build_demo(
     policies = build_baselines(root, root, progress=progress, epochs=policy_epochs, seed=seed)
     built["policies"] = time.perf_counter() - t
     if score:
-        from neme.evaluation.scoring import load_split_recordings, score_policies
+        from neme.evaluation.scoring import score_policies
         from neme.io.rollouts import load_policy
 
         t = time.perf_counter()
         score_policies(
             [load_policy(p) for p in policies.values()],
-            load_split_recordings(root, "test"),
+            ws.read_split("test"),
             neme_dir,
+            kinematics=ws.kinematics,
             progress=progress,
         )
         built["scores"] = time.perf_counter() - t

@@ -6,6 +6,8 @@ Example:
     >>> fig.write_html("rec.html", include_plotlyjs=True)  # doctest: +SKIP
 
 The figure is self-contained (plotly.js inlined), so it opens offline.
+Long recordings are min/max decimated per line (:func:`minmax_indices`, also used by the
+evaluation figures and the app's timeline), so every peak is drawn at its own time.
 """
 
 from __future__ import annotations
@@ -17,86 +19,70 @@ import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
 from neme.behaviours import behaviour
-from neme.recording import Recording, Segment
+from neme.errors import NemeError
+from neme.recording import (
+    LEFT_ARM_JOINT_NAMES,
+    NECK_JOINT_NAMES,
+    RIGHT_ARM_JOINT_NAMES,
+    TORSO_JOINT_NAMES,
+    Recording,
+    Segment,
+)
 
 #: The joint groups of the timeline: (title, channel, column names or None for all).
 GROUPS: tuple[tuple[str, str, tuple[str, ...] | None], ...] = (
-    ("Neck / head (rad)", "joints", ("neck_pitch", "neck_roll", "neck_yaw", "camera_tilt")),
-    ("Torso (rad)", "joints", ("torso_pitch", "torso_roll", "torso_yaw")),
-    (
-        "Left arm (rad)",
-        "joints",
-        tuple(
-            f"l_{j}"
-            for j in (
-                "shoulder_pitch",
-                "shoulder_roll",
-                "shoulder_yaw",
-                "elbow",
-                "wrist_roll",
-                "wrist_pitch",
-                "wrist_yaw",
-            )
-        ),
-    ),
-    (
-        "Right arm (rad)",
-        "joints",
-        tuple(
-            f"r_{j}"
-            for j in (
-                "shoulder_pitch",
-                "shoulder_roll",
-                "shoulder_yaw",
-                "elbow",
-                "wrist_roll",
-                "wrist_pitch",
-                "wrist_yaw",
-            )
-        ),
-    ),
+    ("Neck / head (rad)", "joints", NECK_JOINT_NAMES),
+    ("Torso (rad)", "joints", TORSO_JOINT_NAMES),
+    ("Left arm (rad)", "joints", LEFT_ARM_JOINT_NAMES),
+    ("Right arm (rad)", "joints", RIGHT_ARM_JOINT_NAMES),
     ("Walking command", "walking", None),
     ("Motor currents (A)", "currents", None),
 )
 
 
-def decimate_for_display(
-    t: np.ndarray, y: np.ndarray, max_points: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """Min/max decimation: at most ``max_points`` samples per column, keeping the envelope.
+class FigureError(NemeError, ValueError):
+    """Inputs a figure cannot be drawn from (shapes that disagree, nothing to draw)."""
 
-    Each bucket of consecutive samples contributes its minimum and its maximum (in time order),
-    so peaks survive while the number of points drawn stays at screen resolution.
 
-    >>> t = np.arange(10_000) / 10.0
-    >>> td, yd = decimate_for_display(t, np.sin(t)[:, None], 1000)
-    >>> len(td) <= 1000, float(yd.max()) > 0.999
-    (True, True)
+def minmax_indices(y: np.ndarray, max_points: int) -> np.ndarray:
+    """Per column, the indices of at most ``max_points`` samples keeping each bucket's extremes.
+
+    Example:
+        >>> y = np.sin(np.arange(100_000) / 50.0)[:, None]
+        >>> idx = minmax_indices(y, 1000)
+        >>> idx.shape[0] <= 1000, float(y[idx[:, 0], 0].max()) == float(y.max())
+        (True, True)
+
+    The first and last samples are kept (the line spans the whole recording); the others are
+    cut into equal buckets, each giving its minimum and its maximum in time order, so every
+    peak and trough survives. ``y`` (T,) or (T, D); the result is (n, D), non-decreasing down
+    each column (all indices when T <= max_points).
+
+    Raises:
+        FigureError: ``max_points`` below 4.
     """
-    n = len(t)
+    arr = np.asarray(y)
+    if arr.ndim == 1:
+        arr = arr[:, None]
+    if arr.ndim != 2:
+        raise FigureError(f"minmax_indices takes (T,) or (T, D) values, not shape {arr.shape}")
+    n, d = arr.shape
+    if max_points < 4:
+        raise FigureError(f"max_points must be at least 4, not {max_points}")
     if n <= max_points:
-        return t, y
-    buckets = max(1, max_points // 2)
-    edges = np.linspace(0, n, buckets + 1).astype(int)
-    size = np.diff(edges)
-    idx_min = np.empty((buckets, y.shape[1]), int)
-    idx_max = np.empty_like(idx_min)
-    starts = edges[:-1]
-    for width in np.unique(size):  # few distinct widths: vectorised per width
-        sel = np.flatnonzero(size == width)
-        rows = starts[sel, None] + np.arange(width)[None, :]
-        block = y[rows]  # (b, width, D)
-        idx_min[sel] = starts[sel, None] + block.argmin(axis=1)
-        idx_max[sel] = starts[sel, None] + block.argmax(axis=1)
-    # Per column the min and max indices differ; use the column-0 order for time and gather values.
-    first = np.minimum(idx_min[:, 0], idx_max[:, 0])
-    second = np.maximum(idx_min[:, 0], idx_max[:, 0])
-    order = np.stack([first, second], axis=1).ravel()
-    lo = np.stack([np.minimum(idx_min, idx_max), np.maximum(idx_min, idx_max)], axis=1).reshape(
-        -1, y.shape[1]
-    )
-    vals = np.take_along_axis(y, lo, axis=0)
-    return t[order], vals
+        return np.repeat(np.arange(n)[:, None], d, axis=1)
+    inner = arr[1:-1]
+    m = n - 2
+    width = -(-m // ((max_points - 2) // 2))  # samples per bucket
+    buckets = -(-m // width)
+    pad = buckets * width - m  # the last bucket repeats its last sample
+    padded = np.concatenate([inner, np.repeat(inner[-1:], pad, axis=0)]) if pad else inner
+    blocks = padded.reshape(buckets, width, d)
+    start = (1 + np.arange(buckets) * width)[:, None]
+    lo = np.minimum(start + blocks.argmin(axis=1), n - 2)
+    hi = np.minimum(start + blocks.argmax(axis=1), n - 2)
+    pairs = np.stack([np.minimum(lo, hi), np.maximum(lo, hi)], axis=1).reshape(2 * buckets, d)
+    return np.concatenate([np.zeros((1, d), int), pairs, np.full((1, d), n - 1)])
 
 
 def recording_figure(
@@ -122,12 +108,12 @@ def recording_figure(
         ch = rec.channels[chan]
         names = cols or ch.names
         data = np.stack([ch.column(c) for c in names], axis=1)
-        td, yd = decimate_for_display(t, data, max_points)
+        idx = minmax_indices(data, max_points)
         for k, name in enumerate(names):
             fig.add_trace(
                 go.Scattergl(
-                    x=td,
-                    y=yd[:, k],
+                    x=t[idx[:, k]],
+                    y=data[idx[:, k], k],
                     name=name,
                     mode="lines",
                     line={"width": 1},

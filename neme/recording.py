@@ -28,30 +28,30 @@ import numpy as np
 
 from neme.behaviours import NAMES, behaviour, behaviour_id
 from neme.errors import NemeError
+from neme.fields import check_fields
 
 CANONICAL_RATE_HZ = 10.0
 
+#: The joint groups of the upper body: neck and head, torso, and the seven joints of each arm
+#: (prefixed ``l_`` / ``r_``), shoulder to wrist.
+NECK_JOINT_NAMES: tuple[str, ...] = ("neck_pitch", "neck_roll", "neck_yaw", "camera_tilt")
+TORSO_JOINT_NAMES: tuple[str, ...] = ("torso_pitch", "torso_roll", "torso_yaw")
+ARM_JOINTS: tuple[str, ...] = (
+    "shoulder_pitch",
+    "shoulder_roll",
+    "shoulder_yaw",
+    "elbow",
+    "wrist_roll",
+    "wrist_pitch",
+    "wrist_yaw",
+)
+LEFT_ARM_JOINT_NAMES: tuple[str, ...] = tuple(f"l_{j}" for j in ARM_JOINTS)
+RIGHT_ARM_JOINT_NAMES: tuple[str, ...] = tuple(f"r_{j}" for j in ARM_JOINTS)
 JOINT_NAMES: tuple[str, ...] = (
-    "neck_pitch",
-    "neck_roll",
-    "neck_yaw",
-    "camera_tilt",
-    "torso_pitch",
-    "torso_roll",
-    "torso_yaw",
-    *(
-        f"{side}_{j}"
-        for side in ("l", "r")
-        for j in (
-            "shoulder_pitch",
-            "shoulder_roll",
-            "shoulder_yaw",
-            "elbow",
-            "wrist_roll",
-            "wrist_pitch",
-            "wrist_yaw",
-        )
-    ),
+    *NECK_JOINT_NAMES,
+    *TORSO_JOINT_NAMES,
+    *LEFT_ARM_JOINT_NAMES,
+    *RIGHT_ARM_JOINT_NAMES,
 )
 LEG_JOINT_NAMES: tuple[str, ...] = tuple(
     f"{side}_{j}"
@@ -59,11 +59,8 @@ LEG_JOINT_NAMES: tuple[str, ...] = tuple(
     for j in ("hip_pitch", "hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll")
 )
 WALKING_NAMES: tuple[str, ...] = ("forward", "lateral", "yaw_rate")
-CURRENT_NAMES: tuple[str, ...] = tuple(
-    f"{side}_{j}"
-    for side in ("l", "r")
-    for j in ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow")
-)
+#: The arm motors whose currents are logged: shoulder and elbow, left then right.
+CURRENT_NAMES: tuple[str, ...] = tuple(f"{side}_{j}" for side in ("l", "r") for j in ARM_JOINTS[:4])
 ACTION_NAMES: tuple[str, ...] = JOINT_NAMES + tuple(f"walking_{n}" for n in WALKING_NAMES)
 
 REQUIRED_CHANNELS = ("joints", "walking", "currents")
@@ -111,8 +108,9 @@ class Segment:
 
     @classmethod
     def from_dict(cls, d: Mapping) -> Segment:
-        known = {f.name for f in dataclasses.fields(cls)}
-        return cls(**{k: v for k, v in d.items() if k in known})
+        """Inverse of :meth:`to_dict`; unknown keys are refused with the valid ones listed."""
+        check_fields(cls, d, RecordingError)
+        return cls(**d)
 
 
 def now_iso() -> str:

@@ -41,14 +41,13 @@ C = len(NAMES)
 
 def load_split(root: Path) -> dict[str, list[tuple[np.ndarray, np.ndarray]]]:
     """``{split: [(action (T, 24), labels (T,)), ...]}`` at 10 Hz from a synthetic dataset."""
-    from neme.io.mcap import read_recording
-    from neme.synth import load_manifest
+    from neme.workspace import SPLITS, Workspace
 
-    man = load_manifest(root)
-    out: dict[str, list] = {"train": [], "validation": [], "test": []}
-    for r in man["recordings"]:
-        rec = read_recording(root / r["path"])
-        out[r["split"]].append((np.asarray(rec.action, np.float32), rec.frame_labels()))
+    ws = Workspace(root)
+    out: dict[str, list] = {s: [] for s in SPLITS}
+    for split in SPLITS:
+        for rec in ws.read_split(split):
+            out[split].append((np.asarray(rec.action, np.float32), rec.frame_labels()))
     return out
 
 

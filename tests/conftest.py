@@ -117,9 +117,9 @@ def eval_root(tmp_path_factory) -> Path:
     from neme.behaviours import NAMES
     from neme.classifier.models import ModelConfig, build_model, save_checkpoint
     from neme.classifier.windows import Normalizer
-    from neme.evaluation.scoring import load_split_recordings
     from neme.recording import ACTION_NAMES
     from neme.synth import SynthConfig, generate_dataset
+    from neme.workspace import Workspace
 
     root = tmp_path_factory.mktemp("data_root")
     generate_dataset(
@@ -131,7 +131,7 @@ def eval_root(tmp_path_factory) -> Path:
         workers=1,
         config=SynthConfig(sessions_per_subject=2),
     )
-    recs = load_split_recordings(root, "test")
+    recs = Workspace(root).read_split("test")
     assert len(recs) == 2
     actions = np.concatenate([r.action for r in recs])
     config = ModelConfig("lstm", hidden=16, window=8)

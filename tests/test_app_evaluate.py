@@ -13,8 +13,9 @@ from app.evaluate import EvaluationData, EvaluationDataError
 from neme.behaviours import NAMES
 from neme.classifier.predict import Predictor
 from neme.evaluation.figures import MF1_CLASSES
-from neme.evaluation.scoring import load_split_recordings, score_policy
+from neme.evaluation.scoring import score_policy
 from neme.io.rollouts import load_policy
+from neme.workspace import Workspace
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +31,7 @@ def data(root) -> EvaluationData:
 
 @pytest.fixture(scope="module")
 def recs(root):
-    return {r.meta.id: r for r in load_split_recordings(root, "test")}
+    return {r.meta.id: r for r in Workspace(root).read_split("test")}
 
 
 @pytest.fixture(scope="module")

@@ -108,9 +108,13 @@ def test_decimation_keeps_the_peaks_of_the_view():
     )
     v = view_payload(rec, view=(4000.0, 6000.0), width_px=800)
     left = next(lane for lane in v["lanes"] if lane["key"] == "left_arm")
-    y = np.array(next(s["y"] for s in left["series"] if s["name"] == "l_elbow"), dtype=float)
-    x = np.array(left["x"])
-    assert left["decimated"] and len(x) <= 2 * 800 * 2
+    elbow = next(s for s in left["series"] if s["name"] == "l_elbow")
+    y, x = np.array(elbow["y"], dtype=float), np.array(elbow["x"])
+    assert left["decimated"] and left["x"] is None and len(x) == len(y) <= 2 * 800 * 2
+    for s in left["series"]:  # each joint's samples at its own frames' times
+        col = rec.channels["joints"].column(s["name"])
+        frames = np.rint(np.array(s["x"]) * 10.0).astype(int)
+        np.testing.assert_allclose(s["y"], np.round(col[frames], 4))
     assert y.max() == 40.0 and y.min() > -40.0
     assert abs(x[np.argmax(y)] - 5000.0) < 2000.0 / 800  # within a pixel
     assert v["start_s"] == 4000.0 and v["end_s"] == 6000.0

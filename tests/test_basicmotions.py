@@ -23,13 +23,12 @@ def test_lstm_on_basic_motions(tmp_path):
     assert [len(data.splits[s]) for s in ("train", "validation", "test")] == [32, 8, 40]
     assert data.classes == ("badminton", "running", "standing", "walking")
     config = TrainConfig(
-        ModelConfig("lstm", hidden=64, layers=1, options={"pooling": "mean"}),
+        ModelConfig("lstm", hidden=64, layers=1, window=100, options={"pooling": "mean"}),
         lr=1e-2,
         epochs=30,
         patience=5,
         batch_size=8,
         sigma=0.1,
-        window=100,
         boundary="pure",
         seed=0,
         features=data.features,

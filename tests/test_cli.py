@@ -146,3 +146,84 @@ def test_a_bug_is_not_dressed_as_a_user_error(monkeypatch):
     monkeypatch.setattr(cli, "build_parser", parser)
     with pytest.raises(ValueError, match="reshape"):
         main(["robots"])
+
+
+# train and sweep: options built from the config dataclasses -----------------------------------
+def _parsed(*argv: str):
+    from neme.cli import build_parser
+
+    return build_parser().parse_args(list(argv))
+
+
+def test_train_options_default_to_the_config_dataclasses():
+    import dataclasses
+
+    from neme.classifier.models import ModelConfig
+    from neme.classifier.train import TrainConfig
+
+    args = _parsed("train", "--dataset", "d", "--out", "o")
+    model, train = ModelConfig(), TrainConfig()
+    for f in dataclasses.fields(ModelConfig):
+        if f.name not in ("input_dim", "num_classes", "options"):
+            assert getattr(args, f.name) == getattr(model, f.name), f.name
+    for f in dataclasses.fields(TrainConfig):
+        if f.name not in ("model", "features"):
+            assert getattr(args, f.name) == getattr(train, f.name), f.name
+    # the documented flags and their defaults
+    assert (args.architecture, args.window, args.lr, args.batch_size) == ("lstm", 32, 1e-3, 256)
+    assert (args.eval_stride, args.weight_decay, args.threads, args.quiet) == (1, 1e-2, 2, False)
+    given = _parsed(
+        "train", "--dataset", "d", "--out", "o", "--arch", "mamba2", "--window", "16",
+        "--weight-decay", "0", "--batch-size", "8", "--boundary", "pure",
+    )  # fmt: skip
+    assert (given.architecture, given.window, given.weight_decay) == ("mamba2", 16, 0.0)
+    assert (given.batch_size, given.boundary) == (8, "pure")
+
+
+def test_sweep_options_default_to_the_sweep_config():
+    from neme.classifier.sweep import SweepConfig
+
+    args = _parsed("sweep", "--dataset", "d", "--out", "o")
+    d = SweepConfig()
+    assert (args.grid, args.seeds, args.workers) == (d.grid, list(d.seeds), d.workers)
+    assert args.architectures is None is d.architectures and args.windows is None is d.windows
+    given = _parsed(
+        "sweep", "--dataset", "d", "--out", "o", "--arch", "lstm", "mamba", "--windows", "16",
+        "--seeds", "3", "4", "--grid", "paper",
+    )  # fmt: skip
+    config = SweepConfig(given.grid, given.seeds, given.workers, given.architectures, given.windows)
+    assert config == SweepConfig("paper", (3, 4), 2, ("lstm", "mamba"), (16,))
+
+
+@pytest.mark.parametrize(
+    "argv, listed",
+    [
+        (["train", "--arch", "nope"], "lstm', 'transformer', 'xlstm', 'mamba', 'mamba2'"),
+        (["train", "--boundary", "nope"], "'keep', 'drop', 'pure'"),
+        (["sweep", "--arch", "lstm", "nope"], "lstm', 'transformer', 'xlstm', 'mamba', 'mamba2'"),
+        (["sweep", "--grid", "nope"], "'paper', 'reduced'"),
+    ],
+)
+def test_an_unknown_choice_is_refused_by_argparse_listing_the_choices(argv, listed, capsys):
+    with pytest.raises(SystemExit) as refused:
+        _parsed(argv[0], "--dataset", "d", "--out", "o", *argv[1:])
+    assert refused.value.code == 2
+    err = capsys.readouterr().err
+    assert "invalid choice: 'nope'" in err and listed in err
+
+
+def test_train_help_lists_the_options_with_their_help(capsys):
+    with pytest.raises(SystemExit):
+        _parsed("train", "--help")
+    out = capsys.readouterr().out
+    assert "--arch {lstm,transformer,xlstm,mamba,mamba2}" in out
+    assert "window length L in frames at 10 Hz" in out and "--eval-stride" in out
+
+
+def test_commands_other_than_train_and_sweep_do_not_import_torch():
+    code = (
+        "import sys; from neme.cli import build_parser; "
+        "build_parser().parse_args(['info', 'x.mcap']); print('torch' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

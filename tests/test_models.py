@@ -1,6 +1,8 @@
 """NeME classifiers: shapes, scans vs their references, causality, determinism, learning,
 checkpoints that never unpickle, and configuration errors."""
 
+import dataclasses
+import hashlib
 import json
 import math
 
@@ -10,12 +12,17 @@ import torch
 
 from neme.classifier.models import (
     ARCHITECTURES,
+    CheckpointConfig,
     CheckpointError,
+    ClassifierSection,
     ModelConfig,
     ModelConfigError,
+    Normalisation,
+    TrainingRecord,
     build_model,
     default_options,
     load_checkpoint,
+    read_checkpoint_config,
     save_checkpoint,
 )
 from neme.classifier.models.mamba import (
@@ -232,15 +239,32 @@ def test_each_model_overfits_a_tiny_three_class_problem(architecture, options):
 
 # -- checkpoints ---------------------------------------------------------------------------------
 
-EXTRA = {
-    "features": [f"f{i}" for i in range(24)],
-    "mean": np.linspace(0, 1, 24),
-    "std": np.ones(24, dtype=np.float32),
-    "behaviours": {"wave": 0, "shake": 1},
-    "window": 32,
-    "data": {"sha256": "ab" * 32},
-    "metrics": {"val_acc": np.float64(0.7)},
-}
+BEHAVIOURS = ("wave", "shake", "pick", "walk", "pick_walk", "still", "pick_still")
+
+
+def classifier_config(model: ModelConfig, trained: bool = True) -> CheckpointConfig:
+    from neme.classifier.train import TrainConfig
+
+    training = TrainingRecord(
+        config=TrainConfig(model, lr=1e-2, sigma=0.1),
+        history=({"epoch": 1, "train_loss": 1.5, "val_loss": np.float64(1.25)},),
+        best_epoch=1,
+        epochs_run=1,
+        windows={"train": 10, "validation": 4, "test": 4},
+        torch=torch.__version__,
+    )
+    return CheckpointConfig(
+        model,
+        ClassifierSection(
+            features=tuple(f"f{i}" for i in range(24)),
+            behaviours=BEHAVIOURS,
+            normalisation=Normalisation(np.linspace(0, 1, 24), np.ones(24, dtype=np.float32)),
+            rate_hz=10.0,
+            data={"name": "demo", "manifest_sha256": "ab" * 32},
+            metrics={"test": {"accuracy": np.float64(0.7), "confusion": np.eye(2, dtype=int)}},
+            training=training if trained else None,
+        ),
+    )
 
 
 @pytest.mark.parametrize("architecture", ARCHITECTURES)
@@ -252,24 +276,209 @@ def test_checkpoint_round_trip_gives_identical_logits(tmp_path, architecture):
         options=({"positional": "sinusoidal"} if architecture == "transformer" else {}),
     )
     model = build_model(config, seed=0).eval()
-    save_checkpoint(tmp_path / "ck", model, config, EXTRA)
-    loaded, config2, extra = load_checkpoint(tmp_path / "ck")
-    assert config2 == config and not loaded.training
+    save_checkpoint(tmp_path / "ck", model, classifier_config(config))
+    loaded, ckpt, _ = load_checkpoint(tmp_path / "ck")
+    assert ckpt.model == config and not loaded.training
     x = torch.randn(4, 32, 24)
     with torch.inference_mode():
         assert torch.equal(model(x), loaded(x))
-    assert extra["mean"] == pytest.approx(list(np.linspace(0, 1, 24)))
-    assert extra["behaviours"] == {"wave": 0, "shake": 1} and extra["metrics"]["val_acc"] == 0.7
+    assert ckpt.classifier.normalisation.mean == pytest.approx(list(np.linspace(0, 1, 24)))
+    assert ckpt.classifier.behaviours == BEHAVIOURS
+    assert ckpt.classifier.metrics["test"] == {"accuracy": 0.7, "confusion": [[1, 0], [0, 1]]}
     assert sorted(p.name for p in (tmp_path / "ck").iterdir()) == [
         "config.json",
         "model.safetensors",
     ]
 
 
+@pytest.mark.parametrize("trained", [True, False])
+def test_a_checkpoint_config_round_trips_equal_through_config_json(tmp_path, trained):
+    config = classifier_config(ModelConfig("lstm", hidden=16, window=16), trained)
+    directory = save_checkpoint(tmp_path / "ck", build_model(config.model, seed=0), config)
+    loaded = read_checkpoint_config(directory)
+    assert loaded == config and loaded.window == 16
+    assert (
+        loaded.weights.sha256
+        == hashlib.sha256((directory / "model.safetensors").read_bytes()).hexdigest()
+    )
+    assert CheckpointConfig.from_dict(loaded.to_dict()) == loaded
+    on_disk = json.loads((directory / "config.json").read_text())
+    assert on_disk["version"] == 2 and on_disk["kind"] == "neme-classifier"
+    assert "extra" not in on_disk and "window" not in on_disk["classifier"]
+    if trained:
+        assert loaded.classifier.training.config.window == 16
+        assert loaded.classifier.training.config.lr == 1e-2
+
+
+def _write_version_1(directory, model_config: ModelConfig, extra: dict) -> None:
+    """A checkpoint exactly as the untyped layout wrote it: real weights, config.json by hand."""
+    from safetensors.torch import save
+
+    directory.mkdir(parents=True)
+    blob = save(
+        {k: v.contiguous() for k, v in build_model(model_config, seed=0).state_dict().items()}
+    )
+    (directory / "model.safetensors").write_bytes(blob)
+    meta = {
+        "format": "neme-checkpoint",
+        "version": 1,
+        "model": model_config.to_dict(),
+        "weights": {"file": "model.safetensors", "sha256": hashlib.sha256(blob).hexdigest()},
+        "extra": extra,
+    }
+    (directory / "config.json").write_text(json.dumps(meta, indent=2))
+
+
+#: The ``extra`` of a classifier checkpoint of the untyped layout, as ``neme train`` wrote it.
+V1_EXTRA = {
+    "kind": "neme-classifier",
+    "features": [f"f{i}" for i in range(24)],
+    "normalisation": {
+        "mean": [0.5] * 24,
+        "std": [2.0] * 24,
+        "std_floor": 0.001,
+        "fitted_on": "train windows' frames",
+    },
+    "behaviours": list(BEHAVIOURS),
+    "window": 16,
+    "rate_hz": 10.0,
+    "label_rule": "last_frame",
+    "boundary": "drop",
+    "padding": "first frame repeated (prediction of the first L-1 frames)",
+    "data": {"name": "e_ds", "seed": 3, "manifest_sha256": "3c" * 32},
+    "windows": {"train": 4738, "validation": 2369, "test": 2369},
+    "train_config": {
+        "model": {
+            "architecture": "lstm",
+            "input_dim": 24,
+            "num_classes": 7,
+            "hidden": 16,
+            "layers": 1,
+            "dropout": 0.0,
+            "window": 32,
+            "options": {},
+        },
+        "lr": 0.001,
+        "epochs": 2,
+        "patience": 5,
+        "batch_size": 256,
+        "sigma": 0.01,
+        "window": 16,
+        "stride": 2,
+        "eval_stride": 2,
+        "boundary": "drop",
+        "seed": 0,
+        "features": [f"f{i}" for i in range(24)],
+        "weight_decay": 0.01,
+    },
+    "history": [
+        {"epoch": 1, "train_loss": 1.58, "val_loss": 1.29, "val_accuracy": 0.7, "val_macro_f1": 0.3}
+    ],
+    "best_epoch": 1,
+    "epochs_run": 1,
+    "stopped_early": False,
+    "metrics": {"test": {"n": 2369, "accuracy": 0.685}},
+    "torch": "2.5.1",
+}
+
+
+def test_a_checkpoint_of_the_untyped_layout_still_loads(tmp_path):
+    model_config = ModelConfig("lstm", hidden=16, window=16)
+    _write_version_1(tmp_path / "v1", model_config, V1_EXTRA)
+    model, ckpt, extra = load_checkpoint(tmp_path / "v1")
+    c = ckpt.classifier
+    assert ckpt.kind == "neme-classifier" and ckpt.window == 16 and ckpt.model == model_config
+    assert c.features == tuple(V1_EXTRA["features"]) and c.behaviours == BEHAVIOURS
+    assert c.normalisation == Normalisation((0.5,) * 24, (2.0,) * 24)
+    assert c.boundary == "drop" and c.data["seed"] == 3 and c.metrics["test"]["accuracy"] == 0.685
+    assert c.training.windows["train"] == 4738 and c.training.history[0]["val_loss"] == 1.29
+    # the old train config had its own window: it becomes the model's
+    assert c.training.config.window == 16 and c.training.config.model.window == 16
+    assert c.training.config.boundary == "drop" and c.training.config.lr == 0.001
+    assert extra == {**V1_EXTRA, "train_config": c.training.config.to_dict()}
+    # and it predicts like a new checkpoint
+    from neme.classifier.predict import Predictor
+
+    p = Predictor.from_checkpoint(tmp_path / "v1")
+    assert p.window == 16 and p.classes == BEHAVIOURS and p.boundary == "drop"
+    assert p.predict_proba(np.zeros((20, 24))).shape == (20, 7)
+    # re-saved, it is the same config in the typed layout
+    save_checkpoint(tmp_path / "v2", model, ckpt)
+    assert read_checkpoint_config(tmp_path / "v2") == ckpt
+
+
+def test_an_untyped_layout_with_a_partial_extra_still_loads(tmp_path):
+    extra = {k: V1_EXTRA[k] for k in ("features", "normalisation", "behaviours", "window")}
+    _write_version_1(tmp_path / "v1", ModelConfig("lstm", hidden=16, window=16), extra)
+    c = load_checkpoint(tmp_path / "v1").config.classifier
+    assert c.boundary == "keep" and c.training is None and c.data == {}
+
+
+@pytest.mark.parametrize(
+    "edit, where, key",
+    [
+        (lambda m: m.update(learning_rate=0.1), r"config\.json", "learning_rate"),
+        (lambda m: m["classifier"].update(windw=3), r"config\.json: classifier", "windw"),
+        (
+            lambda m: m["classifier"]["normalisation"].update(median=[0] * 24),
+            r"config\.json: classifier\.normalisation",
+            "median",
+        ),
+        (
+            lambda m: m["classifier"]["training"].update(epochz=3),
+            r"config\.json: classifier\.training",
+            "epochz",
+        ),
+        (
+            lambda m: m["classifier"]["training"]["config"].update(lerning_rate=3),
+            r"config\.json: classifier\.training\.config",
+            "lerning_rate",
+        ),
+    ],
+)
+def test_an_unknown_key_is_refused_naming_the_file_and_the_key(tmp_path, edit, where, key):
+    config = classifier_config(ModelConfig("lstm", hidden=16))
+    directory = save_checkpoint(tmp_path / "ck", build_model(config.model, seed=0), config)
+    _edit_config(directory, edit)
+    path = str(directory / "config.json")
+    with pytest.raises(CheckpointError, match=rf"{where}.*unknown .*\['{key}'\]") as refused:
+        load_checkpoint(directory)
+    assert path in str(refused.value)
+
+
+def test_an_unknown_key_of_the_untyped_layout_is_refused_naming_the_file_and_the_key(tmp_path):
+    _write_version_1(
+        tmp_path / "v1", ModelConfig("lstm", hidden=16, window=16), {**V1_EXTRA, "windw": 3}
+    )
+    with pytest.raises(CheckpointError, match=r"config\.json: extra: unknown .*\['windw'\]"):
+        load_checkpoint(tmp_path / "v1")
+    _write_version_1(tmp_path / "w", ModelConfig("lstm", hidden=16, window=32), V1_EXTRA)
+    with pytest.raises(CheckpointError, match="window 16 differs from the model's window 32"):
+        load_checkpoint(tmp_path / "w")
+
+
+def test_another_kinds_section_is_kept_as_written(tmp_path):
+    config = ModelConfig("lstm", hidden=16, input_dim=74, num_classes=24)
+    extra = {"kind": "neme-policy", "horizon": 10, "normalisation": {"action": {"mean": [0.0]}}}
+    directory = save_checkpoint(tmp_path / "p", build_model(config, seed=0), config, extra)
+    _, ckpt, back = load_checkpoint(directory)
+    assert ckpt.kind == "neme-policy" and ckpt.classifier is None and back == extra
+    assert json.loads((directory / "config.json").read_text())["extra"] == extra
+    with pytest.raises(CheckpointError, match="cannot hold a classifier section"):
+        dataclasses.replace(classifier_config(ModelConfig("lstm")), kind="neme-policy")
+
+
+def test_a_classifier_section_must_match_the_model():
+    with pytest.raises(CheckpointError, match=r"24 features.*input_dim 3"):
+        classifier_config(ModelConfig("lstm", input_dim=3))
+
+
 @pytest.fixture
 def checkpoint(tmp_path):
     config = ModelConfig("lstm", hidden=16)
-    return save_checkpoint(tmp_path / "ck", build_model(config, seed=0), config, EXTRA)
+    return save_checkpoint(
+        tmp_path / "ck", build_model(config, seed=0), classifier_config(config, trained=False)
+    )
 
 
 def _edit_config(directory, edit):
@@ -334,12 +543,15 @@ def test_tampered_weights_and_missing_files_are_refused(checkpoint):
 
 def test_saving_refuses_weights_of_another_config_and_non_json_extra(tmp_path):
     model = build_model(ModelConfig("mamba", hidden=16))
+    config = ModelConfig("mamba", hidden=16)
     with pytest.raises(CheckpointError, match="do not match the config"):
         save_checkpoint(tmp_path / "a", model, ModelConfig("mamba", hidden=64))
     with pytest.raises(CheckpointError, match=r"extra\.when has type object"):
-        save_checkpoint(tmp_path / "b", model, ModelConfig("mamba", hidden=16), {"when": object()})
+        save_checkpoint(tmp_path / "b", model, config, {"kind": "other", "when": object()})
     with pytest.raises(CheckpointError, match="not a finite number"):
-        save_checkpoint(tmp_path / "c", model, ModelConfig("mamba", hidden=16), {"loss": math.nan})
+        save_checkpoint(tmp_path / "c", model, config, {"kind": "other", "loss": math.nan})
+    with pytest.raises(CheckpointError, match=r"unknown classifier key\(s\) \['when'\]"):
+        save_checkpoint(tmp_path / "d", model, config, {"when": 1})
     assert not (tmp_path / "b" / "config.json").exists()
 
 

@@ -16,10 +16,11 @@ from neme.classifier.evaluate import TABLE2_CLASSES, evaluate_recordings, meta_e
 from neme.classifier.predict import Predictor
 from neme.cli import main
 from neme.evaluation.report import NO_TRIALS, ReportError, selection_table, table2, write_report
-from neme.evaluation.scoring import AVERAGE, ScoringError, load_split_recordings, score_policy
+from neme.evaluation.scoring import AVERAGE, ScoringError, score_policy
 from neme.evaluation.selection import select
 from neme.evaluation.success import success_rates
 from neme.io.rollouts import Rollout, RolloutAlignmentError, load_policy, write_rollout
+from neme.workspace import Workspace
 
 FIGURE1 = Path(__file__).parent / "fixtures" / "figure1.csv"
 
@@ -31,7 +32,7 @@ def root(eval_root) -> Path:
 
 @pytest.fixture(scope="module")
 def recs(root):
-    return load_split_recordings(root, "test")
+    return Workspace(root).read_split("test")
 
 
 @pytest.fixture(scope="module")
@@ -161,6 +162,31 @@ def test_reports_refuse_policies_scored_with_different_dtw_conventions(scores):
     )
     with pytest.raises(ReportError, match="DTW conventions"):
         write_report("/nonexistent/never-written", [scores["oracle"], other])
+
+
+def test_the_cache_is_not_reused_with_another_robot_description(root, recs, predictor, tmp_path):
+    import shutil
+
+    import pinocchio as pin
+
+    from robot_model import Kinematics, load_ergocub
+
+    pdir = tmp_path / "policies" / "noisy"
+    shutil.copytree(root / "policies" / "noisy", pdir, ignore=shutil.ignore_patterns("scores"))
+    robot = load_ergocub(visuals=False)
+    ours = Kinematics(robot)
+    first = score_policy(load_policy(pdir), recs, predictor, kinematics=ours, progress=False)
+    same = score_policy(
+        load_policy(pdir), recs, predictor, kinematics=Kinematics(robot), progress=False
+    )
+    assert first.timing["scored"] == 3 and same.timing["cached"] == 3  # equal kinematics: reused
+    longer = pin.Model(robot.model)  # another robot: a forearm 2 cm longer
+    jid = longer.getJointId("l_wrist_roll")
+    longer.jointPlacements[jid].translation = longer.jointPlacements[jid].translation + [0, 0, 0.02]
+    other = score_policy(
+        load_policy(pdir), recs, predictor, kinematics=Kinematics(longer), progress=False
+    )
+    assert other.timing["scored"] == 3 and other.timing["cached"] == 0
 
 
 def test_cache_reuses_unchanged_checkpoints_and_rescores_a_changed_one(

@@ -124,3 +124,18 @@ def test_bfloat16_precision_is_close_to_float32(checkpoint):
     np.testing.assert_allclose(a, b, atol=3e-2)
     with pytest.raises(PredictionError, match="precision"):
         Predictor.from_checkpoint(checkpoint, precision="int8")
+
+
+def test_the_predictor_reads_the_typed_checkpoint_config(checkpoint):
+    p = Predictor.from_checkpoint(checkpoint)
+    assert p.checkpoint.classifier.features == ACTION_NAMES == p.features
+    assert p.window == L == p.checkpoint.window == p.config.window
+    assert p.identity["weights_sha256"] == p.checkpoint.weights.sha256
+    assert p.identity["window"] == L and p.boundary == "keep"
+
+
+def test_a_checkpoint_without_a_classifier_section_is_refused(tmp_path):
+    config = ModelConfig("lstm", hidden=8, window=L)
+    save_checkpoint(tmp_path / "bare", build_model(config, seed=0), config, {"window": L})
+    with pytest.raises(PredictionError, match="without a classifier section.*neme train"):
+        Predictor.from_checkpoint(tmp_path / "bare")

@@ -18,13 +18,13 @@ from neme.synth import (
     draw_subjects,
     generate_dataset,
     generate_session,
-    load_manifest,
     split_subjects,
 )
 from neme.synth._robot import robot
 from neme.synth.config import LIMIT_MARGIN
 from neme.synth.currents import motor_currents
 from neme.synth.robot_motion import _hold_pose, rest_pose
+from neme.workspace import Workspace
 
 CFG = SynthConfig()
 
@@ -274,28 +274,27 @@ def test_dataset_written_deterministically(tmp_path):
     pytest.importorskip("neme.io.mcap")
     a = generate_dataset(tmp_path / "a", minutes=1.5, subjects=3, seed=1, progress=False, workers=2)
     b = generate_dataset(tmp_path / "b", minutes=1.5, subjects=3, seed=1, progress=False, workers=1)
-    man = load_manifest(a)
+    man = Workspace(a).manifest
     assert (a / "dataset.json").read_bytes() == (b / "dataset.json").read_bytes()
-    assert [r["id"] for r in man["recordings"]] == ["s01_session1", "s02_session1", "s03_session1"]
-    for r in man["recordings"]:
-        assert (a / r["path"]).read_bytes() == (b / r["path"]).read_bytes()
-    sp = man["splits"]
+    assert [r.id for r in man.recordings] == ["s01_session1", "s02_session1", "s03_session1"]
+    for r in man.recordings:
+        assert (a / r.path).read_bytes() == (b / r.path).read_bytes()
+    sp = man.splits
     assert set(sp["train"]).isdisjoint(sp["test"]) and set(sp["validation"]).isdisjoint(sp["test"])
-    assert {s["id"] for s in man["subjects"]} == {"s01", "s02", "s03"}
+    assert {s["id"] for s in man.synthetic.subjects} == {"s01", "s02", "s03"}
     text = (a / "dataset.json").read_text()
     assert (
         "2026-01-01T00:00:00Z" in text
-        and json.loads(text)["config"]["difficulty"] == SynthConfig().difficulty
+        and json.loads(text)["synthetic"]["config"]["difficulty"] == SynthConfig().difficulty
     )
     from neme.io.mcap import read_recording
 
-    rec = read_recording(a / man["recordings"][0]["path"], resample=False)
-    assert rec.meta.subject == "s01" and len(rec) == man["recordings"][0]["frames"]
+    first = man.recordings[0]
+    rec = read_recording(a / first.path, resample=False)
+    assert rec.meta.subject == "s01" and len(rec) == first.frames
     assert [x.behaviour for x in rec.segments] == [
         x.behaviour
-        for x in generate_session(
-            draw_subject(1, seed=1), minutes=0.5, seed=man["recordings"][0]["seed"]
-        ).segments
+        for x in generate_session(draw_subject(1, seed=1), minutes=0.5, seed=first.seed).segments
     ]
 
 

@@ -14,7 +14,7 @@ import neme.classifier.train as train_mod
 from neme.behaviours import NAMES
 from neme.classifier.datasets import PreparedData, load_dataset
 from neme.classifier.models import ModelConfig, load_checkpoint
-from neme.classifier.sweep import Grid, run_sweep, select
+from neme.classifier.sweep import Grid, SweepConfig, run_sweep, select
 from neme.classifier.train import TrainConfig, TrainError, train
 from neme.classifier.windows import Normalizer, Series, WindowSet
 from neme.recording import ACTION_NAMES
@@ -27,7 +27,7 @@ def data(small_dataset) -> PreparedData:
     return load_dataset(small_dataset)
 
 
-def tiny_config(**kw) -> TrainConfig:
+def tiny_config(window: int = 16, **kw) -> TrainConfig:
     base = dict(
         model=TINY,
         lr=1e-3,
@@ -35,12 +35,12 @@ def tiny_config(**kw) -> TrainConfig:
         patience=5,
         batch_size=128,
         sigma=0.01,
-        window=16,
         stride=2,
         eval_stride=2,
         seed=0,
     )
-    return TrainConfig(**{**base, **kw})
+    config = TrainConfig(**{**base, **kw})
+    return dataclasses.replace(config, model=config.model.replace(window=window))
 
 
 def random_data(shift: float = 0.0, seed: int = 0) -> PreparedData:
@@ -62,20 +62,22 @@ def random_data(shift: float = 0.0, seed: int = 0) -> PreparedData:
 
 def test_checkpoint_carries_features_normalisation_and_behaviour_map(data, tmp_path):
     result = train(tiny_config(epochs=2), data, tmp_path / "ck", progress=False)
-    model, config, extra = load_checkpoint(result.checkpoint)
-    assert extra["features"] == list(ACTION_NAMES) and config.input_dim == 24
-    assert extra["behaviours"] == list(NAMES) and config.num_classes == 7
-    assert extra["window"] == 16 == config.window and extra["label_rule"] == "last_frame"
-    assert len(extra["normalisation"]["mean"]) == 24 and min(extra["normalisation"]["std"]) > 0
-    ident = extra["data"]
+    _, ckpt, _ = load_checkpoint(result.checkpoint)
+    c = ckpt.classifier
+    assert ckpt.kind == train_mod.CHECKPOINT_KIND
+    assert c.features == ACTION_NAMES and ckpt.model.input_dim == 24
+    assert c.behaviours == NAMES and ckpt.model.num_classes == 7
+    assert ckpt.window == 16 == ckpt.model.window and c.label_rule == "last_frame"
+    assert len(c.normalisation.mean) == 24 and min(c.normalisation.std) > 0
+    ident = c.data
     assert ident["seed"] == 11 and len(ident["manifest_sha256"]) == 64
     assert set(ident["subjects"]) == {"train", "validation", "test"}
-    assert [h["epoch"] for h in extra["history"]] == [1, 2]
-    assert {"val_loss", "val_accuracy", "val_macro_f1"} <= set(extra["history"][0])
+    assert [h["epoch"] for h in c.training.history] == [1, 2]
+    assert {"val_loss", "val_accuracy", "val_macro_f1"} <= set(c.training.history[0])
     for split in ("validation", "test"):
-        m = extra["metrics"][split]
+        m = c.metrics[split]
         assert 0 <= m["accuracy"] <= 1 and set(m["per_class_f1"]) == set(NAMES)
-    assert TrainConfig.from_dict(extra["train_config"]) == tiny_config(epochs=2)
+    assert c.training.config == tiny_config(epochs=2)
 
 
 def test_normalisation_is_fitted_on_train_only(tmp_path):
@@ -86,11 +88,11 @@ def test_normalisation_is_fitted_on_train_only(tmp_path):
         train(
             dataclasses.replace(cfg, features=d.features), d, tmp_path / f"c{shift}", progress=False
         )
-        stats.append(load_checkpoint(tmp_path / f"c{shift}")[2]["normalisation"])
-    assert stats[0]["mean"] == stats[1]["mean"] and stats[0]["std"] == stats[1]["std"]
+        stats.append(load_checkpoint(tmp_path / f"c{shift}").config.classifier.normalisation)
+    assert stats[0] == stats[1]
     d = random_data()
     expected = Normalizer.fit(np.concatenate([s.features for s in d.splits["train"]]))
-    np.testing.assert_allclose(stats[0]["mean"], expected.mean, rtol=1e-6)
+    np.testing.assert_allclose(stats[0].mean, expected.mean, rtol=1e-6)
 
 
 def test_noise_only_on_training_batches(data, tmp_path, monkeypatch):
@@ -109,16 +111,9 @@ def test_noise_only_on_training_batches(data, tmp_path, monkeypatch):
     # the saved test metrics are those of clean inputs: re-evaluating gives the same numbers
     from neme.classifier.evaluate import evaluate_recordings
     from neme.classifier.predict import Predictor
-    from neme.io.mcap import read_recording
-    from neme.synth import load_manifest
+    from neme.workspace import Workspace
 
-    root = data.identity["root"]
-    m = load_manifest(root)
-    recs = [
-        read_recording(f"{root}/{r['path']}")
-        for r in m["recordings"]
-        if r["subject"] in m["splits"]["test"]
-    ]
+    recs = Workspace(data.identity["root"]).read_split("test")
     ev = evaluate_recordings(Predictor.from_checkpoint(result.checkpoint), recs, stride=2)
     assert ev.report["accuracy"] == pytest.approx(result.metrics["test"]["accuracy"])
     assert ev.report["confusion"] == result.metrics["test"]["confusion"]
@@ -145,8 +140,8 @@ def test_early_stopping_after_patience_keeps_best_weights(data, tmp_path, monkey
     for k, v in saved.items():
         assert torch.equal(v, weights[1][k]), k
     assert not all(torch.equal(v, weights[4][k]) for k, v in saved.items())
-    extra = load_checkpoint(result.checkpoint)[2]
-    assert extra["best_epoch"] == 2 and extra["stopped_early"]
+    training = load_checkpoint(result.checkpoint).config.classifier.training
+    assert training.best_epoch == 2 and training.stopped_early
 
 
 def test_same_seed_same_bytes(data, tmp_path):
@@ -197,11 +192,11 @@ def test_sweep_is_resumable_and_tabulates(data, tmp_path):
         stride=4,
         eval_stride=4,
     )
-    first = run_sweep(data, tmp_path / "sw", grid=grid, seeds=(0, 1), workers=2, progress=False)
+    first = run_sweep(data, tmp_path / "sw", SweepConfig(grid, (0, 1), 2), progress=False)
     assert first.trained == 3 and len(first.rows) == 3  # 2 points + 1 more seed
     done = sorted((tmp_path / "sw" / "runs").glob("*/done.json"))
     mtimes = [os.stat(p).st_mtime_ns for p in done]
-    second = run_sweep(data, tmp_path / "sw", grid=grid, seeds=(0, 1), workers=2, progress=False)
+    second = run_sweep(data, tmp_path / "sw", SweepConfig(grid, (0, 1), 2), progress=False)
     assert second.trained == 0
     assert [os.stat(p).st_mtime_ns for p in done] == mtimes
     sel = first.selected[("lstm", 8)]

@@ -265,7 +265,7 @@
                        fixedrange: true, automargin: false, gridcolor: "rgba(128,128,128,0.15)" };
         if (l.kind === "group") {
           l.data.series.forEach(function (s, k) {
-            traces.push({ type: "scatter", mode: "lines", x: l.data.x, y: s.y, name: s.name, xaxis: "x", yaxis: ref,
+            traces.push({ type: "scatter", mode: "lines", x: s.x || l.data.x, y: s.y, name: s.name, xaxis: "x", yaxis: ref,
                           line: { width: 1, color: PALETTE[k % PALETTE.length] }, hoverinfo: "skip", connectgaps: false });
           });
         } else {

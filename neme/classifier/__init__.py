@@ -5,6 +5,7 @@ Example:
     >>> from neme.classifier import ModelConfig, TrainConfig
     >>> TrainConfig(ModelConfig("lstm", hidden=64, layers=1, window=32)).window
     32
+    >>> from neme.classifier.train import train  # (the module neme.classifier.train is its home)
     >>> # result = train(config, load_dataset("data/demo"), "runs/lstm_L32")   # a checkpoint folder
 
 Modules, one concept each: :mod:`~neme.classifier.windows` (labelled windows of length L),
@@ -18,51 +19,49 @@ importing the package does not import PyTorch.
 
 from __future__ import annotations
 
+from neme._lazy import lazy_exports
+
 _LAZY = {
-    "Series": "windows",
-    "WindowSet": "windows",
-    "Normalizer": "windows",
-    "WindowError": "windows",
-    "PreparedData": "datasets",
-    "load_dataset": "datasets",
-    "load_basic_motions": "datasets",
-    "DatasetLoadError": "datasets",
-    "ARCHITECTURES": "models",
-    "ModelConfig": "models",
-    "ModelConfigError": "models",
-    "build_model": "models",
-    "load_checkpoint": "models",
-    "save_checkpoint": "models",
-    "CheckpointError": "models",
-    "TrainConfig": "train",
-    "TrainResult": "train",
-    "TrainError": "train",
-    "train": "train",
-    "Grid": "sweep",
-    "SweepResult": "sweep",
-    "SweepError": "sweep",
-    "run_sweep": "sweep",
-    "EvaluationResult": "evaluate",
-    "EvaluationError": "evaluate",
-    "MetaEvaluation": "evaluate",
-    "evaluate_checkpoint": "evaluate",
-    "evaluate_recordings": "evaluate",
-    "meta_evaluate": "evaluate",
-    "Predictor": "predict",
-    "Predictions": "predict",
-    "PredictionError": "predict",
-    "predict_file": "predict",
-    "read_predictions": "predict",
-    "classification_report": "metrics",
-    "MetricsError": "metrics",
+    "Series": "neme.classifier.windows",
+    "WindowSet": "neme.classifier.windows",
+    "Normalizer": "neme.classifier.windows",
+    "WindowError": "neme.classifier.windows",
+    "PreparedData": "neme.classifier.datasets",
+    "load_dataset": "neme.classifier.datasets",
+    "load_basic_motions": "neme.classifier.datasets",
+    "DatasetLoadError": "neme.classifier.datasets",
+    "ARCHITECTURES": "neme.classifier.models",
+    "ModelConfig": "neme.classifier.models",
+    "ModelConfigError": "neme.classifier.models",
+    "build_model": "neme.classifier.models",
+    "load_checkpoint": "neme.classifier.models",
+    "save_checkpoint": "neme.classifier.models",
+    "CheckpointError": "neme.classifier.models",
+    "CheckpointConfig": "neme.classifier.models",
+    "ClassifierSection": "neme.classifier.models",
+    "read_checkpoint_config": "neme.classifier.models",
+    "TrainConfig": "neme.classifier.train",
+    "TrainResult": "neme.classifier.train",
+    "TrainError": "neme.classifier.train",
+    "Grid": "neme.classifier.sweep",
+    "SweepResult": "neme.classifier.sweep",
+    "SweepError": "neme.classifier.sweep",
+    "SweepConfig": "neme.classifier.sweep",
+    "run_sweep": "neme.classifier.sweep",
+    "EvaluationResult": "neme.classifier.evaluate",
+    "EvaluationError": "neme.classifier.evaluate",
+    "MetaEvaluation": "neme.classifier.evaluate",
+    "evaluate_checkpoint": "neme.classifier.evaluate",
+    "evaluate_recordings": "neme.classifier.evaluate",
+    "meta_evaluate": "neme.classifier.evaluate",
+    "Predictor": "neme.classifier.predict",
+    "Predictions": "neme.classifier.predict",
+    "PredictionError": "neme.classifier.predict",
+    "predict_file": "neme.classifier.predict",
+    "read_predictions": "neme.classifier.predict",
+    "classification_report": "neme.classifier.metrics",
+    "MetricsError": "neme.classifier.metrics",
 }
 
 __all__ = sorted(_LAZY)
-
-
-def __getattr__(name: str):
-    if name in _LAZY:
-        import importlib
-
-        return getattr(importlib.import_module(f"neme.classifier.{_LAZY[name]}"), name)
-    raise AttributeError(f"module 'neme.classifier' has no attribute {name!r}")
+__getattr__ = lazy_exports("neme.classifier", _LAZY)

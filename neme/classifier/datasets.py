@@ -11,12 +11,11 @@ Example:
 A :class:`PreparedData` is what :func:`neme.classifier.train.train` consumes: for each split a list of
 :class:`neme.classifier.windows.Series` (features (T, F) + per-frame class ids), the feature names, the
 class names by id and the identity of the data (so a checkpoint says what it was trained on).
-Splits are by subject, as the dataset's ``dataset.json`` says.
+Splits are by subject, as the data root's ``dataset.json`` says (:mod:`neme.workspace`).
 """
 
 from __future__ import annotations
 
-import hashlib
 import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -77,37 +76,30 @@ def series_from_recording(
     )
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def load_dataset(
     root: str | os.PathLike, features: Sequence[str] = ACTION_NAMES, progress: bool = False
 ) -> PreparedData:
-    """Read every recording of a dataset folder (``dataset.json`` + ``recordings/``) at 10 Hz
-    into train/validation/test series, the splits being the manifest's (by subject)."""
+    """Read every recording of a data root's splits at 10 Hz into train/validation/test
+    series (the splits by :class:`neme.workspace.Workspace`'s split rule)."""
     from tqdm.auto import tqdm
 
-    from neme.io.mcap import read_recording
-    from neme.synth import load_manifest
+    from neme.workspace import SPLITS as WORKSPACE_SPLITS
+    from neme.workspace import Workspace
 
     root = Path(root)
-    manifest = load_manifest(root)
-    split_of = {sid: name for name, ids in manifest["splits"].items() for sid in ids}
+    ws = Workspace(root)
     splits: dict[str, list[Series]] = {s: [] for s in SPLITS}
-    recs = sorted(manifest["recordings"], key=lambda r: r["id"])
-    for r in tqdm(recs, desc="reading recordings", unit="rec", disable=not progress):
-        split = split_of.get(r["subject"], r.get("split"))
-        if split not in splits:
-            continue
-        rec = read_recording(root / r["path"])
-        splits[split].append(series_from_recording(rec, features))
+    entries = [(s, e) for s in WORKSPACE_SPLITS for e in ws.recordings(s)]
+    entries.sort(key=lambda se: se[1].id)
+    for split, e in tqdm(entries, desc="reading recordings", unit="rec", disable=not progress):
+        splits[split].append(series_from_recording(ws.read(e.id), features))
+    synthetic = ws.manifest.synthetic
     identity = {
         "name": root.name,
         "root": str(root.resolve()),
-        "seed": manifest.get("seed"),
-        "manifest_sha256": _sha256(root / "dataset.json"),
-        "subjects": {s: list(manifest["splits"].get(s, [])) for s in SPLITS},
+        "seed": synthetic.seed if synthetic is not None else None,
+        "manifest_sha256": ws.manifest_sha256(),
+        "subjects": ws.splits(),
         "recordings": {s: [x.id for x in splits[s]] for s in SPLITS},
         "rate_hz": 10.0,
     }

@@ -30,7 +30,6 @@ from __future__ import annotations
 import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -84,7 +83,7 @@ def _label_windows(
     predictor: Predictor, rec: Recording, segments, stride: int
 ) -> tuple[np.ndarray, np.ndarray]:
     labels = rec.frame_labels(segments)
-    ends = window_ends(labels, predictor.window, stride, predictor.extra.get("boundary", "keep"))
+    ends = window_ends(labels, predictor.window, stride, predictor.boundary)
     if len(ends) == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
     probs = predictor.predict_proba(rec.features(list(predictor.features)))
@@ -211,21 +210,3 @@ def evaluate_checkpoint(
     if labels == "sidecar":
         segments = [LabelStore(p).load().segments for p in recordings]
     return evaluate_recordings(predictor, recs, segments, stride, labels)
-
-
-def dataset_split_paths(root: str | os.PathLike, split: str = "test") -> list[Path]:
-    """The recording files of one split of a dataset folder (by subject, from dataset.json)."""
-    from neme.synth import load_manifest
-
-    root = Path(root)
-    manifest = load_manifest(root)
-    if split not in manifest["splits"]:
-        raise EvaluationError(
-            f"dataset {root} has no split {split!r}; splits: {', '.join(manifest['splits'])}"
-        )
-    subjects = set(manifest["splits"][split])
-    return [
-        root / r["path"]
-        for r in sorted(manifest["recordings"], key=lambda r: r["id"])
-        if r["subject"] in subjects
-    ]

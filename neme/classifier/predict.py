@@ -14,7 +14,7 @@ t (``[t - L + 1, t]``): nothing after t is used. The first L - 1 frames have no 
 the recording is left-padded by repeating its first frame L - 1 times, so every frame gets a
 row (the rows before frame L - 1 are less reliable; evaluation only uses full windows).
 Features are taken by name from the recording and normalised with the checkpoint's
-training statistics.
+training statistics (its :class:`neme.classifier.models.ClassifierSection`).
 
 The predictions file (``<recording file>.<checkpoint name>.predictions.csv``, beside the
 recording) is UTF-8 CSV: one comment line ``# neme.predictions {json}`` with the checkpoint
@@ -36,8 +36,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from neme.classifier.models import ModelConfig, load_checkpoint
-from neme.classifier.windows import Normalizer
+from neme.classifier.models import CheckpointConfig, load_checkpoint
 from neme.errors import NemeError
 from neme.io.atomic import atomic_file
 
@@ -58,20 +57,20 @@ class PredictionError(NemeError, ValueError):
     """A checkpoint or recording that cannot be predicted on, or a bad predictions file."""
 
 
-def checkpoint_identity(directory: str | os.PathLike, config: ModelConfig, extra: dict) -> dict:
+def checkpoint_identity(directory: str | os.PathLike, config: CheckpointConfig) -> dict:
     """Name, weights SHA-256, architecture and training data of a checkpoint (JSON-ready)."""
     directory = Path(directory)
-    meta = json.loads((directory / "config.json").read_text())
-    data = extra.get("data") or {}
+    section = config.classifier
+    data = section.data if section is not None else {}
     return {
         "name": directory.resolve().name,
         "path": str(directory.resolve()),
-        "weights_sha256": (meta.get("weights") or {}).get("sha256"),
-        "architecture": config.architecture,
-        "hidden": config.hidden,
-        "layers": config.layers,
-        "window": int(extra.get("window", config.window)),
-        "features": list(extra.get("features", [])),
+        "weights_sha256": config.weights.sha256 if config.weights is not None else None,
+        "architecture": config.model.architecture,
+        "hidden": config.model.hidden,
+        "layers": config.model.layers,
+        "window": config.window,
+        "features": list(section.features) if section is not None else [],
         "data": {k: data.get(k) for k in ("name", "seed", "manifest_sha256") if k in data},
     }
 
@@ -178,14 +177,14 @@ class Predictor:
     fast where the CPU has AMX/AVX-512 BF16; probabilities then differ from float32 by up to
     about 1e-2, so evaluation keeps the default ``"float32"``); ``"auto"`` picks bfloat16
     where :func:`bf16_supported`, else float32. The precision used is in :attr:`precision`
-    and in the predictions file's header.
+    and in the predictions file's header. :attr:`checkpoint` is the typed config
+    (:class:`neme.classifier.models.CheckpointConfig`); :attr:`config` its model config.
     """
 
     def __init__(
         self,
         model: nn.Module,
-        config: ModelConfig,
-        extra: dict,
+        checkpoint: CheckpointConfig,
         identity: dict | None = None,
         batch_size: int = 1024,
         precision: str = "float32",
@@ -197,19 +196,22 @@ class Predictor:
                 f"precision must be 'float32', 'bfloat16' or 'auto', not {precision!r}"
             )
         self.precision = precision
-        for key in ("features", "normalisation", "behaviours", "window"):
-            if key not in extra:
-                raise PredictionError(
-                    f"checkpoint lacks extra[{key!r}]: it was not written by "
-                    "neme.classifier.train (retrain or re-save it with neme train)"
-                )
+        section = checkpoint.classifier
+        if section is None:
+            where = (identity or {}).get("path", "the checkpoint")
+            raise PredictionError(
+                f"{where} is a {checkpoint.kind!r} checkpoint without a classifier section (features, "
+                "behaviours, normalisation): it was not written by neme.classifier.train "
+                "(retrain or re-save it with neme train)"
+            )
         self.model = model.eval()
-        self.config = config
-        self.extra = extra
-        self.features: tuple[str, ...] = tuple(extra["features"])
-        self.classes: tuple[str, ...] = tuple(extra["behaviours"])
-        self.window = int(extra["window"])
-        self.normalizer = Normalizer.from_dict(extra["normalisation"])
+        self.checkpoint = checkpoint
+        self.config = checkpoint.model
+        self.features: tuple[str, ...] = section.features
+        self.classes: tuple[str, ...] = section.behaviours
+        self.window = checkpoint.window
+        self.boundary = section.boundary
+        self.normalizer = section.normalisation.normalizer()
         self.identity = identity or {}
         self.batch_size = int(batch_size)
 
@@ -217,15 +219,8 @@ class Predictor:
     def from_checkpoint(
         cls, directory: str | os.PathLike, batch_size: int = 1024, precision: str = "float32"
     ) -> Predictor:
-        model, config, extra = load_checkpoint(directory)
-        return cls(
-            model,
-            config,
-            extra,
-            checkpoint_identity(directory, config, extra),
-            batch_size,
-            precision,
-        )
+        model, config, _ = load_checkpoint(directory)
+        return cls(model, config, checkpoint_identity(directory, config), batch_size, precision)
 
     def predict_proba(self, features: np.ndarray) -> np.ndarray:
         """Probabilities (T, C) for raw features (T, F); row t from the window ending at t."""

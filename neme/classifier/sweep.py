@@ -1,10 +1,12 @@
 """The hyper-parameter sweep of the paper's table 1: grid, parallel resumable runs, selection.
 
 Example:
-    >>> from neme.classifier.sweep import GRIDS, run_sweep
+    >>> from neme.classifier.sweep import GRIDS, SweepConfig, run_sweep
     >>> GRIDS["reduced"].size(seeds=3)
     45
-    >>> result = run_sweep("data/demo", "runs/sweep", grid="reduced", workers=2)  # doctest: +SKIP
+    >>> SweepConfig(grid="reduced", seeds=(0, 1, 2)).resolved_grid().name
+    'reduced'
+    >>> result = run_sweep("data/demo", "runs/sweep", SweepConfig(workers=2))  # doctest: +SKIP
     >>> print(result.table_markdown)                                            # doctest: +SKIP
 
 Protocol:
@@ -50,6 +52,7 @@ import numpy as np
 
 from neme.classifier.datasets import PreparedData, load_dataset
 from neme.classifier.models import ARCHITECTURES, ModelConfig
+from neme.classifier.models.checkpoint import CONFIG
 from neme.classifier.train import TrainConfig, train
 from neme.errors import NemeError
 from neme.io.atomic import atomic_file
@@ -124,7 +127,6 @@ class Grid:
             patience=self.patience,
             batch_size=self.batch_size,
             sigma=point["sigma"],
-            window=window,
             stride=self.stride,
             eval_stride=self.eval_stride,
             seed=seed,
@@ -152,9 +154,56 @@ GRIDS: dict[str, Grid] = {
 }
 
 
+@dataclass(frozen=True)
+class SweepConfig:
+    """What a sweep runs (:func:`run_sweep`).
+
+    Attributes:
+        grid: the grid (a name of :data:`GRIDS`, or a :class:`Grid`); reduced or paper.
+        seeds: the first selects the grid point, all are averaged.
+        workers: parallel processes (1 thread each).
+        architectures: subset of architectures (default: the grid's).
+        windows: subset of window lengths (default: the grid's).
+    """
+
+    grid: str | Grid = field(default="reduced", metadata={"choices": tuple(GRIDS)})
+    seeds: tuple[int, ...] = (0, 1, 2)
+    workers: int = 2
+    architectures: tuple[str, ...] | None = field(default=None, metadata={"choices": ARCHITECTURES})
+    windows: tuple[int, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if isinstance(self.grid, str) and self.grid not in GRIDS:
+            raise SweepError(f"unknown grid {self.grid!r}; valid: {', '.join(GRIDS)}")
+        seeds = tuple(int(x) for x in self.seeds)
+        if not seeds or len(set(seeds)) != len(seeds):
+            raise SweepError(f"seeds must be distinct and at least one, got {list(seeds)}")
+        object.__setattr__(self, "seeds", seeds)
+        if self.architectures is not None:
+            archs = tuple(self.architectures)
+            unknown = sorted(set(archs) - set(ARCHITECTURES))
+            if unknown:
+                raise SweepError(
+                    f"unknown architecture(s) {unknown}; valid: {', '.join(ARCHITECTURES)}"
+                )
+            object.__setattr__(self, "architectures", archs)
+        if self.windows is not None:
+            object.__setattr__(self, "windows", tuple(int(w) for w in self.windows))
+        if not isinstance(self.workers, int) or self.workers < 1:
+            raise SweepError(f"SweepConfig.workers={self.workers!r} must be a positive int")
+
+    def resolved_grid(self) -> Grid:
+        """The :class:`Grid` (looked up in :data:`GRIDS` when given by name)."""
+        return GRIDS[self.grid] if isinstance(self.grid, str) else self.grid
+
+
 def run_slug(config: TrainConfig) -> str:
-    """A folder name for a run: readable fields + 8 hex digits of the whole config's hash."""
-    d = config.to_dict()
+    """A folder name for a run: readable fields + 8 hex digits of the whole config's hash.
+
+    The hash is that of the config with its window length also at the top level (the layout
+    runs were first named with), so a sweep folder made before resumes with the same names.
+    """
+    d = {**config.to_dict(), "window": config.window}
     digest = hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:8]
     m = config.model
     return (
@@ -165,7 +214,7 @@ def run_slug(config: TrainConfig) -> str:
 
 def is_finished(run_dir: str | os.PathLike) -> bool:
     run_dir = Path(run_dir)
-    return (run_dir / "checkpoint" / "config.json").is_file() and (run_dir / DONE).is_file()
+    return (run_dir / "checkpoint" / CONFIG).is_file() and (run_dir / DONE).is_file()
 
 
 def _row(
@@ -434,28 +483,19 @@ class SweepResult:
 def run_sweep(
     data: PreparedData | str | os.PathLike,
     out_dir: str | os.PathLike,
-    grid: Grid | str = "reduced",
-    seeds: Sequence[int] = (0, 1, 2),
-    workers: int = 2,
+    config: SweepConfig | None = None,
     progress: bool = True,
-    architectures: Sequence[str] | None = None,
-    windows: Sequence[int] | None = None,
     results_dir: str | os.PathLike | None = None,
 ) -> SweepResult:
-    """Run (or resume) a sweep and write ``runs.csv``, ``table1.md`` and ``table1.csv``."""
+    """Run (or resume) the sweep ``config`` (default :class:`SweepConfig`) and write
+    ``runs.csv``, ``table1.md`` and ``table1.csv``."""
     t0 = time.perf_counter()
-    if isinstance(grid, str):
-        if grid not in GRIDS:
-            raise SweepError(f"unknown grid {grid!r}; valid: {', '.join(GRIDS)}")
-        grid = GRIDS[grid]
-    seeds = [int(s) for s in seeds]
-    if not seeds or len(set(seeds)) != len(seeds):
-        raise SweepError(f"seeds must be distinct and at least one, got {seeds}")
-    archs = tuple(architectures or grid.architectures)
-    unknown = sorted(set(archs) - set(ARCHITECTURES))
-    if unknown:
-        raise SweepError(f"unknown architecture(s) {unknown}; valid: {', '.join(ARCHITECTURES)}")
-    wins = tuple(int(w) for w in (windows or grid.windows))
+    config = SweepConfig() if config is None else config
+    grid = config.resolved_grid()
+    seeds = list(config.seeds)
+    workers = config.workers
+    archs = tuple(config.architectures or grid.architectures)
+    wins = tuple(config.windows or grid.windows)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if not isinstance(data, PreparedData):

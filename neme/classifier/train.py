@@ -3,15 +3,17 @@
 Example:
     >>> from neme.classifier.models import ModelConfig
     >>> from neme.classifier.train import TrainConfig, train
-    >>> config = TrainConfig(ModelConfig("lstm", hidden=64, layers=1), lr=1e-3, sigma=0.01,
-    ...                      window=32, seed=0)
+    >>> config = TrainConfig(ModelConfig("lstm", hidden=64, layers=1, window=32), lr=1e-3,
+    ...                      sigma=0.01, seed=0)
+    >>> config.window                                            # the model's window length
+    32
     >>> result = train(config, "data/demo", "runs/lstm_L32")     # doctest: +SKIP
     >>> result.metrics["test"]["accuracy"]                       # doctest: +SKIP
     0.71
 
 Protocol (paper, section 4 "Training the Neural Meta Evaluator"):
 
-- windows of ``window`` frames at 10 Hz over the configured features (default the 24-dim
+- windows of ``model.window`` frames at 10 Hz over the configured features (default the 24-dim
   action), label = behaviour at the last frame, boundary handling ``boundary``
   (:mod:`neme.classifier.windows`); training windows every ``stride`` frames, validation and test windows
   every ``eval_stride`` frames;
@@ -23,6 +25,10 @@ Protocol (paper, section 4 "Training the Neural Meta Evaluator"):
 - per epoch: training loss, validation loss, accuracy and macro-F1 (a progress bar shows them);
 - final metrics of the kept weights on validation and test: accuracy, macro-F1, per-class F1,
   confusion matrix.
+
+The checkpoint's config is a :class:`neme.classifier.models.CheckpointConfig`: the model, and
+a classifier section with the features, normalisation, behaviours, data identity, metrics and
+a :class:`neme.classifier.models.TrainingRecord` of this run.
 
 Determinism: for a seed, the initial weights (``build_model(seed=)``), the shuffling and the
 noise (one seeded ``torch.Generator``) are fixed, deterministic algorithms are requested and
@@ -38,7 +44,7 @@ import dataclasses
 import logging
 import os
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -49,7 +55,16 @@ from torch import nn
 
 from neme.classifier.datasets import PreparedData, load_dataset
 from neme.classifier.metrics import classification_report
-from neme.classifier.models import ModelConfig, build_model, save_checkpoint
+from neme.classifier.models import (
+    CheckpointConfig,
+    ClassifierSection,
+    ModelConfig,
+    Normalisation,
+    TrainingRecord,
+    build_model,
+    save_checkpoint,
+)
+from neme.classifier.models.checkpoint import CLASSIFIER_KIND, PADDING
 from neme.classifier.windows import BOUNDARY_MODES, LABEL_RULE, Normalizer, WindowSet, add_noise
 from neme.errors import NemeError
 from neme.fields import check_fields
@@ -57,8 +72,8 @@ from neme.recording import ACTION_NAMES
 
 log = logging.getLogger(__name__)
 
-#: What ``extra["kind"]`` of a NeME checkpoint says.
-CHECKPOINT_KIND = "neme-classifier"
+#: What ``kind`` a NeME classifier checkpoint's config says.
+CHECKPOINT_KIND = CLASSIFIER_KIND
 
 
 class TrainError(NemeError, ValueError):
@@ -67,8 +82,25 @@ class TrainError(NemeError, ValueError):
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """One training run. ``model.window``, ``model.input_dim`` and ``model.num_classes`` are
-    set from ``window`` and the data (:meth:`model_config`)."""
+    """One training run. The window length is the model's (``model.window``, also
+    :attr:`window`); ``model.input_dim`` and ``model.num_classes`` are set from the data
+    (:meth:`model_config`).
+
+    Attributes:
+        model: the classifier to train (architecture, sizes, window length).
+        lr: AdamW learning rate (paper: 1e-2, 1e-3, 1e-4).
+        epochs: at most this many epochs.
+        patience: stop after this many epochs without a better validation loss.
+        batch_size: training windows per step.
+        sigma: Gaussian input noise (normalised units); paper: 0, 0.1, 0.01.
+        stride: frames between training windows.
+        eval_stride: frames between validation/test windows.
+        boundary: windows across a label boundary: keep (default), drop, pure; see
+            :data:`neme.classifier.windows.BOUNDARY_MODES`.
+        seed: initial weights, shuffling and noise.
+        features: the input features by name (default the 24-dim action).
+        weight_decay: AdamW weight decay.
+    """
 
     model: ModelConfig = field(default_factory=ModelConfig)
     lr: float = 1e-3
@@ -76,17 +108,16 @@ class TrainConfig:
     patience: int = 5
     batch_size: int = 256
     sigma: float = 0.0
-    window: int = 32
     stride: int = 1
     eval_stride: int = 1
-    boundary: str = "keep"
+    boundary: str = field(default="keep", metadata={"choices": BOUNDARY_MODES})
     seed: int = 0
     features: tuple[str, ...] = ACTION_NAMES
     weight_decay: float = 1e-2
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "features", tuple(self.features))
-        for name in ("epochs", "patience", "batch_size", "window", "stride", "eval_stride"):
+        for name in ("epochs", "patience", "batch_size", "stride", "eval_stride"):
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
                 raise TrainError(f"TrainConfig.{name}={v!r} must be a positive int")
@@ -101,10 +132,14 @@ class TrainConfig:
                 f"TrainConfig.boundary={self.boundary!r}; valid: {', '.join(BOUNDARY_MODES)}"
             )
 
+    @property
+    def window(self) -> int:
+        """The window length L in frames (``model.window``)."""
+        return self.model.window
+
     def model_config(self, num_features: int, num_classes: int) -> ModelConfig:
-        return self.model.replace(
-            window=self.window, input_dim=num_features, num_classes=num_classes
-        )
+        """The model to build for data with ``num_features`` features and ``num_classes``."""
+        return self.model.replace(input_dim=num_features, num_classes=num_classes)
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -114,10 +149,17 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
-        check_fields(cls, d, TrainError)
+        """Inverse of :meth:`to_dict`; unknown keys are refused with the valid ones listed.
+
+        A dict of the earlier layout, with its own ``window``, is read with that window
+        as the model's (training used it for both)."""
         d = dict(d)
+        window = d.pop("window", None)
+        check_fields(cls, d, TrainError)
         if "model" in d:
             d["model"] = ModelConfig.from_dict(d["model"])
+        if window is not None:
+            d["model"] = d.get("model", ModelConfig()).replace(window=int(window))
         if "features" in d:
             d["features"] = tuple(d["features"])
         return cls(**d)
@@ -150,6 +192,52 @@ def deterministic_torch(threads: int | None = 1) -> Iterator[None]:
     finally:
         torch.set_num_threads(old_threads)
         torch.use_deterministic_algorithms(old_det, warn_only=old_warn)
+
+
+def epoch_bar(epochs: int, desc: str, progress: bool = True) -> Any:
+    """A progress bar over the epochs ``1 .. epochs``, shown only if ``progress``; iterate it."""
+    from tqdm.auto import tqdm
+
+    return tqdm(range(1, epochs + 1), desc=desc, unit="epoch", disable=not progress, leave=False)
+
+
+def train_epoch(
+    model: nn.Module,
+    optimiser: torch.optim.Optimizer,
+    loss_fn: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
+    batch: Callable[[np.ndarray], tuple[torch.Tensor, torch.Tensor]],
+    size: int,
+    batch_size: int,
+    generator: torch.Generator,
+) -> float:
+    """One epoch over ``size`` training windows in an order drawn from ``generator``;
+    returns the mean loss per window.
+
+    ``batch(index)`` gives the inputs and targets of the windows ``index``; it may draw from
+    ``generator`` too (noise), after the order is drawn.
+
+    >>> model = nn.Linear(3, 1)
+    >>> x, y = torch.randn(40, 3, generator=torch.Generator().manual_seed(0)), torch.zeros(40, 1)
+    >>> opt = torch.optim.SGD(model.parameters(), lr=0.1)
+    >>> gen = torch.Generator().manual_seed(0)
+    >>> losses = [train_epoch(model, opt, nn.MSELoss(), lambda i: (x[i], y[i]), 40, 8, gen)
+    ...           for _ in range(3)]
+    >>> losses[2] < losses[0]
+    True
+    """
+    model.train()
+    perm = torch.randperm(size, generator=generator).numpy()
+    total, count = 0.0, 0
+    for a in range(0, len(perm), batch_size):
+        idx = perm[a : a + batch_size]
+        x, y = batch(idx)
+        loss = loss_fn(model(x), y)
+        optimiser.zero_grad(set_to_none=True)
+        loss.backward()
+        optimiser.step()
+        total += float(loss.detach()) * len(idx)
+        count += len(idx)
+    return total / count
 
 
 def predict_logits(model: nn.Module, windows: WindowSet, batch_size: int = 4096) -> np.ndarray:
@@ -216,8 +304,6 @@ def train(
     Raises:
         TrainError: bad config, features that do not match the data, a split without windows.
     """
-    from tqdm.auto import tqdm
-
     t_start = time.perf_counter()
     if not isinstance(data, PreparedData):
         data = load_dataset(data, config.features, progress=progress)
@@ -240,31 +326,20 @@ def train(
         best_loss, best_state, best_epoch, bad = float("inf"), None, 0, 0
         history: list[dict] = []
         seconds: list[float] = []
-        bar = tqdm(
-            range(1, config.epochs + 1),
-            desc=f"train {model_config.architecture} L={config.window}",
-            unit="epoch",
-            disable=not progress,
-            leave=False,
+
+        def batch(idx: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+            return add_noise(torch.from_numpy(tr.batch(idx)), config.sigma, gen), labels[idx]
+
+        bar = epoch_bar(
+            config.epochs, f"train {model_config.architecture} L={config.window}", progress
         )
         for epoch in bar:
             t0 = time.perf_counter()
-            model.train()
-            perm = torch.randperm(len(tr), generator=gen).numpy()
-            total, count = 0.0, 0
-            for a in range(0, len(perm), config.batch_size):
-                idx = perm[a : a + config.batch_size]
-                x = add_noise(torch.from_numpy(tr.batch(idx)), config.sigma, gen)
-                loss = loss_fn(model(x), labels[idx])
-                opt.zero_grad(set_to_none=True)
-                loss.backward()
-                opt.step()
-                total += float(loss.detach()) * len(idx)
-                count += len(idx)
+            train_loss = train_epoch(model, opt, loss_fn, batch, len(tr), config.batch_size, gen)
             val = evaluate_windows(model, windows["validation"], data.classes)
             row = {
                 "epoch": epoch,
-                "train_loss": total / count,
+                "train_loss": train_loss,
                 "val_loss": val["loss"],
                 "val_accuracy": val["accuracy"],
                 "val_macro_f1": val["macro_f1"],
@@ -299,27 +374,31 @@ def train(
             split: evaluate_windows(model, windows[split], data.classes)
             for split in ("validation", "test")
         }
-    extra = {
-        "kind": CHECKPOINT_KIND,
-        "features": list(data.features),
-        "normalisation": norm.to_dict(),
-        "behaviours": list(data.classes),
-        "window": config.window,
-        "rate_hz": data.identity.get("rate_hz"),
-        "label_rule": LABEL_RULE,
-        "boundary": config.boundary,
-        "padding": "first frame repeated (prediction of the first L-1 frames)",
-        "data": data.identity,
-        "windows": {k: len(w) for k, w in windows.items()},
-        "train_config": config.to_dict(),
-        "history": history,
-        "best_epoch": best_epoch,
-        "epochs_run": len(history),
-        "stopped_early": len(history) < config.epochs,
-        "metrics": metrics,
-        "torch": torch.__version__,
-    }
-    out = save_checkpoint(out_dir, model, model_config, extra)
+    checkpoint = CheckpointConfig(
+        model_config,
+        ClassifierSection(
+            features=tuple(data.features),
+            behaviours=tuple(data.classes),
+            normalisation=Normalisation.from_normalizer(norm),
+            boundary=config.boundary,
+            label_rule=LABEL_RULE,
+            padding=PADDING,
+            rate_hz=data.identity.get("rate_hz"),
+            data=dict(data.identity),
+            metrics=metrics,
+            training=TrainingRecord(
+                config=config,
+                history=tuple(history),
+                best_epoch=best_epoch,
+                epochs_run=len(history),
+                stopped_early=len(history) < config.epochs,
+                windows={k: len(w) for k, w in windows.items()},
+                torch=torch.__version__,
+            ),
+        ),
+        kind=CHECKPOINT_KIND,
+    )
+    out = save_checkpoint(out_dir, model, checkpoint)
     for row, s in zip(history, seconds):
         row["seconds"] = s
     return TrainResult(

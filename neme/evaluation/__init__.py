@@ -20,45 +20,40 @@ app's figures). The names below load their module on first use.
 
 from __future__ import annotations
 
+from neme._lazy import lazy_exports
+
 _LAZY = {
-    "PolicyConfig": "policies",
-    "ObservationSpec": "policies",
-    "build_baselines": "policies",
-    "train_policy": "policies",
-    "rollout_policy": "policies",
-    "PolicyScores": "scoring",
-    "ScoringError": "scoring",
-    "score_policy": "scoring",
-    "score_policies": "scoring",
-    "DTWConventions": "dtw",
-    "DTWError": "dtw",
-    "alignment": "dtw",
-    "class_dtw": "dtw",
-    "keypoint_dtw": "dtw",
-    "TrialLogError": "success",
-    "read_trials": "success",
-    "success_rates": "success",
-    "subject_bootstrap": "success",
-    "wilson_interval": "success",
-    "CRITERIA": "selection",
-    "Selection": "selection",
-    "SelectionError": "selection",
-    "agreement": "selection",
-    "rank_policies": "selection",
-    "select": "selection",
-    "ReportError": "report",
-    "figure1": "report",
-    "table2": "report",
-    "write_report": "report",
-    "FigureError": "figures",
+    "PolicyConfig": "neme.evaluation.policies",
+    "ObservationSpec": "neme.evaluation.policies",
+    "build_baselines": "neme.evaluation.policies",
+    "train_policy": "neme.evaluation.policies",
+    "rollout_policy": "neme.evaluation.policies",
+    "PolicyScores": "neme.evaluation.scoring",
+    "ScoringError": "neme.evaluation.scoring",
+    "score_policy": "neme.evaluation.scoring",
+    "score_policies": "neme.evaluation.scoring",
+    "DTWConventions": "neme.evaluation.dtw",
+    "DTWError": "neme.evaluation.dtw",
+    "alignment": "neme.evaluation.dtw",
+    "class_dtw": "neme.evaluation.dtw",
+    "keypoint_dtw": "neme.evaluation.dtw",
+    "TrialLogError": "neme.evaluation.success",
+    "read_trials": "neme.evaluation.success",
+    "success_rates": "neme.evaluation.success",
+    "subject_bootstrap": "neme.evaluation.success",
+    "wilson_interval": "neme.evaluation.success",
+    "CRITERIA": "neme.evaluation.selection",
+    "Selection": "neme.evaluation.selection",
+    "SelectionError": "neme.evaluation.selection",
+    "agreement": "neme.evaluation.selection",
+    "rank_policies": "neme.evaluation.selection",
+    "select": "neme.evaluation.selection",
+    "ReportError": "neme.evaluation.report",
+    "figure1": "neme.evaluation.report",
+    "table2": "neme.evaluation.report",
+    "write_report": "neme.evaluation.report",
+    "FigureError": "neme.evaluation.figures",
 }
 
 __all__ = sorted(_LAZY)
-
-
-def __getattr__(name: str):
-    if name in _LAZY:
-        import importlib
-
-        return getattr(importlib.import_module(f"neme.evaluation.{_LAZY[name]}"), name)
-    raise AttributeError(f"module 'neme.evaluation' has no attribute {name!r}")
+__getattr__ = lazy_exports("neme.evaluation", _LAZY)

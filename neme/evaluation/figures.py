@@ -38,8 +38,8 @@ from plotly.subplots import make_subplots
 
 from neme.behaviours import behaviour
 from neme.classifier.evaluate import TABLE2_CLASSES
-from neme.errors import NemeError
 from neme.evaluation.scoring import ALL, AVERAGE
+from neme.plot import FigureError, minmax_indices
 from neme.recording import Segment
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -52,54 +52,6 @@ MF1_CLASSES: tuple[str, ...] = (*TABLE2_CLASSES, AVERAGE)
 _AXES = ("x", "y", "z")
 _MAX_LINKS = 150  # matched-frame lines drawn per coordinate in the alignment figure
 _NORMALISED = {"frames": "per frame", "path_length": "per path cell", "none": "total"}
-
-
-class FigureError(NemeError, ValueError):
-    """Inputs a figure cannot be drawn from (shapes that disagree, nothing to draw)."""
-
-
-# ------------------------------------------------------------------------------ decimation
-
-
-def minmax_indices(y: np.ndarray, max_points: int) -> np.ndarray:
-    """Per column, the indices of at most ``max_points`` samples keeping each bucket's extremes.
-
-    Example:
-        >>> y = np.sin(np.arange(100_000) / 50.0)[:, None]
-        >>> idx = minmax_indices(y, 1000)
-        >>> idx.shape[0] <= 1000, float(y[idx[:, 0], 0].max()) == float(y.max())
-        (True, True)
-
-    The first and last samples are kept (the line spans the whole recording); the others are
-    cut into equal buckets, each giving its minimum and its maximum in time order, so every
-    peak and trough survives. ``y`` (T,) or (T, D); the result is (n, D), non-decreasing down
-    each column (all indices when T <= max_points).
-
-    Raises:
-        FigureError: ``max_points`` below 4.
-    """
-    arr = np.asarray(y)
-    if arr.ndim == 1:
-        arr = arr[:, None]
-    if arr.ndim != 2:
-        raise FigureError(f"minmax_indices takes (T,) or (T, D) values, not shape {arr.shape}")
-    n, d = arr.shape
-    if max_points < 4:
-        raise FigureError(f"max_points must be at least 4, not {max_points}")
-    if n <= max_points:
-        return np.repeat(np.arange(n)[:, None], d, axis=1)
-    inner = arr[1:-1]
-    m = n - 2
-    width = -(-m // ((max_points - 2) // 2))  # samples per bucket
-    buckets = -(-m // width)
-    pad = buckets * width - m  # the last bucket repeats its last sample
-    padded = np.concatenate([inner, np.repeat(inner[-1:], pad, axis=0)]) if pad else inner
-    blocks = padded.reshape(buckets, width, d)
-    start = (1 + np.arange(buckets) * width)[:, None]
-    lo = np.minimum(start + blocks.argmin(axis=1), n - 2)
-    hi = np.minimum(start + blocks.argmax(axis=1), n - 2)
-    pairs = np.stack([np.minimum(lo, hi), np.maximum(lo, hi)], axis=1).reshape(2 * buckets, d)
-    return np.concatenate([np.zeros((1, d), int), pairs, np.full((1, d), n - 1)])
 
 
 # ------------------------------------------------------------------------------ probabilities
@@ -416,32 +368,23 @@ def dtw_alignment_figure(
             row=row,
             col=2,
         )
-        fig.add_trace(
-            go.Scatter(
-                x=np.arange(T),
-                y=yp,
-                mode="lines",
-                name="predicted",
-                legendgroup="predicted",
-                showlegend=c == 0,
-                line={"color": "#1f77b4"},
-            ),
-            row=row,
-            col=2,
-        )
-        fig.add_trace(
-            go.Scatter(
-                x=np.arange(Tr),
-                y=yr,
-                mode="lines",
-                name="teleoperated",
-                legendgroup="teleoperated",
-                showlegend=c == 0,
-                line={"color": "#ff7f0e", "dash": "dash"},
-            ),
-            row=row,
-            col=2,
-        )
+        for name, values, line in (
+            ("predicted", yp, {"color": "#1f77b4"}),
+            ("teleoperated", yr, {"color": "#ff7f0e", "dash": "dash"}),
+        ):
+            fig.add_trace(
+                go.Scatter(
+                    x=np.arange(len(values)),
+                    y=values,
+                    mode="lines",
+                    name=name,
+                    legendgroup=name,
+                    showlegend=c == 0,
+                    line=line,
+                ),
+                row=row,
+                col=2,
+            )
         fig.update_yaxes(title_text=f"{axis} ({unit})", row=row, col=2)
     fig.update_xaxes(title_text="teleoperated frame", row=1, col=1)
     fig.update_yaxes(title_text="predicted frame", row=1, col=1)

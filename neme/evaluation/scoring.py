@@ -1,11 +1,11 @@
 """Score every checkpoint of a policy: NeME meta-evaluation (mA, mF1) and per-class DTW, cached.
 
 Example:
-    >>> from neme.io.rollouts import load_policy
-    >>> from neme.evaluation.scoring import score_policy, load_split_recordings
-    >>> recs = load_split_recordings("data/demo", "test")                       # doctest: +SKIP
-    >>> scores = score_policy(load_policy("data/demo/policies/xbg"), recs,
-    ...                       "data/demo/neme/lstm_L32")                        # doctest: +SKIP
+    >>> from neme.workspace import Workspace
+    >>> from neme.evaluation.scoring import score_policy
+    >>> ws = Workspace("data/demo")
+    >>> scores = score_policy(ws.policy("xbg"), ws.read_split("test"),
+    ...                       ws.default_classifier().path)                     # doctest: +SKIP
     >>> scores.per_checkpoint()[["checkpoint", "val_loss", "mA", "mF1", "dtw"]]  # doctest: +SKIP
 
 For each checkpoint of the policy and each recording it has a rollout for:
@@ -13,8 +13,10 @@ For each checkpoint of the policy and each recording it has a rollout for:
 1. the rollout is aligned to the recording (:func:`neme.io.rollouts.align_rollout`);
 2. NeME reads the rollout's actions (:func:`neme.classifier.evaluate.meta_evaluate`): per-class mA
    (recall) and mF1 over the windows of all recordings together;
-3. forward kinematics of the predicted and teleoperated joints and DTW per ground-truth
-   segment (:func:`neme.evaluation.dtw.class_dtw`), combined over recordings (each chunk counts once).
+3. forward kinematics of the predicted and teleoperated joints, with the kinematics of the
+   robot the recording was made on (:class:`neme.workspace.RobotKinematics`), and DTW per
+   ground-truth segment (:func:`neme.evaluation.dtw.class_dtw`), combined over recordings
+   (each chunk counts once).
 
 Every checkpoint must have rollouts for the same recordings, so the numbers compare.
 Results are tidy rows (:attr:`PolicyScores.rows`): one per (checkpoint, behaviour), plus the
@@ -33,9 +35,8 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -87,12 +88,17 @@ class PolicyScores:
         return df.set_index("behaviour")
 
 
-def load_split_recordings(root: str | os.PathLike, split: str = "test") -> list[Recording]:
-    """The recordings of one split of a dataset folder, read at 10 Hz, sorted by id."""
-    from neme.classifier.evaluate import dataset_split_paths
-    from neme.io.mcap import read_recording
+def _kinematics_of(kinematics) -> Callable[[Recording], object]:
+    """A function giving each recording's kinematics (see :func:`score_policy`)."""
+    from robot_model import Kinematics
 
-    return [read_recording(p) for p in dataset_split_paths(root, split)]
+    if kinematics is None:
+        from neme.workspace import RobotKinematics
+
+        return RobotKinematics()
+    if isinstance(kinematics, Kinematics):
+        return lambda rec: kinematics
+    return kinematics
 
 
 def _sha256_file(path: Path) -> str:
@@ -112,12 +118,29 @@ def _recording_key(rec: Recording) -> list:
     ]
 
 
+def _kinematics_key(kinematics) -> str:
+    """What the keypoints of a :class:`robot_model.Kinematics` are: a hash of its keypoints at
+    two fixed poses (the neutral one and a fixed bent one), so that a cache made with another
+    robot description (another serial number, an edited URDF) is never taken for this one."""
+    import numpy as np
+
+    n = len(kinematics.joint_names)
+    q = np.stack([np.zeros(n), 0.3 * np.sin(np.arange(1, n + 1))])
+    kp = np.round(kinematics.keypoints(q), 6) + 0.0  # + 0.0: no negative zeros
+    return hashlib.sha256(kp.astype("<f8").tobytes()).hexdigest()[:16]
+
+
 def _fingerprint(
-    paths: dict[str, Path], recs: dict[str, Recording], conventions: dict, stride: int
+    paths: dict[str, Path],
+    recs: dict[str, Recording],
+    conventions: dict,
+    stride: int,
+    kinematics_keys: dict[str, str],
 ) -> str:
     payload = {
         "rollouts": {rid: _sha256_file(p) for rid, p in sorted(paths.items())},
         "recordings": [_recording_key(recs[rid]) for rid in sorted(paths)],
+        "kinematics": {rid: kinematics_keys[rid] for rid in sorted(paths)},
         "dtw": conventions,
         "stride": stride,
     }
@@ -197,9 +220,10 @@ def score_policy(
             checkpoint's rollouts must be for recordings among these, and all checkpoints
             for the same ones.
         neme: a NeME checkpoint folder or a loaded :class:`neme.classifier.predict.Predictor`.
-        kinematics: a :class:`robot_model.Kinematics` (default: ergoCub from
-            :func:`robot_model.load_ergocub`: a real description when installed, else the
-            embedded one, whose kinematics are the same).
+        kinematics: a :class:`robot_model.Kinematics` used for every recording, or a
+            function of a recording giving its kinematics (default: a
+            :class:`neme.workspace.RobotKinematics`: each recording with its own robot's
+            description, ``meta.robot``, as :func:`robot_model.robot_for_log` chooses it).
         conventions: :class:`neme.evaluation.dtw.DTWConventions` (the default ones if None).
         stride: frames between scored windows.
         cache: read and write ``<policy>/scores/``.
@@ -216,10 +240,7 @@ def score_policy(
     predictor = neme if isinstance(neme, Predictor) else Predictor.from_checkpoint(neme)
     conventions = conventions or DTWConventions()
     conv = conventions.to_dict()
-    if kinematics is None:
-        from robot_model import Kinematics, load_ergocub
-
-        kinematics = Kinematics(load_ergocub(visuals=False))
+    kinematics_of = _kinematics_of(kinematics)
     by_id = {r.meta.id: r for r in recordings}
     if not policy.checkpoints:
         raise ScoringError(f"policy {policy.name!r} ({policy.root}) has no checkpoints")
@@ -259,9 +280,15 @@ def score_policy(
     timing = {"read_s": 0.0, "neme_s": 0.0, "fk_s": 0.0, "dtw_s": 0.0, "scored": 0, "cached": 0}
     rows: list[dict] = []
     entries: dict = {}
+    kin_keys: dict[str, str] = {}  # recording id -> its kinematics' key
+    key_of: dict[int, tuple] = {}  # id(Kinematics) -> (it, its key), hashed once
     bar = tqdm(plan, desc=f"scoring {policy.name}", unit="ckpt", disable=not progress)
     for ck, paths in bar:
-        fp = _fingerprint(paths, by_id, conv, stride)
+        for rid in paths:
+            if rid not in kin_keys:
+                kin = kinematics_of(by_id[rid])
+                kin_keys[rid] = key_of.setdefault(id(kin), (kin, _kinematics_key(kin)))[1]
+        fp = _fingerprint(paths, by_id, conv, stride, kin_keys)
         hit = cached.get(ck.name)
         if hit and hit.get("fingerprint") == fp:
             entries[ck.name] = hit
@@ -275,7 +302,7 @@ def score_policy(
         meta = meta_evaluate(predictor, rollouts, recs, stride)
         t2 = time.perf_counter()
         results = [
-            class_dtw(ro.to_recording(rec).joints, rec, kinematics, conventions)
+            class_dtw(ro.to_recording(rec).joints, rec, kinematics_of(rec), conventions)
             for ro, rec in zip(rollouts, recs)
         ]
         dtw = combine(results)
@@ -327,8 +354,5 @@ def score_policies(policies, recordings: Sequence[Recording], neme, **kwargs) ->
     if not policies:
         raise EvaluationError("no policies to score")
     predictor = neme if isinstance(neme, Predictor) else Predictor.from_checkpoint(neme)
-    if kwargs.get("kinematics") is None:
-        from robot_model import Kinematics, load_ergocub
-
-        kwargs["kinematics"] = Kinematics(load_ergocub(visuals=False))
+    kwargs["kinematics"] = _kinematics_of(kwargs.get("kinematics"))
     return [score_policy(p, recordings, predictor, **kwargs) for p in policies]

@@ -13,6 +13,7 @@ modules raise on purpose is a :class:`NemeIOError`.
 
 from __future__ import annotations
 
+from neme._lazy import lazy_exports
 from neme.errors import NemeError
 from neme.io.atomic import TargetExistsError
 
@@ -62,10 +63,4 @@ __all__ = [
     *_LAZY,
 ]
 
-
-def __getattr__(name: str):
-    if name in _LAZY:
-        import importlib
-
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'neme.io' has no attribute {name!r}")
+__getattr__ = lazy_exports("neme.io", _LAZY)

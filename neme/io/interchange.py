@@ -44,7 +44,7 @@ import json
 import logging
 import os
 import xml.etree.ElementTree as ET
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from datetime import datetime, timezone
 from pathlib import Path
@@ -688,21 +688,23 @@ def _read_csv(path: Path) -> list[_Item]:
         where = f"line {line}"
         if len(row) != len(header):
             raise _fail(path, where, f"{len(row)} fields for the header's {len(header)}")
-        get = {h: row[i].strip() for h, i in col.items()}
-        items.append(
-            _Item(
-                _number(path, where, "start_s", get["start_s"]),
-                _number(path, where, "end_s", get["end_s"]),
-                get["behaviour"],
-                where,
-                _source(path, where, get.get("source")),
-                get.get("author", ""),
-                get.get("created", ""),
-                _confidence(path, where, get.get("confidence")),
-                absolute=True,
-            )
-        )
+        items.append(_clock_item(path, where, {h: row[i].strip() for h, i in col.items()}))
     return items
+
+
+def _clock_item(path: Path, where: str, d: Mapping[str, Any]) -> _Item:
+    """The segment of one CSV row or JSON object ``d`` (times on the recording's clock)."""
+    return _Item(
+        _number(path, where, "start_s", d["start_s"]),
+        _number(path, where, "end_s", d["end_s"]),
+        d["behaviour"],
+        where,
+        _source(path, where, d.get("source")),
+        d.get("author", ""),
+        d.get("created", ""),
+        _confidence(path, where, d.get("confidence")),
+        absolute=True,
+    )
 
 
 def _load_json(path: Path) -> Any:
@@ -739,22 +741,9 @@ def _read_json(path: Path) -> list[_Item]:
         missing = [k for k in _CSV_REQUIRED if k not in d]
         if missing:
             raise _fail(path, where, f"missing {', '.join(missing)}")
-        author, created = d.get("author", ""), d.get("created", "")
-        if not isinstance(author, str) or not isinstance(created, str):
+        if not isinstance(d.get("author", ""), str) or not isinstance(d.get("created", ""), str):
             raise _fail(path, where, "author and created must be strings")
-        items.append(
-            _Item(
-                _number(path, where, "start_s", d["start_s"]),
-                _number(path, where, "end_s", d["end_s"]),
-                d["behaviour"],
-                where,
-                _source(path, where, d.get("source")),
-                author,
-                created,
-                _confidence(path, where, d.get("confidence")),
-                absolute=True,
-            )
-        )
+        items.append(_clock_item(path, where, d))
     return items
 
 

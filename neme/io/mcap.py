@@ -39,7 +39,7 @@ import json
 import logging
 import os
 import struct
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -58,6 +58,7 @@ from neme.io import (
     cdr,
 )
 from neme.io.atomic import TargetExistsError, atomic_file
+from neme.io.labels import OverlapError, check_overlaps
 from neme.recording import (
     CANONICAL_RATE_HZ,
     CURRENT_NAMES,
@@ -68,7 +69,6 @@ from neme.recording import (
     Recording,
     RecordingMeta,
     Segment,
-    first_overlap,
 )
 from neme.recording import resample as _resample
 
@@ -260,15 +260,10 @@ def _topics_for(rec: Recording) -> list[_TopicOut]:
         )
 
     # ground truth at each segment boundary
-    segs = sorted(rec.segments, key=lambda s: s.start_s)
-    pair = first_overlap(segs)
-    if pair is not None:
-        a, b = pair
-        raise McapWriteError(
-            f"recording {rec.meta.id!r}: ground-truth segments overlap: {a.behaviour} "
-            f"[{a.start_s:.3f}, {a.end_s:.3f}) and {b.behaviour} [{b.start_s:.3f}, "
-            f"{b.end_s:.3f}); fix the segments before writing"
-        )
+    try:
+        segs = check_overlaps(rec.segments)
+    except OverlapError as e:
+        raise McapWriteError(f"recording {rec.meta.id!r}: ground truth: {e}") from None
     events = segment_boundaries(segs)
     if events:
         ens = np.array([_scalar_ns(t) for t, _ in events], dtype=np.int64)
@@ -409,9 +404,29 @@ def write_recording(
 # ======================================================================================
 # reading: raw messages per channel
 # ======================================================================================
-_REC_HDR = struct.Struct("<BQ")
-_MSG_HDR = struct.Struct("<HIQ")
-_MSG_DATA = 9 + 22  # opcode + length + channel(2) seq(4) log(8) publish(8)
+# Byte layout of the records read here, from the MCAP specification (https://mcap.dev/spec).
+# "Records": an opcode (uint8), the content's length (uint64), then the content.
+_RECORD_HEADER = struct.Struct("<BQ")
+_RECORD_LENGTH_AT = 1  # offset of the content length in a record
+_RECORD_HEADER_SIZE = _RECORD_HEADER.size  # 9
+# "Opcodes"
+_OP_MESSAGE = 0x05
+_OP_MESSAGE_INDEX = 0x07
+# "Message": channel_id (uint16), sequence (uint32), log_time (uint64), publish_time (uint64),
+# then the data to the end of the record.
+_MESSAGE_FIELDS = struct.Struct("<HIQ")  # channel_id, sequence, log_time
+_MESSAGE_PREFIX = 2 + 4 + 8 + 8  # content bytes before the data
+_MESSAGE_LOG_TIME_AT = _RECORD_HEADER_SIZE + 2 + 4  # offset of log_time in the record
+_MESSAGE_DATA_AT = _RECORD_HEADER_SIZE + _MESSAGE_PREFIX  # offset of the data in the record
+# "Chunk": message_start_time (uint64), message_end_time (uint64), uncompressed_size (uint64),
+# uncompressed_crc (uint32), compression (String: uint32 length, then UTF-8), records (uint64
+# length, then the records).
+_CHUNK_UNCOMPRESSED_SIZE_AT = _RECORD_HEADER_SIZE + 8 + 8
+_CHUNK_COMPRESSION_AT = _CHUNK_UNCOMPRESSED_SIZE_AT + 8 + 4
+# "Message Index": channel_id (uint16), records (uint32 byte length, then (log_time, offset)
+# uint64 pairs, the offsets into the chunk's uncompressed records).
+_MESSAGE_INDEX_FIELDS = struct.Struct("<HI")  # channel_id, byte length of the pairs
+_MESSAGE_INDEX_PAIRS_AT = _RECORD_HEADER_SIZE + _MESSAGE_INDEX_FIELDS.size
 
 
 @dataclass
@@ -455,11 +470,21 @@ def _decompress(compression: str, data: bytes, size: int) -> bytes:
     raise McapFormatError(f"unsupported chunk compression {compression!r}")
 
 
+def _u64_at(buf: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """The little-endian uint64 at each of ``offsets`` in the bytes ``buf``, as int64.
+
+    >>> _u64_at(np.frombuffer(bytes([0, 1, 0, 0, 0, 0, 0, 0, 0]), np.uint8), np.array([0, 1]))
+    array([256,   1])
+    """
+    rows = np.ascontiguousarray(buf[offsets[:, None] + np.arange(8)])
+    return rows.view("<u8").ravel().astype(np.int64)
+
+
 def _scan_chunk(raw: bytes, mi_bytes: bytes | None, wanted: set[int], out: dict[int, _Raw]) -> None:
-    # Chunk record: opcode, len, start(8) end(8) usize(8) crc(4) compression(str) records(len8)
-    p = 9 + 8 + 8
-    (usize,) = struct.unpack_from("<Q", raw, p)
-    p += 8 + 4
+    """Add the messages of the ``wanted`` channels in one Chunk record (``raw``, with its
+    Message Index records ``mi_bytes`` if any) to ``out``."""
+    (usize,) = struct.unpack_from("<Q", raw, _CHUNK_UNCOMPRESSED_SIZE_AT)
+    p = _CHUNK_COMPRESSION_AT
     (clen,) = struct.unpack_from("<I", raw, p)
     compression = raw[p + 4 : p + 4 + clen].decode()
     p += 4 + clen
@@ -471,45 +496,38 @@ def _scan_chunk(raw: bytes, mi_bytes: bytes | None, wanted: set[int], out: dict[
     if mi_bytes:
         q, n = 0, len(mi_bytes)
         while q < n:
-            op, ln = _REC_HDR.unpack_from(mi_bytes, q)
-            if op == 0x07:
-                ch, alen = struct.unpack_from("<HI", mi_bytes, q + 9)
+            op, ln = _RECORD_HEADER.unpack_from(mi_bytes, q)
+            if op == _OP_MESSAGE_INDEX:
+                ch, alen = _MESSAGE_INDEX_FIELDS.unpack_from(mi_bytes, q + _RECORD_HEADER_SIZE)
                 if ch in wanted and alen:
-                    arr = np.frombuffer(mi_bytes, dtype="<u8", count=alen // 8, offset=q + 15)
-                    lt = arr[0::2].astype(np.int64)
-                    off = arr[1::2].astype(np.int64)
-                    if np.any(buf[off] != 0x05):
+                    pairs = np.frombuffer(
+                        mi_bytes, dtype="<u8", count=alen // 8, offset=q + _MESSAGE_INDEX_PAIRS_AT
+                    )
+                    off = pairs[1::2].astype(np.int64)
+                    if np.any(buf[off] != _OP_MESSAGE):
                         raise McapFormatError("message index points at a non-message record")
-                    rl = (
-                        np.ascontiguousarray(buf[off[:, None] + 1 + np.arange(8)])
-                        .view("<u8")
-                        .ravel()
-                        .astype(np.int64)
+                    rl = _u64_at(buf, off + _RECORD_LENGTH_AT)
+                    lt = _u64_at(buf, off + _MESSAGE_LOG_TIME_AT)
+                    out.setdefault(ch, _Raw()).pieces.append(
+                        (buf, off + _MESSAGE_DATA_AT, rl - _MESSAGE_PREFIX, lt)
                     )
-                    lt = (
-                        np.ascontiguousarray(buf[off[:, None] + 15 + np.arange(8)])
-                        .view("<u8")
-                        .ravel()
-                        .astype(np.int64)
-                    )
-                    out.setdefault(ch, _Raw()).pieces.append((buf, off + _MSG_DATA, rl - 22, lt))
-            q += 9 + ln
+            q += _RECORD_HEADER_SIZE + ln
         return
     # walk the records
     per: dict[int, tuple[list, list, list]] = {}
     pos, n = 0, len(data)
     while pos < n:
-        op, ln = _REC_HDR.unpack_from(data, pos)
-        if op == 0x05:
-            ch, _, lt = _MSG_HDR.unpack_from(data, pos + 9)
+        op, ln = _RECORD_HEADER.unpack_from(data, pos)
+        if op == _OP_MESSAGE:
+            ch, _, lt = _MESSAGE_FIELDS.unpack_from(data, pos + _RECORD_HEADER_SIZE)
             if ch in wanted:
                 lst = per.get(ch)
                 if lst is None:
                     lst = per[ch] = ([], [], [])
-                lst[0].append(pos + _MSG_DATA)
-                lst[1].append(ln - 22)
+                lst[0].append(pos + _MESSAGE_DATA_AT)
+                lst[1].append(ln - _MESSAGE_PREFIX)
                 lst[2].append(lt)
-        pos += 9 + ln
+        pos += _RECORD_HEADER_SIZE + ln
     for ch, (st, ln, lt) in per.items():
         out.setdefault(ch, _Raw()).pieces.append(
             (buf, np.array(st, np.int64), np.array(ln, np.int64), np.array(lt, np.int64))
@@ -533,6 +551,13 @@ class _File:
     def schema_name(self, ch) -> str:
         s = self.schemas.get(ch.schema_id)
         return s.name if s is not None else ""
+
+    def with_messages(self, name: str, schema: str):
+        """The channel of topic ``name`` if it has messages of ``schema``, else None."""
+        ch = self.topic(name)
+        if ch is None or self.schema_name(ch) != schema or not self.raw.get(ch.id, _Raw()).count:
+            return None
+        return ch
 
 
 def _open_reader(path: Path, f):
@@ -723,69 +748,87 @@ def _joint_series(file: _File, ch) -> _JointSeries:
     return _JointSeries(order_names, series, None)
 
 
-def _twist(file: _File, ch) -> tuple[np.ndarray, np.ndarray]:
+def _topic_values(
+    file: _File,
+    ch,
+    schema: str,
+    fast: Callable[[dict[str, np.ndarray]], np.ndarray],
+    slow: Callable[[list], np.ndarray],
+) -> tuple[np.ndarray, np.ndarray]:
+    """(log_ns, values) of the topic ``ch``, sorted by log time.
+
+    When its messages share one layout they are decoded together by :mod:`neme.io.cdr` and
+    ``fast`` picks the values from the decoded slots; otherwise ``mcap_ros2``'s decoder
+    decodes them one by one and ``slow`` makes the values from the decoded messages.
+    """
     raw = file.raw[ch.id]
-    got = _decode_uniform(raw, TWIST)
+    got = _decode_uniform(raw, schema)
     if got is not None:
         _, res, lt = got
-        v = res["values"]
+        v = fast(res)
     else:
         dec = _decoder_for(file, ch)
         lt = raw.log_ns()
-        v = np.array(
+        v = slow([dec(d) for d in raw.messages()])
+    idx = _order(lt, file.path, ch.topic)
+    return lt[idx], v[idx]
+
+
+def _stack(rows: list, file: _File, ch, what: str, *inner: int) -> np.ndarray:
+    """The ``rows`` (one per message) as an (n, k, *inner) float array; raises if their
+    length k varies between messages (``what`` names it)."""
+    k = {len(r) for r in rows}
+    if len(k) != 1:
+        raise McapFormatError(
+            f"{file.path}: topic {ch.topic}: {what} varies between messages ({sorted(k)})"
+        )
+    return np.array(rows, float).reshape(len(rows), k.pop(), *inner)
+
+
+def _twist(file: _File, ch) -> tuple[np.ndarray, np.ndarray]:
+    """(log_ns, (n, 3) forward, lateral, yaw rate)."""
+    lt, v = _topic_values(
+        file,
+        ch,
+        TWIST,
+        lambda res: res["values"],
+        lambda msgs: np.array(
             [
                 [m.linear.x, m.linear.y, m.linear.z, m.angular.x, m.angular.y, m.angular.z]
-                for m in map(dec, raw.messages())
+                for m in msgs
             ],
             float,
-        ).reshape(-1, 6)
-    idx = _order(lt, file.path, ch.topic)
-    return lt[idx], v[idx][:, [0, 1, 5]]
+        ).reshape(-1, 6),
+    )
+    return lt, v[:, [0, 1, 5]]
 
 
 def _poses(file: _File, ch) -> tuple[np.ndarray, np.ndarray]:
     """(log_ns, (n, K, 3) positions)."""
-    raw = file.raw[ch.id]
-    got = _decode_uniform(raw, POSE_ARRAY)
-    if got is not None:
-        lay, res, lt = got
-        p = res["poses"].reshape(len(lt), -1, 7)[:, :, :3]
-    else:
-        dec = _decoder_for(file, ch)
-        lt = raw.log_ns()
-        msgs = [dec(d) for d in raw.messages()]
-        k = {len(m.poses) for m in msgs}
-        if len(k) != 1:
-            raise McapFormatError(
-                f"{file.path}: topic {ch.topic}: the number of poses varies "
-                f"between messages ({sorted(k)})"
-            )
-        p = np.array(
-            [[[q.position.x, q.position.y, q.position.z] for q in m.poses] for m in msgs], float
-        ).reshape(len(msgs), k.pop(), 3)
-    idx = _order(lt, file.path, ch.topic)
-    return lt[idx], p[idx]
+    return _topic_values(
+        file,
+        ch,
+        POSE_ARRAY,
+        lambda res: res["poses"].reshape(len(res["poses"]), -1, 7)[:, :, :3],
+        lambda msgs: _stack(
+            [[[q.position.x, q.position.y, q.position.z] for q in m.poses] for m in msgs],
+            file,
+            ch,
+            "the number of poses",
+            3,
+        ),
+    )
 
 
 def _multi_array(file: _File, ch) -> tuple[np.ndarray, np.ndarray]:
-    raw = file.raw[ch.id]
-    got = _decode_uniform(raw, FLOAT64_MULTI_ARRAY)
-    if got is not None:
-        _, res, lt = got
-        v = res["data"]
-    else:
-        dec = _decoder_for(file, ch)
-        lt = raw.log_ns()
-        rows = [list(dec(d).data) for d in raw.messages()]
-        k = {len(r) for r in rows}
-        if len(k) != 1:
-            raise McapFormatError(
-                f"{file.path}: topic {ch.topic}: the array length varies "
-                f"between messages ({sorted(k)})"
-            )
-        v = np.array(rows, float).reshape(len(rows), k.pop())
-    idx = _order(lt, file.path, ch.topic)
-    return lt[idx], v[idx]
+    """(log_ns, (n, k) values)."""
+    return _topic_values(
+        file,
+        ch,
+        FLOAT64_MULTI_ARRAY,
+        lambda res: res["data"],
+        lambda msgs: _stack([list(m.data) for m in msgs], file, ch, "the array length"),
+    )
 
 
 def _strings(file: _File, ch) -> tuple[np.ndarray, list[str]]:
@@ -857,6 +900,19 @@ def _pick_joint_topic(file: _File, joint_topic: str | None):
     )
 
 
+def _absent(
+    path: Path, problem: str, channel: str, n: int, d: int, fill_missing: bool, filled: list[str]
+) -> np.ndarray:
+    """(n, d) zeros for the absent ``channel`` if ``fill_missing`` (noted in ``filled``), else
+    :class:`MissingTopicError` saying the ``problem``."""
+    if not fill_missing:
+        raise MissingTopicError(
+            f"{path}: {problem}; pass fill_missing=True to fill the {channel} channel with zeros"
+        )
+    filled.append(channel)
+    return np.zeros((n, d))
+
+
 def _read_native(path: Path, joint_topic: str | None, fill_missing: bool) -> Recording:
     file = _load(path, {JOINT_STATE, TWIST, POSE_ARRAY, STRING, FLOAT64_MULTI_ARRAY})
     if not any(r.count for r in file.raw.values()):
@@ -901,12 +957,8 @@ def _read_native(path: Path, joint_topic: str | None, fill_missing: bool) -> Rec
 
     filled: list[str] = []
     # currents
-    cch = file.topic(TOPIC_CURRENTS)
-    if (
-        cch is not None
-        and file.schema_name(cch) == JOINT_STATE
-        and file.raw.get(cch.id, _Raw()).count
-    ):
+    cch = file.with_messages(TOPIC_CURRENTS, JOINT_STATE)
+    if cch is not None:
         cs = _joint_series(file, cch)
         eff = cs.series["effort"]
         miss = [c for c in CURRENT_NAMES if c not in eff]
@@ -922,36 +974,22 @@ def _read_native(path: Path, joint_topic: str | None, fill_missing: bool) -> Rec
                 cur[:, j] = _align_linear(eff[c][0], eff[c][1], t)[:, 0]
             else:
                 filled.append(f"currents.{c}")
-    elif fill_missing:
-        cur = np.zeros((len(t), len(CURRENT_NAMES)))
-        filled.append("currents")
     else:
-        raise MissingTopicError(
-            f"{path}: no {TOPIC_CURRENTS} topic ({JOINT_STATE}, effort = "
-            "motor current in A); pass fill_missing=True to fill with zeros"
-        )
+        problem = f"no {TOPIC_CURRENTS} topic ({JOINT_STATE}, effort = motor current in A)"
+        cur = _absent(path, problem, "currents", len(t), len(CURRENT_NAMES), fill_missing, filled)
     chans["currents"] = Channel("currents", CURRENT_NAMES, cur, "A")
     # walking
-    wch = file.topic(TOPIC_WALKING)
-    if wch is not None and file.schema_name(wch) == TWIST and file.raw.get(wch.id, _Raw()).count:
+    wch = file.with_messages(TOPIC_WALKING, TWIST)
+    if wch is not None:
         wt, wv = _twist(file, wch)
         walk = _align_hold(wt, wv, t)
-    elif fill_missing:
-        walk = np.zeros((len(t), 3))
-        filled.append("walking")
     else:
-        raise MissingTopicError(
-            f"{path}: no {TOPIC_WALKING} topic ({TWIST}); pass "
-            "fill_missing=True to fill the walking command with zeros"
-        )
+        problem = f"no {TOPIC_WALKING} topic ({TWIST})"
+        walk = _absent(path, problem, "walking", len(t), len(WALKING_NAMES), fill_missing, filled)
     chans["walking"] = Channel("walking", WALKING_NAMES, walk, "m/s, m/s, rad/s")
     # skeleton
-    hch = file.topic(TOPIC_HUMAN)
-    if (
-        hch is not None
-        and file.schema_name(hch) == POSE_ARRAY
-        and file.raw.get(hch.id, _Raw()).count
-    ):
+    hch = file.with_messages(TOPIC_HUMAN, POSE_ARRAY)
+    if hch is not None:
         ht, hp = _poses(file, hch)
         kps = (
             json.loads(hch.metadata["keypoints"])
@@ -993,8 +1031,8 @@ def _read_native(path: Path, joint_topic: str | None, fill_missing: bool) -> Rec
     ts = _from_ns(t)
     # ground truth
     segs: list[Segment] = []
-    gch = file.topic(TOPIC_GROUND_TRUTH)
-    if gch is not None and file.schema_name(gch) == STRING and file.raw.get(gch.id, _Raw()).count:
+    gch = file.with_messages(TOPIC_GROUND_TRUTH, STRING)
+    if gch is not None:
         gt, gv = _strings(file, gch)
         period = float(np.median(np.diff(ts))) if len(ts) > 1 else 0.1
         end_of_rec = float(ts[-1]) + period
@@ -1096,7 +1134,13 @@ def recording_info(path: str | os.PathLike) -> dict:
     Returns a dict with ``path``, ``size_bytes``, ``topics`` (topic -> schema, messages,
     metadata), ``message_count``, ``start_s``, ``end_s``, ``duration_s``, ``joints`` (names in
     the first message of the joint topic), ``joint_topic`` and ``metadata`` (the
-    ``neme.recording`` record, extras JSON-decoded).
+    ``neme.recording`` record, extras JSON-decoded), ``joint_start_s`` and ``joint_end_s``
+    (the first and last joint-state times in seconds, converted as :func:`read_recording` does:
+    the frames' span, which the file's own span may exceed; None without joint states).
+
+    Example:
+        >>> # info = recording_info("data/demo/recordings/s01_session1.mcap")
+        >>> # info["metadata"]["id"], info["joint_end_s"] - info["joint_start_s"]
     """
     path = Path(path)
     with open(path, "rb") as f:
@@ -1131,12 +1175,19 @@ def recording_info(path: str | os.PathLike) -> dict:
             )
         )
         joints: list[str] = []
+        joint_span: tuple[float, float] | None = None
         if jt is not None and topics[jt]["messages"]:
             _, _, msg = next(reader.iter_messages(topics=[jt]))
             try:
                 joints = cdr.parse_layout(JOINT_STATE, msg.data).info["names"]
             except (cdr.CdrError, KeyError):
                 joints = []
+            try:
+                _, _, last = next(reader.iter_messages(topics=[jt], reverse=True))
+                first_s, last_s = _from_ns(np.array([msg.log_time, last.log_time], np.int64))
+                joint_span = (float(first_s), float(last_s))
+            except (StopIteration, McapError, ValueError, struct.error, EOFError) as e:
+                log.debug("%s: no last joint-state message (%s)", path, e)
         metadata = {}
         for m in reader.iter_metadata():
             if m.name == METADATA_NAME:
@@ -1159,4 +1210,6 @@ def recording_info(path: str | os.PathLike) -> dict:
         "joints": joints,
         "metadata": metadata,
         "chunks": int(st.chunk_count),
+        "joint_start_s": joint_span[0] if joint_span else None,
+        "joint_end_s": joint_span[1] if joint_span else None,
     }

@@ -6,9 +6,9 @@ Example:
     >>> rec.joints.shape, rec.meta.source
     ((6000, 21), 'synthetic')
 
-``generate_dataset(out_dir)`` writes ``recordings/<id>.mcap`` and ``dataset.json`` (subjects and
-their styles, subject-wise splits, recording ids, seed, config, durations): see
-``data/README.md``. Everything is deterministic for a seed; difficulty is one knob
+``generate_dataset(out_dir)`` writes ``recordings/<id>.mcap`` and ``dataset.json`` (subject-wise
+splits, recording ids and durations, and a ``synthetic`` section with the seed, config and the
+subjects' styles), read back by :class:`neme.workspace.Workspace`: see ``data/README.md``. Everything is deterministic for a seed; difficulty is one knob
 (:class:`SynthConfig`).
 """
 
@@ -19,7 +19,7 @@ from neme.synth.config import (
     MAX_JOINT_VELOCITY,
     SynthConfig,
 )
-from neme.synth.dataset import generate_dataset, load_manifest
+from neme.synth.dataset import generate_dataset
 from neme.synth.human_motion import KEYPOINTS
 from neme.synth.session import generate_session
 from neme.synth.subjects import Subject, draw_subject, draw_subjects, split_subjects
@@ -32,7 +32,6 @@ __all__ = [
     "split_subjects",
     "generate_session",
     "generate_dataset",
-    "load_manifest",
     "KEYPOINTS",
     "MAX_JOINT_VELOCITY",
     "MAX_JOINT_ACCELERATION",

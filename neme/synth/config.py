@@ -43,6 +43,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from neme.errors import ConfigError
+from neme.fields import check_fields
 
 #: Design bounds of the generated joint motion at 100 Hz (finite differences), in rad/s and
 #: rad/s^2; every transition and oscillation is sized to stay below them.
@@ -134,8 +135,9 @@ class SynthConfig:
 
     @classmethod
     def from_dict(cls, d: Mapping) -> SynthConfig:
-        known = {f.name for f in dataclasses.fields(cls)}
-        kw = {k: v for k, v in d.items() if k in known}
+        """Inverse of :meth:`to_dict`; unknown keys are refused with the valid ones listed."""
+        check_fields(cls, d, ConfigError)
+        kw = dict(d)
         if "split" in kw:
             kw["split"] = tuple(kw["split"])
         return cls(**kw)

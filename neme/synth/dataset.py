@@ -2,11 +2,15 @@
 
 Example::
 
-    from neme.synth import generate_dataset, load_manifest
+    from neme.synth import generate_dataset
+    from neme.workspace import Workspace
     root = generate_dataset("data/demo")                 # 64 min, 8 subjects, seed 0
-    manifest = load_manifest(root)
-    manifest["splits"]["test"]                            # e.g. ['s02', 's07']
+    ws = Workspace(root)
+    ws.splits()["test"]                                   # e.g. ['s02', 's07']
+    ws.manifest.synthetic.seed                            # 0
 
+The manifest is :class:`neme.workspace.DatasetManifest` (subjects by split, the recordings)
+with the synthetic world's own section (seed, minutes, config, bounds, the subjects' styles).
 Deterministic: the same arguments give the same bytes (no wall-clock time anywhere; recordings
 start at a fixed epoch plus a per-session offset; each session has its own seed derived from
 the dataset seed, so the worker count and order do not matter).
@@ -14,7 +18,6 @@ the dataset seed, so the worker count and order do not matter).
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 from concurrent.futures import ProcessPoolExecutor
@@ -24,19 +27,16 @@ import numpy as np
 
 from neme.behaviours import NAMES
 from neme.errors import ConfigError, NemeError
-from neme.io.atomic import atomic_file
 from neme.synth.config import EPOCH_ISO, MAX_JOINT_ACCELERATION, MAX_JOINT_VELOCITY, SynthConfig
 from neme.synth.session import generate_session
 from neme.synth.subjects import Subject, draw_subjects, split_subjects
+from neme.workspace import MANIFEST, DatasetManifest, DatasetRecording, SyntheticSection
 
 log = logging.getLogger(__name__)
 
-MANIFEST = "dataset.json"
-FORMAT = "neme-synth-dataset/1"
-
 
 class DatasetError(NemeError, ValueError):
-    """A dataset folder or manifest that is missing or malformed."""
+    """A folder that already holds a dataset (recordings are never overwritten)."""
 
 
 def _session_seed(seed: int, subject: Subject, session: int) -> int:
@@ -131,36 +131,21 @@ def generate_dataset(
                     bar.update()
     finally:
         bar.close()
-    manifest = {
-        "format": FORMAT,
-        "generator": "neme.synth",
-        "seed": int(seed),
-        "epoch": EPOCH_ISO,
-        "minutes": float(minutes),
-        "config": config.to_dict(),
-        "bounds": {
-            "joint_velocity_rad_s": MAX_JOINT_VELOCITY,
-            "joint_acceleration_rad_s2": MAX_JOINT_ACCELERATION,
-        },
-        "subjects": [s.to_dict() | {"split": split_of[s.id]} for s in people],
-        "splits": splits,
-        "recordings": results,
-    }
-    with atomic_file(out / MANIFEST, "w") as f:
-        f.write(json.dumps(manifest, indent=2, sort_keys=False) + "\n")
+    manifest = DatasetManifest(
+        splits=splits,
+        recordings=[DatasetRecording(**r) for r in results],
+        synthetic=SyntheticSection(
+            seed=int(seed),
+            minutes=float(minutes),
+            generator="neme.synth",
+            epoch=EPOCH_ISO,
+            config=config.to_dict(),
+            bounds={
+                "joint_velocity_rad_s": MAX_JOINT_VELOCITY,
+                "joint_acceleration_rad_s2": MAX_JOINT_ACCELERATION,
+            },
+            subjects=[s.to_dict() | {"split": split_of[s.id]} for s in people],
+        ),
+    )
+    manifest.write(out / MANIFEST)
     return out
-
-
-def load_manifest(root: str | os.PathLike) -> dict:
-    """The parsed ``dataset.json`` of a synthetic dataset folder."""
-    path = Path(root) / MANIFEST
-    if not path.is_file():
-        raise DatasetError(f"no {MANIFEST} in {root}: generate one with `neme synth --out {root}`")
-    try:
-        manifest = json.loads(path.read_text())
-    except json.JSONDecodeError as e:
-        raise DatasetError(f"{path} is not valid JSON ({e}); regenerate the dataset") from None
-    for key in ("splits", "recordings", "subjects", "seed"):
-        if key not in manifest:
-            raise DatasetError(f"{path} lacks {key!r}; regenerate the dataset")
-    return manifest

@@ -39,15 +39,6 @@ from neme.synth.trajectory import (
 
 J = {n: i for i, n in enumerate(JOINT_NAMES)}
 LEG = {n: i for i, n in enumerate(LEG_JOINT_NAMES)}
-ARM_JOINTS = (
-    "shoulder_pitch",
-    "shoulder_roll",
-    "shoulder_yaw",
-    "elbow",
-    "wrist_roll",
-    "wrist_pitch",
-    "wrist_yaw",
-)
 
 # design budgets, leaving head-room under MAX_JOINT_VELOCITY / MAX_JOINT_ACCELERATION for the
 # head tracking, tremor and overlapping ramps

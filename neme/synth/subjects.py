@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from neme.errors import ConfigError
+from neme.fields import check_fields
 from neme.synth.config import SynthConfig
 
 
@@ -69,8 +70,9 @@ class Subject:
 
     @classmethod
     def from_dict(cls, d: dict) -> Subject:
-        known = {f.name for f in dataclasses.fields(cls)}
-        return cls(**{k: v for k, v in d.items() if k in known})
+        """Inverse of :meth:`to_dict`; unknown keys are refused with the valid ones listed."""
+        check_fields(cls, d, ConfigError)
+        return cls(**d)
 
 
 # field: (mean, deviation at spread 1, lower, upper)

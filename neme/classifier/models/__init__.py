@@ -13,7 +13,17 @@ LayerNorm + Linear head; ``model.features(x)`` gives the per-time-step block out
 Models are deterministic on CPU for a given seed (no non-deterministic op is used).
 """
 
-from neme.classifier.models.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from neme.classifier.models.checkpoint import (
+    CheckpointConfig,
+    CheckpointError,
+    ClassifierSection,
+    LoadedCheckpoint,
+    Normalisation,
+    TrainingRecord,
+    load_checkpoint,
+    read_checkpoint_config,
+    save_checkpoint,
+)
 from neme.classifier.models.common import SequenceClassifier
 from neme.classifier.models.registry import (
     ARCHITECTURES,
@@ -25,12 +35,18 @@ from neme.classifier.models.registry import (
 
 __all__ = [
     "ARCHITECTURES",
+    "CheckpointConfig",
     "CheckpointError",
+    "ClassifierSection",
+    "LoadedCheckpoint",
     "ModelConfig",
     "ModelConfigError",
+    "Normalisation",
     "SequenceClassifier",
+    "TrainingRecord",
     "build_model",
     "default_options",
     "load_checkpoint",
+    "read_checkpoint_config",
     "save_checkpoint",
 ]

@@ -7,7 +7,9 @@ Every classifier in :mod:`neme.classifier.models` has the same outer shape::
                 --pool--> (B, h) --LayerNorm--> --Linear--> logits (B, C)
 
 and subclasses :class:`SequenceClassifier`, which implements that skeleton; an architecture only
-provides :meth:`SequenceClassifier.encode` (the blocks).
+provides :meth:`SequenceClassifier.build_blocks` (its options are that method's keyword
+arguments) and, unless it keeps its blocks in ``self.blocks``, :meth:`SequenceClassifier.encode`.
+Mamba and Mamba-2 differ only in their mixer: both are a :class:`PreNormStack`.
 
 Example:
     >>> import torch
@@ -20,6 +22,7 @@ Example:
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import torch
 import torch.nn.functional as F
@@ -32,32 +35,67 @@ class ModelConfigError(NemeError, ValueError):
     """A model configuration that cannot be built; the message says which field and why."""
 
 
-POOLINGS = ("last", "mean")
-
-
 class SequenceClassifier(nn.Module):
-    """Skeleton: ``input_proj`` (F -> h), ``encode`` (architecture), pooling, ``norm`` + ``head``.
+    """Skeleton: ``input_proj`` (F -> h), the blocks, pooling, ``norm`` + ``head``.
 
     Args:
         input_dim: features per frame F.
         hidden: model width h.
+        layers: number of blocks.
         num_classes: number of behaviours C.
-        pooling: ``"last"`` (causal: the window's label is the behaviour of its last frame) or
-            ``"mean"`` over time.
+        dropout: dropout probability inside the blocks.
+        pooling: one of :attr:`poolings` (default the first); ``"last"`` (causal: the window's
+            label is the behaviour of its last frame) or ``"mean"`` over time.
+        **options: the architecture's options, passed to :meth:`build_blocks`.
     """
 
-    def __init__(self, input_dim: int, hidden: int, num_classes: int, pooling: str = "last"):
+    #: The poolings :meth:`pool` knows.
+    poolings: tuple[str, ...] = ("last", "mean")
+
+    def __init__(
+        self,
+        input_dim: int,
+        hidden: int,
+        layers: int,
+        num_classes: int,
+        dropout: float = 0.0,
+        pooling: str | None = None,
+        **options: Any,
+    ):
         super().__init__()
-        if pooling not in POOLINGS:
-            raise ModelConfigError(f"pooling={pooling!r} is not one of {POOLINGS}")
+        pooling = self.poolings[0] if pooling is None else pooling
+        if pooling not in self.poolings:
+            raise ModelConfigError(f"pooling={pooling!r} is not one of {self.poolings}")
         self.pooling = pooling
         self.input_proj = nn.Linear(input_dim, hidden)
         self.norm = nn.LayerNorm(hidden)
         self.head = nn.Linear(hidden, num_classes)
+        self.build_blocks(hidden, layers, dropout, **options)
+
+    @classmethod
+    def from_config(cls, config: Any, **overrides: Any) -> SequenceClassifier:
+        """The classifier of a :class:`~neme.classifier.models.ModelConfig`: its sizes, its
+        resolved options, and ``overrides`` of some of those options."""
+        options = {**config.resolved_options(), **overrides}
+        return cls(
+            config.input_dim,
+            config.hidden,
+            config.layers,
+            config.num_classes,
+            config.dropout,
+            **options,
+        )
+
+    def build_blocks(self, hidden: int, layers: int, dropout: float, **options: Any) -> None:
+        """Create the architecture's modules (as attributes) from its options."""
+        raise NotImplementedError
 
     def encode(self, h: torch.Tensor) -> torch.Tensor:
-        """(B, L, h) projected inputs -> (B, L, h) per-time-step outputs of the blocks."""
-        raise NotImplementedError
+        """(B, L, h) projected inputs -> (B, L, h) per-time-step outputs of the blocks
+        (by default ``self.blocks`` applied in order)."""
+        for block in self.blocks:
+            h = block(h)
+        return h
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
         """(B, L, F) windows -> (B, L', h) per-time-step outputs of the last block
@@ -76,6 +114,36 @@ class SequenceClassifier(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """(B, L, F) float32 windows -> (B, C) logits."""
         return self.head(self.norm(self.pool(self.features(x))))
+
+
+class PreNormResidual(nn.Module):
+    """Residual pre-norm block ``x + dropout(mixer(norm(x)))``."""
+
+    def __init__(self, hidden: int, mixer: nn.Module, norm: str = "rms", dropout: float = 0.0):
+        super().__init__()
+        self.norm = make_norm(norm, hidden)
+        self.mixer = mixer
+        self.dropout = nn.Dropout(dropout)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return x + self.dropout(self.mixer(self.norm(x)))
+
+
+class PreNormStack(SequenceClassifier):
+    """Projection, ``layers`` :class:`PreNormResidual` blocks around a ``mixer_type`` module
+    each, pooling, LayerNorm + Linear head. Options: ``norm`` (the blocks' pre-norm, see
+    :func:`make_norm`) and the keyword arguments of ``mixer_type`` after the width."""
+
+    #: The mixer class, called as ``mixer_type(hidden, **options)``.
+    mixer_type: type[nn.Module]
+
+    def build_blocks(
+        self, hidden: int, layers: int, dropout: float, norm: str = "rms", **mixer: Any
+    ) -> None:
+        self.blocks = nn.ModuleList(
+            PreNormResidual(hidden, self.mixer_type(hidden, **mixer), norm, dropout)
+            for _ in range(layers)
+        )
 
 
 class RMSNorm(nn.Module):

@@ -28,16 +28,7 @@ DEFAULTS: dict = {
 class LSTMClassifier(SequenceClassifier):
     """Projection, LSTM stack, pooling, LayerNorm + Linear head. See the module docstring."""
 
-    def __init__(
-        self,
-        input_dim: int,
-        hidden: int,
-        layers: int,
-        num_classes: int,
-        dropout: float = 0.0,
-        pooling: str = "last",
-    ):
-        super().__init__(input_dim, hidden, num_classes, pooling)
+    def build_blocks(self, hidden: int, layers: int, dropout: float) -> None:
         self.lstm = nn.LSTM(
             hidden,
             hidden,
@@ -51,12 +42,4 @@ class LSTMClassifier(SequenceClassifier):
 
 
 def build(config) -> LSTMClassifier:
-    o = config.resolved_options()
-    return LSTMClassifier(
-        config.input_dim,
-        config.hidden,
-        config.layers,
-        config.num_classes,
-        config.dropout,
-        o["pooling"],
-    )
+    return LSTMClassifier.from_config(config)

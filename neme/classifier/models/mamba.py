@@ -36,14 +36,13 @@ import math
 
 import torch
 import torch.nn.functional as F
-from torch import nn
+from torch import Tensor, nn
 
 from neme.classifier.models.common import (
     CausalConv1d,
     ModelConfigError,
-    SequenceClassifier,
+    PreNormStack,
     init_dt_bias,
-    make_norm,
 )
 
 #: Architecture options (``ModelConfig.options``) and their defaults.
@@ -62,7 +61,7 @@ DEFAULTS: dict = {
 }
 
 
-def linear_scan(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+def linear_scan(a: Tensor, b: Tensor) -> Tensor:
     """h_t = a_t * h_{t-1} + b_t along dim 1 with h_0 = 0, by a Hillis-Steele scan.
 
     Composes (a, b) pairs over windows of 1, 2, 4, ... steps: log2(L) vectorised passes.
@@ -77,13 +76,8 @@ def linear_scan(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
 
 
 def selective_scan_parallel(
-    x: torch.Tensor,
-    dt: torch.Tensor,
-    a: torch.Tensor,
-    b: torch.Tensor,
-    c: torch.Tensor,
-    d: torch.Tensor,
-) -> torch.Tensor:
+    x: Tensor, dt: Tensor, a: Tensor, b: Tensor, c: Tensor, d: Tensor
+) -> Tensor:
     """Selective scan. x, dt: (B, L, D); a: (D, N); b, c: (B, L, N); d: (D,) -> y (B, L, D)."""
     decay = torch.exp(dt[..., None] * a)  # (B, L, D, N)
     inp = (dt * x)[..., None] * b[:, :, None, :]  # dt_t B_t x_t
@@ -92,13 +86,8 @@ def selective_scan_parallel(
 
 
 def selective_scan_sequential(
-    x: torch.Tensor,
-    dt: torch.Tensor,
-    a: torch.Tensor,
-    b: torch.Tensor,
-    c: torch.Tensor,
-    d: torch.Tensor,
-) -> torch.Tensor:
+    x: Tensor, dt: Tensor, a: Tensor, b: Tensor, c: Tensor, d: Tensor
+) -> Tensor:
     """Step-by-step reference of :func:`selective_scan_parallel`."""
     h = x.new_zeros(x.shape[0], x.shape[2], a.shape[1])
     ys = []
@@ -112,13 +101,8 @@ def selective_scan_sequential(
 
 
 def selective_scan_recurrent(
-    x: torch.Tensor,
-    dt: torch.Tensor,
-    a: torch.Tensor,
-    b: torch.Tensor,
-    c: torch.Tensor,
-    d: torch.Tensor,
-) -> torch.Tensor:
+    x: Tensor, dt: Tensor, a: Tensor, b: Tensor, c: Tensor, d: Tensor
+) -> Tensor:
     """Same as :func:`selective_scan_sequential`, fused for CPU: never builds (B, L, D, N)."""
     h = x.new_zeros(x.shape[0], x.shape[2], a.shape[1])
     dtx = dt * x
@@ -173,7 +157,7 @@ class MambaMixer(nn.Module):
             self.dt_proj.weight.uniform_(-std, std)
             self.dt_proj.bias.copy_(init_dt_bias(inner, dt_min, dt_max, dt_init_floor))
 
-    def forward(self, u: torch.Tensor) -> torch.Tensor:
+    def forward(self, u: Tensor) -> Tensor:
         x, z = self.in_proj(u).chunk(2, dim=-1)
         x = F.silu(self.conv(x))
         dt, b, c = self.x_proj(x).split([self.dt_rank, self.d_state, self.d_state], dim=-1)
@@ -182,46 +166,11 @@ class MambaMixer(nn.Module):
         return self.out_proj(y * F.silu(z))
 
 
-class MambaBlock(nn.Module):
-    """Residual pre-norm block ``x + mixer(norm(x))``."""
-
-    def __init__(self, hidden: int, norm: str = "rms", dropout: float = 0.0, **mixer):
-        super().__init__()
-        self.norm = make_norm(norm, hidden)
-        self.mixer = MambaMixer(hidden, **mixer)
-        self.dropout = nn.Dropout(dropout)
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return x + self.dropout(self.mixer(self.norm(x)))
-
-
-class MambaClassifier(SequenceClassifier):
+class MambaClassifier(PreNormStack):
     """Projection, a stack of Mamba blocks, pooling, LayerNorm + Linear head."""
 
-    def __init__(
-        self,
-        input_dim: int,
-        hidden: int,
-        layers: int,
-        num_classes: int,
-        dropout: float = 0.0,
-        pooling: str = "last",
-        norm: str = "rms",
-        **mixer,
-    ):
-        super().__init__(input_dim, hidden, num_classes, pooling)
-        self.blocks = nn.ModuleList(
-            MambaBlock(hidden, norm, dropout, **mixer) for _ in range(layers)
-        )
-
-    def encode(self, h: torch.Tensor) -> torch.Tensor:
-        for block in self.blocks:
-            h = block(h)
-        return h
+    mixer_type = MambaMixer
 
 
 def build(config) -> MambaClassifier:
-    o = config.resolved_options()
-    return MambaClassifier(
-        config.input_dim, config.hidden, config.layers, config.num_classes, config.dropout, **o
-    )
+    return MambaClassifier.from_config(config)

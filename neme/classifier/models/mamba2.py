@@ -27,15 +27,14 @@ from __future__ import annotations
 
 import torch
 import torch.nn.functional as F
-from torch import nn
+from torch import Tensor, nn
 
 from neme.classifier.models.common import (
     CausalConv1d,
     ModelConfigError,
+    PreNormStack,
     RMSNorm,
-    SequenceClassifier,
     init_dt_bias,
-    make_norm,
 )
 
 #: Architecture options (``ModelConfig.options``) and their defaults.
@@ -56,7 +55,7 @@ DEFAULTS: dict = {
 }
 
 
-def segsum(x: torch.Tensor) -> torch.Tensor:
+def segsum(x: Tensor) -> Tensor:
     """(..., T) -> (..., T, T) with [i, j] = x[j+1] + ... + x[i] for j <= i, -inf above the
     diagonal. Built from masked cumulative sums (no subtraction of large cumsums)."""
     t = x.shape[-1]
@@ -68,13 +67,8 @@ def segsum(x: torch.Tensor) -> torch.Tensor:
 
 
 def ssd_chunked(
-    x: torch.Tensor,
-    dt: torch.Tensor,
-    a: torch.Tensor,
-    b: torch.Tensor,
-    c: torch.Tensor,
-    chunk_size: int = 16,
-) -> torch.Tensor:
+    x: Tensor, dt: Tensor, a: Tensor, b: Tensor, c: Tensor, chunk_size: int = 16
+) -> Tensor:
     """SSD scan. x: (B, L, H, P); dt: (B, L, H); a: (H,); b, c: (B, L, N) -> y (B, L, H, P)
     (without the D skip). Any L: the window is zero-padded to a multiple of ``chunk_size``
     at the end (padding cannot reach earlier frames)."""
@@ -104,13 +98,8 @@ def ssd_chunked(
 
 
 def ssd_sequential(
-    x: torch.Tensor,
-    dt: torch.Tensor,
-    a: torch.Tensor,
-    b: torch.Tensor,
-    c: torch.Tensor,
-    chunk_size: int = 16,
-) -> torch.Tensor:
+    x: Tensor, dt: Tensor, a: Tensor, b: Tensor, c: Tensor, chunk_size: int = 16
+) -> Tensor:
     """Step-by-step reference of :func:`ssd_chunked` (``chunk_size`` is ignored)."""
     bs, length, heads, p = x.shape
     h = x.new_zeros(bs, heads, p, b.shape[-1])
@@ -165,7 +154,7 @@ class Mamba2Mixer(nn.Module):
         self.out_norm = RMSNorm(inner)
         self.out_proj = nn.Linear(inner, hidden, bias=False)
 
-    def forward(self, u: torch.Tensor) -> torch.Tensor:
+    def forward(self, u: Tensor) -> Tensor:
         bs, length, _ = u.shape
         z, xbc, dt = self.in_proj(u).split(
             [self.inner, self.inner + 2 * self.d_state, self.heads], dim=-1
@@ -179,46 +168,11 @@ class Mamba2Mixer(nn.Module):
         return self.out_proj(self.out_norm(y * F.silu(z)))
 
 
-class Mamba2Block(nn.Module):
-    """Residual pre-norm block ``x + mixer(norm(x))``."""
-
-    def __init__(self, hidden: int, norm: str = "rms", dropout: float = 0.0, **mixer):
-        super().__init__()
-        self.norm = make_norm(norm, hidden)
-        self.mixer = Mamba2Mixer(hidden, **mixer)
-        self.dropout = nn.Dropout(dropout)
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return x + self.dropout(self.mixer(self.norm(x)))
-
-
-class Mamba2Classifier(SequenceClassifier):
+class Mamba2Classifier(PreNormStack):
     """Projection, a stack of Mamba-2 blocks, pooling, LayerNorm + Linear head."""
 
-    def __init__(
-        self,
-        input_dim: int,
-        hidden: int,
-        layers: int,
-        num_classes: int,
-        dropout: float = 0.0,
-        pooling: str = "last",
-        norm: str = "rms",
-        **mixer,
-    ):
-        super().__init__(input_dim, hidden, num_classes, pooling)
-        self.blocks = nn.ModuleList(
-            Mamba2Block(hidden, norm, dropout, **mixer) for _ in range(layers)
-        )
-
-    def encode(self, h: torch.Tensor) -> torch.Tensor:
-        for block in self.blocks:
-            h = block(h)
-        return h
+    mixer_type = Mamba2Mixer
 
 
 def build(config) -> Mamba2Classifier:
-    o = config.resolved_options()
-    return Mamba2Classifier(
-        config.input_dim, config.hidden, config.layers, config.num_classes, config.dropout, **o
-    )
+    return Mamba2Classifier.from_config(config)

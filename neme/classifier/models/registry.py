@@ -66,18 +66,20 @@ class ModelConfig:
     """Everything needed to rebuild a NeME classifier (saved in every checkpoint).
 
     Attributes:
-        architecture: one of :data:`ARCHITECTURES`.
+        architecture: the network architecture; one of :data:`ARCHITECTURES`.
         input_dim: features per frame F (24: 21 joints + 3 walking commands).
         num_classes: behaviours C (7).
         hidden: model width h (paper grid 16, 64, 128).
         layers: number of blocks (paper grid 1, 3, 5).
         dropout: dropout probability inside the blocks.
-        window: window length L the model is trained on (the transformer's positional table
-            is this long unless ``options["max_len"]`` says otherwise).
+        window: window length L in frames at 10 Hz; the input length the model is trained
+            and run on, set here only (training windows, prediction and a checkpoint read it
+            from the model config); the transformer's positional table is this long unless
+            ``options["max_len"]`` says otherwise.
         options: architecture-specific options overriding the module's ``DEFAULTS``.
     """
 
-    architecture: str = "lstm"
+    architecture: str = field(default="lstm", metadata={"choices": ARCHITECTURES})
     input_dim: int = 24
     num_classes: int = 7
     hidden: int = 64

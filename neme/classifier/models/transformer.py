@@ -56,22 +56,19 @@ def sinusoidal_embeddings(length: int, dim: int) -> torch.Tensor:
 class TransformerClassifier(SequenceClassifier):
     """Projection, CLS token + positions, pre-norm TransformerEncoder, CLS pooling, head."""
 
-    def __init__(
+    poolings = ("cls", "mean")
+
+    def build_blocks(
         self,
-        input_dim: int,
         hidden: int,
         layers: int,
-        num_classes: int,
-        dropout: float = 0.0,
+        dropout: float,
         heads: int | None = None,
         ff_mult: int = 4,
         positional: str = "learned",
         max_len: int = 64,
-        pooling: str = "cls",
         activation: str = "gelu",
-    ):
-        super().__init__(input_dim, hidden, num_classes, "last" if pooling == "cls" else pooling)
-        self.pooling = pooling
+    ) -> None:
         heads = default_heads(hidden) if heads is None else heads
         if hidden % heads:
             raise ModelConfigError(f"heads={heads} does not divide hidden={hidden}")
@@ -114,17 +111,6 @@ class TransformerClassifier(SequenceClassifier):
 
 
 def build(config) -> TransformerClassifier:
-    o = config.resolved_options()
-    return TransformerClassifier(
-        config.input_dim,
-        config.hidden,
-        config.layers,
-        config.num_classes,
-        config.dropout,
-        heads=o["heads"],
-        ff_mult=o["ff_mult"],
-        positional=o["positional"],
-        max_len=o["max_len"] or config.window,
-        pooling=o["pooling"],
-        activation=o["activation"],
+    return TransformerClassifier.from_config(
+        config, max_len=config.resolved_options()["max_len"] or config.window
     )

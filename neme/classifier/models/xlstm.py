@@ -261,13 +261,11 @@ def block_pattern(pattern: str, layers: int) -> str:
 class XLSTMClassifier(SequenceClassifier):
     """Projection, a stack of mLSTM/sLSTM residual blocks, pooling, LayerNorm + Linear head."""
 
-    def __init__(
+    def build_blocks(
         self,
-        input_dim: int,
         hidden: int,
         layers: int,
-        num_classes: int,
-        dropout: float = 0.0,
+        dropout: float,
         pattern: str = "alternate",
         heads: int = 4,
         slstm_heads: int = 4,
@@ -275,9 +273,7 @@ class XLSTMClassifier(SequenceClassifier):
         ffn_factor: float = 4.0 / 3.0,
         conv_kernel: int = 4,
         mlstm_mode: str = "parallel",
-        pooling: str = "last",
-    ):
-        super().__init__(input_dim, hidden, num_classes, pooling)
+    ) -> None:
         self.pattern = block_pattern(pattern, layers)
         self.blocks = nn.ModuleList(
             MLSTMBlock(hidden, heads, proj_factor_m, conv_kernel, dropout, mlstm_mode)
@@ -286,14 +282,6 @@ class XLSTMClassifier(SequenceClassifier):
             for kind in self.pattern
         )
 
-    def encode(self, h: torch.Tensor) -> torch.Tensor:
-        for block in self.blocks:
-            h = block(h)
-        return h
-
 
 def build(config) -> XLSTMClassifier:
-    o = config.resolved_options()
-    return XLSTMClassifier(
-        config.input_dim, config.hidden, config.layers, config.num_classes, config.dropout, **o
-    )
+    return XLSTMClassifier.from_config(config)
