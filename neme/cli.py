@@ -53,9 +53,7 @@ _FILE_ERRORS = (
 def _cmd_synth(args: argparse.Namespace) -> int:
     from neme.synth import SynthConfig, generate_dataset
 
-    config = (
-        SynthConfig(difficulty=args.difficulty) if args.difficulty is not None else SynthConfig()
-    )
+    config = SynthConfig(difficulty=args.difficulty)
     t0 = time.perf_counter()
     out = generate_dataset(
         Path(args.out),
@@ -303,6 +301,12 @@ class _DeferredOptions(argparse.ArgumentParser):
     def format_help(self) -> str:
         self._ready()
         return super().format_help()
+
+
+def _policy_train_options(parser: argparse.ArgumentParser) -> None:
+    from neme.evaluation.policies import PolicyConfig
+
+    add_config_options(parser, PolicyConfig, ["epochs", "seed"])
 
 
 #: ``neme train``'s options: ModelConfig fields, then TrainConfig fields.
@@ -750,7 +754,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--minutes", type=float, default=64.0, help="total minutes over all subjects")
     s.add_argument("--subjects", type=int, default=8, help="number of subjects (>= 3)")
     s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--difficulty", type=float, default=None, help="0 (easy) .. 1 (hard)")
+    from neme.synth.config import SynthConfig
+
+    add_config_options(s, SynthConfig, ["difficulty"])
     s.add_argument("--workers", type=int, default=2, help="parallel processes")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_synth)
@@ -906,7 +912,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser(
         "policy", help="baseline policies (XBG-like behaviour cloning) and policy folders"
     )
-    psub = s.add_subparsers(dest="policy_command", required=True)
+    psub = s.add_subparsers(dest="policy_command", required=True, parser_class=_DeferredOptions)
     t = psub.add_parser(
         "train",
         help="train xbg (full observation) and xbg_rgb (2D image keypoints), "
@@ -922,8 +928,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="xbg: full observation (3D keypoints); xbg_rgb: 2D image keypoints only",
     )
     t.add_argument("--overwrite", action="store_true", help="retrain policies that exist")
-    t.add_argument("--epochs", type=int, default=12)
-    t.add_argument("--seed", type=int, default=0)
+    t.add_options = _policy_train_options
     t.add_argument("--quiet", action="store_true", help="no progress bar")
     t.set_defaults(func=_cmd_policy_train)
     t = psub.add_parser("list", help="the policies of a data root, their checkpoints and rollouts")

@@ -195,6 +195,16 @@ def test_sweep_options_default_to_the_sweep_config():
     assert config == SweepConfig("paper", (3, 4), 2, ("lstm", "mamba"), (16,))
 
 
+def test_synth_and_policy_train_options_default_to_their_configs():
+    from neme.evaluation.policies import PolicyConfig
+    from neme.synth import SynthConfig
+
+    assert _parsed("synth", "--out", "o").difficulty == SynthConfig().difficulty
+    args = _parsed("policy", "train", "--dataset", "d")
+    assert (args.epochs, args.seed) == (PolicyConfig().epochs, PolicyConfig().seed) == (12, 0)
+    assert _parsed("policy", "train", "--dataset", "d", "--epochs", "3").epochs == 3
+
+
 @pytest.mark.parametrize(
     "argv, listed",
     [

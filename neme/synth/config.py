@@ -79,7 +79,9 @@ class SynthConfig:
     fractions (train, validation, test), at least one subject in validation and test.
     """
 
-    difficulty: float = 1.0
+    difficulty: float = field(
+        default=1.0, metadata={"help": "0 (easy) .. 1 (the paper's regime) .. 1.5 (harder)"}
+    )
     rate_hz: float = 100.0
     events_per_hour: Mapping[str, float] = field(
         default_factory=lambda: dict(DEFAULT_EVENTS_PER_HOUR)
