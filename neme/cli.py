@@ -32,6 +32,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from neme.errors import NemeError
+from neme.io.interchange import FORMATS as LABEL_FORMATS
 
 log = logging.getLogger("neme")
 
@@ -794,8 +795,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument(
         "--formats",
         nargs="+",
-        default=["csv", "json", "labelstudio", "eaf"],
-        choices=("csv", "json", "labelstudio", "eaf"),
+        default=list(LABEL_FORMATS),
+        choices=LABEL_FORMATS,
     )
     s.add_argument("--labels-only", action="store_true", help="only the label files, no MCAP")
     s.add_argument("--overwrite", action="store_true", help="replace existing output files")
@@ -809,9 +810,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("recording", help="the recording (.mcap)")
     s.add_argument("labels", help="the labels file (.csv, .json, Label Studio .json, .eaf)")
     s.add_argument("--author", required=True, help="who imports (kept in the provenance)")
-    s.add_argument(
-        "--format", choices=("csv", "json", "labelstudio", "eaf"), help="default: from the file"
-    )
+    s.add_argument("--format", choices=LABEL_FORMATS, help="default: from the file")
     s.set_defaults(func=_cmd_import_labels)
 
     s = sub.add_parser(

@@ -7,6 +7,61 @@ Example:
     3
 """
 
+from neme.bench.episode import Episode
 from neme.bench.payload import HandPoses, PayloadConfig, PayloadWorld, hands_to_box_m
+from neme.bench.policy import (
+    BenchPolicy,
+    BenchPolicyError,
+    ReplayPolicy,
+    RestPolicy,
+    XBGAdapter,
+    load_bench_policy,
+)
+from neme.bench.referee import (
+    RefereeConfig,
+    RefereeConfigError,
+    Verdict,
+    judge,
+    judge_all,
+    validate_referee,
+    verdicts_frame,
+)
+from neme.bench.world import (
+    BenchConfig,
+    BenchError,
+    BenchWorld,
+    TrialPlan,
+    TrialSpec,
+    dataset_test_subjects,
+    make_trials,
+    plan_trial,
+)
 
-__all__ = ["HandPoses", "PayloadConfig", "PayloadWorld", "hands_to_box_m"]
+__all__ = [
+    "Episode",
+    "RefereeConfig",
+    "RefereeConfigError",
+    "Verdict",
+    "judge",
+    "judge_all",
+    "validate_referee",
+    "verdicts_frame",
+    "BenchConfig",
+    "BenchError",
+    "BenchPolicy",
+    "BenchPolicyError",
+    "BenchWorld",
+    "HandPoses",
+    "PayloadConfig",
+    "PayloadWorld",
+    "ReplayPolicy",
+    "RestPolicy",
+    "TrialPlan",
+    "TrialSpec",
+    "XBGAdapter",
+    "hands_to_box_m",
+    "load_bench_policy",
+    "make_trials",
+    "plan_trial",
+    "dataset_test_subjects",
+]

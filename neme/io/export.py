@@ -47,6 +47,7 @@ from mcap.writer import CompressionType, Writer
 from neme.errors import ConfigError
 from neme.io import McapFormatError, NemeIOError, RecordingExistsError, cdr
 from neme.io.atomic import TargetExistsError, atomic_file
+from neme.io.interchange import FORMATS
 from neme.io.labels import FORMAT, FORMAT_VERSION, LabelState, LabelStore, check_overlaps
 from neme.io.mcap import (
     METADATA_NAME,
@@ -338,7 +339,7 @@ def read_exported_labels(path: str | os.PathLike) -> LabelState:
 def export_labels(
     recording_path: str | os.PathLike,
     out_dir: str | os.PathLike,
-    formats: Sequence[str] = ("csv", "json", "labelstudio", "eaf"),
+    formats: Sequence[str] = FORMATS,
     *,
     overwrite: bool = False,
 ) -> dict[str, Path]:
