@@ -168,3 +168,30 @@ def test_the_referee_passes_correct_episodes_and_fails_every_corruption():
     assert table.loc["correct", "pass_rate"] >= 0.95, table
     for kind in ("delayed 4 s", "wrong behaviour", "no return", "payload released"):
         assert table.loc[kind, "fail_rate"] >= 0.95, table
+
+
+def test_a_payload_that_falls_fails_however_long_it_was_held():
+    ep = Episode.still("pick", seconds=14.0)
+    ep.cue_s = 1.0
+    ep.human_holds[:20] = True
+    ep.held[20:100] = True  # 8 s on the hands, then on the floor
+    v = judge(ep)
+    assert not v.success and v.failed_rule in ("reaction", "payload")
+    from neme.bench.referee import payload_kept
+
+    kept = payload_kept(ep)
+    assert not kept["kept"] and kept["lost_s"] == 10.0 and kept["held_s"] == 8.0
+    ep.human_holds[100:] = True  # the human took it back instead
+    assert payload_kept(ep)["kept"]
+
+
+def test_in_the_closed_loop_replay_succeeds_and_rest_fails_except_standstill():
+    from neme.bench import BenchWorld, ReplayPolicy, RestPolicy, judge_all, make_trials
+    from neme.synth import draw_subject
+
+    trials = make_trials([draw_subject(6, seed=0)], ["wave", "pick", "walk", "still"], 1, seed=1)
+    replay = judge_all(BenchWorld(trials).run(ReplayPolicy()))
+    rest = judge_all(BenchWorld(trials).run(RestPolicy()))
+    assert [v.success for v in replay] == [True, True, True, True], [v.reason for v in replay]
+    assert [v.success for v in rest] == [False, False, False, True]
+    assert [v.failed_rule for v in rest[:3]] == ["reaction"] * 3

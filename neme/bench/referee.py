@@ -359,7 +359,8 @@ def payload_kept(
 
     From the first frame the box is ``held`` it must stay held for ``payload_keep_s`` (and up
     to ``until_s`` if given, e.g. the end of a walk with the payload); a hold that ends with the
-    human holding the box (the human took it back) ends legitimately. Returns
+    human holding the box (the human took it back) ends legitimately, one that ends with the
+    box falling fails, however long it lasted. Returns
     ``{"received_s", "held_s", "kept", "lost_s", "end_s"}``: ``lost_s`` when the box stopped
     being held without the human holding it, ``end_s`` the hold's last frame.
 
@@ -390,7 +391,11 @@ def payload_kept(
     if b < ep.frames and not taken_back:
         out["lost_s"] = float(ep.t[b])
     long_enough = out["held_s"] >= need - 1e-9
-    out["kept"] = long_enough or (taken_back and (until_s is None or ep.t[b] >= until_s))
+    # a box that falls fails the trial whenever it falls: a reception ends with the human
+    # taking the payload back (or with the trial's end), never with the payload on the floor
+    out["kept"] = out["lost_s"] is None and (
+        long_enough or (taken_back and (until_s is None or ep.t[b] >= until_s))
+    )
     return out
 
 
@@ -549,20 +554,7 @@ def judge(episode: Episode, config: RefereeConfig = RefereeConfig()) -> Verdict:
                 f"advanced {wh['advance_m']:.2f} m toward the human with the payload, less than {cfg.walk_min_m:g} m",
             )
 
-    # 3. no other behaviour
-    others = sorted(k for k, v in detected.items() if v and k not in _IMPLIES[b])
-    if others:
-        starts = {
-            "wave": wave["end_s"],
-            "shake": shake["end_s"],
-            "pick": pay["received_s"],
-            "walk": walk["end_s"],
-        }
-        return fail(
-            "other_behaviour", starts[others[0]], f"the robot also performed {', '.join(others)}"
-        )
-
-    # 4. the payload kept up
+    # 3. the payload kept up (a fall is the failure, whatever the hands do next)
     if b in ("pick", "pick_walk", "pick_still"):
         until = walk["end_s"] if b == "pick_walk" else None
         kept = payload_kept(ep, cfg, until_s=until)
@@ -575,6 +567,19 @@ def judge(episode: Episode, config: RefereeConfig = RefereeConfig()) -> Verdict:
                 f"the payload was held {kept['held_s']:.1f} s, less than {cfg.payload_keep_s:g} s"
                 + (" and the walk" if until else ""),
             )
+
+    # 4. no other behaviour
+    others = sorted(k for k, v in detected.items() if v and k not in _IMPLIES[b])
+    if others:
+        starts = {
+            "wave": wave["end_s"],
+            "shake": shake["end_s"],
+            "pick": pay["received_s"],
+            "walk": walk["end_s"],
+        }
+        return fail(
+            "other_behaviour", starts[others[0]], f"the robot also performed {', '.join(others)}"
+        )
 
     # 5. back to the initial pose within return_s of the action's end
     end = action_end(b, {"wave": wave, "shake": shake, "payload": pay, "walk": walk})

@@ -27,8 +27,10 @@ the operator walking straight at the human) and the human's motion for that even
 (:func:`neme.synth.human_motion.human_motion`). Behaviours map to the synthetic cue kinds:
 ``wave``, ``shake``, ``pick`` (hand-over, hold, take back), ``walk`` (the human steps back and
 beckons), ``pick_walk`` (hand-over, then the human beckons: the synthetic ``pick_chain``),
-``pick_still`` (hand-over, then hold still until the trial ends: never taken back) and
-``still`` (no cue).
+``pick_still`` (hand-over, then a longer hold standing still, 3 s more than ``pick``) and
+``still`` (no cue). The human takes the payload back when the scenario's operator expects it
+(the event's take-back), and never before it has been ``hold_s`` on the robot's hands, so the
+protocol's 5 s are always asked for.
 
 **Each step** (``1 / rate_hz``): the action's 21 joint targets are clamped to the joint limits
 and tracked by a joint controller at ``control_substeps`` x the rate with velocity and
@@ -45,9 +47,10 @@ payload's hands in MuJoCo; then the human reacts.
   come within ``shake_reach_m`` (``contact``), else is withdrawn (``withdrew``);
 - hand-over: the human carries the box and offers it (``offered``); when both robot palms are
   level under it within reach the human lowers it onto them and lets go (``released``: the
-  physics takes over), else takes it back after ``handover_timeout_s`` (``kept``). After
-  ``hold_s`` on the robot's hands (``pick``) the human takes it back (``took_back``); a box that
-  falls off is ``dropped``;
+  physics takes over) once the palms are also still (``release_palm_speed_m_s``), else takes
+  it back after ``handover_timeout_s`` (``kept``). At the scenario's take-back, and at least
+  ``hold_s`` after the release, the human takes it back (``took_back``); a box that falls off
+  is ``dropped``;
 - walk: the human steps back and beckons (``beckoned``); if the robot's base has not advanced
   ``walk_follow_m`` within ``walk_follow_s`` the human gives up and comes back (``gave_up``),
   else ``followed``. The human never lets the robot come closer than ``min_distance_m``.
@@ -175,6 +178,8 @@ class BenchConfig:
         handover_timeout_s: how long the human offers the payload before keeping it.
         handover_reach_m: how far (horizontally) the human reaches to put the box on the palms.
         palm_tilt_deg: the palms must face up within this angle for the human to let go.
+        release_palm_speed_m_s: and move slower than this (a person does not let go onto
+            hands still on their way).
         place_speed_m_s: how fast the human moves the box.
         hold_s: how long the payload stays on the robot's hands before the human takes it back
             (``pick``; at least the protocol's 5 s).
@@ -204,6 +209,7 @@ class BenchConfig:
     handover_timeout_s: float = 6.0
     handover_reach_m: float = 0.45
     palm_tilt_deg: float = 30.0
+    release_palm_speed_m_s: float = 0.08
     place_speed_m_s: float = 0.5
     hold_s: float = 7.0
     walk_follow_s: float = 4.0
@@ -377,8 +383,10 @@ class TrialPlan:
             robot responded as planned (before the human's reactions).
         offer_s: when the hand or payload is offered (None: neither).
         beckon_s: when the human beckons the robot to walk (None: never).
-        takeback_after_s: how long the payload stays on the robot before the human takes it
-            back (inf: never).
+        takeback_after_s: how long the payload stays on the robot at least before the human
+            takes it back (inf: never).
+        takeback_s: when the scenario has the human take the payload back (the take-back is
+            then, or ``takeback_after_s`` after the release if that is later; inf: never).
         hand: the side of the human's offered hand ("l" or "r").
         mass_kg: the payload's mass.
     """
@@ -394,6 +402,7 @@ class TrialPlan:
     takeback_after_s: float = np.inf
     hand: str = "r"
     mass_kg: float = 0.0
+    takeback_s: float = np.inf
 
     @property
     def payload(self) -> bool:
@@ -446,15 +455,17 @@ def plan_trial(spec: TrialSpec, config: BenchConfig = BenchConfig()) -> TrialPla
     keys = Keyframes(rest, -1.0)
     events, walks, osc = [], [], []
     cue_s = onset = offer = beckon = None
-    takeback_after, mass = np.inf, 0.0
+    takeback_after, takeback_at, mass = np.inf, np.inf, 0.0
     if kind is not None:
         cue_s = float(rng.uniform(*config.cue_window_s))
         delay = float(
             np.clip(s.reaction_delay_s + s.delay_jitter_s * rng.standard_normal(), 0.3, 1.5)
         )
         ev = rm.realise_event(Cue(kind, round(delay, 4), int(rng.integers(2**31))), s, rest, synth)
-        if kind == "pick":
-            hold = config.seconds[b] if b == "pick_still" else config.hold_s + 1.5
+        if kind in ("pick", "pick_chain"):
+            # the operator holds long enough for the protocol's 5 s after a late release; a
+            # standstill with the payload stands 3 s longer
+            hold = config.hold_s + 1.5 + (3.0 if b == "pick_still" else 0.0)
             ev = _retime_hold(ev, max(hold, ev.phases["takeback"] - ev.phases["handover"]))
         onset = cue_s + delay
         keys.extend(ev.keys.shifted(onset))
@@ -469,12 +480,10 @@ def plan_trial(spec: TrialSpec, config: BenchConfig = BenchConfig()) -> TrialPla
         elif kind in ("pick", "pick_chain"):
             offer = cue_s + 0.6 * s.timing
             mass = float(ev.params["mass_kg"])
-            if b == "pick_still":
-                takeback_after = np.inf
-            elif kind == "pick":
-                takeback_after = config.hold_s
-            else:
-                takeback_after = ev.phases["takeback"] - ev.phases["handover"]
+            # the human takes the payload back when the scenario says (the operator expects it
+            # then), but never before it has been on the robot's hands for hold_s
+            takeback_at = onset + ev.phases["takeback"]
+            takeback_after = config.hold_s
         if kind == "walk":
             beckon = cue_s
         elif kind == "pick_chain":
@@ -520,6 +529,7 @@ def plan_trial(spec: TrialSpec, config: BenchConfig = BenchConfig()) -> TrialPla
         float(takeback_after),
         s.handedness,
         mass,
+        float(takeback_at),
     )
 
 
@@ -584,6 +594,7 @@ class BenchWorld:
         self._offer = np.array([nan(p.offer_s) for p in self.plans])
         self._beckon = np.array([nan(p.beckon_s) for p in self.plans])
         self._takeback_after = np.array([p.takeback_after_s for p in self.plans])
+        self._takeback_at = np.array([p.takeback_s for p in self.plans])
         self._mass = np.array([p.mass_kg for p in self.plans])
         self._payload = np.array([p.payload for p in self.plans])
         self._shake = np.array([p.spec.behaviour == "shake" for p in self.plans])
@@ -816,6 +827,7 @@ class BenchWorld:
             & level
             & (sep <= 2 * (pc.box_half_m[0] + pc.palm_half_m[1]) - 0.04)
             & (reach <= c.handover_reach_m)
+            & (np.linalg.norm(palm_v, axis=-1).max(axis=1) <= c.release_palm_speed_m_s)
         )
         yaw_line = np.arctan2(line[:, 1], line[:, 0])
         target = mid.copy()
@@ -851,7 +863,9 @@ class BenchWorld:
             if box[i, 2] < lowest - pc.fallen_m:
                 self.box_mode[i] = _FALLING
                 self._event(i, "dropped", "the payload fell off the hands")
-            elif held[i] and t >= self.release_s[i] + self._takeback_after[i]:
+            elif held[i] and t >= max(
+                self._takeback_at[i], self.release_s[i] + self._takeback_after[i]
+            ):
                 self.box_mode[i] = _TAKEN
                 self.box_pos[i] = box[i]
                 self._event(i, "took_back", "after the hold")
