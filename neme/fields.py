@@ -20,7 +20,7 @@ Example::
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 
@@ -43,3 +43,35 @@ def check_fields(
             f"{where + ': ' if where else ''}unknown {cls.__name__} field(s) {unknown}; "
             f"valid fields: {sorted(names)}"
         )
+
+
+def check_numbers(
+    config: Any,
+    names: Iterable[str],
+    error: type[Exception] = ValueError,
+    *,
+    positive: bool = True,
+) -> None:
+    """Raise ``error`` naming the first of the fields ``names`` of ``config`` that is not a
+    finite number > 0 (``positive=False``: >= 0).
+
+    Example::
+
+        >>> import dataclasses
+        >>> @dataclasses.dataclass
+        ... class Limits:
+        ...     speed: float = 1.0
+        >>> check_numbers(Limits(), ["speed"])
+        >>> check_numbers(Limits(speed=-1.0), ["speed"], positive=False)
+        Traceback (most recent call last):
+        ...
+        ValueError: Limits.speed must be a number >= 0, not -1.0
+    """
+    import math
+
+    for name in names:
+        v = getattr(config, name)
+        ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+        if not ok or (v <= 0 if positive else v < 0):
+            bound = "> 0" if positive else ">= 0"
+            raise error(f"{type(config).__name__}.{name} must be a number {bound}, not {v!r}")

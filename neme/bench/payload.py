@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from neme.errors import ConfigError
+from neme.fields import check_numbers
 
 __all__ = ["HandPoses", "PayloadConfig", "PayloadWorld", "hands_to_box_m"]
 
@@ -66,19 +67,9 @@ class PayloadConfig:
     fallen_m: float = 0.10
 
     def __post_init__(self) -> None:
-        positive = {
-            "mass_kg": self.mass_kg,
-            "friction": self.friction,
-            "forearm_radius_m": self.forearm_radius_m,
-            "forearm_half_length_m": self.forearm_half_length_m,
-            "hand_mass_kg": self.hand_mass_kg,
-            "timestep_s": self.timestep_s,
-            "weld_time_constant_s": self.weld_time_constant_s,
-            "fallen_m": self.fallen_m,
-        }
-        for name, value in positive.items():
-            if not (np.isfinite(value) and value > 0):
-                raise ConfigError(f"PayloadConfig.{name} must be a positive number, not {value!r}")
+        check_numbers(self, ["mass_kg", "friction", "forearm_radius_m", "forearm_half_length_m",
+                             "hand_mass_kg", "timestep_s", "weld_time_constant_s", "fallen_m"],
+                      ConfigError)  # fmt: skip
         for name in ("box_half_m", "palm_half_m"):
             v = np.asarray(getattr(self, name), dtype=float)
             if v.shape != (3,) or not np.all(np.isfinite(v) & (v > 0)):

@@ -35,7 +35,7 @@ import pandas as pd
 
 from neme.bench.episode import Episode
 from neme.errors import NemeError
-from neme.fields import check_fields
+from neme.fields import check_fields, check_numbers
 
 __all__ = [
     "RefereeConfig",
@@ -119,12 +119,8 @@ class RefereeConfig:
     walk_min_m: float = 0.30
 
     def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
-                raise RefereeConfigError(
-                    f"RefereeConfig.{f.name} must be a finite non-negative number, not {v!r}"
-                )
+        names = [f.name for f in dataclasses.fields(self)]
+        check_numbers(self, names, RefereeConfigError, positive=False)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> RefereeConfig:

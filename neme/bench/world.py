@@ -78,7 +78,7 @@ from scipy import signal
 from neme.bench.episode import BENCH_BEHAVIOURS, Episode
 from neme.bench.payload import HandPoses, PayloadConfig, PayloadWorld, hands_to_box_m
 from neme.errors import ConfigError
-from neme.fields import check_fields
+from neme.fields import check_fields, check_numbers
 from neme.recording import CURRENT_NAMES, JOINT_NAMES
 from neme.synth.config import MAX_JOINT_ACCELERATION, MAX_JOINT_VELOCITY, SynthConfig
 from neme.synth.currents import CUTOFF_HZ, MotorModel
@@ -248,14 +248,9 @@ class BenchConfig:
             "walk_follow_m",
             "min_distance_m",
         ]
-        for name in positive:
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise BenchError(f"BenchConfig.{name} must be a positive number, not {v!r}")
-        for name in ("keypoint_noise_m", "keypoint_bias_m", "joint_noise_rad"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v >= 0):
-                raise BenchError(f"BenchConfig.{name} must be >= 0, not {v!r}")
+        check_numbers(self, positive, BenchError)
+        noise = ("keypoint_noise_m", "keypoint_bias_m", "joint_noise_rad")
+        check_numbers(self, noise, BenchError, positive=False)
         if not 0.0 <= self.difficulty <= 1.5:
             raise BenchError(f"BenchConfig.difficulty must be in [0, 1.5], not {self.difficulty}")
         if int(self.control_substeps) != self.control_substeps or self.control_substeps < 1:
