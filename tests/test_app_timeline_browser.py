@@ -278,7 +278,8 @@ def test_clicking_a_segment_selects_it_and_keys_edit_it(page, server):
     assert relabel.index == 0 and relabel.behaviour == "walk"
     assert split.index == 0 and abs(split.t_s - 120.0) < 1.0
     assert delete.index == 0
-    assert [e.type for e in server.events[-6:]] == [
+    # the edits in the order pressed (a late cursor event of the click may arrive among them)
+    assert [e.type for e in server.events if e.type != "cursor"][-6:] == [
         "relabel",
         "split",
         "delete",
