@@ -608,6 +608,21 @@ def _cmd_policy_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from neme.bench.deploy import BenchPlan, bench_policy
+    from neme.evaluation.success import read_trials, success_rates
+    from neme.workspace import Workspace
+
+    plan = BenchPlan(tuple(args.behaviours.split(",")), args.trials, args.seed)
+    path = bench_policy(Workspace(args.data), args.policy, args.checkpoints, plan,
+                        progress=not args.quiet)  # fmt: skip
+    sr = success_rates(read_trials(path))
+    print(f"trial log: {path}")
+    cols = ["checkpoint", "behaviour", "successes", "trials", "sr", "wilson_lo", "wilson_hi"]
+    print(sr[cols].round(1).to_string(index=False))
+    return 0
+
+
 def _cmd_policy_list(args: argparse.Namespace) -> int:
     for p in _policies(args):
         cks = p.checkpoints
@@ -933,6 +948,23 @@ def build_parser() -> argparse.ArgumentParser:
     t = psub.add_parser("list", help="the policies of a data root, their checkpoints and rollouts")
     t.add_argument("--data", required=True)
     t.set_defaults(func=_cmd_policy_list)
+
+    s = sub.add_parser(
+        "bench",
+        help="deploy a policy's checkpoints in the closed-loop bench (simulated HRI world, "
+        "MuJoCo payload), refereed by the paper's success protocol: a trial log",
+    )
+    s.add_argument(
+        "--data", required=True, help="data root (a synthetic dataset: its test subjects)"
+    )
+    s.add_argument("--policy", required=True, help="the policy (policies/<name>/)")
+    s.add_argument("--checkpoints", nargs="+", help="default: every checkpoint")
+    s.add_argument("--trials", type=int, default=10, help="trials per behaviour and subject")
+    s.add_argument("--behaviours", default="wave,shake,pick,still",
+                   help="comma-separated (also walk, pick_walk, pick_still)")  # fmt: skip
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(func=_cmd_bench)
 
     s = sub.add_parser(
         "score", help="NeME mA/mF1 and per-class DTW of every checkpoint of the policies"

@@ -1,0 +1,60 @@
+"""`neme bench`: a policy's checkpoints in the closed loop, a trial log the reports read."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+pytest.importorskip("mujoco")
+
+from neme.bench.deploy import BenchPlan, BenchRunError, bench_policy
+from neme.cli import main
+from neme.evaluation.success import read_trials, success_rates
+from neme.workspace import Workspace
+
+
+@pytest.fixture(scope="module")
+def benched_root(small_dataset, tmp_path_factory):
+    from neme.evaluation.policies import PolicyConfig, train_policy
+
+    root = tmp_path_factory.mktemp("bench") / "data"
+    shutil.copytree(small_dataset, root)
+    config = PolicyConfig("full", epochs=2, hidden=8, window=4, horizon=2, seed=0)
+    train_policy(root, root / "policies" / "tiny", config, progress=False)
+    return root
+
+
+def test_bench_writes_a_trial_log_per_checkpoint_that_success_rates_read(benched_root, capsys):
+    argv = ["bench", "--data", str(benched_root), "--policy", "tiny", "--trials", "1",
+            "--behaviours", "still,wave", "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    path = benched_root / "policies" / "tiny" / "bench" / "trials.csv"
+    assert f"trial log: {path}" in capsys.readouterr().out
+    log = read_trials(path)
+    subjects = Workspace(benched_root).manifest.splits["test"]
+    assert len(log) == 2 * len(subjects) * 2  # checkpoints x subjects x behaviours
+    assert set(log["checkpoint"]) == {"epoch_01", "epoch_02"}
+    assert log["reason"].str.len().min() > 0  # every verdict says why
+    rates = success_rates(log)
+    assert set(rates["behaviour"]) == {"still", "wave", "overall"}
+    before = path.read_bytes()
+    assert main(argv) == 0  # resumed: nothing benched again
+    assert path.read_bytes() == before
+
+
+@pytest.mark.slow
+def test_the_same_seed_gives_the_same_verdicts_and_bad_requests_are_refused(benched_root, tmp_path):
+    ws = Workspace(benched_root)
+    plan = BenchPlan(("pick",), trials=1, seed=3)
+    a = read_trials(
+        bench_policy(ws, "tiny", ["epoch_02"], plan, out=tmp_path / "a.csv", progress=False)
+    )
+    b = read_trials(
+        bench_policy(ws, "tiny", ["epoch_02"], plan, out=tmp_path / "b.csv", progress=False)
+    )
+    assert a.drop(columns="wall_s").equals(b.drop(columns="wall_s"))
+    with pytest.raises(BenchRunError, match="no checkpoint epoch_09"):
+        bench_policy(ws, "tiny", ["epoch_09"], plan, progress=False)
+    with pytest.raises(BenchRunError, match="not among"):
+        BenchPlan(("dance",))
