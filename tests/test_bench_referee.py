@@ -139,6 +139,15 @@ def test_standstill_passes_when_the_robot_stays_still():
     assert judge(Episode.still("still", seconds=10.0)).success
 
 
+def test_standstill_allows_settling_and_a_small_shift_of_posture_but_not_a_gesture():
+    ep = Episode.still("still", seconds=10.0)
+    ep.palms[:15, :, 2] -= 0.3  # settling from the start pose (1.5 s)
+    ep.palms[60:, 0, 0] += 0.10  # the arms shift by 10 cm later on
+    v = judge(ep)
+    assert v.success, v.reason
+    assert v.checks["standstill_max_m"] == pytest.approx(0.10)
+
+
 @pytest.mark.parametrize("what", ["wave", "walk", "arm"])
 def test_standstill_fails_when_the_robot_starts_a_behaviour(what):
     ep = _wave(start=30, stop=60) if what == "wave" else Episode.still("still", seconds=10.0)
@@ -146,7 +155,7 @@ def test_standstill_fails_when_the_robot_starts_a_behaviour(what):
     if what == "walk":
         ep.base[30:, 0] = 0.3 * (ep.t[30:] - 3.0)
     if what == "arm":
-        ep.palms[30:50, 0, 0] += 0.2
+        ep.palms[30:50, 0, 0] += 0.25  # a gesture's reach
     v = judge(ep)
     assert (v.success, v.failed_rule) == (False, "standstill")
     assert v.failed_at_s == pytest.approx(3.0, abs=0.15)

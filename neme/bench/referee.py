@@ -74,6 +74,10 @@ class RefereeConfig:
     Protocol (the paper's success-rate protocol, verbatim numbers):
         reaction_s: the robot must react within this long after the cue (3 s).
         return_s: after the action it must be back in its initial pose within this long (3 s).
+        settle_s: the robot's initial pose is its pose in the second before the cue; with no
+            cue (standstill), in the second from ``settle_s`` (1.5 s), and nothing before it
+            counts as starting a behaviour: a policy first brings the robot from the world's
+            start pose to its own rest, before any cue can come (the bench cues from 2 s).
         payload_keep_s: payload reception keeps the payload up this long (5 s).
 
     Task geometry (the paper's task table, sized on the ergoCub's body):
@@ -81,6 +85,9 @@ class RefereeConfig:
             means the robot has started to move (8 cm: beyond the operator's tremor and the
             head-following sway, well within any gesture).
         onset_speed_mps: a base faster than this is walking (5 cm/s).
+        standstill_m: in a standstill trial, a palm farther than this from its initial place
+            (20 cm: the smallest gesture's reach, half a forearm) or any behaviour a detector
+            sees, or a walking base, is starting a behaviour.
         rest_m: back at the initial pose when both palms are within this of their initial
             place (10 cm) and the base is slower than ``onset_speed_mps``.
         rest_settle_s: and stay there this long (0.5 s), so that a swing through rest is not a
@@ -105,6 +112,8 @@ class RefereeConfig:
     reaction_s: float = 3.0
     return_s: float = 3.0
     payload_keep_s: float = 5.0
+    settle_s: float = 1.5
+    standstill_m: float = 0.20
     onset_m: float = 0.08
     onset_speed_mps: float = 0.05
     rest_m: float = 0.10
@@ -162,11 +171,22 @@ def _body(ep: Episode, points: np.ndarray) -> np.ndarray:
     )
 
 
-def _rest_frames(ep: Episode) -> np.ndarray:
-    """The frames that define the initial pose: the first second, before the cue."""
-    end = ep.t[0] + 1.0 if ep.cue_s is None else min(ep.cue_s, ep.t[0] + 1.0)
-    m = ep.t <= end
-    m[0] = True
+def _rest_frames(ep: Episode, config: RefereeConfig) -> np.ndarray:
+    """The frames that define the initial pose: the second before the cue, or with no cue the
+    second from ``settle_s`` (always at least one frame)."""
+    if ep.cue_s is None:
+        start = ep.t[0] + min(config.settle_s, max(0.0, ep.t[-1] - ep.t[0] - 1.0))
+        m = (ep.t >= start) & (ep.t <= start + 1.0)
+    else:
+        m = (ep.t >= ep.cue_s - 1.0) & (ep.t <= ep.cue_s)
+    if not m.any():
+        m[
+            int(
+                np.searchsorted(ep.t, ep.cue_s if ep.cue_s is not None else ep.t[0]).clip(
+                    0, len(m) - 1
+                )
+            )
+        ] = True
     return m
 
 
@@ -190,7 +210,7 @@ def _longest(mask: np.ndarray, t: np.ndarray) -> tuple[float, int, int]:
     return round(float((r[k, 1] - r[k, 0]) * dt), 6), int(r[k, 0]), int(r[k, 1] - 1)
 
 
-def rest_deviation(ep: Episode) -> np.ndarray:
+def rest_deviation(ep: Episode, config: RefereeConfig = RefereeConfig()) -> np.ndarray:
     """How far each frame's palms are from their initial place (T,), in the body frame (m).
 
     Example:
@@ -198,7 +218,7 @@ def rest_deviation(ep: Episode) -> np.ndarray:
         0.0
     """
     palms = _body(ep, ep.palms)
-    rest = np.median(palms[_rest_frames(ep)], axis=0)
+    rest = np.median(palms[_rest_frames(ep, config)], axis=0)
     return np.linalg.norm(palms - rest, axis=-1).max(axis=1)
 
 
@@ -212,7 +232,9 @@ def onset_time(
         >>> onset_time(Episode.still(seconds=2.0)) is None
         True
     """
-    moving = (rest_deviation(ep) > config.onset_m) | (_base_speed(ep) > config.onset_speed_mps)
+    moving = (rest_deviation(ep, config) > config.onset_m) | (
+        _base_speed(ep) > config.onset_speed_mps
+    )
     moving &= ep.t >= after_s
     return float(ep.t[np.argmax(moving)]) if moving.any() else None
 
@@ -404,11 +426,13 @@ def returned_to_rest(
 
     Example:
         >>> ep = Episode.still("wave", seconds=8.0)
-        >>> ep.palms[10:45, 1, 2] += 0.3                    # the hand comes down at 4.5 s
+        >>> ep.palms[30:45, 1, 2] += 0.3                    # raised at 3 s, down at 4.5 s
         >>> returned_to_rest(ep, after_s=3.0)
         1.5
     """
-    rest = (rest_deviation(ep) <= config.rest_m) & (_base_speed(ep) <= config.onset_speed_mps)
+    rest = (rest_deviation(ep, config) <= config.rest_m) & (
+        _base_speed(ep) <= config.onset_speed_mps
+    )
     dt = float(np.median(np.diff(ep.t)))
     need = max(1, int(round(config.rest_settle_s / dt)))
     for a, b in _runs(rest & (ep.t >= after_s - 1e-9)):
@@ -493,13 +517,22 @@ def judge(episode: Episode, config: RefereeConfig = RefereeConfig()) -> Verdict:
 
     # standstill trials: no cue; the robot must not start anything
     if ep.cue_s is None and b in ("still", "pick_still"):
-        onset = onset_time(ep, cfg)
+        onset = onset_time(ep, cfg, after_s=ep.t[0] + cfg.settle_s)
         checks["onset_s"] = onset
         if b == "still":
-            if onset is not None:
-                others = [k for k, v in detected.items() if v]
+            # a behaviour is one the detectors see, or a motion of a gesture's size; shifting
+            # the arms by a few centimetres is not one
+            after = ep.t >= ep.t[0] + cfg.settle_s
+            big = after & (
+                (rest_deviation(ep, cfg) > cfg.standstill_m)
+                | (_base_speed(ep) > cfg.onset_speed_mps)
+            )
+            others = [k for k, v in detected.items() if v]
+            checks["standstill_max_m"] = round(float(rest_deviation(ep, cfg)[after].max()), 3)
+            if others or big.any():
+                at = float(ep.t[np.argmax(big)]) if big.any() else onset
                 what = f" ({', '.join(others)})" if others else ""
-                return fail("standstill", onset, f"the robot started a behaviour{what} with no cue")
+                return fail("standstill", at, f"the robot started a behaviour{what} with no cue")
             return Verdict(b, ep.subject, ep.trial, True, None, None, "stood still", checks)
 
     # 1. reaction within reaction_s of the cue
