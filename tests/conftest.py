@@ -108,16 +108,36 @@ def write_policy(root: Path, name: str, recs, noise: dict[str, float]) -> Path:
     return pdir
 
 
-@pytest.fixture(scope="session")
-def eval_root(tmp_path_factory) -> Path:
-    """A data root: a dataset (2 test recordings), an untrained NeME at ``neme/lstm_L32``, and
-    two policies: ``oracle`` (replays the teleoperation) and ``noisy`` (:data:`NOISE`)."""
+def write_untrained_neme(root: Path, recs, hidden: int) -> Path:
+    """``neme/lstm_L32`` under ``root``: an untrained LSTM (L = 8) normalised on ``recs``."""
     import numpy as np
 
     from neme.behaviours import NAMES
     from neme.classifier.models import ModelConfig, build_model, save_checkpoint
     from neme.classifier.windows import Normalizer
     from neme.recording import ACTION_NAMES
+
+    actions = np.concatenate([r.action for r in recs])
+    config = ModelConfig("lstm", hidden=hidden, window=8)
+    return save_checkpoint(
+        root / "neme" / "lstm_L32",
+        build_model(config, seed=0),
+        config,
+        {
+            "features": list(ACTION_NAMES),
+            "window": 8,
+            "behaviours": list(NAMES),
+            "normalisation": Normalizer(actions.mean(0), actions.std(0) + 1e-3).to_dict(),
+            "boundary": "keep",
+        },
+    )
+
+
+@pytest.fixture(scope="session")
+def eval_root(tmp_path_factory) -> Path:
+    """A data root: a dataset (2 test recordings), an untrained NeME at ``neme/lstm_L32``, and
+    two policies: ``oracle`` (replays the teleoperation) and ``noisy`` (:data:`NOISE`)."""
+
     from neme.synth import SynthConfig, generate_dataset
     from neme.workspace import Workspace
 
@@ -133,20 +153,7 @@ def eval_root(tmp_path_factory) -> Path:
     )
     recs = Workspace(root).read_split("test")
     assert len(recs) == 2
-    actions = np.concatenate([r.action for r in recs])
-    config = ModelConfig("lstm", hidden=16, window=8)
-    save_checkpoint(
-        root / "neme" / "lstm_L32",
-        build_model(config, seed=0),
-        config,
-        {
-            "features": list(ACTION_NAMES),
-            "window": 8,
-            "behaviours": list(NAMES),
-            "normalisation": Normalizer(actions.mean(0), actions.std(0) + 1e-3).to_dict(),
-            "boundary": "keep",
-        },
-    )
+    write_untrained_neme(root, recs, hidden=16)
     write_policy(root, "oracle", recs, {"replay": 0.0})
     write_policy(root, "noisy", recs, NOISE)
     return root

@@ -180,14 +180,11 @@ def test_the_referee_passes_correct_episodes_and_fails_every_corruption():
 
 
 def test_a_payload_that_falls_fails_however_long_it_was_held():
-    ep = Episode.still("pick", seconds=14.0)
-    ep.cue_s = 1.0
-    ep.human_holds[:20] = True
-    ep.held[20:100] = True  # 8 s on the hands, then on the floor
+    ep = _pick()
+    ep.held[20:100] = True  # 8 s on the hands (past the 5 s), then on the floor
+    ep.human_holds[90:] = False
     v = judge(ep)
-    assert not v.success and v.failed_rule in ("reaction", "payload")
-    from neme.bench.referee import payload_kept
-
+    assert (v.success, v.failed_rule, v.failed_at_s) == (False, "payload", 10.0)
     kept = payload_kept(ep)
     assert not kept["kept"] and kept["lost_s"] == 10.0 and kept["held_s"] == 8.0
     ep.human_holds[100:] = True  # the human took it back instead

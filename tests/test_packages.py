@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib
 import subprocess
 import sys
+import types
 
 import pytest
 
@@ -15,8 +16,8 @@ def test_every_exported_name_is_its_modules_object_never_a_submodule(package):
     for name in pkg.__all__:
         value = getattr(pkg, name)
         assert type(value).__name__ != "module", f"{package}.{name} is a module"
-        home = importlib.import_module(value.__module__) if hasattr(value, "__module__") else pkg
-        assert getattr(home, name, value) is value or home is pkg
+        if isinstance(value, (type, types.FunctionType)):  # defined in the module it names
+            assert getattr(importlib.import_module(value.__module__), name) is value
     with pytest.raises(AttributeError, match=f"module '{package}' has no attribute 'nope'"):
         pkg.nope  # noqa: B018
 

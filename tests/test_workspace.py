@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import write_policy
+from conftest import write_policy, write_untrained_neme
 
 from neme.cli import main
 from neme.io.mcap import write_recording
@@ -144,7 +144,6 @@ def test_recordings_listed_by_the_manifest_need_no_synthetic_field(tmp_path):
 def test_a_recording_made_on_sn002_is_scored_with_sn002_kinematics(
     shared_robots, tmp_path, monkeypatch, capsys
 ):
-    from neme.classifier.models import ModelConfig, build_model, save_checkpoint
     from neme.evaluation.scoring import score_policy
     from robot_model import Kinematics, load_ergocub, load_urdf
     from robot_model.model import MODEL_PATH_VARIABLES
@@ -167,24 +166,7 @@ def test_a_recording_made_on_sn002_is_scored_with_sn002_kinematics(
     moved = np.abs(kin.keypoints(rec.joints) - embedded.keypoints(rec.joints))[:, head]
     assert moved.max() > 1e-3  # the two robots' heads differ by millimetres
 
-    config = ModelConfig("lstm", hidden=8, window=8)
-    from neme.behaviours import NAMES
-    from neme.classifier.windows import Normalizer
-    from neme.recording import ACTION_NAMES
-
-    a = rec.action
-    save_checkpoint(
-        root / "neme" / "lstm_L32",
-        build_model(config, seed=0),
-        config,
-        {
-            "features": list(ACTION_NAMES),
-            "window": 8,
-            "behaviours": list(NAMES),
-            "normalisation": Normalizer(a.mean(0), a.std(0) + 1e-3).to_dict(),
-            "boundary": "keep",
-        },
-    )
+    write_untrained_neme(root, [rec], hidden=8)
     write_policy(root, "mine", [rec], {"epoch_01": 0.1})
     assert main(["score", "--data", str(root), "--quiet", "--json", "--no-cache"]) == 0
     [cli] = json.loads(capsys.readouterr().out)

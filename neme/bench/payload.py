@@ -266,7 +266,6 @@ class PayloadWorld:
             self._geom_trial[geom(f"box{i}")], self._geom_role[geom(f"box{i}")] = i, 0
             for k, x in enumerate(names[i]):
                 self._geom_trial[geom(x)], self._geom_role[geom(x)] = i, 1 + k // 2
-        self._box_geom = np.array([geom(f"box{i}") for i in range(self.n)])
         self._targets: tuple[np.ndarray, np.ndarray] | None = None
         self.time_s = 0.0
 

@@ -175,18 +175,13 @@ def _rest_frames(ep: Episode, config: RefereeConfig) -> np.ndarray:
     """The frames that define the initial pose: the second before the cue, or with no cue the
     second from ``settle_s`` (always at least one frame)."""
     if ep.cue_s is None:
-        start = ep.t[0] + min(config.settle_s, max(0.0, ep.t[-1] - ep.t[0] - 1.0))
-        m = (ep.t >= start) & (ep.t <= start + 1.0)
+        a = ep.t[0] + min(config.settle_s, max(0.0, ep.t[-1] - ep.t[0] - 1.0))
+        b = a + 1.0
     else:
-        m = (ep.t >= ep.cue_s - 1.0) & (ep.t <= ep.cue_s)
+        a, b = ep.cue_s - 1.0, ep.cue_s
+    m = (ep.t >= a) & (ep.t <= b)
     if not m.any():
-        m[
-            int(
-                np.searchsorted(ep.t, ep.cue_s if ep.cue_s is not None else ep.t[0]).clip(
-                    0, len(m) - 1
-                )
-            )
-        ] = True
+        m[min(int(np.searchsorted(ep.t, b)), len(m) - 1)] = True
     return m
 
 
