@@ -16,12 +16,15 @@ from neme.evaluation.selection import (
     CRITERIA,
     SelectionError,
     agreement,
+    agreement_intervals,
     mmrv,
     pick,
     rank_policies,
     regret_at_1,
+    replicate_agreement,
     select,
 )
+from neme.evaluation.success import sr_replicates
 
 REPO = Path(__file__).resolve().parents[1]
 FIGURE1 = Path(__file__).parent / "fixtures" / "figure1.csv"
@@ -296,3 +299,67 @@ def test_rank_policies_correlation_and_missing_sr():
     assert "sr" not in no_sr.columns and no_sr["rank"].tolist() == [1, 2, 3, 4]
     with pytest.raises(SelectionError, match="unknown criterion"):
         rank_policies(rows, by="bleu")
+
+
+@pytest.mark.parametrize("direction", ["lower", "higher"])
+def test_replicate_agreement_equals_agreement_row_by_row(direction):
+    rng = np.random.default_rng(3)
+    values = rng.normal(size=12)
+    values[4] = np.nan  # a checkpoint without the criterion
+    values[7] = values[2]  # a tie in the criterion
+    sr = np.round(rng.uniform(0, 100, size=(40, 12)) / 10) * 10  # many SR ties
+    sr[5] = 50.0  # a constant row: correlations undefined
+    got = replicate_agreement(values, sr, direction)
+    for r in range(len(sr)):
+        want = agreement(values, sr[r], direction)
+        for stat in ("regret", "spearman", "kendall", "pearson", "mmrv"):
+            np.testing.assert_allclose(got[stat][r], want[stat], rtol=1e-12, atol=1e-12,
+                                       err_msg=f"{stat}, replicate {r}")  # fmt: skip
+
+
+def _bench_like(success: np.ndarray, subjects=("s1", "s2", "s3")) -> pd.DataFrame:
+    """A trial log of one policy: success (checkpoints, subjects, trials) of one behaviour."""
+    rows = [
+        ("p", c + 1, subjects[s], k, "wave", int(success[c, s, k]))
+        for c in range(success.shape[0])
+        for s in range(success.shape[1])
+        for k in range(success.shape[2])
+    ]
+    return pd.DataFrame(rows, columns=["policy", "checkpoint", "subject", "trial", "behaviour",
+                                       "success"])  # fmt: skip
+
+
+def test_agreement_intervals_narrow_with_more_trials_and_cover_the_value():
+    # SR rising with the checkpoint; the criterion orders the checkpoints as the true rates do
+    rng = np.random.default_rng(0)
+    true = np.linspace(0.2, 0.8, 6)
+    widths = []
+    for trials in (10, 200):
+        success = rng.random((6, 3, trials)) < true[:, None, None]
+        table = pd.DataFrame({"checkpoint": range(1, 7), "mF1": true * 100})
+        a = agreement_intervals(table, sr_replicates(_bench_like(success), n_boot=400))
+        row = a.loc["mF1"]
+        for stat in ("spearman", "kendall", "pearson", "mmrv", "regret"):
+            assert row[f"{stat}_lo"] <= row[stat] + 1e-9 and row[stat] <= row[f"{stat}_hi"] + 1e-9
+        widths.append(row["spearman_hi"] - row["spearman_lo"])
+    assert widths[1] < widths[0] / 2, widths
+    assert a.loc["mF1", "spearman_lo"] > 0.8  # 200 trials a subject: the ranking is certain
+
+
+def test_agreement_intervals_say_when_an_epochs_criterion_is_noise():
+    # every checkpoint equally good: whatever the criterion picks, the interval spans zero
+    rng = np.random.default_rng(1)
+    success = rng.random((12, 3, 10)) < 0.5
+    table = pd.DataFrame({"checkpoint": range(1, 13), "val_loss": rng.normal(size=12)})
+    row = agreement_intervals(table, sr_replicates(_bench_like(success), n_boot=500)).loc[
+        "val_loss"
+    ]
+    assert row["spearman_lo"] < 0 < row["spearman_hi"]
+    assert row["regret_hi"] > 10  # 30 trials: the pick can be far from the best
+
+
+def test_agreement_intervals_refuse_tables_without_common_checkpoints():
+    success = np.ones((2, 1, 2), dtype=bool)
+    reps = sr_replicates(_bench_like(success, subjects=("s1",)), n_boot=10)
+    with pytest.raises(SelectionError, match="no checkpoint of the table"):
+        agreement_intervals(pd.DataFrame({"checkpoint": [7, 8], "mF1": [1.0, 2.0]}), reps)

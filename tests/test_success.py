@@ -17,6 +17,7 @@ from neme.evaluation.success import (
     TrialLogError,
     canonical_behaviour,
     read_trials,
+    sr_replicates,
     subject_bootstrap,
     success_rates,
     wilson_interval,
@@ -342,3 +343,58 @@ def test_success_rates_input_errors():
     pd.testing.assert_frame_equal(
         success_rates(text, n_boot=100), success_rates(trials, n_boot=100)
     )
+
+
+def _frame(rows) -> pd.DataFrame:
+    return pd.DataFrame(rows, columns=list(COLUMNS))
+
+
+def test_sr_replicates_point_is_the_overall_sr_of_success_rates():
+    rng = np.random.default_rng(2)
+    rows = [
+        ("p", c, s, k, b, int(rng.random() < 0.3 + 0.1 * c))
+        for c in range(1, 5)
+        for s in ("a", "b", "c")
+        for b in ("wave", "shake", "pick")
+        for k in range(6 if b == "pick" else 4)  # behaviours with different trial counts
+    ]
+    trials = _frame(rows)
+    r = sr_replicates(trials, n_boot=50)
+    rates = success_rates(trials, n_boot=10)
+    overall = rates[rates.behaviour == "overall"].set_index("checkpoint")["sr"]
+    np.testing.assert_allclose(r.sr, overall.loc[list(r.checkpoints)].to_numpy())
+    assert r.paired and r.replicates.shape == (50, 4)
+
+
+def test_sr_replicates_resample_trials_as_well_as_subjects():
+    # one subject: a subject bootstrap alone has no spread; resampling trials does
+    rows = [("p", 1, "a", k, "wave", int(k < 5)) for k in range(10)]
+    r = sr_replicates(_frame(rows), n_boot=2000, seed=0)
+    lo, hi = np.percentile(r.replicates[:, 0], [2.5, 97.5])
+    assert lo <= 25 and hi >= 75  # binomial(10, 0.5): about 20..80
+    assert abs(r.replicates.mean() - 50) < 2
+
+
+def test_sr_replicates_pair_the_same_trials_of_every_checkpoint():
+    # checkpoints 1 and 2 have the same outcomes trial by trial: paired draws keep them equal
+    outcomes = [1, 0, 1, 1, 0, 0, 1, 0]
+    rows = [
+        ("p", c, s, k, "wave", outcomes[k] if c < 3 else 1 - outcomes[k])
+        for c in (1, 2, 3)
+        for s in ("a", "b")
+        for k in range(8)
+    ]
+    r = sr_replicates(_frame(rows), n_boot=300)
+    assert r.paired
+    np.testing.assert_array_equal(r.replicates[:, 0], r.replicates[:, 1])
+    assert r.replicates[:, 2].std() > 0
+    # a checkpoint with other trials is drawn on its own
+    rows = [row for row in rows if not (row[1] == 2 and row[3] == 7)]
+    r = sr_replicates(_frame(rows), n_boot=300)
+    assert not r.paired and np.any(r.replicates[:, 0] != r.replicates[:, 1])
+
+
+def test_sr_replicates_refuse_two_policies():
+    rows = [("p", 1, "a", 1, "wave", 1), ("q", 1, "a", 1, "wave", 0)]
+    with pytest.raises(TrialLogError, match="one policy, got 2"):
+        sr_replicates(_frame(rows))

@@ -41,11 +41,14 @@ __all__ = [
     "CriterionResult",
     "Selection",
     "SelectionError",
+    "INTERVAL_STATS",
     "agreement",
+    "agreement_intervals",
     "mmrv",
     "pick",
     "rank_policies",
     "regret_at_1",
+    "replicate_agreement",
     "select",
 ]
 
@@ -514,3 +517,126 @@ def rank_policies(
     result = result.sort_values("rank", kind="stable").reset_index(drop=True)
     result.attrs.update(attrs)
     return result
+
+
+#: The statistics :func:`agreement_intervals` reports, each with its interval.
+INTERVAL_STATS: tuple[str, ...] = ("regret", "spearman", "kendall", "pearson", "mmrv")
+
+
+def _rowwise_pearson(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Pearson r of the fixed vector ``x`` (N,) with each row of ``y`` (R, N); NaN if constant."""
+    xc = x - x.mean()
+    yc = y - y.mean(axis=1, keepdims=True)
+    den = np.sqrt((xc**2).sum() * (yc**2).sum(axis=1))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(den > 0, (yc @ xc) / np.where(den > 0, den, 1.0), np.nan)
+
+
+def replicate_agreement(values, sr: np.ndarray, direction: str) -> dict[str, np.ndarray]:
+    """regret@1, Spearman, Kendall tau-b, Pearson and MMRV of one criterion against many SR
+    vectors at once: ``sr`` is (R, N), one row per replicate; each statistic comes back (R,).
+
+    Example:
+        >>> import numpy as np
+        >>> sr = np.array([[10.0, 20, 30], [30, 20, 10]])
+        >>> r = replicate_agreement([0.9, 0.8, 0.7], sr, "lower")
+        >>> r["spearman"].tolist(), r["regret"].tolist()
+        ([1.0, -1.0], [0.0, 20.0])
+
+    Each row gives what :func:`agreement` gives for that SR (tested against it): the pick is the
+    criterion's (fixed), the best SR is the row's; correlations and MMRV use the checkpoints with
+    a criterion value, and are NaN where a row is constant.
+    """
+    p = _oriented(values, direction)
+    s = np.atleast_2d(np.asarray(sr, dtype=np.float64))
+    if s.shape[1] != p.shape[0]:
+        raise SelectionError(f"values and sr differ in length ({len(p)} and {s.shape[1]})")
+    chosen = pick(values, direction)
+    regret = np.nanmax(s, axis=1) - s[:, chosen]
+    keep = ~np.isnan(p)
+    p, s = p[keep], s[:, keep]
+    i, j = np.triu_indices(len(p), k=1)
+    sx = np.sign(p[i] - p[j])
+    sy = np.sign(s[:, i] - s[:, j])
+    n0 = len(i)
+    den = np.sqrt((n0 - np.count_nonzero(sx == 0)) * (n0 - np.count_nonzero(sy == 0, axis=1)))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        kendall = np.where(den > 0, (sy @ sx) / np.where(den > 0, den, 1.0), np.nan)
+    spearman = _rowwise_pearson(stats.rankdata(p), stats.rankdata(s, axis=1))
+    violated = (p[:, None] > p[None, :]) != (s[:, :, None] > s[:, None, :])
+    gaps = np.abs(s[:, :, None] - s[:, None, :]) * violated
+    return {
+        "regret": regret,
+        "spearman": spearman,
+        "kendall": kendall,
+        "pearson": _rowwise_pearson(p, s),
+        "mmrv": gaps.max(axis=2).mean(axis=1),
+    }
+
+
+def agreement_intervals(
+    table: pd.DataFrame,
+    replicates,
+    *,
+    checkpoint: str = "checkpoint",
+    criteria: Mapping[str, str] = CRITERIA,
+    confidence: float = 0.95,
+) -> pd.DataFrame:
+    """Each criterion's agreement with SR, with percentile intervals over SR's bootstrap.
+
+    Example:
+        >>> from neme.evaluation.success import sr_replicates
+        >>> trials = pd.DataFrame({"policy": "p", "checkpoint": [1] * 4 + [2] * 4 + [3] * 4,
+        ...     "subject": ["a", "a", "b", "b"] * 3, "trial": [1, 2] * 6, "behaviour": "wave",
+        ...     "success": [0, 0, 1, 0,  1, 0, 1, 1,  1, 1, 1, 1]})
+        >>> table = pd.DataFrame({"checkpoint": [1, 2, 3], "mF1": [50.0, 60.0, 70.0]})
+        >>> a = agreement_intervals(table, sr_replicates(trials, n_boot=300))
+        >>> a.loc["mF1", ["regret", "spearman"]].tolist(), bool(a.loc["mF1", "spearman_lo"] < 1)
+        ([0.0, 1.0], True)
+
+    ``table`` has one row per checkpoint with the criteria (as :func:`select`); ``replicates``
+    is a :class:`neme.evaluation.success.SuccessReplicates` of the same policy (subjects and
+    trials resampled). One row per criterion present: ``pick``, ``sr_at_pick``, and for each of
+    :data:`INTERVAL_STATS` the value on the measured SR and ``<stat>_lo`` / ``<stat>_hi``, the
+    ``confidence`` percentile interval over the replicates (the criterion's values are fixed:
+    they are computed offline, without trials). Checkpoints without a trial are left out.
+
+    Raises:
+        SelectionError: no checkpoint in common, or no criterion with a value.
+    """
+    label = _find_column(table, checkpoint)
+    if label is None:
+        raise SelectionError(f"table has no {checkpoint!r} column")
+    order = {str(c): i for i, c in enumerate(replicates.checkpoints)}
+    rows = [i for i, c in enumerate(table[label]) if str(c) in order]
+    if not rows:
+        raise SelectionError(
+            f"no checkpoint of the table ({', '.join(map(str, table[label]))}) has trials "
+            f"(the trials have {', '.join(map(str, replicates.checkpoints))})"
+        )
+    sub = table.iloc[rows]
+    cols = [order[str(c)] for c in sub[label]]
+    point, reps = replicates.sr[cols], replicates.replicates[:, cols]
+    alpha = 100.0 * (1.0 - confidence) / 2.0
+    out = {}
+    for name, direction in criteria.items():
+        column = _find_column(sub, name)
+        if column is None or column == label:
+            continue
+        values = _numeric(sub, column, label)
+        if np.all(np.isnan(values)):
+            continue
+        here = replicate_agreement(values, point[None, :], direction)
+        boot = replicate_agreement(values, reps, direction)
+        chosen = pick(values, direction)
+        row: dict[str, Any] = {"pick": sub[label].iloc[chosen], "sr_at_pick": point[chosen]}
+        for stat in INTERVAL_STATS:
+            row[stat] = float(here[stat][0])
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                lo, hi = np.nanpercentile(boot[stat], [alpha, 100.0 - alpha])
+            row[f"{stat}_lo"], row[f"{stat}_hi"] = float(lo), float(hi)
+        out[name] = row
+    if not out:
+        raise SelectionError(f"none of the criteria {', '.join(criteria)} has a value")
+    return pd.DataFrame.from_dict(out, orient="index")

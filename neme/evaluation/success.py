@@ -48,10 +48,12 @@ from neme.errors import ConfigError, NemeError
 
 __all__ = [
     "COLUMNS",
+    "SuccessReplicates",
     "TrialLogError",
     "canonical_behaviour",
     "read_trials",
     "success_rates",
+    "sr_replicates",
     "subject_bootstrap",
     "wilson_interval",
 ]
@@ -569,3 +571,113 @@ def success_rates(
         dtype = np.int64 if column in ("successes", "trials", "subjects") else np.float64
         result[column] = result[column].astype(dtype)
     return result
+
+
+@dataclass(frozen=True)
+class SuccessReplicates:
+    """Bootstrap replicates of one policy's overall SR per checkpoint (:func:`sr_replicates`).
+
+    Attributes:
+        checkpoints: the checkpoints, in the log's sorted order.
+        sr: (C,) the overall SR of each (the macro mean of its behaviours' pooled rates, percent:
+            ``success_rates``' ``sr`` of the overall row).
+        replicates: (n_boot, C) the same SR recomputed on each bootstrap replicate.
+        paired: the checkpoints share their trial draws (every checkpoint has the same trials of
+            every subject and behaviour, as on the bench, where trial ``k`` of a subject is the
+            same scenario for every checkpoint).
+    """
+
+    checkpoints: tuple
+    sr: np.ndarray
+    replicates: np.ndarray
+    paired: bool
+
+
+def sr_replicates(
+    trials: pd.DataFrame,
+    *,
+    classes: Iterable[str] | None = None,
+    n_boot: int = 2000,
+    seed: int = 0,
+) -> SuccessReplicates:
+    """Replicates of every checkpoint's overall SR that resample subjects and trials together.
+
+    Example:
+        >>> t = pd.DataFrame({"policy": "p", "checkpoint": [1, 1, 2, 2], "subject": ["a", "b"] * 2,
+        ...                   "trial": 1, "behaviour": "wave", "success": [1, 0, 1, 1]})
+        >>> r = sr_replicates(t, n_boot=500)
+        >>> r.sr.tolist(), r.replicates.shape, r.paired
+        ([50.0, 100.0], (500, 2), True)
+
+    Each replicate draws the subjects with replacement, once for all checkpoints (the same people
+    tried every checkpoint), and, within every drawn subject and behaviour, that subject's trials
+    with replacement (the trial-to-trial noise of a success rate); a subject drawn twice brings two
+    independent trial draws. Checkpoints with the same trials of a (subject, behaviour) share the
+    trial draws (paired: on the bench the same trial is the same scenario); otherwise each
+    checkpoint draws its own. The SR of a replicate is recomputed as :func:`success_rates` does
+    (pooled per behaviour, macro over behaviours; behaviours the drawn subjects never tried are
+    left out of the mean). ``trials`` holds one policy (:func:`read_trials`'s columns).
+
+    Raises:
+        TrialLogError: missing columns or more than one policy. ConfigError: bad ``n_boot``.
+    """
+    needed = ["policy", "checkpoint", "subject", "trial", "behaviour", "success"]
+    missing = [c for c in needed if c not in trials.columns]
+    if missing:
+        raise TrialLogError(f"trials table lacks column(s) {', '.join(missing)}")
+    policies = pd.unique(trials["policy"])
+    if len(policies) != 1:
+        raise TrialLogError(
+            f"sr_replicates takes the trials of one policy, got {len(policies)}: "
+            f"{', '.join(map(str, policies[:5]))}"
+        )
+    if int(n_boot) != n_boot or n_boot < 1:
+        raise ConfigError(f"n_boot must be a positive integer, got {n_boot}")
+    n_boot = int(n_boot)
+    behaviour = trials["behaviour"].map(
+        {v: canonical_behaviour(v) for v in pd.unique(trials["behaviour"])}
+    )
+    data = trials.assign(behaviour=behaviour, success=_success_column(trials).astype(float))
+    wanted = _resolve_classes(classes)
+    if wanted is not None:
+        data = data[data["behaviour"].isin(wanted)]
+    names = wanted or sorted(pd.unique(data["behaviour"]), key=_ORDER.__getitem__)
+    checkpoints = tuple(sorted(pd.unique(data["checkpoint"])))
+    subjects = sorted(pd.unique(data["subject"]), key=str)
+    c_of = {c: i for i, c in enumerate(checkpoints)}
+    s_of = {s: i for i, s in enumerate(subjects)}
+    b_of = {b: i for i, b in enumerate(names)}
+    n_c, n_s, n_b = len(checkpoints), len(subjects), len(names)
+
+    rng = np.random.default_rng(seed)
+    draws = rng.integers(0, max(n_s, 1), size=(n_boot, n_s))
+    times = np.stack([np.bincount(d, minlength=n_s) for d in draws]) if n_s else draws
+    # weighted successes and trials per (replicate, checkpoint, behaviour)
+    k = np.zeros((n_boot, n_c, n_b))
+    n = np.zeros((n_boot, n_c, n_b))
+    k0 = np.zeros((n_c, n_b))
+    n0 = np.zeros((n_c, n_b))
+    shared: dict[tuple, np.ndarray] = {}
+    paired = True
+    cells = data.groupby(["subject", "behaviour", "checkpoint"], sort=True)
+    keys_of = {g: tuple(map(str, df["trial"])) for g, df in cells}
+    for (subject, b, ck), df in cells:
+        s, c, j = s_of[subject], c_of[ck], b_of[b]
+        x = df["success"].to_numpy()
+        trial_keys = keys_of[(subject, b, ck)]
+        same = all(keys_of.get((subject, b, o)) == trial_keys for o in checkpoints)
+        paired &= same
+        cache = (subject, b, trial_keys) if same else (subject, b, trial_keys, ck)
+        if cache not in shared:
+            m = len(x)
+            shared[cache] = rng.multinomial(times[:, s] * m, np.full(m, 1.0 / m))
+        w = shared[cache]  # (n_boot, trials) how often each trial is drawn
+        k[:, c, j] += w @ x
+        n[:, c, j] += w.sum(axis=1)
+        k0[c, j] += x.sum()
+        n0[c, j] += len(x)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        point = np.nanmean(_ratio(k0, n0), axis=-1)
+        reps = np.nanmean(_ratio(k, n), axis=-1)
+    return SuccessReplicates(checkpoints, point, reps, bool(paired))
