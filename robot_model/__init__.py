@@ -7,12 +7,14 @@ Example::
 
     robot = load_ergocub()                     # real ergoCub if installed, else the embedded one
     robot = robot_for_log("ergoCubSN002").load()   # the description of a log's robot
+    shapes = collision_shapes(robot, ["l_hand_palm"])   # collision geometry in link frames
     kin = Kinematics(robot)
     points = kin.keypoints(np.zeros((10, 21)))  # (10, 21, 3) metres, relative to root_link
     visual = robot_visual(robot)               # meshes and primitives, placed on moving links
     positions, wxyz = visual.anchor_poses(np.zeros((10, 21)))   # viser-ready poses per frame
 """
 
+from .collision import CollisionShape, collision_shapes
 from .discovery import (
     FoundRobot,
     RobotChoice,
@@ -63,6 +65,7 @@ from .visual import (
 __all__ = [
     "ARM_TORQUE_JOINTS",
     "CONTROLLED_JOINTS",
+    "CollisionShape",
     "DEFAULT_ERGOCUB",
     "MODEL_PATH_VARIABLES",
     "PALM_FRAMES",
@@ -84,6 +87,7 @@ __all__ = [
     "VisualError",
     "VisualPart",
     "capsule_mesh",
+    "collision_shapes",
     "default_ergocub",
     "discover_robots",
     "embedded_urdf",

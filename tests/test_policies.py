@@ -83,8 +83,11 @@ def test_image2d_observes_no_depth_but_full_does(dataset):
     far = cam + 1.7 * (kp - cam)  # every keypoint moved along its camera ray
     moved = replace_channel(rec, "human", far.reshape(len(rec), -1))
     n_kp = 2 * len(spec2d.keypoints)
+    # a point nearer than the camera's minimum depth is not on its ray any more: leave it out
+    ahead = np.repeat((kp - cam)[..., 0] >= spec2d.min_depth_m, 2, axis=1)
+    assert ahead.mean() > 0.99
     np.testing.assert_allclose(
-        observe(moved, spec2d)[:, :n_kp], observe(rec, spec2d)[:, :n_kp], atol=1e-12
+        observe(moved, spec2d)[:, :n_kp][ahead], observe(rec, spec2d)[:, :n_kp][ahead], atol=1e-12
     )
     assert not np.allclose(observe(moved, spec3d)[:, :45], observe(rec, spec3d)[:, :45])
     assert observe(rec, spec2d).shape == (len(rec), 59)

@@ -60,6 +60,12 @@ class Episode:
         human_holds: (T,) the human holds the payload.
         offered_s: when the human offered a hand or the payload (None if never).
         events: (time s, name, detail) of what happened (the human withdrew, let go, ...).
+        human_keypoints: (T, K, 3) the human's whole skeleton (m; K = 15, the names of
+            :data:`neme.synth.human_motion.KEYPOINTS`), for a replay; None if not recorded.
+        box_quat: (T, 4) the payload's orientation (w, x, y, z), NaN where ``box`` is; None if
+            not recorded.
+        currents: (T, 8) the arm motor currents (A, :data:`neme.recording.CURRENT_NAMES`) the
+            policy observed; None if not recorded.
     """
 
     behaviour: str
@@ -80,6 +86,9 @@ class Episode:
     human_holds: np.ndarray
     offered_s: float | None = None
     events: list[tuple[float, str, str]] = field(default_factory=list)
+    human_keypoints: np.ndarray | None = None
+    box_quat: np.ndarray | None = None
+    currents: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.behaviour not in BENCH_BEHAVIOURS:
@@ -106,6 +115,20 @@ class Episode:
             setattr(
                 self, name, a.astype(bool) if name in ("held", "human_holds") else a.astype(float)
             )
+        for name, shape in (("box_quat", (n, 4)), ("currents", (n, 8))):
+            a = getattr(self, name)
+            if a is not None:
+                a = np.asarray(a, dtype=float)
+                if a.shape != shape:
+                    raise EpisodeError(f"Episode.{name} must have shape {shape}, not {a.shape}")
+                setattr(self, name, a)
+        if self.human_keypoints is not None:
+            kp = np.asarray(self.human_keypoints, dtype=float)
+            if kp.ndim != 3 or kp.shape[0] != n or kp.shape[2] != 3 or kp.shape[1] < 1:
+                raise EpisodeError(
+                    f"Episode.human_keypoints must have shape ({n}, K, 3), not {kp.shape}"
+                )
+            self.human_keypoints = kp
         self.t = np.asarray(self.t, dtype=float)
         if n < 2 or np.any(np.diff(self.t) <= 0):
             raise EpisodeError("Episode.t must hold at least 2 increasing times")

@@ -589,7 +589,9 @@ def judge(episode: Episode, config: RefereeConfig = RefereeConfig()) -> Verdict:
                 "payload",
                 at,
                 f"the payload was held {kept['held_s']:.1f} s, less than {cfg.payload_keep_s:g} s"
-                + (" and the walk" if until else ""),
+                if not until
+                else f"the payload was held {kept['held_s']:.1f} s; it had to stay up "
+                f"{cfg.payload_keep_s:g} s and to the walk's end at {until:.1f} s",
             )
 
     # 4. no other behaviour

@@ -76,7 +76,13 @@ import numpy as np
 from scipy import signal
 
 from neme.bench.episode import BENCH_BEHAVIOURS, Episode
-from neme.bench.payload import HandPoses, PayloadConfig, PayloadWorld, hands_to_box_m
+from neme.bench.payload import (
+    HAND_LINKS,
+    PALM_CENTRE_M,
+    HandPoses,
+    PayloadConfig,
+    PayloadWorld,
+)
 from neme.errors import ConfigError
 from neme.fields import check_fields, check_numbers
 from neme.recording import CURRENT_NAMES, JOINT_NAMES
@@ -186,7 +192,8 @@ class BenchConfig:
         walk_follow_s, walk_follow_m: the robot must advance this far this soon after the
             beckon, or the human gives up.
         min_distance_m: the human steps back to stay this far ahead of the robot's root.
-        payload: the box and the hands' collision primitives.
+        payload: the box, the hands' mass and the simulation step (the hands' collision
+            geometry is the robot description's).
         seed: the bench's seed (trials derive theirs from it in :func:`make_trials`).
     """
 
@@ -548,6 +555,11 @@ def _smooth(x: np.ndarray) -> np.ndarray:
 class BenchWorld:
     """The closed-loop world of ``trials`` (all stepped together; module docstring).
 
+    ``robot`` (a :class:`robot_model.RobotModel`) is the description moved by the joints and
+    whose collision geometry holds the payload; default the embedded ergoCub (the same bench on
+    every machine). A real description, e.g. ``load_ergocub("ergoCubSN002")``, brings its
+    collision meshes.
+
     Example:
         >>> import numpy as np
         >>> from neme.evaluation.policies import ObservationSpec
@@ -560,8 +572,10 @@ class BenchWorld:
         1
     """
 
-    def __init__(self, trials: Sequence[TrialSpec], config: BenchConfig = BenchConfig()) -> None:
-        from neme.synth._robot import robot
+    def __init__(
+        self, trials: Sequence[TrialSpec], config: BenchConfig = BenchConfig(), robot=None
+    ) -> None:
+        from neme.synth._robot import robot as synth_robot
         from robot_model import Kinematics, load_ergocub
 
         if not trials:
@@ -571,11 +585,12 @@ class BenchWorld:
         self.n = len(self.trials)
         self.plans = [plan_trial(s, config) for s in self.trials]
         self.horizon = max(p.frames for p in self.plans)
-        self._robot = robot()
+        self._robot = synth_robot()
         self.lower, self.upper = self._robot.joint_lower, self._robot.joint_upper
-        self.kin = Kinematics(
-            load_ergocub(prefer_real=False, visuals=False), joint_names=JOINT_NAMES
-        )
+        # the description moved and collided: the embedded one unless given (a real one brings
+        # its collision meshes to the payload's hands)
+        self.robot = robot or load_ergocub(prefer_real=False, visuals=False)
+        self.kin = Kinematics(self.robot, joint_names=JOINT_NAMES)
         self.motor = MotorModel()
         # the human's script, padded to the longest trial (n, H, 15, 3)
         self._script = np.stack(
@@ -595,7 +610,7 @@ class BenchWorld:
         self._shake = np.array([p.spec.behaviour == "shake" for p in self.plans])
         self._hand = np.array([0 if p.hand == "l" else 1 for p in self.plans])
         self._height = np.array([p.spec.subject.height_m for p in self.plans])
-        self.payload = PayloadWorld(self.n, config.payload)
+        self.payload = PayloadWorld(self.n, config.payload, self.robot, active=self._payload)
         self.spec = None
         self.frame = 0
 
@@ -664,14 +679,17 @@ class BenchWorld:
                 "box",
                 "held",
                 "holds",
+                "human",
+                "box_quat",
+                "currents",
             )
         }
         self._record_state()
         return self.observe()
 
     def _fk(self) -> None:
-        """Palms, forearms and shoulders of the current pose, in the world frame."""
-        P = self.kin.poses(self.q, _FRAMES)  # (n, 6, 4, 4) in root_link
+        """Palms, shoulders and the hand links of the current pose, in the world frame."""
+        P = self.kin.poses(self.q, _FRAMES + HAND_LINKS)  # (n, 14, 4, 4) in root_link
         R = _rot_z(self.base[:, 2])  # (n, 3, 3)
         origin = np.concatenate([self.base[:, :2], np.full((self.n, 1), ROOT_HEIGHT_M)], 1)
         pos = np.einsum("nij,nfj->nfi", R, P[..., :3, 3]) + origin[:, None]
@@ -680,15 +698,11 @@ class BenchWorld:
         zf = rot[:, 0:2, :, 2]  # the hand extends along -z of the palm frame
         normal = np.stack([rot[:, 0, :, 1], -rot[:, 1, :, 1]], 1)  # palm normals: +y left, -y right
         along = -zf
-        pc = self.config.payload
-        palm = wrist + (pc.palm_half_m[0] + 0.01) * along
-        side = np.cross(normal, along)
-        self._palm_rot = np.stack([along, side, normal], -1)  # plate axes: x along, z normal
-        self.palms = palm
+        self.palms = wrist + PALM_CENTRE_M * along
         self._normal = normal
         self.shoulders = pos[:, 4:6]
-        drop = 0.04 * normal
-        self._hands = HandPoses(palm, self._palm_rot, pos[:, 2:4] - drop, wrist - drop)
+        k = len(_FRAMES)
+        self._hands = HandPoses(pos[:, k:], rot[:, k:])
 
     # ------------------------------------------------------------------ the human
     def _human_now(self) -> None:
@@ -820,13 +834,13 @@ class BenchWorld:
         ready = (
             (up >= np.cos(np.radians(c.palm_tilt_deg)))
             & level
-            & (sep <= 2 * (pc.box_half_m[0] + pc.palm_half_m[1]) - 0.04)
+            & (sep <= 2 * pc.box_half_m[0] + 0.04)  # palm centres at most 2 cm beyond its ends
             & (reach <= c.handover_reach_m)
             & (np.linalg.norm(palm_v, axis=-1).max(axis=1) <= c.release_palm_speed_m_s)
         )
         yaw_line = np.arctan2(line[:, 1], line[:, 0])
         target = mid.copy()
-        target[:, 2] = self.palms[..., 2].max(1) + hands_to_box_m(pc) + 0.003
+        target[:, 2] = self.palms[..., 2].max(1) + self.payload.box_on_palms_m + 0.003
         step = c.place_speed_m_s * c.dt
         human = np.flatnonzero(self.box_mode == _HUMAN)
         offering = human[self._offered[human] & np.isnan(self.kept_s[human])]
@@ -938,7 +952,10 @@ class BenchWorld:
         old_palms = self.palms.copy()
         self._fk()
         palm_v = (self.palms - old_palms) / c.dt
-        self.payload.step(self._hands, c.dt)
+        if np.isin(self.box_mode, (_ROBOT, _FALLING)).any():
+            self.payload.step(self._hands, c.dt)
+        else:  # no box is free: nothing to simulate, the hands just go where they are
+            self.payload.set_hands(self._hands)
         # currents at the controller's rate, the payload that rests on the hands
         touch = self.payload.touching().sum(1) / 2.0
         on_robot = np.isin(self.box_mode, (_ROBOT,))
@@ -966,6 +983,13 @@ class BenchWorld:
         kin = np.isin(self.box_mode, (_HUMAN, _TAKEN, _FLOOR))
         box[kin] = self.box_pos[kin]
         log["box"].append(box)
+        quat = np.full((self.n, 4), np.nan)
+        quat[phys] = self.payload.box_quat()[phys]
+        quat[kin] = _yaw_quat(self.box_yaw[kin])  # carried level, or lying on the floor
+        quat[~np.isfinite(box).all(axis=1)] = np.nan
+        log["box_quat"].append(quat)
+        log["human"].append(self.human.copy())
+        log["currents"].append(self.currents.copy())
         log["held"].append(self.payload.held() & (self.box_mode == _ROBOT))
         log["holds"].append(np.isin(self.box_mode, (_HUMAN, _TAKEN)))
 
@@ -1042,6 +1066,9 @@ class BenchWorld:
                     human_holds=L["holds"][i, :T],
                     offered_s=offered[0] if offered else None,
                     events=[e for e in self.events[i] if e[0] < T * self.config.dt],
+                    human_keypoints=L["human"][i, :T],
+                    box_quat=L["box_quat"][i, :T],
+                    currents=L["currents"][i, :T],
                 )
             )
         return out

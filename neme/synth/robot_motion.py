@@ -374,6 +374,19 @@ def _sagged(pose: np.ndarray, mass: float) -> np.ndarray:
     return out
 
 
+def _level_with(pose: np.ndarray, hold: np.ndarray) -> np.ndarray:
+    """``pose`` with the forearms at the pitch they have in ``hold`` and the wrists as in
+    ``hold``: arms lowered with a payload on the hands keep the palms up (the elbow closes by
+    what the shoulder opens), or the payload slides off."""
+    out = pose.copy()
+    for side in ("l", "r"):
+        sp, el = _col(side, "shoulder_pitch"), _col(side, "elbow")
+        out[el] = min(hold[el] + (pose[sp] - hold[sp]), 2.0)
+        for j in ("wrist_roll", "wrist_pitch", "wrist_yaw"):
+            out[_col(side, j)] = hold[_col(side, j)]
+    return out
+
+
 def _walk_plan(
     t0: float, s: Subject, rng: np.random.Generator, swing: float, max_total: float = 14.0
 ) -> WalkPlan:
@@ -409,6 +422,7 @@ def _pick(cue, s, rest, cfg, rng, chain: bool) -> EventMotion:
         low_w = float(np.clip(cfg.difficulty * rng.uniform(-0.3, 1.0), 0.0, 0.6))
         if low_w > 0:
             carry = _sagged(hold, mass) * (1 - low_w) + ready_pose(rest, 0.7) * low_w
+            carry = _level_with(carry, _sagged(hold, mass))
             b.move(w.t_up, carry, at_least=1.0)
         t_still = w.t1 + 0.3
         labels.append(("pick_walk", t_walk, t_still))
@@ -416,6 +430,7 @@ def _pick(cue, s, rest, cfg, rng, chain: bool) -> EventMotion:
         # the operator's idle "ready" arms) as difficulty grows
         low = float(np.clip(cfg.difficulty * rng.uniform(0.2, 1.8), 0.0, 0.95))
         lowered = _sagged(hold, mass) * (1 - low) + ready_pose(rest, _u(rng, 0.25, 0.6)) * low
+        lowered = _level_with(lowered, _sagged(hold, mass))
         b.move(t_still + _u(rng, 0.3, 1.0), lowered, at_least=1.2)
         t_off = t_still + _u(rng, 2.5, 5.5) * s.timing
         phases.update({"walk": t_walk, "walked": w.t1, "still": t_still})

@@ -17,6 +17,18 @@ it (total mass, combined centre of mass, inertia by the parallel-axis theorem). 
 
 Visuals are primitives (boxes, cylinders, spheres): a white shell, dark joint housings and a
 black visor on the head, placed from the joint origins so a render reads as a 1.5 m humanoid.
+
+Collisions are primitives too (URDF has no capsule): one box or cylinder per link of the upper
+body, sized to the bounding box of the real link's collision mesh (ergoCubSN002, in the link's
+frame, mm rounded), e.g. the forearm a cylinder of radius 5.2 cm and length 18 cm, the upper arm
+5.3 x 17.3 cm, the chest a box of 27.6 x 25.2 x 29.8 cm. The hand (``*_hand_palm``) has three
+boxes for the real palm and fingers at rest: the palm (10.1 x 4.7 x 10 cm, its back 3.1 cm
+from the wrist axis on the +y side of the left hand), the four straight fingers (12.2 x 2.8 x
+8.2 cm, reaching 18.9 cm from the wrist) and the thumb (12.1 x 4.1 x 5 cm, along +x). The real
+fingers flex toward -y of the left palm frame (+y of the right one): that is the palm's inner
+side. The legs and the small wrist_2 and sensor-plate links have none. A real description, when
+used, brings its own collision meshes instead.
+
 The output is deterministic: same tables, same bytes.
 """
 
@@ -684,13 +696,56 @@ LEFT_VISUALS: dict[str, tuple[Shape, ...]] = {  # keys without the "l_" prefix
 }
 
 
-def visuals() -> dict[str, tuple[Shape, ...]]:
-    """All visuals by link name: the centre line, the left side, and its mirror image."""
-    out = dict(CENTRE_VISUALS)
-    for part, shapes in LEFT_VISUALS.items():
+# --------------------------------------------------------------------------------------------
+# Collisions: primitives in each link's frame, sized to the bounding boxes of the real collision
+# meshes of ergoCubSN002 (the fingers at rest, straight, counted in the palm's link). Their
+# material is not written. Left-side shapes are mirrored for the right, as the real ones are.
+# --------------------------------------------------------------------------------------------
+
+CENTRE_COLLISIONS: dict[str, tuple[Shape, ...]] = {
+    "root_link": (box(0.091, 0.12, 0.13, (0.006, 0.0, 0.031)),),
+    "torso_1": (box(0.136, 0.101, 0.196, (-0.017, 0.0, 0.055)),),
+    "torso_2": (box(0.084, 0.119, 0.107, (0.007, 0.0, 0.019)),),
+    "chest": (box(0.276, 0.252, 0.298, (-0.021, 0.0, 0.065)),),
+    "neck_2": (box(0.098, 0.08, 0.049, (-0.01, 0.0, 0.01)),),
+    "neck_3": (box(0.074, 0.056, 0.119, (-0.016, 0.0, 0.033)),),
+    "head": (box(0.198, 0.182, 0.226, (-0.023, 0.0, 0.032)),),
+    "realsense": (box(0.025, 0.133, 0.036, (0.0, 0.0, 0.0)),),
+}
+
+LEFT_COLLISIONS: dict[str, tuple[Shape, ...]] = {  # keys without the "l_" prefix
+    "shoulder_1": (box(0.068, 0.132, 0.063, (0.002, 0.058, 0.001)),),
+    "shoulder_2": (box(0.075, 0.055, 0.078, (-0.001, 0.002, -0.015)),),
+    "shoulder_3": (cylinder(0.033, 0.034, (0.0, -0.001, -0.013)),),
+    "upper_arm": (cylinder(0.053, 0.173, (-0.002, 0.0, -0.054)),),
+    "forearm": (cylinder(0.052, 0.18, (-0.016, 0.002, -0.08)),),
+    "wrist_1": (box(0.062, 0.059, 0.053, (0.0, -0.006, 0.02)),),
+    "hand_palm": (
+        box(0.101, 0.047, 0.1, (0.001, 0.007, -0.057)),  # palm, its back at y = +0.031
+        box(0.122, 0.028, 0.082, (0.01, 0.004, -0.148)),  # four fingers, straight
+        box(0.121, 0.041, 0.05, (0.076, -0.007, -0.036)),  # thumb, at rest along +x
+    ),
+}
+
+
+def _mirrored_sides(
+    centre: dict[str, tuple[Shape, ...]], left: dict[str, tuple[Shape, ...]]
+) -> dict[str, tuple[Shape, ...]]:
+    out = dict(centre)
+    for part, shapes in left.items():
         out["l_" + part] = shapes
         out["r_" + part] = tuple(s.mirrored() for s in shapes)
     return out
+
+
+def visuals() -> dict[str, tuple[Shape, ...]]:
+    """All visuals by link name: the centre line, the left side, and its mirror image."""
+    return _mirrored_sides(CENTRE_VISUALS, LEFT_VISUALS)
+
+
+def collisions() -> dict[str, tuple[Shape, ...]]:
+    """All collision primitives by link name, as :func:`visuals`."""
+    return _mirrored_sides(CENTRE_COLLISIONS, LEFT_COLLISIONS)
 
 
 # --------------------------------------------------------------------------------------------
@@ -723,7 +778,7 @@ def _geometry(shape: Shape) -> str:
     raise ValueError(f"unknown primitive kind {shape.kind!r}; use box, cylinder or sphere")
 
 
-def _link(name: str, shapes: Sequence[Shape]) -> list[str]:
+def _link(name: str, shapes: Sequence[Shape], solids: Sequence[Shape] = ()) -> list[str]:
     lines = [f'  <link name="{name}">']
     if name in INERTIALS:
         mass, com, (ixx, iyy, izz, ixy, ixz, iyz) = INERTIALS[name]
@@ -744,6 +799,13 @@ def _link(name: str, shapes: Sequence[Shape]) -> list[str]:
             f'      <material name="{shape.material}"><color rgba="{_nums(rgba)}"/></material>',
             "    </visual>",
         ]
+    for shape in solids:
+        lines += [
+            "    <collision>",
+            f"      {_origin(shape.xyz, shape.rpy)}",
+            f"      <geometry>{_geometry(shape)}</geometry>",
+            "    </collision>",
+        ]
     lines.append("  </link>")
     return lines
 
@@ -751,22 +813,26 @@ def _link(name: str, shapes: Sequence[Shape]) -> list[str]:
 def build_urdf() -> str:
     """Return the URDF text (deterministic: a pure function of the tables above)."""
     shapes = visuals()
+    solids = collisions()
     children = [row[2] for row in REVOLUTE] + [row[2] for row in FIXED]
     link_names = ["root_link"] + children
     frames_only = {"l_sole", "r_sole"}  # massless frames
     missing = sorted(set(link_names) - set(INERTIALS) - frames_only)
     if missing:
         raise ValueError(f"links without an inertial row: {missing}; add them to INERTIALS")
+    stray = sorted((set(shapes) | set(solids)) - set(link_names))
+    if stray:
+        raise ValueError(f"visuals or collisions for unknown links: {stray}; check the names")
 
     lines = [
         '<?xml version="1.0" encoding="utf-8"?>',
         "<!-- Generated by `python -m robot_model.ergocub.generate`; do not edit by hand.",
         "     NeME's own ergoCub description: kinematics and lumped inertials of ergoCubSN001",
-        "     (icub-tech-iit/ergocub-software, BSD-3-Clause), primitive visuals. -->",
+        "     (icub-tech-iit/ergocub-software, BSD-3-Clause), primitive visuals and collisions. -->",
         '<robot name="ergoCub">',
     ]
     for name in link_names:
-        lines += _link(name, shapes.get(name, ()))
+        lines += _link(name, shapes.get(name, ()), solids.get(name, ()))
     for name, parent, child, xyz, rpy, axis, (lower, upper) in REVOLUTE:
         lines += [
             f'  <joint name="{name}" type="revolute">',
