@@ -6,10 +6,14 @@ Example:
 
 Layout: a left column with two tabs (**Annotate**: recording list, timeline with segment and
 suggestion tracks, segment editing, NeME suggestions, probabilities; **Compare policies**: two
-policy checkpoints side by side: mF1 bars, table 2, figure 1 of each, DTW alignment of a chunk)
+policy checkpoints side by side: mF1 bars, table 2, figure 1 of each, DTW alignment of a chunk;
+**Bench replays**: any benched trial in 3D with the referee's verdict, :mod:`app.bench`)
 and, on the right, the 3D view of this tab's own scene with its transport controls. The time
 cursor is shared: moving it on the timeline poses the robot; playing, stepping or using the
 scene's own slider moves the timeline's cursor (a timer polls the scene four times a second).
+Below the title, a line says how far a bench run has come (:mod:`app.progress`); while one is
+going on, a second timer polls it every few seconds and draws table 2 and figure 1 of the
+comparison again when a trial log has changed (a checkpoint landed).
 
 Everything shown is computed by the library and the app modules (:mod:`app.annotate`,
 :mod:`app.evaluate`, :mod:`app.scene`, :mod:`app.timeline`); the handlers here only route
@@ -25,8 +29,10 @@ import gradio as gr
 import pandas as pd
 
 from app.annotate import AnnotationSession
+from app.bench import build_bench_tab
 from app.catalog import DataRoot
 from app.evaluate import EvaluationData
+from app.progress import BenchJob, bench_status
 from app.proxy import scene_src
 from app.scene import SceneManager
 from app.timeline import (
@@ -67,6 +73,15 @@ class _Tab:
         return _Tab()
 
 
+def _compare_notes(out: dict) -> str:
+    """What the comparison's note says: who is where in 3D, then the notes of ``out``."""
+    legend = (
+        f"3D: teleoperated (centre), **{out['a']['label']}** and "
+        f"**{out['b']['label']}** beside it, on {out['recording_id']}."
+    )
+    return "  \n".join([legend, *(out.get("notes") or [])])
+
+
 def _choices(data: DataRoot) -> list[tuple[str, str]]:
     out = []
     for e in data.recordings():
@@ -105,9 +120,10 @@ def build_blocks(
     *,
     static_prefix: str | None = None,
     scene_host: str | None = None,
+    bench: BenchJob | None = None,
 ) -> gr.Blocks:
     """The Gradio page for ``data`` (see the module docstring); ``scene_host``: see
-    :func:`app.proxy.scene_src`."""
+    :func:`app.proxy.scene_src`; ``bench``: the background bench whose progress is shown."""
     evaluation = EvaluationData(data.workspace)
     ids = data.ids()
     neme_names = [n for n, _ in data.neme_checkpoints()]
@@ -117,6 +133,7 @@ def build_blocks(
         session = gr.State(AnnotationSession())
         tab = gr.State(_Tab())
         gr.Markdown("## NeME workbench")
+        bench_line = gr.Markdown(bench_status(evaluation.workspace, bench), elem_id="neme-bench")
         with gr.Row():
             with gr.Column(scale=3):
                 with gr.Tabs():
@@ -227,6 +244,7 @@ def build_blocks(
                                 label="chunks (select one)", interactive=False, max_height=200
                             )
                             alignment_plot = gr.Plot(label="alignment")
+                    build_bench_tab(demo, data, scenes, static_prefix=static_prefix)
             with gr.Column(scale=2):
                 scene_html = gr.HTML("<p>starting the 3D view…</p>", elem_id="neme-scene")
                 with gr.Row():
@@ -614,11 +632,6 @@ def build_blocks(
             scene.add_robot(out["b"]["label"], out["joints_b"])
             t.last_frame = -1
             chunks = pd.DataFrame(evaluation.chunks(pa, ca, out["recording_id"]))
-            notes = "  \n".join(out.get("notes") or [])
-            legend = (
-                f"3D: teleoperated (centre), **{out['a']['label']}** and "
-                f"**{out['b']['label']}** beside it, on {out['recording_id']}."
-            )
             return (
                 t,
                 out["mf1_figure"],
@@ -627,7 +640,7 @@ def build_blocks(
                 out["figure1_a"],
                 out["figure1_b"],
                 chunks,
-                f"{legend}  \n{notes}",
+                _compare_notes(out),
                 out["recording_id"],
             )
 
@@ -666,6 +679,34 @@ def build_blocks(
             )
 
         dtw_side.change(on_side, [dtw_side, tab], [chunks_table])
+
+        # --- the background bench ---------------------------------------------------------
+        def on_bench_tick(t):
+            line = bench_status(evaluation.workspace, bench)
+            out = t.compare
+            if not out or out.get("success_version") == evaluation.success_version():
+                return t, line, gr.skip(), gr.skip(), gr.skip(), gr.skip()
+            a, b = out["a"], out["b"]
+            out.update(
+                evaluation.success_views(a["policy"], a["checkpoint"], b["policy"], b["checkpoint"])
+            )
+            return (
+                t,
+                line,
+                out["table2_html"],
+                out["figure1_a"],
+                out["figure1_b"],
+                _compare_notes(out),
+            )
+
+        demo.load(lambda: bench_status(evaluation.workspace, bench), None, [bench_line])
+        gr.Timer(5, active=bench is not None or bool(bench_line.value)).tick(
+            on_bench_tick,
+            [tab],
+            [tab, bench_line, table2_html, fig1_a, fig1_b, cmp_notes],
+            concurrency_limit=None,
+            show_progress="hidden",
+        )
         demo.load(checkpoints_of, [pol_a], [ck_a])
         demo.load(checkpoints_of, [pol_b], [ck_b])
     return demo

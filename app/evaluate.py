@@ -49,7 +49,7 @@ from neme.evaluation.figures import (
     policy_comparison_table,
     probabilities_figure,
 )
-from neme.evaluation.report import NO_TRIALS, has_trials, table2
+from neme.evaluation.report import NO_TRIALS, has_trials, sr_legend, sr_source, table2
 from neme.evaluation.scoring import AVERAGE, PolicyScores, score_policy
 from neme.io.rollouts import Policy
 from neme.recording import Recording, Segment
@@ -159,7 +159,7 @@ class EvaluationData:
         self._recs = _Memo()
         self._predictors = _Memo()
         self._scores = _Memo()
-        self._success = _Memo()
+        self._success = _Memo(2)
         self._rollouts = _Memo(16)
         self._predictions = _Memo(32)
         self._dtw = _Memo(64)
@@ -300,14 +300,23 @@ class EvaluationData:
             ),
         )
 
+    def success_version(self) -> tuple:
+        """The identity of the trial logs that apply (paths, modification times, sizes): it
+        changes when a log is written, e.g. by a bench run as each checkpoint lands."""
+        from neme.workspace import _stat_key
+
+        logs = self.workspace.trial_logs(list(self._policy_map().values()))
+        return tuple((str(p), _stat_key(p)) for p in logs)
+
     def success(self) -> pd.DataFrame | None:
-        """Success rates (:func:`neme.evaluation.success.success_rates`) of every trial log under the root
-        (each policy's ``trials.csv`` and ``<root>/trials.csv``); None when there is none."""
+        """Success rates (:meth:`neme.workspace.Workspace.success_rates`: each policy's robot
+        trials, else its bench trials, with their ``source``) of every trial log under the root;
+        None when there is none. Read again when a log changes (:meth:`success_version`)."""
 
         def make():
             return self.workspace.success_rates(list(self._policy_map().values()))
 
-        return self._success.get("all", make)
+        return self._success.get(self.success_version(), make)
 
     def rollout_recording(self, policy: str, checkpoint: str, recording_id: str) -> Recording:
         """The recording with the rollout's actions in place of its joints and walking command."""
@@ -421,20 +430,7 @@ class EvaluationData:
         labels = [f"{p} {ck}" for p, ck in sides]
         if labels[0] == labels[1]:
             labels = [f"{labels[0]} (a)", f"{labels[1]} (b)"]
-        success = self.success()
-        pinned = [_at_checkpoint(s, ck) for s, (_, ck) in zip(scores, sides)]
-        t2 = table2(pinned, success, checkpoint="last")
-        notes = [
-            f"{p}: {NO_TRIALS}"
-            for p in dict.fromkeys(p for p, _ in sides)
-            if not has_trials(success, p)
-        ]
-        unit = str(scores[0].dtw_conventions.get("unit", "cm"))
-        same = policy_a == policy_b
-        figure1 = [
-            model_selection_figure(s, success, [checkpoint_a, checkpoint_b] if same else [ck])
-            for s, (_, ck) in zip(scores, sides)
-        ]
+        views = self.success_views(policy_a, checkpoint_a, policy_b, checkpoint_b, neme=neme)
         return {
             "a": {"policy": policy_a, "checkpoint": checkpoint_a, "label": labels[0]},
             "b": {"policy": policy_b, "checkpoint": checkpoint_b, "label": labels[1]},
@@ -446,16 +442,59 @@ class EvaluationData:
                 MF1_CLASSES,
                 title="meta-F1 per class (%)",
             ),
-            "table2": t2,
-            "table2_html": policy_comparison_table(t2, notes, unit=unit),
-            "figure1_a": figure1[0],
-            "figure1_b": figure1[1],
+            **views,
             "recording_id": rid,
             "timestamps": rec.timestamps,
             "reference_joints": rec.joints,
             "joints_a": self.rollout_joints(policy_a, checkpoint_a, rid),
             "joints_b": self.rollout_joints(policy_b, checkpoint_b, rid),
+        }
+
+    def success_views(
+        self,
+        policy_a: str,
+        checkpoint_a: str,
+        policy_b: str,
+        checkpoint_b: str,
+        *,
+        neme: str | None = None,
+    ) -> dict:
+        """What of :meth:`compare` shows success rates, from the trial logs as they are now:
+        ``"table2"``, ``"table2_html"``, ``"figure1_a"``, ``"figure1_b"``, ``"notes"`` and
+        ``"success_version"`` (:meth:`success_version` of the logs they were made from).
+
+        The page draws these again when a bench run adds checkpoints to a log. S, its legend
+        and figure 1 name their source (robot, or bench: simulated).
+        """
+        sides = [(policy_a, checkpoint_a), (policy_b, checkpoint_b)]
+        for p, ck in sides:
+            self._checked(p, ck)
+        version = self.success_version()
+        success = self.success()
+        scores = [self.scores(p, neme) for p, _ in sides]
+        pinned = [_at_checkpoint(s, ck) for s, (_, ck) in zip(scores, sides)]
+        t2 = table2(pinned, success, checkpoint="last")
+        names = list(dict.fromkeys(p for p, _ in sides))
+        notes = [f"{p}: {NO_TRIALS}" for p in names if not has_trials(success, p)]
+        notes += [
+            f"{p}: S is the bench's (simulated trials), not the robot's"
+            for p in names
+            if sr_source(success, p) == "bench"
+        ]
+        unit = str(scores[0].dtw_conventions.get("unit", "cm"))
+        same = policy_a == policy_b
+        figure1 = [
+            model_selection_figure(s, success, [checkpoint_a, checkpoint_b] if same else [ck])
+            for s, (_, ck) in zip(scores, sides)
+        ]
+        legend = sr_legend(success, names)
+        return {
+            "table2": t2,
+            "table2_html": policy_comparison_table(t2, notes, unit=unit, s_legend=legend),
+            "figure1_a": figure1[0],
+            "figure1_b": figure1[1],
             "notes": notes,
+            "success_version": version,
         }
 
     def dtw(self, policy: str, checkpoint: str, recording_id: str) -> DTWResult:

@@ -4,6 +4,7 @@ Example::
 
     $ neme app --data data/demo                      # http://127.0.0.1:7860
     $ neme app --data data/demo --auth ana:secret    # a login page; every route behind it
+    $ neme app --data data/demo --bench              # the demo's bench in the background
 
     >>> from app.main import create_app
     >>> api = create_app("data/demo", auth=[("ana", "secret")])    # doctest: +SKIP
@@ -104,11 +105,14 @@ def create_app(
     auth: Sequence[tuple[str, str]] | None = None,
     max_scenes: int = 16,
     scene_host: str | None = None,
+    bench=None,
 ):
     """The FastAPI application serving everything (see the module docstring).
 
     ``scene_host``: the host name the page loads the 3D view from (``"same"``: the page's own;
     None: the other loopback name when the page is on one, else the page's own).
+    ``bench``: an :class:`app.progress.BenchJob` started with the server and stopped with it
+    (the page shows its progress), or True for the demo's (``neme demo`` on the data root).
     """
     import gradio as gr
     from fastapi import Depends, FastAPI, HTTPException
@@ -125,11 +129,19 @@ def create_app(
         raise AppConfigError(f"data root {root} does not exist")
     data = DataRoot(root)
     scenes = SceneManager(max_scenes=max_scenes)
+    if bench is True:
+        from app.progress import BenchJob
+
+        bench = BenchJob(root)
 
     @contextlib.asynccontextmanager
     async def lifespan(_api):
+        if bench:
+            bench.start()
         yield
         scenes.close_all()  # the viser servers of the tabs still open
+        if bench:
+            bench.stop()
 
     api = FastAPI(
         title="NeME workbench", docs_url=None, redoc_url=None, openapi_url=None, lifespan=lifespan
@@ -157,7 +169,9 @@ def create_app(
         scene.set_time(t, source="timeline")
         return Response(status_code=204)
 
-    blocks = build_blocks(data, scenes, static_prefix=STATIC_PREFIX, scene_host=scene_host)
+    blocks = build_blocks(
+        data, scenes, static_prefix=STATIC_PREFIX, scene_host=scene_host, bench=bench or None
+    )
     gr.mount_gradio_app(
         api,
         blocks,
@@ -170,6 +184,7 @@ def create_app(
     )  # the browser's event history slows every event
     api.state.scenes = scenes
     api.state.data = data
+    api.state.bench = bench or None
 
     return api
 
@@ -183,8 +198,11 @@ def serve(
     build_demo_data: bool = True,
     progress: bool = True,
     scene_host: str | None = None,
+    bench: bool = False,
 ) -> None:
-    """Run the app until interrupted; with no data at ``data_root``, build the demo data first."""
+    """Run the app until interrupted; with no data at ``data_root``, build the demo data first
+    (without its bench when ``bench``: the page comes up, then ``neme demo`` benches in the
+    background, :mod:`app.progress`)."""
     import uvicorn
 
     from neme.workspace import Workspace
@@ -195,13 +213,13 @@ def serve(
         from neme.demo import build_demo
 
         print(f"no data in {root}: building the demo data (a few minutes, once)")
-        build_demo(root, progress=progress)
+        build_demo(root, progress=progress, bench=not bench)
     if host not in ("127.0.0.1", "localhost", "::1") and not auth:
         log.warning(
             "serving on %s without --auth: anyone who can reach this port can edit labels", host
         )
     if host == "::1" and scene_host is None:
         scene_host = "[::1]"  # only IPv6 loopback listens: "127.0.0.1" is not another name of it
-    api = create_app(root, auth=auth, scene_host=scene_host)
+    api = create_app(root, auth=auth, scene_host=scene_host, bench=bench)
     print(f"NeME app on http://{host}:{port}/ (data {root})", flush=True)
     uvicorn.run(api, host=host, port=port, log_level="warning")

@@ -250,7 +250,10 @@ class RobotScene:
         self._rate = float("nan")
         self._main: str | None = None
         self._recording_id: str | None = None
-        self._human: tuple | None = None  # (points (T, K, 3), bones (B, 2), cloud, lines)
+        self._human: tuple | None = None  # (points (T, K, 3), bones (B, 2), cloud, lines, root)
+        self._base: np.ndarray | None = None  # (T, 3) the loaded robot's x, y, yaw on the floor
+        self._base_shown: tuple | None = None
+        self._boxes: dict[str, tuple] = {}  # name -> (handle, centres (T, 3), wxyz (T, 4))
         self._trail_s = 0.0
         self._trail_keypoints: tuple[str, ...] = DEFAULT_TRAIL_KEYPOINTS
         self._trail_robots: tuple[str, ...] | None = None
@@ -497,6 +500,8 @@ class RobotScene:
                 self._remove_robot_nodes(robot)
             self._robots.clear()
             self._remove_human()
+            self._remove_boxes()
+            self._base = None
             self._times = times
             self._rate = float(recording.rate_hz) if len(times) > 1 else float("nan")
             self._frame = 0
@@ -705,7 +710,9 @@ class RobotScene:
         ).reshape(-1, 2)
         scene = self.server.scene
         with self.server.atomic():
-            scene.add_frame("/human", show_axes=False, position=(0.0, 0.0, self.visual.root_height))
+            root = scene.add_frame(
+                "/human", show_axes=False, position=(0.0, 0.0, self.visual.root_height)
+            )
             cloud = scene.add_point_cloud(
                 "/human/joints",
                 points=np.zeros((len(keypoints), 3), np.float32),
@@ -720,7 +727,7 @@ class RobotScene:
                 colors=(70, 120, 220),
                 thickness=0.02,
             )
-        self._human = (points, bones, cloud, lines)
+        self._human = (points, bones, cloud, lines, root)
 
     def _remove_human(self) -> None:
         if self._human is not None:
@@ -732,7 +739,7 @@ class RobotScene:
     def _update_human(self, i: int) -> None:
         if self._human is None:
             return
-        points, bones, cloud, lines = self._human
+        points, bones, cloud, lines, _ = self._human
         p = points[i]
         ok = np.isfinite(p).all(axis=1)
         if not ok.any():
@@ -745,6 +752,110 @@ class RobotScene:
         lines.visible = len(good) > 0
         if len(good):
             lines.points = p[good]
+
+    # ---------------------------------------------------------------- base and payloads
+    def set_base(self, base) -> None:
+        """Move the loaded robot (and the human, drawn in its root frame) over the floor.
+
+        Example::
+
+            scene.load(rec); scene.set_base(np.c_[x, y, yaw])   # (T, 3): m, m, rad per frame
+
+        ``base`` is one ``(x, y, yaw)`` per frame of the loaded recording (its root link above
+        that point of the floor, turned by ``yaw`` about z); None puts it back at the origin.
+        Ghosts keep their own places. Loading another recording resets it.
+        """
+        self._check_open()
+        if base is not None:
+            b = np.asarray(base, dtype=np.float64)
+            if b.shape != (self.n_frames, 3) or not np.all(np.isfinite(b)):
+                raise SceneError(
+                    f"base must be finite (x, y, yaw) per frame: shape ({self.n_frames}, 3), "
+                    f"not {b.shape}"
+                )
+            base = b
+        with self._lock:
+            self._base = base
+        self._show(self._frame, notify=False)
+
+    def _update_base(self, i: int) -> None:
+        robot = self._robots.get(self._main)  # type: ignore[arg-type]
+        if robot is None:
+            return
+        x, y, yaw = (0.0, 0.0, 0.0) if self._base is None else self._base[i]
+        pose = (float(x), float(y), float(yaw), robot.slug, id(self._human))
+        if pose == self._base_shown:
+            return
+        self._base_shown = pose
+        position = (float(x), float(y), self.visual.root_height)
+        wxyz = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+        robot.root.position = position  # type: ignore[attr-defined]
+        robot.root.wxyz = wxyz  # type: ignore[attr-defined]
+        if self._human is not None:
+            self._human[4].position = position
+            self._human[4].wxyz = wxyz
+
+    def add_box(
+        self,
+        name: str,
+        centres,
+        wxyz=None,
+        *,
+        half_size: Sequence[float] = (0.2, 0.12, 0.075),
+        colour: tuple[int, int, int] = (196, 140, 70),
+    ) -> None:
+        """Draw a box moving in the world frame (e.g. a payload), on the same clock.
+
+        Example::
+
+            scene.add_box("payload", centres, quats, half_size=(0.2, 0.12, 0.075))
+
+        ``centres`` (T, 3) in metres and ``wxyz`` (T, 4; default level) per frame of the
+        loaded recording; frames with NaN hide the box (not in play). Re-adding a name
+        replaces it; loading another recording removes it.
+        """
+        self._check_open()
+        c = np.asarray(centres, dtype=np.float64)
+        q = np.tile([1.0, 0.0, 0.0, 0.0], (len(c), 1)) if wxyz is None else np.asarray(wxyz, float)
+        if c.shape != (self.n_frames, 3) or q.shape != (self.n_frames, 4):
+            raise SceneError(
+                f"box {name!r}: centres ({c.shape}) and wxyz ({q.shape}) must have one row per "
+                f"frame of the loaded recording ({self.n_frames}, 3) and ({self.n_frames}, 4)"
+            )
+        if not _SESSION_RE.match(name or ""):
+            raise SceneError(f"box name {name!r}: letters, digits, '_' and '-' only")
+        q = np.where(np.isfinite(q).all(axis=1, keepdims=True), q, [1.0, 0.0, 0.0, 0.0])
+        with self._lock:
+            self._remove_boxes(name)
+            handle = self.server.scene.add_box(
+                f"/props/{name}",
+                color=colour,
+                dimensions=tuple(2.0 * float(h) for h in half_size),
+                visible=False,
+            )
+            self._boxes[name] = (handle, c, q)
+        self._show(self._frame, notify=False)
+
+    def box_node(self, name: str):
+        """The viser handle of a box added with :meth:`add_box` (its pose is the frame's)."""
+        if name not in self._boxes:
+            raise SceneError(f"no box {name!r} in the scene; boxes: {', '.join(self._boxes)}")
+        return self._boxes[name][0]
+
+    def _remove_boxes(self, name: str | None = None) -> None:
+        for key in [name] if name is not None else list(self._boxes):
+            entry = self._boxes.pop(key, None)
+            if entry is not None:
+                entry[0].remove()
+
+    def _update_boxes(self, i: int) -> None:
+        for handle, centres, wxyz in self._boxes.values():
+            p = centres[min(i, len(centres) - 1)]
+            live = bool(np.all(np.isfinite(p)))
+            if live:
+                handle.position = tuple(float(v) for v in p)
+                handle.wxyz = tuple(float(v) for v in wxyz[min(i, len(wxyz) - 1)])
+            handle.visible = live
 
     # ---------------------------------------------------------------- trails
     def set_trail(
@@ -889,7 +1000,9 @@ class RobotScene:
                 for robot in self._robots.values():
                     robot.apply(i)
                     self._update_trail(robot, i)
+                self._update_base(i)
                 self._update_human(i)
+                self._update_boxes(i)
                 now = time.monotonic()
                 if self._gui is not None and (
                     source != "timeline" or now - self._gui_at >= GUI_SLIDER_S

@@ -484,6 +484,7 @@ def view_payload(
     view: tuple[float, float] | None = None,
     width_px: int = 1200,
     visible_groups: Iterable[str] | None = None,
+    events: Mapping[str, Any] | None = None,
 ) -> dict:
     """The data of the visible window (plus :data:`MARGIN_FRACTION` each side) at screen resolution.
 
@@ -505,13 +506,16 @@ def view_payload(
         width_px: the plot's width in pixels (about two points per pixel are sent).
         visible_groups: the lane keys to send (:data:`LANE_KEYS`); None: all. Hidden lanes are
             listed in ``hidden`` and carry no data.
+        events: an events lane (:func:`events_payload`: e.g. the referee's cue, reaction and
+            failure with the verdict as the lane's title); None: no such lane.
 
     Returns:
         ``start_s, end_s`` (visible), ``data_start_s, data_end_s``, ``width_px``, ``lanes``
         (per shown group: ``key, title, x, series: [{name, y}], points, decimated``),
         ``available`` (the lanes a user can show: ``key, title``), ``hidden``,
         ``suggestions`` (``runs: [[start, end, class id, confidence]...]``) or None,
-        ``probabilities`` (``classes, x, p``) or None, ``behaviours`` (names by class id).
+        ``probabilities`` (``classes, x, p``) or None, ``events`` (as given) or None,
+        ``behaviours`` (names by class id).
 
     Raises:
         TimelineError: a bad view or width, or predictions that do not fit the recording.
@@ -569,8 +573,45 @@ def view_payload(
         "hidden": hidden,
         "suggestions": sugg,
         "probabilities": probs,
+        "events": None if events is None else dict(events),
         "behaviours": list(NAMES),
     }
+
+
+def events_payload(
+    items: Iterable[Mapping[str, Any]], *, title: str = "Events", success: bool | None = None
+) -> dict:
+    """An events lane: a tick and a name per event, a band coloured by ``success`` (green,
+    red; none when None) and ``title`` as the lane's title (e.g. a verdict and its reason).
+
+    ``items`` are ``{"t_s", "name", "detail", "kind"}`` (seconds from the first frame; ``kind``
+    colours the tick: ``cue``, ``reaction``, ``failure``, ``success`` or anything else).
+
+    >>> events_payload([{"t_s": 2.5, "name": "cue"}], title="failed")["items"][0]["kind"]
+    'event'
+
+    Raises:
+        TimelineError: an item without a finite time or a name.
+    """
+    out = []
+    for k, e in enumerate(items):
+        try:
+            t = float(e["t_s"])
+            name = str(e["name"])
+        except (KeyError, TypeError, ValueError):
+            raise TimelineError(f"event {k} needs a time t_s and a name, got {dict(e)!r}") from None
+        if not math.isfinite(t):
+            raise TimelineError(f"event {k} ({name!r}) has a non-finite time {t}")
+        out.append(
+            {
+                "t_s": round(t, 6),
+                "name": name,
+                "detail": str(e.get("detail") or ""),
+                "kind": str(e.get("kind") or "event"),
+            }
+        )
+    out.sort(key=lambda e: e["t_s"])
+    return {"title": str(title), "success": success, "items": out}
 
 
 def segments_payload(
@@ -628,6 +669,7 @@ def timeline_payload(
     cursor_s: float | None = None,
     selected: int | None = None,
     ack: int | None = None,
+    events: Mapping[str, Any] | None = None,
 ) -> dict:
     """Everything the timeline draws for ``recording``: the four props (:data:`PROPS`).
 
@@ -648,6 +690,7 @@ def timeline_payload(
             view=view,
             width_px=width_px,
             visible_groups=visible_groups,
+            events=events,
         ),
         "segments": segments_payload(segments, t0=t0, selected=selected, ack=ack),
         "cursor": cursor_payload(cursor_s),
@@ -761,6 +804,7 @@ def make_timeline(
     *,
     static_base: str | None = None,
     initial: Mapping[str, Any] | None = None,
+    readonly: bool = False,
     **kwargs: Any,
 ):
     """The timeline component: a ``gr.HTML`` whose JavaScript draws the props with plotly.js.
@@ -774,6 +818,8 @@ def make_timeline(
             (:func:`allow_static_files` is called), which Gradio's ``auth`` covers.
         initial: props to start with (e.g. a :func:`timeline_payload`); usually they come
             from a load or selection handler instead.
+        readonly: a replay: no label track or behaviour buttons; clicking or dragging on the
+            lanes moves the cursor (only ``cursor`` and ``view`` events are sent).
         kwargs: passed to ``gr.HTML`` (``visible``, ``elem_classes``...).
 
     Wiring (a handler answering every event; ``timeline`` is also an output)::
@@ -803,6 +849,7 @@ def make_timeline(
             for b in BEHAVIOURS
         ],
         "lane_keys": list(LANE_KEYS),
+        "readonly": bool(readonly),
     }
     props: dict[str, str | None] = dict.fromkeys(PROPS)
     props.update(encode_props(initial or {}))

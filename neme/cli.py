@@ -491,7 +491,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     from neme.demo import build_demo
 
     t0 = time.perf_counter()
-    demo = build_demo(Path(args.data), progress=not args.quiet)
+    demo = build_demo(Path(args.data), progress=not args.quiet, bench=not args.no_bench)
     steps = ", ".join(f"{k} {v:.0f} s" for k, v in demo.built.items())
     print(f"demo data ready in {demo.root} ({time.perf_counter() - t0:.0f} s: {steps})")
     print(f"  NeME {demo.neme}; policies " + ", ".join(demo.policies))
@@ -583,6 +583,7 @@ def _cmd_app(args: argparse.Namespace) -> int:
         auth=parse_auth(args.auth, args.auth_file),
         progress=not args.quiet,
         scene_host=args.scene_host,
+        bench=args.bench,
     )
     return 0
 
@@ -615,7 +616,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
     plan = BenchPlan(tuple(args.behaviours.split(",")), args.trials, args.seed)
     path = bench_policy(Workspace(args.data), args.policy, args.checkpoints, plan,
-                        progress=not args.quiet)  # fmt: skip
+                        progress=not args.quiet, episodes=not args.no_episodes)  # fmt: skip
     sr = success_rates(read_trials(path))
     print(f"trial log: {path}")
     cols = ["checkpoint", "behaviour", "successes", "trials", "sr", "wilson_lo", "wilson_hi"]
@@ -851,15 +852,29 @@ def build_parser() -> argparse.ArgumentParser:
         "draws it in its own process (default: localhost for a page on 127.0.0.1 "
         "and back; 'same' for the page's own name)",
     )
+    s.add_argument(
+        "--bench",
+        action="store_true",
+        help="finish the demo data in the background once the page is up (`neme demo`: the "
+        "bench of the demo policies, then the report); the page shows its progress and the "
+        "success rates as checkpoints land",
+    )
     s.add_argument("--quiet", action="store_true", help="no progress bars")
     s.set_defaults(func=_cmd_app)
 
     s = sub.add_parser(
         "demo",
         help="build what the demo data lacks: dataset, NeME, baseline "
-        "policies, their scores (each step skipped when done)",
+        "policies, their scores, their bench trials (about 10 minutes), the report (each step "
+        "skipped or resumed when done)",
     )
     s.add_argument("--data", default="data/demo", help="demo data root (default data/demo)")
+    s.add_argument(
+        "--no-bench",
+        action="store_true",
+        help="skip the bench (the report then has no success rate); `neme app --bench` "
+        "runs it in the background",
+    )
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_demo)
 
@@ -963,6 +978,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--behaviours", default="wave,shake,pick,still",
                    help="comma-separated (also walk, pick_walk, pick_still)")  # fmt: skip
     s.add_argument("--seed", type=int, default=0)
+    s.add_argument(
+        "--no-episodes",
+        action="store_true",
+        help="write only the trial log, not each trial as an MCAP recording "
+        "(bench/episodes/<checkpoint>/, replayed by `neme app`)",
+    )
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_bench)
 

@@ -1,4 +1,5 @@
-"""The embedded demo data: a synthetic dataset, a NeME checkpoint, two baseline policies, scores.
+"""The embedded demo data: a synthetic dataset, a NeME checkpoint, two baseline policies, their
+scores, their bench trials and the report.
 
 Example:
     >>> from neme.demo import build_demo
@@ -14,14 +15,25 @@ cheap once the data is built (about 4 minutes the first time on 2 CPU cores):
    windows every 2 frames and validation windows every 4 (``neme/lstm_L32``);
 3. the baseline policies ``xbg`` and ``xbg_rgb`` (12 epochs each) and their rollouts on the
    test split (``policies/``);
-4. their scores with that NeME (``policies/<name>/scores/``), so the app opens on them.
+4. their scores with that NeME (``policies/<name>/scores/``), so the app opens on them;
+5. the bench (:func:`bench_demo`): every checkpoint of both policies deployed in the closed-loop
+   bench with the paper's protocol (the test subjects x 10 trials x wave, shake, pick, still),
+   refereed, in ``policies/<name>/bench/trials.csv``, its progress in
+   ``policies/<name>/bench/status.json`` (:mod:`neme.bench.status`); about 10 minutes on 2
+   cores, resumed where it stopped (benched checkpoints are not benched again);
+6. the report (``neme report --data <root> --out <root>/report``), S and figure 1's SR from
+   the bench's trials, named as simulated.
 
-No trial log is made: the synthetic world has no robot trials, and success rates are never
-invented.
+The synthetic world has no robot trials: the demo's success rates are the bench's, measured in
+simulation, never invented. ``neme demo --no-bench`` stops before step 5 (the report then has
+no S) so that the page comes up sooner; ``neme app --data <root> --bench`` (what
+``scripts/demo.sh`` runs) serves the page at once and runs ``neme demo`` in a background
+process, showing the bench's progress and the new success rates as checkpoints land.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
 import time
@@ -65,8 +77,11 @@ def build_demo(
     seed: int = 0,
     policy_epochs: int = 12,
     score: bool = True,
+    bench: bool = True,
+    report: bool = True,
 ) -> DemoData:
-    """Build whatever the demo data root lacks (see the module docstring)."""
+    """Build whatever the demo data root lacks (see the module docstring); ``bench`` and
+    ``report``: steps 5 and 6 (the report needs ``score``)."""
     from neme.classifier.models.checkpoint import CONFIG
     from neme.classifier.train import train
     from neme.evaluation.policies import build_baselines
@@ -103,4 +118,69 @@ def build_demo(
             progress=progress,
         )
         built["scores"] = time.perf_counter() - t
+    if bench:
+        t = time.perf_counter()
+        bench_demo(root, list(policies), progress=progress)
+        built["bench"] = time.perf_counter() - t
+    if report and score:
+        t = time.perf_counter()
+        write_demo_report(root, neme_dir)
+        built["report"] = time.perf_counter() - t
     return DemoData(root, neme_dir, policies, built)
+
+
+def bench_demo(root: str | os.PathLike, policies, *, progress: bool = True, plan=None) -> None:
+    """Bench every checkpoint of ``policies`` (in turn) with ``plan`` (default the paper's
+    protocol, :class:`neme.bench.deploy.BenchPlan`), keeping each policy's
+    ``bench/status.json`` up to date: ``waiting`` for all first, then ``running`` with the
+    checkpoints done, then ``done`` (``failed`` on an error, ``stopped`` when interrupted; the exception is raised
+    again)."""
+    from neme.bench.deploy import BenchPlan, bench_policy
+    from neme.bench.status import BenchStatus, write_status
+    from neme.workspace import Workspace
+
+    ws = Workspace(root)
+    plan = plan or BenchPlan()
+    pols = ws.policies(policies)
+    n_trials = len(ws.splits()["test"]) * len(plan.behaviours) * plan.trials
+    for pol in pols:
+        total = len(pol.checkpoint_names)
+        write_status(pol.root, BenchStatus(pol.name, "waiting", total=total, trials=n_trials))
+    for pol in pols:
+        total = len(pol.checkpoint_names)
+        status = BenchStatus(pol.name, "running", total=total, trials=n_trials)
+        write_status(pol.root, status)
+
+        def landed(checkpoint: str, done: int, _total: int, pol=pol, base=status) -> None:
+            write_status(pol.root, dataclasses.replace(base, done=done, checkpoint=checkpoint))
+
+        try:
+            bench_policy(ws, pol.name, plan=plan, progress=progress, on_checkpoint=landed)
+        except (Exception, KeyboardInterrupt) as exc:
+            from neme.bench.status import read_status
+
+            last = read_status(pol.root) or status
+            state = "stopped" if isinstance(exc, KeyboardInterrupt) else "failed"
+            reason = str(exc) or type(exc).__name__
+            write_status(pol.root, dataclasses.replace(last, state=state, error=reason))
+            raise
+        write_status(pol.root, dataclasses.replace(status, state="done", done=total))
+
+
+def write_demo_report(root: str | os.PathLike, neme_dir: str | os.PathLike | None = None):
+    """``neme report --data <root> --out <root>/report``: table 2, figure 1 per policy and the
+    selection, with every trial log of the root (the bench's where no robot log exists)."""
+    from neme.evaluation.report import write_report
+    from neme.evaluation.scoring import score_policies
+    from neme.workspace import Workspace
+
+    ws = Workspace(root)
+    policies = ws.policies()
+    scores = score_policies(
+        policies,
+        ws.read_split("test"),
+        Path(neme_dir) if neme_dir else ws.default_classifier().path,
+        kinematics=ws.kinematics,
+        progress=False,
+    )
+    return write_report(ws.report_dir, scores, ws.success_rates(policies))

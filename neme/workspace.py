@@ -31,7 +31,8 @@ The layout (``data/README.md`` describes every file)::
       neme/<name>/                   NeME classifier checkpoints, named <name>
       runs/**/                       training and sweep runs: every checkpoint folder below,
                                      named by its path from the root (runs/<slug>)
-      policies/<name>/               policy folders (policy.json, rollouts/, scores/, trials.csv)
+      policies/<name>/               policy folders (policy.json, rollouts/, scores/, trials.csv
+                                     of real deployments, bench/trials.csv of the bench)
       trials.csv                     a trial log for every policy (optional)
       report/                        the report's files (``neme report --out``)
 
@@ -76,6 +77,14 @@ RECORDINGS_DIR = "recordings"
 CLASSIFIERS_DIR = "neme"
 RUNS_DIR = "runs"
 TRIALS = "trials.csv"
+#: A policy's bench log in its folder (``neme.bench.deploy.BENCH_LOG``): simulated trials.
+BENCH_TRIALS = Path("bench") / TRIALS
+#: The sources of a success rate, as tables and figures name them.
+ROBOT, BENCH = "robot", "bench"
+SR_SOURCES = {ROBOT: "robot", BENCH: "bench, simulated"}
+#: Columns only the bench's trial logs have (they mark a log as simulated).
+_BENCH_COLUMNS = ("failed_rule", "wall_s")
+_TRIAL_KEY = ("policy", "checkpoint", "subject", "trial", "behaviour", "success")
 REPORT_DIR = "report"
 #: The manifest's ``format``; files written by earlier versions of the synthetic world say
 #: :data:`SYNTHETIC_FORMAT_V1` and hold the synthetic fields at the top level.
@@ -822,11 +831,19 @@ class Workspace:
     def trial_logs(
         self, policies: Sequence[Policy] | None = None, extra: Iterable[str | os.PathLike] = ()
     ) -> list[Path]:
-        """Every trial log that applies, each once: ``extra`` files first, then each policy's
-        ``trials.csv`` (default: every policy's), then ``<root>/trials.csv``."""
+        """Every trial log that applies, each once: ``extra`` files first, then for each policy
+        (default: every policy) its ``trials.csv`` (real deployments) or, without one, its
+        bench log ``bench/trials.csv`` (simulated trials), then ``<root>/trials.csv``.
+
+        Which trials a rate is made of is :meth:`success_rates`' rule (robot first)."""
         pols = self.policies() if policies is None else policies
         paths = [Path(p) for p in extra]
-        paths += [p for p in (pol.trials_path() for pol in pols) if p is not None]
+        for pol in pols:
+            robot, bench = pol.trials_path(), pol.root / BENCH_TRIALS
+            if robot is not None:
+                paths.append(robot)
+            elif bench.is_file():
+                paths.append(bench)
         if self.trials_path.is_file():
             paths.append(self.trials_path)
         return list(dict.fromkeys(paths))
@@ -834,15 +851,40 @@ class Workspace:
     def success_rates(
         self, policies: Sequence[Policy] | None = None, extra: Iterable[str | os.PathLike] = ()
     ) -> pd.DataFrame | None:
-        """:func:`neme.evaluation.success.success_rates` of :meth:`trial_logs` (None: no log)."""
+        """:func:`neme.evaluation.success.success_rates` of :meth:`trial_logs` (None: no log),
+        with a ``source`` column: ``"robot"`` or ``"bench"`` (:data:`SR_SOURCES` names them).
+
+        Example:
+            >>> import tempfile
+            >>> Workspace(tempfile.mkdtemp()).success_rates() is None    # no trial log
+            True
+
+        **One source per policy, robot first.** A log is the bench's (simulated trials) when
+        its header has the bench's own columns (``failed_rule`` and ``wall_s``, as
+        ``policies/<name>/bench/trials.csv``); any other log holds real deployments. A policy
+        with any robot trial (in its ``trials.csv``, ``<root>/trials.csv`` or an ``extra`` file)
+        is rated on its robot trials only; a policy with none, on its bench trials. Robot and
+        simulated trials are never pooled in one rate.
+        """
         import pandas as pd
 
         from neme.evaluation.success import read_trials, success_rates
 
-        frames = [read_trials(p) for p in self.trial_logs(policies, extra)]
+        frames = []
+        for p in self.trial_logs(policies, extra):
+            frame = read_trials(p)
+            bench = all(c in frame.columns for c in _BENCH_COLUMNS)
+            frames.append(frame[list(_TRIAL_KEY)].assign(source=BENCH if bench else ROBOT))
         if not frames:
             return None
-        return success_rates(pd.concat(frames, ignore_index=True))
+        trials = pd.concat(frames, ignore_index=True)
+        robot = set(trials.loc[trials["source"] == ROBOT, "policy"])
+        keep = (trials["source"] == ROBOT) | ~trials["policy"].isin(robot)
+        trials = trials[keep].reset_index(drop=True)
+        source = dict(zip(trials["policy"], trials["source"]))
+        rates = success_rates(trials.drop(columns="source"))
+        rates["source"] = rates["policy"].map(source)
+        return rates
 
     # ------------------------------------------------------------------ robots
     def robot_choice(self, robot_name: str | None) -> RobotChoice:
@@ -863,6 +905,7 @@ __all__ = [
     "FORMAT",
     "MANIFEST",
     "SPLITS",
+    "SR_SOURCES",
     "Classifier",
     "DatasetManifest",
     "DatasetRecording",

@@ -197,3 +197,32 @@ def _typed_arrays(value):
     if isinstance(value, list):
         return [_typed_arrays(v) for v in value]
     return value
+
+
+#: The columns of a bench trial log (``policies/<name>/bench/trials.csv``, data/README.md).
+BENCH_COLUMNS = ("policy", "checkpoint", "subject", "trial", "behaviour", "success", "reason",
+                 "failed_rule", "failed_at_s", "seed", "wall_s")  # fmt: skip
+
+
+def write_bench_log(path: Path, policy: str, successes: dict[str, dict[str, int]]) -> Path:
+    """A bench trial log in the documented format: for each checkpoint, each subject's number
+    of successful trials (of 10) in each of the table-2 behaviours (the first ones succeed)."""
+    import csv
+
+    from neme.classifier.evaluate import TABLE2_CLASSES
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(BENCH_COLUMNS)
+        for ck, by_subject in successes.items():
+            for subject, k in by_subject.items():
+                for b in TABLE2_CLASSES:
+                    for trial in range(10):
+                        ok = trial < k
+                        reason = f"{b} performed as asked" if ok else "no reaction"
+                        rule, at = ("", "") if ok else ("reaction", "6.0")
+                        w.writerow(
+                            [policy, ck, subject, trial, b, int(ok), reason, rule, at, 0, 1.5]
+                        )
+    return path

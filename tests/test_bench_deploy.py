@@ -58,3 +58,36 @@ def test_the_same_seed_gives_the_same_verdicts_and_bad_requests_are_refused(benc
         bench_policy(ws, "tiny", ["epoch_09"], plan, progress=False)
     with pytest.raises(BenchRunError, match="not among"):
         BenchPlan(("dance",))
+
+
+def test_the_demo_bench_writes_its_progress_after_each_checkpoint_and_resumes(
+    benched_root, tmp_path, monkeypatch
+):
+    import neme.bench.status as status_module
+    from neme.demo import bench_demo
+
+    root = tmp_path / "data"
+    shutil.copytree(benched_root, root, ignore=shutil.ignore_patterns("bench"))
+    seen = []
+    write = status_module.write_status
+
+    def record(policy_dir, status):
+        seen.append((status.state, status.done, status.total))
+        write(policy_dir, status)
+
+    monkeypatch.setattr(status_module, "write_status", record)
+    plan = BenchPlan(("still",), trials=1)
+    bench_demo(root, ["tiny"], plan=plan, progress=False)
+    assert seen == [("waiting", 0, 2), ("running", 0, 2), ("running", 1, 2), ("running", 2, 2),
+                    ("done", 2, 2)]  # fmt: skip
+    ws = Workspace(root)
+    pol = ws.policy("tiny")
+    status = status_module.read_status(pol.root)
+    assert status.state == "done" and status.trials == len(ws.splits()["test"])
+    log = pol.root / "bench" / "trials.csv"
+    assert set(read_trials(log)["checkpoint"]) == {"epoch_01", "epoch_02"}
+    rates = ws.success_rates()
+    assert set(rates["source"]) == {"bench"}  # the report and the app read it as it lands
+    before = log.read_bytes()
+    bench_demo(root, ["tiny"], plan=plan, progress=False)  # resumed: nothing benched again
+    assert log.read_bytes() == before and status_module.read_status(pol.root).state == "done"

@@ -292,3 +292,54 @@ def test_trial_log_may_name_checkpoints_by_epoch_and_unknown_ones_are_reported(s
     np.testing.assert_allclose(table["sr"], [90.0, 60.0, 20.0])
     out = write_report(tmp_path / "r", [scores["noisy"]], success_rates(log), figures=False)
     assert any("7" in n and "does not have" in n for n in out.notes)
+
+
+def test_report_fills_s_figure1s_band_and_agreement_from_a_bench_log(root, tmp_path, capsys):
+    import shutil
+
+    from conftest import write_bench_log
+    from scipy import stats
+
+    data = tmp_path / "data"
+    shutil.copytree(root, data, ignore=shutil.ignore_patterns("trials.csv"))
+    # fewer successes as the noise grows; subjects differ, so the band has a width
+    per_subject = {"epoch_01": [9, 7, 8], "epoch_02": [6, 4, 8], "epoch_03": [1, 3, 2]}
+    write_bench_log(
+        data / "policies" / "noisy" / "bench" / "trials.csv",
+        "noisy",
+        {ck: dict(zip(("p1", "p2", "p3"), ks)) for ck, ks in per_subject.items()},
+    )
+    out = tmp_path / "report"
+    argv = ["report", "--data", str(data), "--out", str(out), "--quiet", "--checkpoint", "dtw"]
+    assert main(argv) == 0  # no --trials: the bench log is found
+    capsys.readouterr()
+    sr = {ck: 10.0 * np.mean(ks) for ck, ks in per_subject.items()}  # % (10 trials each)
+    std = {ck: 10.0 * np.std(ks) for ck, ks in per_subject.items()}  # over subjects, ddof=0
+
+    flat = pd.read_csv(out / "table2.csv").set_index("policy")
+    shown = flat.loc["noisy", "checkpoint"]
+    for cls in ("Handwave", "Handshake", "Payload reception", "Standstill", "Average"):
+        assert flat.loc["noisy", f"{cls}_S"] == pytest.approx(sr[shown])
+    assert flat.loc["noisy", "S_source"] == "bench"
+    assert np.isnan(flat.loc["oracle", "Handwave_S"])  # no log for oracle: nothing invented
+    md = (out / "table2.md").read_text()
+    assert "S (bench, simulated)" in md and f"oracle: {NO_TRIALS}" in md
+
+    [fig] = figures_in_html(out / "figure1_noisy.html")
+    line = next(t for t in fig.data if t.name == "success rate (%, bench, simulated)")
+    np.testing.assert_allclose(line.y, [sr[ck] for ck in NOISE])
+    band = next(t for t in fig.data if t.name == "SR ± std over subjects")
+    upper = [sr[ck] + std[ck] for ck in NOISE]
+    lower = [sr[ck] - std[ck] for ck in NOISE]
+    np.testing.assert_allclose(band.y, upper + lower[::-1])
+    assert "bench, simulated" in fig.layout.title.text
+
+    sel = pd.read_csv(out / "selection.csv").set_index(["policy", "name"])
+    dtw = pd.read_csv(out / "scores.csv").query("policy == 'noisy' and behaviour == 'average'")
+    dtw = dtw.set_index("checkpoint")["dtw"].reindex(list(NOISE)).to_numpy()
+    rates = np.array([sr[ck] for ck in NOISE])
+    picked = list(NOISE)[int(np.argmin(dtw))]
+    row = sel.loc[("noisy", "dtw")]
+    assert row["regret"] == pytest.approx(rates.max() - sr[picked])
+    assert row["spearman"] == pytest.approx(stats.spearmanr(-dtw, rates).statistic)
+    assert row["sr_source"] == "bench"

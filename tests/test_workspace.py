@@ -318,3 +318,52 @@ def test_the_catalogue_takes_subjects_and_splits_from_the_manifest(lab):
         "cleo_take1": ("cleo", "validation", 600),
         "dan_take1": ("dan", "test", 600),
     }
+
+
+def test_bench_logs_are_trial_logs_and_a_policys_robot_trials_take_precedence(eval_root, tmp_path):
+    import shutil
+
+    from conftest import write_bench_log
+
+    root = tmp_path / "root"
+    shutil.copytree(eval_root, root, ignore=shutil.ignore_patterns("trials.csv"))
+    noisy_bench = write_bench_log(
+        root / "policies" / "noisy" / "bench" / "trials.csv",
+        "noisy",
+        {"epoch_01": {"s1": 9, "s2": 7}, "epoch_02": {"s1": 4, "s2": 2}},
+    )
+    oracle_bench = write_bench_log(
+        root / "policies" / "oracle" / "bench" / "trials.csv", "oracle", {"replay": {"s1": 10}}
+    )
+    ws = Workspace(root)
+    assert ws.trial_logs() == [noisy_bench, oracle_bench]
+    rates = ws.success_rates().set_index(["policy", "checkpoint", "behaviour"])
+    assert set(rates["source"]) == {"bench"}
+    assert rates.loc[("noisy", "epoch_01", "overall"), "sr"] == pytest.approx(100 * 16 / 20)
+    assert rates.loc[("noisy", "epoch_02", "wave"), "trials"] == 20
+
+    # real deployments of noisy appear: its rates are theirs alone, the bench's are not pooled
+    robot = root / "policies" / "noisy" / "trials.csv"
+    robot.write_text(
+        "policy,checkpoint,subject,trial,behaviour,success\n"
+        "noisy,epoch_01,ana,1,wave,1\nnoisy,epoch_01,ana,2,wave,0\n"
+    )
+    assert ws.trial_logs() == [robot, oracle_bench]
+    rates = ws.success_rates()
+    noisy = rates[rates["policy"] == "noisy"].set_index(["checkpoint", "behaviour"])
+    assert list(noisy.index) == [("epoch_01", "wave"), ("epoch_01", "overall")]
+    assert noisy.loc[("epoch_01", "wave"), "trials"] == 2
+    assert noisy.loc[("epoch_01", "wave"), "sr"] == pytest.approx(50.0)
+    assert set(noisy["source"]) == {"robot"}
+    assert set(rates.loc[rates["policy"] == "oracle", "source"]) == {"bench"}
+
+    # robot trials of oracle in <root>/trials.csv and a bench log given as an extra file:
+    # each policy is rated on its robot trials only
+    (root / "trials.csv").write_text(
+        "policy,checkpoint,subject,trial,behaviour,success\noracle,replay,bo,1,pick,0\n"
+    )
+    rates = ws.success_rates(extra=[noisy_bench])
+    assert set(rates["source"]) == {"robot"}
+    oracle = rates[rates["policy"] == "oracle"].set_index("behaviour")
+    assert oracle.loc["overall", "trials"] == 1 and oracle.loc["overall", "sr"] == 0.0
+    assert rates.loc[rates["policy"] == "noisy", "trials"].max() == 2

@@ -11,7 +11,7 @@
   "use strict";
 
   var MARGIN = { l: 64, r: 14, t: 6, b: 26 };
-  var HEIGHT = { group: 84, probabilities: 64, suggestions: 34, segments: 40 };
+  var HEIGHT = { group: 84, probabilities: 64, suggestions: 34, events: 46, segments: 40 };
   var GAP = 6;
   var EDGE_PX = 6;          // grab distance of a segment edge
   var CLICK_PX = 3;         // a drag shorter than this is a click
@@ -36,6 +36,11 @@
     var h = Math.floor(s / 3600), m = Math.floor((s % 3600) / 60), r = s % 60;
     var rs = (r < 10 ? "0" : "") + r.toFixed(1);
     return sign + (h ? h + ":" + (m < 10 ? "0" : "") + m : m) + ":" + rs;
+  }
+  function esc(s) {
+    return String(s === null || s === undefined ? "" : s).replace(/[&<>"']/g, function (c) {
+      return { "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;" }[c];
+    });
   }
   function typing(target) {
     if (!target || !target.tagName) return false;
@@ -95,11 +100,13 @@
       el("kbd", "", n).textContent = b.hotkey;
       el("span", "", n).textContent = b.label;
     });
+    if (cfg.readonly) bbar.style.display = "none";  // a replay: nothing to label
     var main = el("div", "nt-main", rootEl);
     var plotDiv = el("div", "nt-plot", main);
     var titles = el("div", "nt-titles", main);
     var tracks = el("div", "nt-tracks", main);
     var suggTrack = el("div", "nt-track nt-track-sugg", tracks);
+    var evTrack = el("div", "nt-track nt-track-ev", tracks);
     var segTrack = el("div", "nt-track nt-track-seg", tracks);
     var overlay = el("div", "nt-overlay", main);
     var brushEl = el("div", "nt-brush", overlay);
@@ -142,8 +149,9 @@
         S.vw.lanes.forEach(function (l) { if (!S.hidden.has(l.key)) add(l.key, "group", l.title + (l.decimated ? "" : " \u00b7 every frame"), HEIGHT.group, l); });
         if (S.vw.probabilities && !S.hidden.has("probabilities")) add("probabilities", "probabilities", "NeME probabilities", HEIGHT.probabilities, S.vw.probabilities);
         if (S.vw.suggestions) add("suggestions", "suggestions", "NeME suggestion (red: disagrees with the labels)", HEIGHT.suggestions, S.vw.suggestions);
+        if (S.vw.events) add("events", "events", S.vw.events.title || "Events", HEIGHT.events, S.vw.events);
       }
-      add("segments", "segments", "Labels", HEIGHT.segments, null);
+      if (!cfg.readonly) add("segments", "segments", "Labels", HEIGHT.segments, null);
       S.lanes = lanes;
       S.plotH = top - GAP;
     }
@@ -257,7 +265,7 @@
       var H = S.plotH, traces = [], layout, yi = 0;
       var axes = {};
       S.lanes.forEach(function (l) {
-        if (l.kind === "segments" || l.kind === "suggestions") return;
+        if (l.kind === "segments" || l.kind === "suggestions" || l.kind === "events") return;
         yi += 1;
         var name = yi === 1 ? "yaxis" : "yaxis" + yi, ref = yi === 1 ? "y" : "y" + yi;
         var dom = [1 - (l.top + l.h) / H, 1 - l.top / H];
@@ -298,8 +306,11 @@
         n.style.left = MARGIN.l + "px";
         n.textContent = l.title;
       });
-      var sl = lane("suggestions"), gl = lane("segments");
-      segTrack.style.top = (MARGIN.t + gl.top) + "px"; segTrack.style.height = gl.h + "px";
+      var sl = lane("suggestions"), gl = lane("segments"), elane = lane("events");
+      segTrack.style.display = gl ? "" : "none";
+      if (gl) { segTrack.style.top = (MARGIN.t + gl.top) + "px"; segTrack.style.height = gl.h + "px"; }
+      evTrack.style.display = elane ? "" : "none";
+      if (elane) { evTrack.style.top = (MARGIN.t + elane.top) + "px"; evTrack.style.height = elane.h + "px"; }
       suggTrack.style.display = sl ? "" : "none";
       if (sl) { suggTrack.style.top = (MARGIN.t + sl.top) + "px"; suggTrack.style.height = sl.h + "px"; }
       tracks.style.left = MARGIN.l + "px"; tracks.style.width = S.width + "px";
@@ -371,6 +382,22 @@
         });
         suggTrack.innerHTML = sh.join("");
       }
+      var evs = S.vw && S.vw.events;
+      evTrack.innerHTML = "";
+      if (evs) {
+        // the referee's lane: a band for the verdict, a tick and a name per event
+        var eh = [], band = segBox(0, duration());
+        if (band) eh.push('<div class="nt-ev-band" data-success="' + evs.success + '" style="left:' + band[0].toFixed(1) +
+                          "px;width:" + band[1].toFixed(1) + 'px"></div>');
+        (evs.items || []).forEach(function (e, k) {
+          var x = x2px(e.t_s) - MARGIN.l;
+          if (x < -2 || x > S.width + 2) return;
+          eh.push('<div class="nt-ev" data-kind="' + esc(e.kind) + '" data-name="' + esc(e.name) + '" data-row="' + (k % 2) + '" style="left:' + x.toFixed(1) +
+                  'px" title="' + esc(fmt(e.t_s) + " " + e.name + (e.detail ? ": " + e.detail : "")) + '"><span>' + esc(e.name) + "</span></div>");
+        });
+        evTrack.innerHTML = eh.join("");
+        evTrack.setAttribute("data-success", String(evs.success));
+      }
     }
 
     function drawOverlays() {
@@ -389,7 +416,7 @@
       } else brushEl.style.display = "none";
       // provisional edit
       var p = S.prov, gl = lane("segments");
-      if (p && Date.now() < p.until) {
+      if (p && gl && Date.now() < p.until) {
         var pb = segBox(p.a, p.b);
         provEl.style.display = pb ? "block" : "none";
         if (pb) {
@@ -573,7 +600,7 @@
       e.preventDefault();
       var l = laneAt(p.y), t = clamp(px2x(p.x), 0, duration());
       S.message = "";
-      if (p.y > MARGIN.t + S.plotH + GAP / 2) {
+      if (p.y > MARGIN.t + S.plotH + GAP / 2 || (cfg.readonly && !e.shiftKey)) {
         S.drag = { kind: "cursor" };
         S.cursor = t; sendCursor(false); schedule(false);
       } else if (e.shiftKey) {
@@ -690,6 +717,7 @@
     });
 
     function choose(name) {
+      if (cfg.readonly) return;
       if (S.brush) {
         var a = S.brush[0], b = S.brush[1];
         S.brush = null;

@@ -8,7 +8,7 @@ Example:
 """
 
 from neme.bench.episode import Episode
-from neme.bench.payload import HandPoses, PayloadConfig, PayloadWorld, hands_to_box_m
+from neme.bench.payload import HAND_LINKS, HandPoses, PayloadConfig, PayloadWorld
 from neme.bench.policy import (
     BenchPolicy,
     BenchPolicyError,
@@ -17,6 +17,7 @@ from neme.bench.policy import (
     XBGAdapter,
     load_bench_policy,
 )
+from neme.bench.recording import EpisodeFileError, EpisodeRecord, read_episode, write_episode
 from neme.bench.referee import (
     RefereeConfig,
     RefereeConfigError,
@@ -38,7 +39,12 @@ from neme.bench.world import (
 )
 
 __all__ = [
+    "HAND_LINKS",
     "Episode",
+    "EpisodeFileError",
+    "EpisodeRecord",
+    "read_episode",
+    "write_episode",
     "RefereeConfig",
     "RefereeConfigError",
     "Verdict",
@@ -59,7 +65,6 @@ __all__ = [
     "TrialPlan",
     "TrialSpec",
     "XBGAdapter",
-    "hands_to_box_m",
     "load_bench_policy",
     "make_trials",
     "plan_trial",

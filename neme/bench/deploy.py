@@ -10,7 +10,10 @@ The trial log has the columns of every trial log (``policy, checkpoint, subject,
 behaviour, success``: :mod:`neme.evaluation.success`) plus ``reason`` (the referee's),
 ``failed_rule``, ``failed_at_s``, ``seed`` and ``wall_s`` (the checkpoint's bench time over its
 trials). It is rewritten atomically after each checkpoint; a checkpoint whose trials are all in
-it is not benched again (resumable), and the same seed gives the same log.
+it is not benched again (resumable), and the same seed gives the same log. Each trial is also
+kept as an MCAP recording beside the log,
+``episodes/<checkpoint>/<subject>_<behaviour>_<trial:02d>.mcap`` (:mod:`neme.bench.recording`;
+``episodes=False`` skips them).
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import csv
 import io
 import logging
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,10 +32,12 @@ from neme.fields import check_numbers
 
 log = logging.getLogger(__name__)
 
-__all__ = ["BENCH_LOG", "BenchPlan", "BenchRunError", "bench_policy"]
+__all__ = ["BENCH_LOG", "EPISODES_DIR", "BenchPlan", "BenchRunError", "bench_policy"]
 
 #: Where a policy's bench trial log goes, in its folder.
 BENCH_LOG = Path("bench") / "trials.csv"
+#: The episodes' folder, beside the trial log: ``episodes/<checkpoint>/<file>.mcap``.
+EPISODES_DIR = "episodes"
 _COLUMNS = (
     "policy",
     "checkpoint",
@@ -89,6 +94,29 @@ def _write_log(path: Path, rows: Sequence[dict]) -> None:
         f.write(buf.getvalue())
 
 
+def _write_episodes(folder: Path, episodes, verdicts, policy: str, checkpoint: str, config) -> None:
+    """Each trial's episode as an MCAP recording in ``folder`` (rewritten when re-benched)."""
+    from neme.bench.recording import episode_filename, write_episode
+
+    t0 = time.perf_counter()
+    folder.mkdir(parents=True, exist_ok=True)
+    size = 0
+    for ep, v in zip(episodes, verdicts):
+        p = write_episode(
+            folder / episode_filename(ep.subject, ep.behaviour, ep.trial),
+            ep,
+            v,
+            policy=policy,
+            checkpoint=checkpoint,
+            box_half_m=config.payload.box_half_m,
+            meta={"bench_seed": config.seed},
+            overwrite=True,
+        )
+        size += p.stat().st_size
+    log.info("wrote %d episodes of %s %s to %s: %.1f MB in %.1f s", len(episodes), policy,
+             checkpoint, folder, size / 1e6, time.perf_counter() - t0)  # fmt: skip
+
+
 def bench_policy(
     workspace,
     policy: str,
@@ -97,10 +125,19 @@ def bench_policy(
     config=None,
     out: str | Path | None = None,
     progress: bool = True,
+    on_checkpoint: Callable[[str, int, int], None] | None = None,
+    episodes: bool = True,
 ) -> Path:
     """Bench the checkpoints of ``policy`` (default all) of a :class:`neme.workspace.Workspace`
     on ``plan``'s trials with the dataset's test subjects; returns the trial log's path
-    (default ``policies/<policy>/bench/trials.csv``).
+    (default ``policies/<policy>/bench/trials.csv``). ``on_checkpoint(checkpoint, done, total)``
+    is called once a checkpoint's trials are in the log (benched now or before).
+
+    With ``episodes`` every trial is also written as an MCAP recording (the human, the
+    robot's measured joints, the payload, the referee's events and verdict;
+    :mod:`neme.bench.recording`) to
+    ``episodes/<checkpoint>/<subject>_<behaviour>_<trial:02d>.mcap`` beside the trial log, so
+    that each trial can be replayed (``neme app``).
 
     Raises:
         PolicyError: an unknown policy. BenchRunError: an unknown checkpoint.
@@ -131,12 +168,16 @@ def bench_policy(
     for ck in bar:
         keys = {(ck, t.subject.id, t.trial, t.behaviour) for t in trials}
         if keys <= have:
+            if on_checkpoint is not None:
+                on_checkpoint(ck, wanted.index(ck) + 1, len(wanted))
             continue
         t0 = time.perf_counter()
         adapter = XBGAdapter.from_checkpoint(pol.root / CHECKPOINTS_DIR / ck)
-        episodes = BenchWorld(trials, config).run(adapter)
-        verdicts = judge_all(episodes)
+        eps = BenchWorld(trials, config).run(adapter)
+        verdicts = judge_all(eps)
         wall = time.perf_counter() - t0
+        if episodes:
+            _write_episodes(path.parent / EPISODES_DIR / ck, eps, verdicts, pol.name, ck, config)
         rows = [
             r for r in rows if not (r["checkpoint"] == ck and str(r.get("seed")) == str(plan.seed))
         ]
@@ -157,6 +198,8 @@ def bench_policy(
                 }
             )
         _write_log(path, rows)
+        if on_checkpoint is not None:
+            on_checkpoint(ck, wanted.index(ck) + 1, len(wanted))
         rate = sum(v.success for v in verdicts) / len(verdicts)
         bar.set_postfix(sr=f"{100 * rate:.0f}%")
         log.info("benched %s %s: SR %.0f%% over %d trials in %.1f s", policy, ck, 100 * rate,

@@ -457,7 +457,11 @@ def _cell(v, digits: int) -> str:
 
 
 def policy_comparison_table(
-    t2: pd.DataFrame, notes: Sequence[str] = (), *, unit: str = "cm"
+    t2: pd.DataFrame,
+    notes: Sequence[str] = (),
+    *,
+    unit: str = "cm",
+    s_legend: str = "S: success rate (%)",
 ) -> str:
     """Table 2 (:func:`neme.evaluation.report.table2`) as an HTML fragment styled only within itself.
 
@@ -470,7 +474,8 @@ def policy_comparison_table(
 
     The fragment is a ``<div class="neme-table2">`` with a two-level header (class, measure),
     one row per (policy, checkpoint), the legend of the measures (D in ``unit``, that of the
-    scores' DTW conventions) and ``notes`` below.
+    scores' DTW conventions; S as ``s_legend`` says, naming its source:
+    :func:`neme.evaluation.report.sr_legend`) and ``notes`` below.
     """
     classes = list(dict.fromkeys(c for c, _ in t2.columns))
     head1 = "".join(
@@ -495,7 +500,8 @@ def policy_comparison_table(
         f"<tr><th rowspan='2'>policy</th><th rowspan='2'>checkpoint</th>{head1}</tr>"
         f"<tr>{head2}</tr></thead><tbody>{''.join(body)}</tbody></table>"
         "<p>mA: meta-accuracy (recall of the class, %), mF1: meta-F1 (%), D: DTW on the 21 "
-        f"body points ({html.escape(unit)} per keypoint and time step), S: success rate (%).</p>"
+        f"body points ({html.escape(unit)} per keypoint and time step), "
+        f"{html.escape(s_legend)}.</p>"
         f"{foot}</div>"
     )
 

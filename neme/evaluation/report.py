@@ -15,6 +15,12 @@ the one its table-2-average mF1 picks (``checkpoint="mF1"``; any criterion of
 trial log (:mod:`neme.evaluation.success`) at that checkpoint; without one the cells are empty and the
 report says that no trial log exists. **No success rate is ever estimated or invented.**
 
+**The source of S.** A success-rate table with a ``source`` column (as
+:meth:`neme.workspace.Workspace.success_rates` makes it: ``robot`` for real deployments,
+``bench`` for the simulated bench's trials, one source per policy) is named by every table and
+figure: the legend says ``S (bench, simulated)`` or ``S (robot)`` (both, by policy, when the
+policies differ) and figure 1's SR trace and title say it too.
+
 **Figure 1** plots, for one policy, every criterion over its checkpoints (validation loss,
 DTW, mA and mF1) and, where a trial log exists, the success rate with a band of one standard
 deviation over subjects (as the paper's figure), with the checkpoint each criterion picks
@@ -38,6 +44,7 @@ from neme.classifier.evaluate import TABLE2_CLASSES
 from neme.errors import NemeError
 from neme.evaluation.scoring import AVERAGE, PolicyScores
 from neme.io.atomic import atomic_file
+from neme.workspace import SR_SOURCES
 
 NO_TRIALS = "no trial log: success rates were not measured for this policy"
 _MEASURES = ("mA", "mF1", "D", "S")
@@ -77,6 +84,40 @@ def unmatched_trials(success: pd.DataFrame | None, scores: PolicyScores) -> list
 def has_trials(success: pd.DataFrame | None, policy: str) -> bool:
     """Whether the success-rate table has any trial of ``policy``."""
     return success is not None and not success.empty and bool((success["policy"] == policy).any())
+
+
+def sr_source(success: pd.DataFrame | None, policy: str) -> str | None:
+    """Where ``policy``'s success rates come from: ``"robot"``, ``"bench"``, or None (no trial,
+    or a table without a ``source`` column)."""
+    if not has_trials(success, policy) or "source" not in success.columns:
+        return None
+    found = success.loc[success["policy"] == policy, "source"].dropna().unique()
+    return str(found[0]) if len(found) else None
+
+
+def sr_legend(success: pd.DataFrame | None, policies: Sequence[str]) -> str:
+    """The legend of S for ``policies``, naming the source of their success rates.
+
+    Example:
+        >>> t = pd.DataFrame({"policy": ["a", "b"], "source": ["bench", "bench"]})
+        >>> sr_legend(t, ["a", "b"])
+        'S (bench, simulated): success rate (%)'
+        >>> sr_legend(t.assign(source=["robot", "bench"]), ["a", "b"])
+        'S: success rate (%); robot: a; bench, simulated: b'
+    """
+    by_source: dict[str, list[str]] = {}
+    for p in dict.fromkeys(policies):
+        if (src := sr_source(success, p)) is not None:
+            by_source.setdefault(src, []).append(p)
+    if not by_source:
+        return "S: success rate (%)"
+    if len(by_source) == 1:
+        return (
+            f"S ({SR_SOURCES.get(next(iter(by_source)), next(iter(by_source)))}): success rate (%)"
+        )
+    return "S: success rate (%); " + "; ".join(
+        f"{SR_SOURCES.get(src, src)}: {', '.join(ps)}" for src, ps in by_source.items()
+    )
 
 
 def sr_per_checkpoint(
@@ -184,8 +225,11 @@ def markdown_table(t2: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
-def html_table(t2: pd.DataFrame, notes: Sequence[str] = ()) -> str:
-    """Table 2 as a standalone HTML page with a two-level header."""
+def html_table(
+    t2: pd.DataFrame, notes: Sequence[str] = (), s_legend: str = "S: success rate (%)"
+) -> str:
+    """Table 2 as a standalone HTML page with a two-level header; ``s_legend`` explains S
+    (:func:`sr_legend`)."""
     classes = list(dict.fromkeys(c for c, _ in t2.columns))
     head1 = "".join(f'<th colspan="4">{html.escape(c)}</th>' for c in classes)
     head2 = "".join(f"<th>{m}</th>" for _ in classes for m in _MEASURES)
@@ -201,15 +245,18 @@ def html_table(t2: pd.DataFrame, notes: Sequence[str] = ()) -> str:
         f"<tr><th rowspan='2'>policy</th><th rowspan='2'>checkpoint</th>{head1}</tr>"
         f"<tr>{head2}</tr></thead><tbody>{''.join(body)}</tbody></table>"
         "<p>mA: meta-accuracy (recall of the class, %), mF1: meta-F1 (%), D: DTW on the 21 "
-        "body points (cm per keypoint and time step), S: success rate (%).</p>"
+        f"body points (cm per keypoint and time step), {html.escape(s_legend)}.</p>"
         f"{foot}</body></html>"
     )
 
 
-def csv_table(t2: pd.DataFrame) -> str:
-    """Table 2 as flat CSV (columns ``<class>_<measure>``)."""
+def csv_table(t2: pd.DataFrame, sources: dict[str, str | None] | None = None) -> str:
+    """Table 2 as flat CSV (columns ``<class>_<measure>``, then ``S_source`` when ``sources``
+    maps policies to the source of their S: ``robot``, ``bench`` or empty)."""
     flat = t2.copy()
     flat.columns = [f"{c}_{m}" for c, m in t2.columns]
+    if sources is not None:
+        flat["S_source"] = [sources.get(p) or "" for p, _ in t2.index]
     return flat.reset_index().to_csv(index=False, lineterminator="\n", float_format="%.4g")
 
 
@@ -218,12 +265,18 @@ def figure1(scores: PolicyScores, success: pd.DataFrame | None = None):
     title = f"{scores.policy}: criteria over checkpoints"
     if not has_trials(success, scores.policy):
         title += f" ({NO_TRIALS.split(':')[0]})"
-    return criteria_figure(selection_table(scores, success), title)
+    source = sr_source(success, scores.policy)
+    if source is not None:
+        title += f" (SR: {SR_SOURCES.get(source, source)})"
+    return criteria_figure(selection_table(scores, success), title, sr_source=source)
 
 
-def criteria_figure(table: pd.DataFrame, title: str = "criteria over checkpoints"):
+def criteria_figure(
+    table: pd.DataFrame, title: str = "criteria over checkpoints", sr_source: str | None = None
+):
     """Plot a per-checkpoint table (columns checkpoint, epoch, any of val_loss, dtw, mA, mF1,
     sr, and the SR band as ``sr_std`` or ``sr_lower``/``sr_upper``) like the paper's figure 1.
+    ``sr_source`` (``"robot"``, ``"bench"``) is named in the SR trace's legend.
 
     Example:
         >>> import pandas as pd
@@ -257,7 +310,12 @@ def criteria_figure(table: pd.DataFrame, title: str = "criteria over checkpoints
         "mA": ("mA (%)", "#17becf"),
         "val_loss": ("validation loss", "#7f7f7f"),
         "dtw": ("DTW (cm)", "#2ca02c"),
-        "sr": ("success rate (%)", "#d62728"),
+        "sr": (
+            "success rate (%)"
+            if sr_source is None
+            else f"success rate (%, {SR_SOURCES.get(sr_source, sr_source)})",
+            "#d62728",
+        ),
     }
     if "sr" in table and table["sr"].notna().any():
         if "sr_lower" in table and "sr_upper" in table:
@@ -374,7 +432,15 @@ def write_report(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t2 = table2(scores, success, checkpoint)
+    legend = sr_legend(success, [s.policy for s in scores])
+    sources = {s.policy: sr_source(success, s.policy) for s in scores}
     notes = [f"{s.policy}: {NO_TRIALS}" for s in scores if not has_trials(success, s.policy)]
+    notes += [
+        f"{p}: S and its agreement statistics are from the bench's simulated trials "
+        f"(policies/{p}/bench/trials.csv), not from the robot"
+        for p, src in sources.items()
+        if src == "bench"
+    ]
     notes += [
         f"{s.policy}: the trial log has checkpoint(s) {', '.join(bad)} that the policy "
         "does not have (ignored)"
@@ -393,20 +459,23 @@ def write_report(
         markdown_table(t2),
         "",
         "mA: meta-accuracy (recall of the class, %); mF1: meta-F1 (%); D: DTW on the 21 body "
-        "points (cm per keypoint and time step); S: success rate (%).",
+        f"points (cm per keypoint and time step); {legend}.",
         "",
     ]
     md += [f"- {n}" for n in notes]
     files["table2.md"] = _write(out / "table2.md", "\n".join(md) + "\n")
-    files["table2.csv"] = _write(out / "table2.csv", csv_table(t2))
-    files["table2.html"] = _write(out / "table2.html", html_table(t2, notes))
+    files["table2.csv"] = _write(out / "table2.csv", csv_table(t2, sources))
+    files["table2.html"] = _write(out / "table2.html", html_table(t2, notes, legend))
     sel_md, sel_frames = [], []
     for s in scores:
         sel = select(selection_table(s, success))
         frame = sel.to_frame()
         frame.insert(0, "policy", s.policy)
+        frame["sr_source"] = sources[s.policy] or ""
         sel_frames.append(frame)
-        sel_md += [f"## {s.policy}", "", sel.format(), ""]
+        src = sources[s.policy]
+        where = f" (SR: {SR_SOURCES.get(src, src)})" if src else ""
+        sel_md += [f"## {s.policy}{where}", "", sel.format(), ""]
         if figures:
             files[f"figure1_{s.policy}.html"] = out / f"figure1_{s.policy}.html"
             with atomic_file(files[f"figure1_{s.policy}.html"], "w") as f:
@@ -427,6 +496,7 @@ def write_report(
         "neme": scores[0].neme if scores else {},
         "dtw_conventions": scores[0].dtw_conventions if scores else {},
         "recordings": {s.policy: list(s.recordings) for s in scores},
+        "sr_source": sources,
         "notes": notes,
     }
     files["report.json"] = _write(

@@ -58,6 +58,19 @@ MSGDEFS: dict[str, str] = {
     "geometry_msgs/msg/PoseArray": _concat(
         "std_msgs/Header header\nPose[] poses\n", _HEADER, _TIME, _POSE, _POINT, _QUAT
     ),
+    "geometry_msgs/msg/PoseStamped": _concat(
+        "std_msgs/Header header\nPose pose\n", _HEADER, _TIME, _POSE, _POINT, _QUAT
+    ),
+    "tf2_msgs/msg/TFMessage": _concat(
+        "geometry_msgs/TransformStamped[] transforms\n",
+        "MSG: geometry_msgs/TransformStamped\nstd_msgs/Header header\nstring child_frame_id\n"
+        "Transform transform\n",
+        _HEADER,
+        _TIME,
+        "MSG: geometry_msgs/Transform\nVector3 translation\nQuaternion rotation\n",
+        _VECTOR3,
+        _QUAT,
+    ),
     "std_msgs/msg/String": "string data\n",
     "std_msgs/msg/Float64MultiArray": _concat(
         "MultiArrayLayout layout\nfloat64[] data\n", _MA_LAYOUT, _MA_DIM
@@ -181,6 +194,25 @@ def pose_array_layout(n_poses: int, *, frame_id: str = "root_link") -> Layout:
     b.slots["poses"] = (len(b.buf), 7 * n_poses)
     b.buf += bytes(56 * n_poses)
     return b.done(type="geometry_msgs/msg/PoseArray", frame_id=frame_id, n_poses=n_poses)
+
+
+def pose_stamped_layout(*, frame_id: str = "world") -> Layout:
+    """geometry_msgs/msg/PoseStamped: slot ``pose`` = px, py, pz, qx, qy, qz, qw."""
+    b = _Builder()
+    b.header(frame_id)
+    b.f64("pose", 7, sequence=False)
+    return b.done(type="geometry_msgs/msg/PoseStamped", frame_id=frame_id)
+
+
+def tf_message_layout(*, frame_id: str = "world", child_frame_id: str = "root_link") -> Layout:
+    """tf2_msgs/msg/TFMessage with one transform ``frame_id`` -> ``child_frame_id``: slot
+    ``transform`` = translation x, y, z, rotation x, y, z, w."""
+    b = _Builder()
+    b.u32(1)
+    b.header(frame_id)
+    b.string(child_frame_id)
+    b.f64("transform", 7, sequence=False)
+    return b.done(type="tf2_msgs/msg/TFMessage", frame_id=frame_id, child_frame_id=child_frame_id)
 
 
 def float64_multi_array_layout(n: int, *, label: str = "") -> Layout:
@@ -329,6 +361,15 @@ def parse_layout(schema_name: str, data: bytes) -> Layout:
         n = c.u32()
         info["n_poses"] = n
         slots["poses"] = (c.f64(7 * n), 7 * n)
+    elif schema_name == "geometry_msgs/msg/PoseStamped":
+        stamp, info["frame_id"] = c.header()
+        slots["pose"] = (c.f64(7), 7)
+    elif schema_name == "tf2_msgs/msg/TFMessage":
+        if c.u32() != 1:
+            raise CdrError("only TFMessages of one transform have a fixed layout")
+        stamp, info["frame_id"] = c.header()
+        info["child_frame_id"] = c.string()
+        slots["transform"] = (c.f64(7), 7)
     elif schema_name == "std_msgs/msg/Float64MultiArray":
         dims = []
         for _ in range(c.u32()):

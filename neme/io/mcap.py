@@ -149,7 +149,16 @@ def _skeleton_keypoints(ch: Channel) -> list[str] | None:
 
 
 @dataclass
-class _TopicOut:
+class EncodedTopic:
+    """One topic's messages, encoded (CDR bytes of the schema ``schema``, one of
+    :data:`neme.io.cdr.MSGDEFS`), at log times ``log_ns`` (integer ns): what
+    :func:`write_recording` writes for each channel, and what a caller adds with ``topics=``.
+
+    Example:
+        >>> t = EncodedTopic("/note", STRING, {}, np.array([0]), [cdr.encode_string("hi")])
+        >>> # write_recording(path, rec, topics=[t])
+    """
+
     topic: str
     schema: str
     metadata: dict[str, str]
@@ -157,11 +166,11 @@ class _TopicOut:
     data: list[bytes]
 
 
-def _topics_for(rec: Recording) -> list[_TopicOut]:
+def _topics_for(rec: Recording) -> list[EncodedTopic]:
     ns = _to_ns(rec.timestamps)
     n = len(ns)
     chans = dict(rec.channels)
-    out: list[_TopicOut] = []
+    out: list[EncodedTopic] = []
 
     # joints (+ legs, + velocities)
     names = list(JOINT_NAMES)
@@ -188,7 +197,7 @@ def _topics_for(rec: Recording) -> list[_TopicOut]:
     if velocity is not None:
         vals["velocity"] = velocity
     out.append(
-        _TopicOut(
+        EncodedTopic(
             TOPIC_JOINTS, JOINT_STATE, jmeta, ns, _split_rows(cdr.encode_batch(lay, ns, **vals))
         )
     )
@@ -197,7 +206,7 @@ def _topics_for(rec: Recording) -> list[_TopicOut]:
     cur = chans.pop("currents")
     lay = cdr.joint_state_layout(list(cur.names), n_position=0, n_effort=len(cur.names))
     out.append(
-        _TopicOut(
+        EncodedTopic(
             TOPIC_CURRENTS,
             JOINT_STATE,
             {"effort_unit": "A", "effort_meaning": "motor current (A), not torque"},
@@ -213,7 +222,7 @@ def _topics_for(rec: Recording) -> list[_TopicOut]:
     tw[:, 1] = wk.column("lateral")
     tw[:, 5] = wk.column("yaw_rate")
     out.append(
-        _TopicOut(
+        EncodedTopic(
             TOPIC_WALKING,
             TWIST,
             {
@@ -237,7 +246,7 @@ def _topics_for(rec: Recording) -> list[_TopicOut]:
         poses[:, :, 6] = 1.0
         lay = cdr.pose_array_layout(len(kps), frame_id=SKELETON_FRAME)
         out.append(
-            _TopicOut(
+            EncodedTopic(
                 TOPIC_HUMAN,
                 POSE_ARRAY,
                 {"keypoints": json.dumps(kps), "unit": hum.unit or "m", "neme.channel": "human"},
@@ -250,7 +259,7 @@ def _topics_for(rec: Recording) -> list[_TopicOut]:
     for name, ch in chans.items():
         lay = cdr.float64_multi_array_layout(len(ch.names), label=name)
         out.append(
-            _TopicOut(
+            EncodedTopic(
                 f"{EXTRA_PREFIX}{name}",
                 FLOAT64_MULTI_ARRAY,
                 {"neme.channel": name, "columns": json.dumps(list(ch.names)), "unit": ch.unit},
@@ -268,7 +277,7 @@ def _topics_for(rec: Recording) -> list[_TopicOut]:
     if events:
         ens = np.array([_scalar_ns(t) for t, _ in events], dtype=np.int64)
         out.append(
-            _TopicOut(
+            EncodedTopic(
                 TOPIC_GROUND_TRUTH,
                 STRING,
                 {"meaning": "behaviour name from this time on; '' = no segment"},
@@ -329,6 +338,7 @@ def write_recording(
     chunk_size: int = 4 * 1024 * 1024,
     compression: str | None = "zstd",
     overwrite: bool = False,
+    topics: Iterable[EncodedTopic] = (),
 ) -> Path:
     """Write ``recording`` as an MCAP file of ROS 2 messages, atomically.
 
@@ -344,10 +354,13 @@ def write_recording(
         chunk_size: uncompressed chunk size in bytes.
         compression: ``"zstd"`` (default), ``"lz4"`` or ``"none"``.
         overwrite: replace an existing file.
+        topics: more topics to write beside the recording's own (e.g. the closed-loop bench's
+            payload pose and referee events, :mod:`neme.bench.recording`).
 
     Raises:
         RecordingExistsError: ``path`` exists and ``overwrite`` is False.
-        McapWriteError: overlapping segments or negative times.
+        McapWriteError: overlapping segments, negative times, or an added topic that clashes
+            with one of the recording's or has an unknown schema.
     """
     path = Path(path)
     if compression not in _COMPRESSION:
@@ -357,7 +370,28 @@ def write_recording(
             f"{path} already exists; source recordings are never rewritten. Choose another "
             "name, or pass overwrite=True if this file is a derived copy you mean to replace"
         )
+    topics_extra = list(topics)
     topics = _topics_for(recording)
+    for t in topics_extra:
+        if t.topic in {u.topic for u in topics}:
+            raise McapWriteError(f"recording {recording.meta.id!r}: topic {t.topic} twice")
+        if t.schema not in cdr.MSGDEFS:
+            raise McapWriteError(
+                f"recording {recording.meta.id!r}: topic {t.topic} has schema {t.schema!r}; "
+                f"known: {', '.join(cdr.MSGDEFS)}"
+            )
+        log_ns = np.asarray(t.log_ns, dtype=np.int64)
+        if len(log_ns) != len(t.data):
+            raise McapWriteError(
+                f"recording {recording.meta.id!r}: topic {t.topic} has {len(t.data)} messages "
+                f"for {len(log_ns)} log times"
+            )
+        if len(log_ns) and log_ns.min() < 0:
+            raise McapWriteError(
+                f"recording {recording.meta.id!r}: topic {t.topic} has times before the epoch "
+                "(negative); MCAP log times are unsigned"
+            )
+        topics.append(dataclasses.replace(t, log_ns=log_ns))
 
     # one log-time order across topics (ties in topic order), as a recorder would produce
     t_all = np.concatenate([t.log_ns for t in topics])

@@ -1,0 +1,138 @@
+"""A benched trial replayed in the app, in a real Chromium: its verdict and reason on the
+timeline, the robot, the human and the payload in the 3D scene, the cursor scrubbing it."""
+
+from __future__ import annotations
+
+import shutil
+import socket
+import threading
+import time
+
+import numpy as np
+import pytest
+from conftest import CHROMIUM, chromium
+
+pytestmark = pytest.mark.browser
+
+pytest.importorskip("mujoco")
+sync_api = pytest.importorskip("playwright.sync_api")
+if not CHROMIUM:
+    pytest.skip("chromium is not installed", allow_module_level=True)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _wait(cond, what: str, timeout: float = 30.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        v = cond()
+        if v:
+            return v
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+@pytest.fixture(scope="module")
+def benched_root(small_dataset, tmp_path_factory):
+    """A data root whose policy ``tiny`` is benched on a hand-over and a standstill."""
+    from neme.bench.deploy import BenchPlan, bench_policy
+    from neme.evaluation.policies import PolicyConfig, train_policy
+    from neme.workspace import Workspace
+
+    root = tmp_path_factory.mktemp("bench-app") / "data"
+    shutil.copytree(small_dataset, root)
+    config = PolicyConfig("full", epochs=1, hidden=8, window=4, horizon=2, seed=0)
+    train_policy(root, root / "policies" / "tiny", config, progress=False)
+    bench_policy(Workspace(root), "tiny", None, BenchPlan(("pick", "still"), 1), progress=False)
+    return root
+
+
+@pytest.fixture(scope="module")
+def app_server(benched_root):
+    import uvicorn
+
+    from app.main import create_app
+
+    api = create_app(benched_root)
+    port = _free_port()
+    srv = uvicorn.Server(uvicorn.Config(api, host="127.0.0.1", port=port, log_level="warning"))
+    thread = threading.Thread(target=srv.run, daemon=True)
+    thread.start()
+    _wait(lambda: srv.started, "the app to start", 60)
+    yield api, f"http://127.0.0.1:{port}/"
+    srv.should_exit = True
+    thread.join(20)
+
+
+def test_a_benched_trial_replays_in_3d_with_its_verdict_on_the_timeline(app_server, benched_root):
+    from app.bench import BenchReplays
+
+    api, url = app_server
+    replays = BenchReplays(benched_root)
+    row = replays.trials("tiny", "epoch_01", behaviour="pick").iloc[0]
+    expected = replays.replay("tiny", "epoch_01", row["trial_id"])
+    ep = expected.record.episode
+    with sync_api.sync_playwright() as p, chromium(p, "neme-bench-", 1500, 1000) as ctx:
+        page = ctx.new_page()
+        errors: list[str] = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(url)
+        page.frame_locator("#neme-scene iframe").locator("canvas").first.wait_for(timeout=60_000)
+        page.get_by_role("tab", name="Bench replays").click()
+        trials = page.locator("#neme-bench-trials")
+        _wait(lambda: row["trial_id"] in trials.inner_text(), "the trial log in the table", 60)
+        trials.get_by_text(row["trial_id"], exact=True).first.click()
+        # the verdict and its reason, above the timeline and as the referee lane's title
+        verdict = page.locator("#neme-bench-verdict")
+        _wait(lambda: row["reason"] in verdict.inner_text(), "the verdict to be shown")
+        lane = page.locator("#bench-timeline .nt-lane-title[data-lane='events']")
+        lane.wait_for(timeout=30_000)
+        assert row["reason"] in lane.inner_text()
+        kind = "success" if row["success"] else "failure"
+        assert page.locator(f"#bench-timeline .nt-ev[data-kind='{kind}']").count() == 1
+        assert page.locator("#bench-timeline .nt-ev[data-kind='cue']").count() == 1
+        # the tab's scene shows this trial: the robot at its base pose, the payload box
+        scenes = api.state.scenes
+        scene = _wait(
+            lambda: next(
+                (scenes.find(s) for s in scenes.sessions
+                 if scenes.find(s) and scenes.find(s).recording_id == expected.id),
+                None,
+            ),
+            "the scene to load the trial",
+        )  # fmt: skip
+        # scrub: click the timeline where the payload is in play, late in the trial
+        live = np.flatnonzero(np.isfinite(ep.box).all(axis=1))
+        k = int(live[len(live) * 3 // 4])
+        page.evaluate("document.querySelector('#bench-timeline .nt-main').scrollIntoView()")
+        time.sleep(0.5)
+        main = page.locator("#bench-timeline .nt-main").bounding_box()
+        title = page.locator("#bench-timeline .nt-lane-title[data-lane='events']").bounding_box()
+        x = main["x"] + page.evaluate(
+            f"window.__nemeTimeline.state['bench-timeline'].api.x2px({ep.t[k]})"
+        )
+        page.mouse.click(x, title["y"] + 25)  # on the referee's lane (a replay: click = cursor)
+        _wait(lambda: abs(scene.frame - k) <= 1, f"the scene to move to frame {k}")
+        f = scene.frame
+        node = scene.box_node("payload")
+        assert node.visible
+        np.testing.assert_allclose(node.position, ep.box[f], atol=1e-6)
+        root = scene.robot_root()
+        np.testing.assert_allclose(root.position[:2], ep.base[f, :2], atol=1e-6)
+        _wait(lambda: f"frame {f} " in page.inner_text("#neme-frame"), "the frame readout")
+        # playing moves the cursor of the bench timeline
+        page.click("#neme-play")
+        _wait(
+            lambda: (
+                page.evaluate("window.__nemeTimeline.state['bench-timeline'].api.stats().cursor")
+                > ep.t[f] + 0.5
+            ),
+            "the bench timeline's cursor to follow playback",
+        )
+        page.click("#neme-pause")
+        assert not errors, errors
+        page.close()
