@@ -487,6 +487,13 @@ def _trials(args: argparse.Namespace, policies):
     return Workspace(Path(args.data)).success_rates(policies, args.trials or ())
 
 
+def _trial_table(args: argparse.Namespace, policies):
+    """The trials behind :func:`_trials`' success rates (one source per policy)."""
+    from neme.workspace import Workspace
+
+    return Workspace(Path(args.data)).trials(policies, args.trials or ())
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from neme.demo import build_demo
 
@@ -616,7 +623,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
     plan = BenchPlan(tuple(args.behaviours.split(",")), args.trials, args.seed)
     path = bench_policy(Workspace(args.data), args.policy, args.checkpoints, plan,
-                        progress=not args.quiet, episodes=not args.no_episodes)  # fmt: skip
+                        progress=not args.quiet, episodes=not args.no_episodes,
+                        subjects=args.subjects, workers=args.workers)  # fmt: skip
     sr = success_rates(read_trials(path))
     print(f"trial log: {path}")
     cols = ["checkpoint", "behaviour", "successes", "trials", "sr", "wilson_lo", "wilson_hi"]
@@ -725,7 +733,11 @@ def _cmd_report(args: argparse.Namespace) -> int:
     policies = _policies(args)
     all_scores = _scores(args, policies)
     result = write_report(
-        Path(args.out), all_scores, _trials(args, policies), checkpoint=args.checkpoint
+        Path(args.out),
+        all_scores,
+        _trials(args, policies),
+        checkpoint=args.checkpoint,
+        trials=_trial_table(args, policies),
     )
     print(markdown_table(result.table2))
     for n in result.notes:
@@ -978,6 +990,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--behaviours", default="wave,shake,pick,still",
                    help="comma-separated (also walk, pick_walk, pick_still)")  # fmt: skip
     s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--subjects", default="test",
+                   help="who gives the cues: split names and/or subject ids, comma-separated "
+                   "(default: the test split, unseen in training)")  # fmt: skip
+    s.add_argument("--workers", type=int, default=1,
+                   help="checkpoints benched at once, one process each")  # fmt: skip
     s.add_argument(
         "--no-episodes",
         action="store_true",

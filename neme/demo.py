@@ -17,9 +17,10 @@ cheap once the data is built (about 4 minutes the first time on 2 CPU cores):
    test split (``policies/``);
 4. their scores with that NeME (``policies/<name>/scores/``), so the app opens on them;
 5. the bench (:func:`bench_demo`): every checkpoint of both policies deployed in the closed-loop
-   bench with the paper's protocol (the test subjects x 10 trials x wave, shake, pick, still),
+   bench with the paper's protocol (30 trials of each of wave, shake, pick, still per
+   checkpoint, shared by the test subjects: 15 each for the demo's 2),
    refereed, in ``policies/<name>/bench/trials.csv``, its progress in
-   ``policies/<name>/bench/status.json`` (:mod:`neme.bench.status`); about 10 minutes on 2
+   ``policies/<name>/bench/status.json`` (:mod:`neme.bench.status`); about 4 minutes on 2
    cores, resumed where it stopped (benched checkpoints are not benched again);
 6. the report (``neme report --data <root> --out <root>/report``), S and figure 1's SR from
    the bench's trials, named as simulated.
@@ -129,6 +130,11 @@ def build_demo(
     return DemoData(root, neme_dir, policies, built)
 
 
+#: Trials per behaviour and checkpoint in the paper's protocol (3 subjects x 10): the demo's
+#: test subjects share them (its 2 test subjects: 15 each).
+PROTOCOL_TRIALS = 30
+
+
 def bench_demo(root: str | os.PathLike, policies, *, progress: bool = True, plan=None) -> None:
     """Bench every checkpoint of ``policies`` (in turn) with ``plan`` (default the paper's
     protocol, :class:`neme.bench.deploy.BenchPlan`), keeping each policy's
@@ -139,10 +145,13 @@ def bench_demo(root: str | os.PathLike, policies, *, progress: bool = True, plan
     from neme.bench.status import BenchStatus, write_status
     from neme.workspace import Workspace
 
+    from neme.bench.world import dataset_subjects
+
     ws = Workspace(root)
-    plan = plan or BenchPlan()
+    people = len(dataset_subjects(root, "test"))
+    plan = plan or BenchPlan(trials=-(-PROTOCOL_TRIALS // people))
     pols = ws.policies(policies)
-    n_trials = len(ws.splits()["test"]) * len(plan.behaviours) * plan.trials
+    n_trials = people * len(plan.behaviours) * plan.trials
     for pol in pols:
         total = len(pol.checkpoint_names)
         write_status(pol.root, BenchStatus(pol.name, "waiting", total=total, trials=n_trials))
@@ -183,4 +192,6 @@ def write_demo_report(root: str | os.PathLike, neme_dir: str | os.PathLike | Non
         kinematics=ws.kinematics,
         progress=False,
     )
-    return write_report(ws.report_dir, scores, ws.success_rates(policies))
+    return write_report(
+        ws.report_dir, scores, ws.success_rates(policies), trials=ws.trials(policies)
+    )

@@ -848,15 +848,15 @@ class Workspace:
             paths.append(self.trials_path)
         return list(dict.fromkeys(paths))
 
-    def success_rates(
+    def trials(
         self, policies: Sequence[Policy] | None = None, extra: Iterable[str | os.PathLike] = ()
     ) -> pd.DataFrame | None:
-        """:func:`neme.evaluation.success.success_rates` of :meth:`trial_logs` (None: no log),
-        with a ``source`` column: ``"robot"`` or ``"bench"`` (:data:`SR_SOURCES` names them).
+        """The trials each policy is rated on, from :meth:`trial_logs` (None: no log), with a
+        ``source`` column: ``"robot"`` or ``"bench"`` (:data:`SR_SOURCES` names them).
 
         Example:
             >>> import tempfile
-            >>> Workspace(tempfile.mkdtemp()).success_rates() is None    # no trial log
+            >>> Workspace(tempfile.mkdtemp()).trials() is None    # no trial log
             True
 
         **One source per policy, robot first.** A log is the bench's (simulated trials) when
@@ -868,7 +868,7 @@ class Workspace:
         """
         import pandas as pd
 
-        from neme.evaluation.success import read_trials, success_rates
+        from neme.evaluation.success import read_trials
 
         frames = []
         for p in self.trial_logs(policies, extra):
@@ -880,7 +880,18 @@ class Workspace:
         trials = pd.concat(frames, ignore_index=True)
         robot = set(trials.loc[trials["source"] == ROBOT, "policy"])
         keep = (trials["source"] == ROBOT) | ~trials["policy"].isin(robot)
-        trials = trials[keep].reset_index(drop=True)
+        return trials[keep].reset_index(drop=True)
+
+    def success_rates(
+        self, policies: Sequence[Policy] | None = None, extra: Iterable[str | os.PathLike] = ()
+    ) -> pd.DataFrame | None:
+        """:func:`neme.evaluation.success.success_rates` of :meth:`trials` (None: no log), with
+        their ``source`` column."""
+        from neme.evaluation.success import success_rates
+
+        trials = self.trials(policies, extra)
+        if trials is None:
+            return None
         source = dict(zip(trials["policy"], trials["source"]))
         rates = success_rates(trials.drop(columns="source"))
         rates["source"] = rates["policy"].map(source)

@@ -60,6 +60,44 @@ def test_the_same_seed_gives_the_same_verdicts_and_bad_requests_are_refused(benc
         BenchPlan(("dance",))
 
 
+@pytest.mark.slow
+def test_more_trials_bench_only_the_new_ones_and_workers_give_the_same_log(benched_root, tmp_path):
+    ws = Workspace(benched_root)
+    kw = dict(progress=False, episodes=False, subjects="test,validation")
+    one = tmp_path / "one.csv"
+    bench_policy(ws, "tiny", ["epoch_02"], BenchPlan(("wave",), trials=1), out=one, **kw)
+    first = read_trials(one)
+    assert set(first["subject"]) == set(
+        ws.manifest.splits["test"] + ws.manifest.splits["validation"]
+    )
+    bench_policy(ws, "tiny", ["epoch_02"], BenchPlan(("wave",), trials=2), out=one, **kw)
+    grown = read_trials(one)
+    assert len(grown) == 2 * len(first)
+    # the first trials were kept as they were (their bench time too: not run again)
+    old = grown[grown.trial == 0].reset_index(drop=True)
+    assert old.equals(first.reset_index(drop=True))
+    two = tmp_path / "two.csv"
+    plan = BenchPlan(("wave",), trials=2)
+    bench_policy(ws, "tiny", None, plan, out=two, workers=2, **kw)
+    both = read_trials(two)
+    assert set(both["checkpoint"]) == {"epoch_01", "epoch_02"}
+    cols = ["checkpoint", "subject", "trial", "behaviour", "success", "reason"]
+    alone = both[both.checkpoint == "epoch_02"][cols].reset_index(drop=True)
+    assert alone.equals(grown[cols].reset_index(drop=True))
+    with pytest.raises(BenchRunError, match="holds the trials of seed 0, not 5"):
+        bench_policy(ws, "tiny", None, BenchPlan(("wave",), 1, seed=5), out=two, **kw)
+    with pytest.raises(BenchRunError, match="workers must be"):
+        bench_policy(ws, "tiny", None, plan, out=two, workers=0, **kw)
+
+
+def test_unknown_subjects_are_refused_with_the_ones_there_are(benched_root):
+    from neme.bench import BenchError
+
+    with pytest.raises(BenchError, match="no subject 'nobody': the dataset has the splits"):
+        bench_policy(Workspace(benched_root), "tiny", plan=BenchPlan(("wave",), 1),
+                     subjects="nobody", progress=False)  # fmt: skip
+
+
 def test_the_demo_bench_writes_its_progress_after_each_checkpoint_and_resumes(
     benched_root, tmp_path, monkeypatch
 ):

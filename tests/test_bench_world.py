@@ -111,6 +111,20 @@ def test_batched_trials_step_together():
     assert w.payload.n == 6
 
 
+def test_a_trial_is_the_same_alone_as_in_a_batch():
+    # its own noise stream, and MuJoCo solving each trial's contacts on their own: splitting a
+    # bench over workers or resuming part of it gives the same episodes
+    trials = make_trials([SUBJECT, draw_subject(2, seed=0)], ["pick", "wave"], 2, seed=1)
+    cfg = BenchConfig(seconds={"pick": 14.0, "wave": 5.0})
+    together = BenchWorld(trials, cfg).run(ReplayPolicy())
+    for k in (0, 3):  # a pick stepped with others, a wave
+        alone = BenchWorld([trials[k]], cfg).run(ReplayPolicy())[0]
+        assert np.array_equal(alone.joints, together[k].joints)
+        assert np.array_equal(alone.held, together[k].held)
+        np.testing.assert_allclose(alone.box, together[k].box, atol=1e-6)
+    assert together[0].held.any()  # the pick was received
+
+
 def test_user_policies_load_from_module_factory():
     assert isinstance(load_bench_policy("neme.bench.policy:RestPolicy"), RestPolicy)
 

@@ -343,3 +343,17 @@ def test_report_fills_s_figure1s_band_and_agreement_from_a_bench_log(root, tmp_p
     assert row["regret"] == pytest.approx(rates.max() - sr[picked])
     assert row["spearman"] == pytest.approx(stats.spearmanr(-dtw, rates).statistic)
     assert row["sr_source"] == "bench"
+
+    # the agreement file: the same statistics as the selection, with intervals around them
+    agree = pd.read_csv(out / "agreement.csv").set_index(["policy", "criterion"])
+    for name in sel.loc["noisy"].index:
+        a, s = agree.loc[("noisy", name)], sel.loc[("noisy", name)]
+        for stat in ("regret", "spearman", "kendall", "pearson", "mmrv"):
+            if np.isnan(s[stat]):
+                continue
+            assert a[stat] == pytest.approx(s[stat]), (name, stat)
+            assert a[f"{stat}_lo"] <= a[stat] + 1e-9 <= a[f"{stat}_hi"] + 2e-9, (name, stat)
+    assert agree["paired"].all()  # the bench's checkpoints share their trials
+    text = (out / "agreement.md").read_text()
+    assert "## noisy (SR: bench, simulated)" in text and "subject bootstrap 95%" in text
+    assert "oracle" not in text  # no trial, no agreement

@@ -33,7 +33,7 @@ from neme.bench.world import (
     BenchWorld,
     TrialPlan,
     TrialSpec,
-    dataset_test_subjects,
+    dataset_subjects,
     make_trials,
     plan_trial,
 )
@@ -68,5 +68,5 @@ __all__ = [
     "load_bench_policy",
     "make_trials",
     "plan_trial",
-    "dataset_test_subjects",
+    "dataset_subjects",
 ]

@@ -117,6 +117,59 @@ def _write_episodes(folder: Path, episodes, verdicts, policy: str, checkpoint: s
              checkpoint, folder, size / 1e6, time.perf_counter() - t0)  # fmt: skip
 
 
+def _row(policy: str, checkpoint: str, spec, verdict, seed: int, wall: float) -> dict:
+    return {
+        "policy": policy,
+        "checkpoint": checkpoint,
+        "subject": spec.subject.id,
+        "trial": spec.trial,
+        "behaviour": spec.behaviour,
+        "success": int(verdict.success),
+        "reason": verdict.reason,
+        "failed_rule": verdict.failed_rule or "",
+        "failed_at_s": "" if verdict.failed_at_s is None else f"{verdict.failed_at_s:.1f}",
+        "seed": seed,
+        "wall_s": f"{wall:.2f}",
+    }
+
+
+@dataclass(frozen=True)
+class _Job:
+    """One checkpoint's missing trials, everything a worker process needs."""
+
+    policy: str
+    policy_root: Path
+    checkpoint: str
+    trials: tuple
+    config: object
+    seed: int
+    episodes: Path | None
+
+
+def _bench_checkpoint(job: _Job) -> tuple[str, list[dict], float]:
+    """Run and referee one checkpoint's trials (in this process or a worker): its log rows."""
+    from neme.bench.policy import XBGAdapter
+    from neme.bench.referee import judge_all
+    from neme.bench.world import BenchWorld
+    from neme.evaluation.policies.modeling import CHECKPOINTS_DIR
+
+    t0 = time.perf_counter()
+    adapter = XBGAdapter.from_checkpoint(job.policy_root / CHECKPOINTS_DIR / job.checkpoint)
+    eps = BenchWorld(list(job.trials), job.config).run(adapter)
+    verdicts = judge_all(eps)
+    wall = time.perf_counter() - t0
+    if job.episodes is not None:
+        _write_episodes(job.episodes, eps, verdicts, job.policy, job.checkpoint, job.config)
+    rows = [_row(job.policy, job.checkpoint, t, v, job.seed, wall) for t, v in zip(job.trials, verdicts)]  # fmt: skip
+    return job.checkpoint, rows, wall
+
+
+def _one_thread() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+
+
 def bench_policy(
     workspace,
     policy: str,
@@ -127,11 +180,20 @@ def bench_policy(
     progress: bool = True,
     on_checkpoint: Callable[[str, int, int], None] | None = None,
     episodes: bool = True,
+    subjects: str | Sequence[str] = "test",
+    workers: int = 1,
 ) -> Path:
     """Bench the checkpoints of ``policy`` (default all) of a :class:`neme.workspace.Workspace`
-    on ``plan``'s trials with the dataset's test subjects; returns the trial log's path
-    (default ``policies/<policy>/bench/trials.csv``). ``on_checkpoint(checkpoint, done, total)``
-    is called once a checkpoint's trials are in the log (benched now or before).
+    on ``plan``'s trials with the dataset's ``subjects`` (split names or subject ids,
+    :func:`neme.bench.world.dataset_subjects`; default the test split); returns the trial log's
+    path (default ``policies/<policy>/bench/trials.csv``). ``on_checkpoint(checkpoint, done,
+    total)`` is called once a checkpoint's trials are in the log (benched now or before).
+
+    Only the trials the log lacks are run (a trial's episode does not depend on the trials it
+    is stepped with), so an interrupted bench resumes and ``trials=20`` after ``trials=10``
+    adds 10 per subject and behaviour. ``workers`` > 1 benches that many checkpoints at once in
+    worker processes of one torch thread each (same log). A log holds one seed: another seed
+    needs another ``out``.
 
     With ``episodes`` every trial is also written as an MCAP recording (the human, the
     robot's measured joints, the payload, the referee's events and verdict;
@@ -140,15 +202,18 @@ def bench_policy(
     that each trial can be replayed (``neme app``).
 
     Raises:
-        PolicyError: an unknown policy. BenchRunError: an unknown checkpoint.
+        PolicyError: an unknown policy. BenchRunError: an unknown checkpoint, a log of another
+        seed, or ``workers`` < 1. BenchError: unknown subjects.
     """
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from multiprocessing import get_context
+
     from tqdm.auto import tqdm
 
-    from neme.bench.policy import XBGAdapter
-    from neme.bench.referee import judge_all
-    from neme.bench.world import BenchConfig, BenchWorld, dataset_test_subjects, make_trials
-    from neme.evaluation.policies.modeling import CHECKPOINTS_DIR
+    from neme.bench.world import BenchConfig, dataset_subjects, make_trials
 
+    if int(workers) != workers or workers < 1:
+        raise BenchRunError(f"workers must be an integer >= 1, not {workers!r}")
     config = config or BenchConfig(seed=plan.seed)
     pol = workspace.policy(policy)  # a PolicyError names the known ones
     names = list(pol.checkpoint_names)
@@ -158,50 +223,56 @@ def bench_policy(
         raise BenchRunError(
             f"policy {policy!r} has no checkpoint {', '.join(missing)} (has {', '.join(names)})"
         )
-    subjects = dataset_test_subjects(workspace.root)
-    trials = make_trials(subjects, plan.behaviours, plan.trials, plan.seed)
+    trials = make_trials(dataset_subjects(workspace.root, subjects), plan.behaviours,
+                         plan.trials, plan.seed)  # fmt: skip
     path = Path(out) if out else pol.root / BENCH_LOG
     rows = _read_log(path)
+    seeds = sorted({str(r.get("seed")) for r in rows})
+    if rows and seeds != [str(plan.seed)]:
+        raise BenchRunError(
+            f"{path} holds the trials of seed {', '.join(seeds)}, not {plan.seed}: bench another "
+            "seed into another log (--out), or remove this one"
+        )
     key = lambda r: (str(r["checkpoint"]), str(r["subject"]), int(r["trial"]), str(r["behaviour"]))
-    have = {key(r) for r in rows if str(r.get("seed")) == str(plan.seed)}
-    bar = tqdm(wanted, desc=f"bench {policy}", unit="ckpt", disable=not progress)
-    for ck in bar:
-        keys = {(ck, t.subject.id, t.trial, t.behaviour) for t in trials}
-        if keys <= have:
-            if on_checkpoint is not None:
-                on_checkpoint(ck, wanted.index(ck) + 1, len(wanted))
-            continue
-        t0 = time.perf_counter()
-        adapter = XBGAdapter.from_checkpoint(pol.root / CHECKPOINTS_DIR / ck)
-        eps = BenchWorld(trials, config).run(adapter)
-        verdicts = judge_all(eps)
-        wall = time.perf_counter() - t0
-        if episodes:
-            _write_episodes(path.parent / EPISODES_DIR / ck, eps, verdicts, pol.name, ck, config)
-        rows = [
-            r for r in rows if not (r["checkpoint"] == ck and str(r.get("seed")) == str(plan.seed))
-        ]
-        for spec, v in zip(trials, verdicts):
-            rows.append(
-                {
-                    "policy": pol.name,
-                    "checkpoint": ck,
-                    "subject": spec.subject.id,
-                    "trial": spec.trial,
-                    "behaviour": spec.behaviour,
-                    "success": int(v.success),
-                    "reason": v.reason,
-                    "failed_rule": v.failed_rule or "",
-                    "failed_at_s": "" if v.failed_at_s is None else f"{v.failed_at_s:.1f}",
-                    "seed": plan.seed,
-                    "wall_s": f"{wall:.2f}",
-                }
-            )
+    have = {key(r) for r in rows}
+    jobs = []
+    for ck in wanted:
+        todo = tuple(t for t in trials if (ck, t.subject.id, t.trial, t.behaviour) not in have)
+        folder = path.parent / EPISODES_DIR / ck if episodes else None
+        if todo:
+            jobs.append(_Job(pol.name, pol.root, ck, todo, config, plan.seed, folder))
+    queued = {j.checkpoint for j in jobs}
+    done = len(wanted) - len(jobs)
+    if on_checkpoint is not None:
+        for k, ck in enumerate(c for c in wanted if c not in queued):
+            on_checkpoint(ck, k + 1, len(wanted))
+    bar = tqdm(total=len(wanted), initial=done, desc=f"bench {policy}", unit="ckpt",
+               disable=not progress)  # fmt: skip
+    order = {c: i for i, c in enumerate(names)}
+
+    def landed(ck: str, new: list[dict], wall: float) -> None:
+        nonlocal rows, done
+        rows = sorted(rows + new, key=lambda r: (order.get(r["checkpoint"], -1), r["subject"],
+                                                 r["behaviour"], int(r["trial"])))  # fmt: skip
         _write_log(path, rows)
+        done += 1
         if on_checkpoint is not None:
-            on_checkpoint(ck, wanted.index(ck) + 1, len(wanted))
-        rate = sum(v.success for v in verdicts) / len(verdicts)
+            on_checkpoint(ck, done, len(wanted))
+        rate = sum(r["success"] for r in new) / len(new)
+        bar.update(1)
         bar.set_postfix(sr=f"{100 * rate:.0f}%")
         log.info("benched %s %s: SR %.0f%% over %d trials in %.1f s", policy, ck, 100 * rate,
-                 len(verdicts), wall)  # fmt: skip
+                 len(new), wall)  # fmt: skip
+
+    try:
+        if workers == 1 or len(jobs) <= 1:
+            for job in jobs:
+                landed(*_bench_checkpoint(job))
+        else:
+            ctx = get_context("spawn")
+            with ProcessPoolExecutor(min(workers, len(jobs)), ctx, initializer=_one_thread) as ex:
+                for fut in as_completed([ex.submit(_bench_checkpoint, j) for j in jobs]):
+                    landed(*fut.result())
+    finally:
+        bar.close()
     return path

@@ -483,24 +483,52 @@ class PayloadWorld:
         return out
 
     # --- stepping and contacts ---------------------------------------------------------------
-    def step(self, hands: HandPoses, duration_s: float) -> None:
+    def step(self, hands: HandPoses, duration_s: float, free: np.ndarray | None = None) -> None:
         """Advance ``duration_s`` with the hands moving linearly from where they were told to be
-        to ``hands`` (quaternions interpolated and normalised)."""
+        to ``hands`` (quaternions interpolated and normalised).
+
+        ``free`` (n,) marks the trials whose box the simulation moves (default all): the box
+        rests on the hands or falls. The others' boxes are where they were put
+        (:meth:`place_box`) and their hands end at ``hands``, at rest, as :meth:`set_hands`
+        leaves them; with no free box nothing is simulated. A trial therefore evolves the same
+        whatever it is stepped with (MuJoCo solves each trial's contacts as its own island).
+        """
         pos, quat = self._hand_targets(hands)
         if self._targets is None:
             self.set_hands(hands)
         p0, q0 = self._targets
         q = np.where(np.sum(q0 * quat, axis=-1, keepdims=True) < 0, -quat, quat)
         steps = max(1, int(round(duration_s / self.config.timestep_s)))
-        for k in range(1, steps + 1):
-            f = k / steps
-            qi = q0 * (1 - f) + q * f
-            self.data.mocap_pos[self._mocap] = p0 * (1 - f) + pos * f
-            self.data.mocap_quat[self._mocap] = qi / np.linalg.norm(qi, axis=-1, keepdims=True)
-            self._mj.mj_step(self.model, self.data)
+        mask = np.ones(self.n, bool) if free is None else np.asarray(free, bool).reshape(self.n)
+        moving = mask[self.active]  # per model slot
+        d, m = self.data, self.model
+        box_q = self._box_qpos[~moving, None] + np.arange(7)
+        box_v = self._box_qvel[~moving, None] + np.arange(6)
+        kept = d.qpos[box_q].copy(), d.qvel[box_v].copy()
+        if moving.any():
+            for k in range(1, steps + 1):
+                f = k / steps
+                qi = q0 * (1 - f) + q * f
+                d.mocap_pos[self._mocap] = p0 * (1 - f) + pos * f
+                d.mocap_quat[self._mocap] = qi / np.linalg.norm(qi, axis=-1, keepdims=True)
+                self._mj.mj_step(m, d)
+        # the trials without a free box: boxes as they were, hands at their targets at rest
+        d.qpos[box_q], d.qvel[box_v] = kept
+        still = self._hand_qpos[~moving]
+        d.mocap_pos[self._mocap[~moving]] = pos[~moving]
+        d.mocap_quat[self._mocap[~moving]] = q[~moving]
+        d.qpos[still[..., None] + np.arange(3)] = pos[~moving]
+        d.qpos[still[..., None] + 3 + np.arange(4)] = q[~moving]
+        dof = m.jnt_dofadr[m.body_jntadr[self._hand_body[~moving]]]
+        d.qvel[dof[..., None] + np.arange(6)] = 0.0
+        if not moving.any():
+            d.mocap_pos[self._mocap] = pos
+            d.mocap_quat[self._mocap] = q
+        self._mj.mj_forward(m, d)
         self._targets = (pos, q)
         self.time_s += steps * self.config.timestep_s
         self._contacts()
+        self._both_s[~mask] = -np.inf
 
     def _contacts(self) -> None:
         self._touch = self._touching()

@@ -99,7 +99,7 @@ __all__ = [
     "TrialSpec",
     "make_trials",
     "plan_trial",
-    "dataset_test_subjects",
+    "dataset_subjects",
 ]
 
 log = logging.getLogger(__name__)
@@ -341,14 +341,16 @@ def make_trials(
     return out
 
 
-def dataset_test_subjects(root) -> list[Subject]:
-    """The test split's subjects of a synthetic dataset folder (``dataset.json``).
+def dataset_subjects(root, which: str | Sequence[str] = "test") -> list[Subject]:
+    """Subjects of a synthetic dataset folder (``dataset.json``): those of the splits or the
+    subject ids in ``which`` (e.g. ``"test"``, ``"test,val"``, ``["s03", "s07"]``).
 
-    >>> # dataset_test_subjects("data/demo")[0].id
-    >>> # 's03'
+    >>> # [s.id for s in dataset_subjects("data/demo")]          # the test split's
+    >>> # ['s07', 's08']
 
     Raises:
-        BenchError: the dataset was not made by the synthetic world, or its test split is empty.
+        BenchError: the dataset was not made by the synthetic world, or ``which`` names no
+            subject of it (the message lists the splits and subjects it has).
     """
     from neme.workspace import Workspace
 
@@ -358,15 +360,26 @@ def dataset_test_subjects(root) -> list[Subject]:
             f"{root}: the dataset has no synthetic section; draw subjects with "
             "neme.synth.draw_subject instead"
         )
-    test = set(manifest.splits.get("test", []))
+    names = [w.strip() for w in (which.split(",") if isinstance(which, str) else which)]
+    people = {s.get("id"): s for s in manifest.synthetic.subjects}
+    wanted: list[str] = []
+    for name in names:
+        split = manifest.splits.get({"val": "validation"}.get(name, name))
+        found = list(split) if split is not None else [name] if name in people else None
+        if not found:
+            raise BenchError(
+                f"{root}: no subject {name!r}: the dataset has the splits "
+                f"{', '.join(manifest.splits)} and the subjects {', '.join(map(str, people))}"
+            )
+        wanted += [w for w in found if w not in wanted]
     fields = {f.name for f in dataclasses.fields(Subject)}
     out = [
-        Subject.from_dict({k: v for k, v in s.items() if k in fields})
-        for s in manifest.synthetic.subjects
-        if s.get("id") in test
+        Subject.from_dict({k: v for k, v in people[w].items() if k in fields})
+        for w in wanted
+        if w in people
     ]
     if not out:
-        raise BenchError(f"{root}: no test subject in the synthetic section")
+        raise BenchError(f"{root}: no subject of {which!r} in the synthetic section")
     return sorted(out, key=lambda s: s.index)
 
 
@@ -624,15 +637,17 @@ class BenchWorld:
         observation (n, F) for ``observation`` (an :class:`ObservationSpec`)."""
         c, n = self.config, self.n
         self.spec = observation
-        self.rng = np.random.default_rng(
-            np.random.SeedSequence([int(c.seed), *[int(p.spec.seed) % 2**32 for p in self.plans]])
-        )
+        # one noise stream per trial: a trial's episode does not depend on what it is batched with
+        self._rngs = [
+            np.random.default_rng(np.random.SeedSequence([int(c.seed), int(p.spec.seed) % 2**32]))
+            for p in self.plans
+        ]
         self.frame = 0
         self.q = np.clip(self.plans_actions(0)[:, :21], self.lower, self.upper)
         self.qd = np.zeros((n, 21))
         self.base = np.zeros((n, 3))
         self.base_v = np.zeros((n, 3))
-        self.kp_bias = c.keypoint_bias_m * self.rng.standard_normal((n, len(KEYPOINTS), 3))
+        self.kp_bias = c.keypoint_bias_m * self._noise((n, len(KEYPOINTS), 3))
         self.offset = np.zeros((n, 3))  # the human's own displacement from the script (world)
         self.box_mode = np.where(self._payload, _HUMAN, _NONE)
         self.box_pos = np.full((n, 3), np.nan)
@@ -910,7 +925,11 @@ class BenchWorld:
         m = self.motor
         i = tau / (m.per_motor("gear_ratio") * m.per_motor("torque_constant"))
         i = i + m.per_motor("viscous") * v + m.per_motor("coulomb") * np.tanh(v / 0.02)
-        return i + m.noise_a * self.config.current_noise_scale * self.rng.standard_normal(i.shape)
+        return i + m.noise_a * self.config.current_noise_scale * self._noise(i.shape)
+
+    def _noise(self, shape: tuple[int, ...]) -> np.ndarray:
+        """Standard normal noise of ``shape`` (n, ...), each trial's from its own stream."""
+        return np.stack([g.standard_normal(shape[1:]) for g in self._rngs])
 
     def step(self, actions: np.ndarray) -> None:
         """Apply ``actions`` (n, 24) for one step: joints, base, payload physics, the human."""
@@ -952,10 +971,7 @@ class BenchWorld:
         old_palms = self.palms.copy()
         self._fk()
         palm_v = (self.palms - old_palms) / c.dt
-        if np.isin(self.box_mode, (_ROBOT, _FALLING)).any():
-            self.payload.step(self._hands, c.dt)
-        else:  # no box is free: nothing to simulate, the hands just go where they are
-            self.payload.set_hands(self._hands)
+        self.payload.step(self._hands, c.dt, free=np.isin(self.box_mode, (_ROBOT, _FALLING)))
         # currents at the controller's rate, the payload that rests on the hands
         touch = self.payload.touching().sum(1) / 2.0
         on_robot = np.isin(self.box_mode, (_ROBOT,))
@@ -1004,17 +1020,17 @@ class BenchWorld:
         decay = np.exp(-c.dt / c.bias_time_s)
         self.kp_bias = decay * self.kp_bias + np.sqrt(
             1 - decay**2
-        ) * c.keypoint_bias_m * self.rng.standard_normal(self.kp_bias.shape)
+        ) * c.keypoint_bias_m * self._noise(self.kp_bias.shape)
         origin = np.concatenate([self.base[:, :2], np.full((self.n, 1), ROOT_HEIGHT_M)], 1)
         R = _rot_z(self.base[:, 2])
         local = np.einsum("nji,nkj->nki", R, self.human - origin[:, None])  # R^T (p - o)
-        local = local + self.kp_bias + c.keypoint_noise_m * self.rng.standard_normal(local.shape)
+        local = local + self.kp_bias + c.keypoint_noise_m * self._noise(local.shape)
         local = local[:, [_KP[k] for k in spec.keypoints]]
         human = local if spec.variant == "full" else project_keypoints(local, spec)
         parts = [human.reshape(self.n, -1)]
         for ch in spec.proprioception:
             if ch == "joints":
-                parts.append(self.q + c.joint_noise_rad * self.rng.standard_normal(self.q.shape))
+                parts.append(self.q + c.joint_noise_rad * self._noise(self.q.shape))
             else:
                 parts.append(self.currents.copy())
         return np.concatenate(parts, axis=1)

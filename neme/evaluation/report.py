@@ -393,6 +393,64 @@ def criteria_figure(
     return fig
 
 
+def agreement_table(
+    scores: PolicyScores,
+    success: pd.DataFrame | None,
+    trials: pd.DataFrame | None,
+    *,
+    n_boot: int = 2000,
+    seed: int = 0,
+    confidence: float = 0.95,
+) -> pd.DataFrame | None:
+    """Each criterion's agreement with SR over one policy's checkpoints, with intervals (None
+    when the policy has no trial).
+
+    One row per criterion (:func:`neme.evaluation.selection.agreement_intervals`): its pick,
+    the SR there, regret@1, Spearman, Kendall, Pearson and MMRV, each with the ``confidence``
+    interval of ``n_boot`` replicates that redraw the subjects and their trials
+    (:func:`neme.evaluation.success.sr_replicates`); the criteria are fixed (offline).
+    """
+    from neme.evaluation.selection import agreement_intervals
+    from neme.evaluation.success import sr_replicates
+
+    if trials is None or not (trials["policy"] == scores.policy).any():
+        return None
+    mine = trials[trials["policy"] == scores.policy].drop(columns="source", errors="ignore")
+    reps = sr_replicates(mine, n_boot=n_boot, seed=seed)
+    table = agreement_intervals(selection_table(scores, success), reps, confidence=confidence)
+    table.index.name = "criterion"
+    return table.reset_index().assign(policy=scores.policy, paired=reps.paired)
+
+
+def agreement_markdown(
+    scores: PolicyScores, success: pd.DataFrame | None, agreement: pd.DataFrame
+) -> str:
+    """SR per checkpoint (Wilson and subject-bootstrap intervals) and the agreement table."""
+    rates = success[(success["policy"] == scores.policy) & (success["behaviour"] == "overall")]
+    lines = [
+        "| checkpoint | SR | Wilson 95% | subject bootstrap 95% | trials | subjects |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in rates.to_dict("records"):
+        lines.append(
+            f"| {r['checkpoint']} | {r['sr']:.1f} | {r['wilson_lo']:.1f}-{r['wilson_hi']:.1f} "
+            f"| {r['boot_lo']:.1f}-{r['boot_hi']:.1f} | {r['trials']} | {r['subjects']} |"
+        )
+    interval = lambda row, k, d: f"{row[k]:.{d}f} [{row[k + '_lo']:.{d}f}, {row[k + '_hi']:.{d}f}]"
+    lines += [
+        "",
+        "| criterion | pick | SR at pick | regret@1 | Spearman | Kendall | Pearson | MMRV |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in agreement.to_dict("records"):
+        lines.append(
+            f"| {r['criterion']} | {r['pick']} | {r['sr_at_pick']:.1f} | "
+            f"{interval(r, 'regret', 1)} | {interval(r, 'spearman', 2)} | "
+            f"{interval(r, 'kendall', 2)} | {interval(r, 'pearson', 2)} | {interval(r, 'mmrv', 1)} |"
+        )
+    return "\n".join(lines)
+
+
 @dataclass
 class ReportFiles:
     """What :func:`write_report` wrote."""
@@ -414,9 +472,15 @@ def write_report(
     success: pd.DataFrame | None = None,
     checkpoint: str = "mF1",
     figures: bool = True,
+    trials: pd.DataFrame | None = None,
 ) -> ReportFiles:
     """Table 2 (md, csv, html), selection per policy (md, csv), figure 1 per policy (html),
-    all scores (csv) and ``report.json`` (NeME identity, DTW conventions, checkpoints shown)."""
+    all scores (csv) and ``report.json`` (NeME identity, DTW conventions, checkpoints shown).
+
+    With the ``trials`` behind ``success`` (:meth:`neme.workspace.Workspace.trials`), also
+    ``agreement.md`` / ``agreement.csv``: each policy's SR per checkpoint with its Wilson and
+    subject-bootstrap intervals, and every criterion's agreement with SR with intervals
+    (:func:`agreement_table`)."""
     from neme.evaluation.selection import select
 
     for s in scores[1:]:
@@ -483,6 +547,26 @@ def write_report(
     files["selection.md"] = _write(
         out / "selection.md", "# Checkpoint selection\n\n" + "\n".join(sel_md)
     )
+    agreements = [(s, agreement_table(s, success, trials)) for s in scores]
+    agreements = [(s, a) for s, a in agreements if a is not None]
+    if agreements:
+        doc = [
+            "# Agreement of the offline criteria with the success rate",
+            "",
+            "Intervals: 95%, from 2000 replicates that redraw the subjects and, within each, "
+            "the trials (the criteria are computed offline and stay fixed). regret@1 and MMRV "
+            "in SR points; higher correlations are better.",
+            "",
+        ]
+        for s, a in agreements:
+            src = sources[s.policy]
+            doc += [f"## {s.policy} (SR: {SR_SOURCES.get(src, src)})", ""]
+            doc += [agreement_markdown(s, success, a), ""]
+        files["agreement.md"] = _write(out / "agreement.md", "\n".join(doc))
+        frame = pd.concat([a for _, a in agreements], ignore_index=True)
+        files["agreement.csv"] = _write(
+            out / "agreement.csv", frame.to_csv(index=False, lineterminator="\n")
+        )
     files["selection.csv"] = _write(
         out / "selection.csv", pd.concat(sel_frames).to_csv(index=False, lineterminator="\n")
     )
