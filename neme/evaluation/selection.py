@@ -42,6 +42,7 @@ __all__ = [
     "Selection",
     "SelectionError",
     "INTERVAL_STATS",
+    "STUDY_CRITERIA",
     "agreement",
     "agreement_intervals",
     "mmrv",
@@ -56,6 +57,28 @@ CRITERIA: Mapping[str, str] = MappingProxyType(
     {"val_loss": "lower", "dtw": "lower", "mA": "higher", "mF1": "higher"}
 )
 """The paper's selection criteria: column name -> which direction is better."""
+
+#: Every criterion of the evaluator study: the paper's four, then those the study adds (each a
+#: column of the per-checkpoint table, computed offline; ``neme.evaluation.scoring``):
+#: ``p_intended`` NeME's mean probability of the intended behaviour over the chunks (%),
+#: ``nll`` its negative log-likelihood, ``mA_ar`` / ``mF1_ar`` / ``dtw_ar`` the paper's measures
+#: on autoregressive offline rollouts (the policy's own joints and currents fed back),
+#: ``ci_mse`` the action error from each cue to the end of its response, ``fd`` the Fréchet
+#: distance between NeME's embeddings of rollouts and of the teleoperated data (mean over
+#: classes), ``mF1_ens`` mF1 of an ensemble of NeME seeds.
+STUDY_CRITERIA: Mapping[str, str] = MappingProxyType(
+    {
+        **CRITERIA,
+        "p_intended": "higher",
+        "nll": "lower",
+        "mA_ar": "higher",
+        "mF1_ar": "higher",
+        "dtw_ar": "lower",
+        "ci_mse": "lower",
+        "fd": "lower",
+        "mF1_ens": "higher",
+    }
+)
 
 DIRECTIONS = ("lower", "higher")
 
