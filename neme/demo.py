@@ -143,9 +143,8 @@ def bench_demo(root: str | os.PathLike, policies, *, progress: bool = True, plan
     again)."""
     from neme.bench.deploy import BenchPlan, bench_policy
     from neme.bench.status import BenchStatus, write_status
-    from neme.workspace import Workspace
-
     from neme.bench.world import dataset_subjects
+    from neme.workspace import Workspace
 
     ws = Workspace(root)
     people = len(dataset_subjects(root, "test"))
