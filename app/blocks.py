@@ -6,7 +6,8 @@ Example:
 
 Layout: a left column with two tabs (**Annotate**: recording list, timeline with segment and
 suggestion tracks, segment editing, NeME suggestions, probabilities; **Compare policies**: two
-policy checkpoints side by side: mF1 bars, table 2, figure 1 of each, DTW alignment of a chunk;
+policy checkpoints side by side: mF1 bars, table 2, figure 1 of each, DTW alignment of a chunk,
+and which criterion predicts SR: a criterion's pick on policy A's figure 1, the agreement table;
 **Bench replays**: any benched trial in 3D with the referee's verdict, :mod:`app.bench`)
 and, on the right, the 3D view of this tab's own scene with its transport controls. The time
 cursor is shared: moving it on the timeline poses the robot; playing, stepping or using the
@@ -230,6 +231,12 @@ def build_blocks(
                         with gr.Row():
                             fig1_a = gr.Plot(label="Policy A over epochs")
                             fig1_b = gr.Plot(label="Policy B over epochs")
+                        with gr.Accordion("Which criterion predicts SR", open=False):
+                            study_criterion = gr.Dropdown(
+                                [], label="criterion", elem_id="neme-study-criterion"
+                            )
+                            study_plot = gr.Plot(label="Policy A: figure 1, the criterion's pick")
+                            study_html = gr.HTML(elem_id="neme-study")
                         with gr.Accordion("DTW alignment of a chunk", open=False):
                             with gr.Row():
                                 dtw_side = gr.Radio(["A", "B"], value="A", label="policy")
@@ -679,6 +686,23 @@ def build_blocks(
             )
 
         dtw_side.change(on_side, [dtw_side, tab], [chunks_table])
+
+        # --- the study: which criterion predicts SR ------------------------------------------
+        def on_study_choices(current):
+            names = evaluation.study_criteria()
+            value = current if current in names else ("mF1" if "mF1" in names else None)
+            return gr.update(choices=names, value=value or (names[0] if names else None))
+
+        def on_study_criterion(criterion, policy):
+            if not (criterion and policy):
+                return gr.skip(), gr.skip()
+            view = evaluation.study_view(criterion, policy)
+            notes = "".join(f"<p>{html.escape(n)}</p>" for n in view["notes"])
+            return view["figure1"], notes + view["table_html"]
+
+        compare_btn.click(on_study_choices, [study_criterion], [study_criterion])
+        for source in (study_criterion, pol_a):
+            source.change(on_study_criterion, [study_criterion, pol_a], [study_plot, study_html])
 
         # --- the background bench ---------------------------------------------------------
         def on_bench_tick(t):

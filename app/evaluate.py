@@ -160,6 +160,7 @@ class EvaluationData:
         self._predictors = _Memo()
         self._scores = _Memo()
         self._success = _Memo(2)
+        self._study = _Memo(2)
         self._rollouts = _Memo(16)
         self._predictions = _Memo(32)
         self._dtw = _Memo(64)
@@ -182,6 +183,7 @@ class EvaluationData:
             self._predictors,
             self._scores,
             self._success,
+            self._study,
             self._rollouts,
             self._predictions,
             self._dtw,
@@ -495,6 +497,66 @@ class EvaluationData:
             "figure1_b": figure1[1],
             "notes": notes,
             "success_version": version,
+        }
+
+    # ---------------------------------------------------------------- the study
+
+    def study(self, neme: str | None = None):
+        """The evaluator study of every policy with trials
+        (:func:`neme.evaluation.study.study_policies`: each criterion's agreement with SR within
+        each policy and across them, with intervals); None when no scored checkpoint has
+        trials. Made again when a trial log changes."""
+        from neme.evaluation.study import StudyError, study_policies
+
+        name = neme or self.default_neme
+
+        def make():
+            trials = self.workspace.trials(list(self._policy_map().values()))
+            if trials is None:
+                return None
+            scores = [self.scores(p, name) for p in self.policies()]
+            try:
+                return study_policies(scores, trials)
+            except StudyError:
+                return None
+
+        return self._study.get((name, self.success_version()), make)
+
+    def study_criteria(self, neme: str | None = None) -> list[str]:
+        """The study criteria (:data:`neme.evaluation.selection.STUDY_CRITERIA`) the data has,
+        in that order; empty without trials."""
+        study = self.study(neme)
+        return [] if study is None else list(study.present)
+
+    def study_view(self, criterion: str, policy: str, *, neme: str | None = None) -> dict:
+        """What the comparison tab shows of the study for one criterion and policy:
+        ``"figure1"`` (:func:`neme.evaluation.figures.study_figure1`: the policy's criteria over
+        its checkpoints, the SR's Wilson band, the criterion's pick marked), ``"table_html"``
+        (the agreement tables within each policy and, with several policies, across them) and
+        ``"notes"``.
+
+        Raises:
+            EvaluationDataError: an unknown policy, or a criterion the study does not have.
+        """
+        from neme.evaluation.figures import study_figure1
+        from neme.evaluation.study import agreement_html
+
+        self.policy(policy)
+        study = self.study(neme)
+        if study is None:
+            return {"figure1": None, "table_html": "", "notes": ["no policy has trials"]}
+        if criterion not in study.present:
+            raise _unknown("study criterion", criterion, study.present)
+        notes = [f"criteria without a column: {', '.join(study.missing)}"] if study.missing else []
+        if policy in study.meta["scopes"]:
+            figure = study_figure1(study, policy, criterion)
+        else:
+            figure = None
+            notes.append(f"{policy}: fewer than two checkpoints with trials; no figure 1 here")
+        return {
+            "figure1": figure,
+            "table_html": agreement_html(study, fragment=True),
+            "notes": notes,
         }
 
     def dtw(self, policy: str, checkpoint: str, recording_id: str) -> DTWResult:

@@ -15,6 +15,8 @@ Example:
     $ neme evaluate runs/lstm_L32 --dataset data/demo --split test
     $ neme predict runs/lstm_L32 data/demo/recordings/s02_session1.mcap
     $ neme policy train --dataset data/demo            # baseline policies xbg, xbg_rgb + rollouts
+    $ neme policy train --dataset data/demo --name tf_s1 --arch transformer --seed 1
+    $ neme zoo --data data/demo --workers 2             # the policy zoo: trained, scored, benched
     $ neme score --data data/demo                       # mA, mF1, DTW of every checkpoint
     $ neme select --data data/demo --policy xbg --trials trials.csv
     $ neme report --data data/demo --out results/policies
@@ -304,10 +306,29 @@ class _DeferredOptions(argparse.ArgumentParser):
         return super().format_help()
 
 
+#: ``neme policy train``'s options: PolicyConfig fields (all but the observation).
+_POLICY_OPTIONS = (
+    "variant",
+    "architecture",
+    "window",
+    "horizon",
+    "hidden",
+    "layers",
+    "epochs",
+    "lr",
+    "batch_size",
+    "seed",
+    "stride",
+    "data_fraction",
+)
+#: The options the baselines take (the others need ``--name``).
+_BASELINE_OPTIONS = ("epochs", "seed", "hidden", "layers")
+
+
 def _policy_train_options(parser: argparse.ArgumentParser) -> None:
     from neme.evaluation.policies import PolicyConfig
 
-    add_config_options(parser, PolicyConfig, ["epochs", "seed"])
+    add_config_options(parser, PolicyConfig, _POLICY_OPTIONS, {"architecture": "--arch"})
 
 
 #: ``neme train``'s options: ModelConfig fields, then TrainConfig fields.
@@ -596,16 +617,30 @@ def _cmd_app(args: argparse.Namespace) -> int:
 
 
 def _cmd_policy_train(args: argparse.Namespace) -> int:
-    from neme.evaluation.policies import build_baselines
+    from neme.evaluation.policies import PolicyConfig, build_baselines
 
     t0 = time.perf_counter()
+    if args.name is not None:
+        return _train_named_policy(args, t0)
+    default = PolicyConfig()
+    custom = [o for o in _POLICY_OPTIONS
+              if o not in _BASELINE_OPTIONS and getattr(args, o) != getattr(default, o)]  # fmt: skip
+    if custom:
+        flags = ", ".join("--arch" if o == "architecture" else "--" + o.replace("_", "-")
+                          for o in custom)  # fmt: skip
+        raise UsageError(
+            f"{flags}: the baselines xbg and xbg_rgb take only --epochs, --seed, --hidden and "
+            "--layers; name the policy with --name NAME to train it with these options"
+        )
     out = build_baselines(
         Path(args.dataset),
         Path(args.out or args.dataset),
         progress=not args.quiet,
         epochs=args.epochs,
+        hidden=args.hidden,
+        layers=args.layers,
         seed=args.seed,
-        names=tuple(args.names),
+        names=tuple(args.names or ("xbg", "xbg_rgb")),
         overwrite=args.overwrite,
     )
     print(
@@ -613,6 +648,58 @@ def _cmd_policy_train(args: argparse.Namespace) -> int:
         + ", ".join(f"{n} ({p})" for n, p in out.items())
         + f" in {time.perf_counter() - t0:.0f} s"
     )
+    return 0
+
+
+def _train_named_policy(args: argparse.Namespace, t0: float) -> int:
+    """``neme policy train --name NAME``: one policy from the options, then its rollouts."""
+    from neme.evaluation.policies import PolicyConfig, ensure_policy, rollout_policy
+    from neme.evaluation.zoo import ZooMember
+    from neme.io.rollouts import POLICIES_DIR
+
+    if args.names:
+        raise UsageError("--names picks baselines and --name names one policy: give one of them")
+    config = PolicyConfig(**{o: getattr(args, o) for o in _POLICY_OPTIONS})
+    member = ZooMember(args.name, config)  # checks the name
+    dataset = Path(args.dataset)
+    pdir = Path(args.out or args.dataset) / POLICIES_DIR / member.name
+    trained = ensure_policy(
+        dataset, pdir, config, not args.quiet, name=member.name, overwrite=args.overwrite
+    )
+    rollout_policy(pdir, dataset, "test", not args.quiet)
+    state = "trained" if trained else "already trained with this config"
+    print(f"policy {member.name} ({pdir}): {state}; {time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+def _cmd_zoo(args: argparse.Namespace) -> int:
+    from neme.evaluation.zoo import STAGES, ZooConfig, build_zoo, default_zoo
+
+    config = ZooConfig.read(args.config) if args.config else default_zoo()
+    if args.print_config:
+        print(json.dumps(config.to_dict(), indent=2))
+        return 0
+    if not args.data:
+        raise UsageError("--data DIR is required (the data root that receives policies/)")
+    t0 = time.perf_counter()
+    result = build_zoo(
+        Path(args.data),
+        config,
+        bench=not args.no_bench,
+        workers=args.workers,
+        progress=not args.quiet,
+    )
+    for m in result.members:
+        did = [("trained" if m.trained else "kept")]
+        did += [f"{n} {what}" for n, what in ((m.rollouts, "rollouts"), (m.scored, "scored"),
+                                              (m.trials, "trials")) if n]  # fmt: skip
+        times = ", ".join(f"{s} {v:.1f} s" for s, v in m.seconds.items())
+        print(f"{m.name:<14} {', '.join(did):<44} {times}")
+    totals = result.stage_seconds()
+    shown = [s for s in STAGES if s != "bench" or not args.no_bench]
+    print("wall time per stage: " + ", ".join(f"{s} {totals[s]:.0f} s" for s in shown)
+          + f"; total {time.perf_counter() - t0:.0f} s for {len(result.members)} policies, "
+          f"{config.checkpoints} checkpoints")  # fmt: skip
     return 0
 
 
@@ -746,13 +833,59 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_study(args: argparse.Namespace) -> int:
+    from neme.evaluation.selection import STUDY_CRITERIA
+    from neme.evaluation.study import display_table, study_policies, summary_lines, write_study
+
+    criteria = dict(STUDY_CRITERIA)
+    if args.criteria:
+        unknown = [c for c in args.criteria if c not in STUDY_CRITERIA]
+        if unknown:
+            raise UsageError(
+                f"unknown criteria {', '.join(unknown)}; known: {', '.join(STUDY_CRITERIA)}"
+            )
+        criteria = {c: STUDY_CRITERIA[c] for c in args.criteria}
+    policies = _policies(args)
+    all_scores = _scores(args, policies)
+    study = study_policies(
+        all_scores,
+        _trial_table(args, policies),
+        criteria=criteria,
+        n_boot=args.n_boot,
+        seed=args.seed,
+    )
+    neme = all_scores[0].neme
+    files = write_study(
+        Path(args.out),
+        study,
+        extra={
+            "split": args.split,
+            "neme": {k: neme.get(k) for k in ("name", "weights_sha256") if k in neme},
+            "criteria_asked": list(criteria),
+        },
+    )
+    shown = display_table(study.agreement)
+    for scope in study.meta["scopes"]:
+        print(f"## {scope}")
+        print(shown[shown["scope"] == scope].drop(columns="scope").to_string(index=False))
+    if study.missing:
+        print(f"criteria without a column (not judged): {', '.join(study.missing)}")
+    if study.meta.get("without_trials"):
+        print(f"policies without trials (left out): {', '.join(study.meta['without_trials'])}")
+    print("\n".join(summary_lines(study)))
+    print(f"wrote {len(files)} files to {args.out}")
+    return 0
+
+
 def _scoring_args(s: argparse.ArgumentParser, data_required: bool = True) -> None:
     s.add_argument(
         "--data",
         required=data_required,
         help="data root: dataset.json, recordings/, policies/, neme/",
     )
-    s.add_argument("--policy", nargs="+", help="policies to use (default: all)")
+    s.add_argument(
+        "--policy", "--policies", dest="policy", nargs="+", help="policies to use (default: all)"
+    )
     s.add_argument(
         "--neme",
         help="NeME checkpoint (default: <data>/neme/lstm_L32, else the first in <data>/neme)",
@@ -964,9 +1097,14 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument(
         "--names",
         nargs="+",
-        default=["xbg", "xbg_rgb"],
         choices=("xbg", "xbg_rgb"),
-        help="xbg: full observation (3D keypoints); xbg_rgb: 2D image keypoints only",
+        help="baselines to train (default both); xbg: full observation (3D keypoints); "
+        "xbg_rgb: 2D image keypoints only",
+    )
+    t.add_argument(
+        "--name",
+        help="train one policy, policies/<NAME>/, with the options below (PolicyConfig "
+        "fields) instead of the baselines; kept when trained so before",
     )
     t.add_argument("--overwrite", action="store_true", help="retrain policies that exist")
     t.add_options = _policy_train_options
@@ -975,6 +1113,24 @@ def build_parser() -> argparse.ArgumentParser:
     t = psub.add_parser("list", help="the policies of a data root, their checkpoints and rollouts")
     t.add_argument("--data", required=True)
     t.set_defaults(func=_cmd_policy_list)
+
+    s = sub.add_parser(
+        "zoo",
+        help="a policy zoo (default: XBG and XBG-RGB, 3 seeds each, a Transformer and XBG on "
+        "25%% of the data, 2 seeds each; 12 epochs each): trained, rolled out, scored and benched; "
+        "resumable",
+    )
+    s.add_argument("--data", help="data root (a synthetic dataset with a NeME under neme/)")
+    s.add_argument(
+        "--config", help="zoo file (JSON, see neme.evaluation.zoo; default: the default zoo)"
+    )
+    s.add_argument("--workers", type=int, default=1,
+                   help="checkpoints benched at once, one process each")  # fmt: skip
+    s.add_argument("--no-bench", action="store_true", help="train, roll out and score only")
+    s.add_argument("--print-config", action="store_true",
+                   help="print the zoo as JSON (a start for a zoo file) and exit")  # fmt: skip
+    s.add_argument("--quiet", action="store_true", help="no progress bars")
+    s.set_defaults(func=_cmd_zoo)
 
     s = sub.add_parser(
         "bench",
@@ -1040,6 +1196,23 @@ def build_parser() -> argparse.ArgumentParser:
         help="checkpoint shown per policy: a criterion (mF1, mA, dtw, val_loss), last, or a name",
     )
     s.set_defaults(func=_cmd_report)
+
+    s = sub.add_parser(
+        "study",
+        help="which offline criterion predicts SR: agreement with 95%% bootstrap intervals "
+        "(trials and checkpoints resampled) within each policy and across the zoo",
+    )
+    _scoring_args(s)
+    s.add_argument("--out", required=True, help="folder for the study's files")
+    s.add_argument(
+        "--trials", nargs="+", help="trial logs (CSV); each policy's trials.csv is read too"
+    )
+    s.add_argument(
+        "--criteria", nargs="+", help="criteria to judge (default: every study criterion)"
+    )
+    s.add_argument("--n-boot", type=int, default=2000, help="bootstrap replicates")
+    s.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
+    s.set_defaults(func=_cmd_study)
     return p
 
 

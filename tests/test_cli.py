@@ -203,6 +203,9 @@ def test_synth_and_policy_train_options_default_to_their_configs():
     args = _parsed("policy", "train", "--dataset", "d")
     assert (args.epochs, args.seed) == (PolicyConfig().epochs, PolicyConfig().seed) == (12, 0)
     assert _parsed("policy", "train", "--dataset", "d", "--epochs", "3").epochs == 3
+    d = PolicyConfig()
+    assert (args.variant, args.architecture, args.data_fraction) == (d.variant, "lstm", 1.0)
+    assert args.name is None  # the baselines, unless a policy is named
 
 
 @pytest.mark.parametrize(

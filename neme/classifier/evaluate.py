@@ -48,14 +48,37 @@ class EvaluationError(NemeError, ValueError):
     """Nothing to evaluate (no labelled window), or an unknown label source."""
 
 
+@dataclass(frozen=True)
+class ScoredWindows:
+    """The scored windows of one recording: where they end, their label, NeME's reading.
+
+    Attributes:
+        recording: the recording's id.
+        ends: (W,) the frame each window ends at.
+        y_true: (W,) the class id of each window's label.
+        probabilities: (W, C) NeME's probabilities of each window.
+        embeddings: (W, h) what NeME's head reads of each window
+            (:meth:`~neme.classifier.predict.Predictor.predict_proba_embeddings`), or None
+            when they were not asked for.
+    """
+
+    recording: str
+    ends: np.ndarray
+    y_true: np.ndarray
+    probabilities: np.ndarray
+    embeddings: np.ndarray | None = None
+
+
 @dataclass
 class EvaluationResult:
-    """The overall report, one report per recording, and what was evaluated."""
+    """The overall report, one report per recording, and what was evaluated (``windows``:
+    the :class:`ScoredWindows` of each recording, in order)."""
 
     report: dict
     per_recording: dict[str, dict] = field(default_factory=dict)
     checkpoint: dict = field(default_factory=dict)
     labels: str = "ground_truth"
+    windows: list[ScoredWindows] = field(default_factory=list, repr=False)
 
     def to_dict(self) -> dict:
         return {
@@ -79,15 +102,27 @@ class EvaluationResult:
         return "\n".join(lines)
 
 
-def _label_windows(
-    predictor: Predictor, rec: Recording, segments, stride: int
-) -> tuple[np.ndarray, np.ndarray]:
+def scored_windows(
+    predictor: Predictor,
+    rec: Recording,
+    segments=None,
+    stride: int = 1,
+    embeddings: bool = False,
+) -> ScoredWindows:
+    """The windows of ``rec`` that evaluation scores, with NeME's probabilities (and
+    embeddings) from one forward pass (``segments`` overrides the ground truth)."""
     labels = rec.frame_labels(segments)
     ends = window_ends(labels, predictor.window, stride, predictor.boundary)
+    rid = rec.meta.id or ""
     if len(ends) == 0:
-        return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    probs = predictor.predict_proba(rec.features(list(predictor.features)))
-    return labels[ends], probs[ends].argmax(axis=1)
+        empty = np.zeros((0, len(predictor.classes)), np.float32)
+        emb = np.zeros((0, predictor.config.hidden), np.float32) if embeddings else None
+        return ScoredWindows(rid, ends, np.zeros(0, np.int64), empty, emb)
+    feats = rec.features(list(predictor.features))
+    if embeddings:
+        probs, emb = predictor.predict_proba_embeddings(feats)
+        return ScoredWindows(rid, ends, labels[ends], probs[ends], emb[ends])
+    return ScoredWindows(rid, ends, labels[ends], predictor.predict_proba(feats)[ends])
 
 
 def evaluate_recordings(
@@ -96,11 +131,17 @@ def evaluate_recordings(
     segments: Sequence[Iterable] | None = None,
     stride: int = 1,
     labels: str = "ground_truth",
+    embeddings: bool = False,
 ) -> EvaluationResult:
-    """Score ``predictor`` on recordings (``segments[i]`` overrides recording i's ground truth)."""
-    y_true, y_pred, per = [], [], {}
+    """Score ``predictor`` on recordings (``segments[i]`` overrides recording i's ground truth;
+    ``embeddings``: keep NeME's embeddings of the windows in the result's ``windows``)."""
+    y_true, y_pred, per, scored = [], [], {}, []
     for i, rec in enumerate(recordings):
-        t, p = _label_windows(predictor, rec, None if segments is None else segments[i], stride)
+        w = scored_windows(
+            predictor, rec, None if segments is None else segments[i], stride, embeddings
+        )
+        t, p = w.y_true, w.probabilities.argmax(axis=1)
+        scored.append(w)
         y_true.append(t)
         y_pred.append(p)
         per[rec.meta.id or f"recording{i}"] = classification_report(t, p, predictor.classes)
@@ -111,7 +152,7 @@ def evaluate_recordings(
             f"{len(recordings)} recording(s) (labels: {labels})"
         )
     return EvaluationResult(
-        classification_report(t, p, predictor.classes), per, predictor.identity, labels
+        classification_report(t, p, predictor.classes), per, predictor.identity, labels, scored
     )
 
 
@@ -122,12 +163,14 @@ class MetaEvaluation:
     ``mA`` and ``mF1`` map each behaviour to a fraction in [0, 1] (None where the class has no
     window, or for F1 when it is neither true nor predicted); ``averages`` holds
     ``mA_table2``/``mF1_table2`` (the four classes of table 2), ``mA_all``/``mF1_all`` (all
-    seven) and ``accuracy`` (pooled over windows).
+    seven) and ``accuracy`` (pooled over windows). ``windows`` holds the
+    :class:`ScoredWindows` of each rollout (NeME's probabilities, for soft criteria).
     """
 
     report: dict
     per_recording: dict[str, dict] = field(default_factory=dict)
     neme: dict = field(default_factory=dict)
+    windows: list[ScoredWindows] = field(default_factory=list, repr=False)
 
     @property
     def mA(self) -> dict[str, float | None]:
@@ -170,7 +213,11 @@ def class_averages(report: dict, classes: Sequence[str] = TABLE2_CLASSES) -> dic
 
 
 def meta_evaluate(
-    predictor: Predictor, rollouts: Sequence, recordings: Sequence[Recording], stride: int = 1
+    predictor: Predictor,
+    rollouts: Sequence,
+    recordings: Sequence[Recording],
+    stride: int = 1,
+    embeddings: bool = False,
 ) -> MetaEvaluation:
     """NeME on each rollout vs its recording's ground truth (see the module docstring).
 
@@ -186,8 +233,8 @@ def meta_evaluate(
     if len(rollouts) != len(recordings):
         raise EvaluationError(f"{len(rollouts)} rollouts for {len(recordings)} recordings")
     driven = [ro.to_recording(rec) for ro, rec in zip(rollouts, recordings)]
-    result = evaluate_recordings(predictor, driven, None, stride, "ground_truth")
-    return MetaEvaluation(result.report, result.per_recording, result.checkpoint)
+    result = evaluate_recordings(predictor, driven, None, stride, "ground_truth", embeddings)
+    return MetaEvaluation(result.report, result.per_recording, result.checkpoint, result.windows)
 
 
 def evaluate_checkpoint(

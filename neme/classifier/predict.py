@@ -224,6 +224,30 @@ class Predictor:
 
     def predict_proba(self, features: np.ndarray) -> np.ndarray:
         """Probabilities (T, C) for raw features (T, F); row t from the window ending at t."""
+        return self._forward(features, embeddings=False)[0]
+
+    def predict_proba_embeddings(self, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Probabilities (T, C) and embeddings (T, h) from one forward pass.
+
+        A window's embedding is what the model's head reads: the last block's outputs pooled
+        over the window and layer-normalised, ``model.norm(model.pool(model.features(x)))``
+        (:class:`neme.classifier.models.common.SequenceClassifier`); the probabilities are the
+        softmax of the head on it, the same as :meth:`predict_proba`'s.
+
+        Raises:
+            PredictionError: a model without that structure (not a ``SequenceClassifier``).
+        """
+        return self._forward(features, embeddings=True)
+
+    def _forward(self, features: np.ndarray, embeddings: bool) -> tuple:
+        from neme.classifier.models.common import SequenceClassifier
+
+        if embeddings and not isinstance(self.model, SequenceClassifier):
+            raise PredictionError(
+                f"{self.identity.get('path', 'the checkpoint')}: a "
+                f"{type(self.model).__name__} has no embedding before its head "
+                "(expected a neme.classifier.models SequenceClassifier)"
+            )
         x = np.asarray(features)
         if x.ndim != 2 or x.shape[1] != len(self.features):
             raise PredictionError(
@@ -231,22 +255,33 @@ class Predictor:
                 f"{len(self.features)} features"
             )
         if len(x) == 0:
-            return np.zeros((0, len(self.classes)), np.float32)
+            h = self.config.hidden
+            return np.zeros((0, len(self.classes)), np.float32), np.zeros((0, h), np.float32)
         z = self.normalizer(x)
         L = self.window
         padded = torch.from_numpy(np.concatenate([np.repeat(z[:1], L - 1, axis=0), z]))
         windows = padded.unfold(0, L, 1).transpose(1, 2)  # (T, L, F) strided view
         out = torch.empty((len(x), len(self.classes)), dtype=torch.float32)
+        emb = None
         autocast = (
             torch.autocast("cpu", dtype=torch.bfloat16)
             if self.precision == "bfloat16"
             else contextlib.nullcontext()
         )
+        m = self.model
         with torch.inference_mode(), autocast:
             for a in range(0, len(x), self.batch_size):
                 b = min(a + self.batch_size, len(x))
-                out[a:b] = torch.softmax(self.model(windows[a:b]).float(), dim=1)
-        return out.numpy()
+                if embeddings:
+                    e = m.norm(m.pool(m.features(windows[a:b])))
+                    if emb is None:
+                        emb = torch.empty((len(x), e.shape[1]), dtype=torch.float32)
+                    emb[a:b] = e.float()
+                    logits = m.head(e)
+                else:
+                    logits = m(windows[a:b])
+                out[a:b] = torch.softmax(logits.float(), dim=1)
+        return out.numpy(), None if emb is None else emb.numpy()
 
     def predict_recording(self, recording, segments=None) -> Predictions:
         """Predictions for every frame of a :class:`neme.recording.Recording`."""

@@ -14,6 +14,8 @@ Modules, one concept each: :mod:`~neme.evaluation.policies` (XBG-like behaviour 
 :mod:`~neme.evaluation.dtw` (per-class DTW on the 21 keypoints),
 :mod:`~neme.evaluation.success` (trial logs, Wilson and subject-bootstrap intervals),
 :mod:`~neme.evaluation.selection` (picks, regret@1, Spearman, Kendall, Pearson, MMRV),
+:mod:`~neme.evaluation.study` (which criterion predicts SR, within policies and across the zoo),
+:mod:`~neme.evaluation.zoo` (a zoo of policies trained, scored and benched in one call),
 :mod:`~neme.evaluation.report` (table 2, figure 1) and :mod:`~neme.evaluation.figures` (the
 app's figures). The names below load their module on first use.
 """
@@ -53,6 +55,15 @@ _LAZY = {
     "table2": "neme.evaluation.report",
     "write_report": "neme.evaluation.report",
     "FigureError": "neme.evaluation.figures",
+    "Study": "neme.evaluation.study",
+    "StudyError": "neme.evaluation.study",
+    "run_study": "neme.evaluation.study",
+    "study_policies": "neme.evaluation.study",
+    "write_study": "neme.evaluation.study",
+    "ZooConfig": "neme.evaluation.zoo",
+    "ZooMember": "neme.evaluation.zoo",
+    "build_zoo": "neme.evaluation.zoo",
+    "default_zoo": "neme.evaluation.zoo",
 }
 
 __all__ = sorted(_LAZY)

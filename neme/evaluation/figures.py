@@ -18,6 +18,9 @@ Example:
   with the matched frames joined.
 - :func:`model_selection_figure`: the paper's figure 1 (:func:`neme.evaluation.report.figure1`) with chosen
   checkpoints marked.
+- :func:`study_scatter`, :func:`study_figure1`, :func:`interval_figure`: the evaluator study
+  (:mod:`neme.evaluation.study`): a criterion against SR over every checkpoint, figure 1 of one
+  policy with the SR's Wilson band and a criterion's pick, a metric with its interval per scope.
 - :func:`policy_comparison_table`: table 2 (:func:`neme.evaluation.report.table2`) as an HTML fragment whose
   style applies to itself only (to embed in a page).
 
@@ -506,6 +509,202 @@ def policy_comparison_table(
     )
 
 
+# ----------------------------------------------------------------------------- the study
+
+_PALETTE = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf")
+
+
+def study_scatter(study, criterion: str) -> go.Figure:
+    """A criterion against SR over every checkpoint of the study, one trace per policy.
+
+    Example:
+        >>> # study_scatter(study, "mF1").write_html("scatter_mF1.html")
+
+    x is the criterion's value (table-2 average), y the SR (percent) with its 95% Wilson
+    interval as error bars; the hover names the checkpoint. The title gives the criterion's
+    Spearman across the zoo (or within the only policy) with its interval.
+
+    Raises:
+        FigureError: a criterion the study did not judge.
+    """
+    from neme.evaluation.study import ZOO
+
+    if criterion not in study.present:
+        raise FigureError(
+            f"the study has no criterion {criterion!r}; it has {', '.join(study.present)}"
+        )
+    fig = go.Figure()
+    for k, (policy, df) in enumerate(study.table.groupby("policy", sort=False)):
+        df = df[df[criterion].notna()]
+        fig.add_trace(
+            go.Scatter(
+                x=df[criterion].to_numpy(float),
+                y=df["sr"].to_numpy(float),
+                mode="markers",
+                name=str(policy),
+                marker={"color": _PALETTE[k % len(_PALETTE)], "size": 9},
+                error_y={
+                    "type": "data",
+                    "symmetric": False,
+                    "array": (df["wilson_hi"] - df["sr"]).to_numpy(float),
+                    "arrayminus": (df["sr"] - df["wilson_lo"]).to_numpy(float),
+                    "thickness": 1,
+                },
+                text=list(df["checkpoint"].astype(str)),
+                hovertemplate="%{text}: "
+                + criterion
+                + " %{x:.4g}, SR %{y:.1f}%<extra>"
+                + str(policy)
+                + "</extra>",
+            )
+        )
+    scope = ZOO if ZOO in study.meta.get("scopes", []) else study.meta["scopes"][0]
+    row = study.scope(scope).loc[criterion]
+    better = "lower" if row["direction"] == "lower" else "higher"
+    fig.update_layout(
+        title=f"{criterion} ({better} is better) against SR; Spearman ({scope}) "
+        f"{row['spearman']:.2f} [{row['spearman_lo']:.2f}, {row['spearman_hi']:.2f}]",
+        xaxis={"title": criterion},
+        yaxis={"title": "success rate (%), 95% Wilson interval"},
+        template="plotly_white",
+        height=460,
+    )
+    return fig
+
+
+def study_figure1(study, policy: str, criterion: str | None = None) -> go.Figure:
+    """Figure 1 of one policy in the study: the criteria over its checkpoints and the SR with
+    its 95% Wilson band (:func:`neme.evaluation.report.criteria_figure`), and, with
+    ``criterion``, that criterion's pick marked by a dotted line (its curve added on an axis of
+    its own when figure 1 does not draw it).
+
+    Example:
+        >>> # study_figure1(study, "xbg", "p_intended")
+
+    Raises:
+        FigureError: a policy or criterion the study does not have.
+    """
+    from neme.evaluation.report import criteria_figure
+    from neme.evaluation.selection import CRITERIA, pick
+
+    table = study.table[study.table["policy"] == policy].reset_index(drop=True)
+    if table.empty:
+        known = ", ".join(dict.fromkeys(study.table["policy"]))
+        raise FigureError(f"the study has no policy {policy!r}; it has {known}")
+    if criterion is not None and criterion not in study.present:
+        raise FigureError(
+            f"the study has no criterion {criterion!r}; it has {', '.join(study.present)}"
+        )
+    source = str(table["source"].iloc[0]) if "source" in table and table["source"].iloc[0] else None
+    shown = table.assign(sr_lower=table["wilson_lo"], sr_upper=table["wilson_hi"])
+    shown = shown.drop(columns=[c for c in ("sr_std",) if c in shown.columns])
+    fig = criteria_figure(shown, f"{policy}: criteria over checkpoints", sr_source=source)
+    for trace in fig.data:
+        if trace.name == "SR band (sr_lower to sr_upper)":
+            trace.name = "SR 95% Wilson interval"
+    if criterion is None or table[criterion].isna().all():
+        return fig
+    values = table[criterion].to_numpy(float)
+    i = pick(values, study.scope(policy).loc[criterion, "direction"])
+    x = (
+        table["epoch"].to_numpy(float)
+        if table["epoch"].notna().all()
+        else np.arange(1, len(table) + 1)
+    )
+    if criterion not in CRITERIA:
+        fig.add_trace(
+            go.Scatter(
+                x=x,
+                y=values,
+                mode="lines+markers",
+                name=criterion,
+                yaxis="y4",
+                line={"color": "#9467bd", "dash": "dash"},
+                text=list(table["checkpoint"].astype(str)),
+                hovertemplate="%{text}: %{y:.4g}<extra>" + criterion + "</extra>",
+            )
+        )
+        fig.update_layout(
+            yaxis4={
+                "title": criterion,
+                "overlaying": "y",
+                "side": "left",
+                "anchor": "free",
+                "position": 0.0,
+                "showgrid": False,
+                "visible": False,
+            }  # fmt: skip
+        )
+    fig.add_vline(
+        x=float(x[i]),
+        line={"dash": "dot", "color": "#9467bd", "width": 2},
+        annotation_text=f"{criterion} picks {table['checkpoint'].iloc[i]}",
+        annotation_position="top",
+    )
+    fig.update_layout(title=f"{policy}: criteria over checkpoints; {criterion}'s pick marked")
+    return fig
+
+
+def interval_figure(study, metric: str) -> go.Figure:
+    """One metric of the study with its interval (a forest plot): criteria on the y axis, one
+    trace per scope (each policy, then the zoo), the point value with its bootstrap interval.
+
+    Example:
+        >>> # interval_figure(study, "spearman").write_html("intervals_spearman.html")
+
+    For ``within_share`` (a share of replicates, no interval) the points only.
+
+    Raises:
+        FigureError: an unknown metric.
+    """
+    from neme.evaluation.study import LABELS, METRICS
+
+    if metric not in METRICS:
+        raise FigureError(f"unknown metric {metric!r}; known: {', '.join(METRICS)}")
+    fig = go.Figure()
+    criteria = list(dict.fromkeys(study.agreement["criterion"]))
+    scopes = study.meta.get("scopes", [])
+    for k, scope in enumerate(scopes):
+        df = study.scope(scope).reindex(criteria)
+        y = np.arange(len(criteria)) + (k - (len(scopes) - 1) / 2) * 0.8 / max(len(scopes), 1)
+        value = df[metric].to_numpy(float)
+        if metric == "within_share":
+            error = None
+        else:
+            error = {
+                "type": "data",
+                "symmetric": False,
+                "array": df[f"{metric}_hi"].to_numpy(float) - value,
+                "arrayminus": value - df[f"{metric}_lo"].to_numpy(float),
+            }
+        fig.add_trace(
+            go.Scatter(
+                x=value,
+                y=y,
+                mode="markers",
+                name=scope if scope != "zoo" else "zoo (all policies)",
+                marker={"symbol": "diamond" if scope == "zoo" else "circle", "size": 9},
+                error_x=error,
+                text=criteria,
+                hovertemplate="%{text}: %{x:.3g}<extra>" + scope + "</extra>",
+            )
+        )
+    better = METRICS[metric]
+    fig.update_layout(
+        title=f"{LABELS[metric]} of each criterion ({better} is better), with 95% intervals",
+        xaxis={"title": LABELS[metric]},
+        yaxis={
+            "tickmode": "array",
+            "tickvals": list(range(len(criteria))),
+            "ticktext": criteria,
+            "autorange": "reversed",
+        },  # fmt: skip
+        template="plotly_white",
+        height=max(320, 60 + 36 * len(criteria)),
+    )
+    return fig
+
+
 __all__ = [
     "MF1_CLASSES",
     "FigureError",
@@ -515,4 +714,7 @@ __all__ = [
     "dtw_alignment_figure",
     "model_selection_figure",
     "policy_comparison_table",
+    "study_scatter",
+    "study_figure1",
+    "interval_figure",
 ]

@@ -15,7 +15,9 @@ meta-accuracy mA and meta-F1 mF1) with a direction: ``"lower"`` or ``"higher"`` 
 Each criterion *picks* the checkpoint with its best value; the success rate (SR, percent)
 measured on the robot says how good that pick was:
 
-- regret@1: best SR over the checkpoints minus the SR of the criterion's pick (points);
+- regret@1: best SR over the checkpoints minus the SR of the criterion's pick (points), and
+  normalised regret@1: the same over the SR's range (best minus worst SR; 0 when the pick is
+  the best, 1 when it is the worst; NaN when every SR is equal);
 - Spearman rho, Kendall tau-b and Pearson r between the criterion oriented so that higher is
   better and SR, with their p-values (:mod:`scipy.stats`);
 - MMRV, the Mean Maximum Rank Violation of SIMPLER (:func:`mmrv`).
@@ -206,7 +208,8 @@ def agreement(values, sr, direction: str) -> dict[str, Any]:
         (3, 8.4, 0.8)
 
     Keys: ``picked`` (index, :func:`pick`), ``sr_at_pick``, ``best_sr``, ``regret``
-    (:func:`regret_at_1`); ``spearman``/``spearman_p`` (:func:`scipy.stats.spearmanr`),
+    (:func:`regret_at_1`), ``nregret`` (normalised regret@1: ``regret`` over the best minus the
+    worst SR of the checkpoints with an SR; NaN when they are all equal); ``spearman``/``spearman_p`` (:func:`scipy.stats.spearmanr`),
     ``kendall``/``kendall_p`` (:func:`scipy.stats.kendalltau`, tau-b), ``pearson``/``pearson_p``
     (:func:`scipy.stats.pearsonr`), all of the criterion oriented so that higher is better
     against SR; ``mmrv`` (:func:`mmrv`); ``n`` the checkpoints with both values, on which the
@@ -224,11 +227,14 @@ def agreement(values, sr, direction: str) -> dict[str, Any]:
     tau, tau_p = _correlation(stats.kendalltau, pk, sk, variant="b")
     r, r_p = _correlation(stats.pearsonr, pk, sk)
     known = ~np.isnan(s)
+    regret = regret_at_1(values, sr, direction) if known.any() else math.nan
+    spread = float(np.ptp(s[known])) if known.any() else math.nan
     return {
         "picked": chosen,
         "sr_at_pick": float(s[chosen]),
         "best_sr": float(np.max(s[known])) if known.any() else math.nan,
-        "regret": regret_at_1(values, sr, direction) if known.any() else math.nan,
+        "regret": regret,
+        "nregret": regret / spread if spread > 0 else math.nan,
         "spearman": rho,
         "spearman_p": rho_p,
         "kendall": tau,
@@ -543,58 +549,89 @@ def rank_policies(
 
 
 #: The statistics :func:`agreement_intervals` reports, each with its interval.
-INTERVAL_STATS: tuple[str, ...] = ("regret", "spearman", "kendall", "pearson", "mmrv")
+INTERVAL_STATS: tuple[str, ...] = ("regret", "nregret", "spearman", "kendall", "pearson", "mmrv")
 
 
 def _rowwise_pearson(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Pearson r of the fixed vector ``x`` (N,) with each row of ``y`` (R, N); NaN if constant."""
-    xc = x - x.mean()
+    """Pearson r of ``x`` (N,) or (R, N) with each row of ``y`` (R, N); NaN where constant."""
+    xc = x - x.mean(axis=-1, keepdims=True)
     yc = y - y.mean(axis=1, keepdims=True)
-    den = np.sqrt((xc**2).sum() * (yc**2).sum(axis=1))
+    den = np.sqrt((xc**2).sum(axis=-1) * (yc**2).sum(axis=1))
+    num = yc @ xc if xc.ndim == 1 else np.einsum("rn,rn->r", yc, xc)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(den > 0, (yc @ xc) / np.where(den > 0, den, 1.0), np.nan)
+        return np.where(den > 0, num / np.where(den > 0, den, 1.0), np.nan)
+
+
+#: Replicates handled at once by :func:`replicate_agreement` (bounds its (rows, N, N) buffers).
+_BLOCK_CELLS = 1 << 22
 
 
 def replicate_agreement(values, sr: np.ndarray, direction: str) -> dict[str, np.ndarray]:
-    """regret@1, Spearman, Kendall tau-b, Pearson and MMRV of one criterion against many SR
-    vectors at once: ``sr`` is (R, N), one row per replicate; each statistic comes back (R,).
+    """regret@1, normalised regret@1, Spearman, Kendall tau-b, Pearson and MMRV of one criterion
+    against many SR vectors at once: ``sr`` is (R, N), one row per replicate; each statistic
+    comes back (R,).
 
     Example:
         >>> import numpy as np
         >>> sr = np.array([[10.0, 20, 30], [30, 20, 10]])
         >>> r = replicate_agreement([0.9, 0.8, 0.7], sr, "lower")
-        >>> r["spearman"].tolist(), r["regret"].tolist()
-        ([1.0, -1.0], [0.0, 20.0])
+        >>> r["spearman"].tolist(), r["regret"].tolist(), r["nregret"].tolist()
+        ([1.0, -1.0], [0.0, 20.0], [0.0, 1.0])
 
-    Each row gives what :func:`agreement` gives for that SR (tested against it): the pick is the
-    criterion's (fixed), the best SR is the row's; correlations and MMRV use the checkpoints with
-    a criterion value, and are NaN where a row is constant.
+    Each row gives what :func:`agreement` gives for that SR (tested against it): the best SR is
+    the row's. ``values`` is (N,), the criterion fixed over the replicates (its pick is fixed;
+    correlations and MMRV use the checkpoints with a value), or (R, N), one criterion vector per
+    replicate (checkpoints redrawn with the replicate, :mod:`neme.evaluation.study`), then
+    without NaN. Statistics are NaN where a row is constant (and ``nregret`` where its SR is).
+
+    Raises:
+        SelectionError: for lengths that differ, or NaN in a two-dimensional ``values``.
     """
-    p = _oriented(values, direction)
+    p = _oriented(np.ravel(values), direction).reshape(np.shape(values))
     s = np.atleast_2d(np.asarray(sr, dtype=np.float64))
-    if s.shape[1] != p.shape[0]:
-        raise SelectionError(f"values and sr differ in length ({len(p)} and {s.shape[1]})")
-    chosen = pick(values, direction)
-    regret = np.nanmax(s, axis=1) - s[:, chosen]
-    keep = ~np.isnan(p)
-    p, s = p[keep], s[:, keep]
-    i, j = np.triu_indices(len(p), k=1)
-    sx = np.sign(p[i] - p[j])
-    sy = np.sign(s[:, i] - s[:, j])
-    n0 = len(i)
-    den = np.sqrt((n0 - np.count_nonzero(sx == 0)) * (n0 - np.count_nonzero(sy == 0, axis=1)))
+    if p.ndim == 2:
+        if p.shape != s.shape:
+            raise SelectionError(f"values {p.shape} and sr {s.shape} differ in shape")
+        if np.isnan(p).any():
+            raise SelectionError("per-replicate values must not hold NaN; drop those checkpoints")
+        chosen = np.argmax(p, axis=1)
+    else:
+        if p.ndim != 1 or s.shape[1] != p.shape[0]:
+            raise SelectionError(f"values and sr differ in length ({len(p)} and {s.shape[1]})")
+        chosen = np.full(len(s), pick(values, direction))
+        keep = ~np.isnan(p)
+    rows = np.arange(len(s))
+    best = np.nanmax(s, axis=1)
+    regret = best - s[rows, chosen]
+    spread = best - np.nanmin(s, axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
-        kendall = np.where(den > 0, (sy @ sx) / np.where(den > 0, den, 1.0), np.nan)
-    spearman = _rowwise_pearson(stats.rankdata(p), stats.rankdata(s, axis=1))
-    violated = (p[:, None] > p[None, :]) != (s[:, :, None] > s[:, None, :])
-    gaps = np.abs(s[:, :, None] - s[:, None, :]) * violated
-    return {
-        "regret": regret,
-        "spearman": spearman,
-        "kendall": kendall,
-        "pearson": _rowwise_pearson(p, s),
-        "mmrv": gaps.max(axis=2).mean(axis=1),
-    }
+        nregret = np.where(spread > 0, regret / np.where(spread > 0, spread, 1.0), np.nan)
+    if p.ndim == 1:
+        p, s = p[keep], s[:, keep]
+    n = s.shape[1]
+    i, j = np.triu_indices(n, k=1)
+    out = {k: np.empty(len(s)) for k in ("kendall", "spearman", "pearson", "mmrv")}
+    block = max(1, _BLOCK_CELLS // max(n * n, 1))
+    for a in range(0, len(s), block):
+        sb = s[a : a + block]
+        pb = p if p.ndim == 1 else p[a : a + block]
+        sx = np.sign(pb[..., i] - pb[..., j])
+        sy = np.sign(sb[:, i] - sb[:, j])
+        n0 = len(i)
+        ties_x = np.count_nonzero(sx == 0, axis=-1)
+        den = np.sqrt((n0 - ties_x) * (n0 - np.count_nonzero(sy == 0, axis=1)))
+        num = sy @ sx if sx.ndim == 1 else np.einsum("rk,rk->r", sy, sx)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out["kendall"][a : a + block] = np.where(
+                den > 0, num / np.where(den > 0, den, 1.0), np.nan
+            )
+        ranks = stats.rankdata(pb, axis=-1)
+        out["spearman"][a : a + block] = _rowwise_pearson(ranks, stats.rankdata(sb, axis=1))
+        out["pearson"][a : a + block] = _rowwise_pearson(pb, sb)
+        violated = (pb[..., :, None] > pb[..., None, :]) != (sb[:, :, None] > sb[:, None, :])
+        gaps = np.abs(sb[:, :, None] - sb[:, None, :]) * violated
+        out["mmrv"][a : a + block] = gaps.max(axis=2).mean(axis=1) if n else np.nan
+    return {"regret": regret, "nregret": nregret, **out}
 
 
 def agreement_intervals(

@@ -53,6 +53,8 @@ from neme.recording import ACTION_NAMES, CURRENT_NAMES, JOINT_NAMES, Recording, 
 
 POLICIES_DIR = "policies"
 ROLLOUTS_DIR = "rollouts"
+#: Sub-folder of a policy folder with its autoregressive offline rollouts (same layout).
+AR_ROLLOUTS_DIR = "rollouts_ar"
 WEIGHTS_DIR = "checkpoints"
 MANIFEST = "policy.json"
 TRIALS = "trials.csv"
@@ -828,13 +830,15 @@ class Policy:
             f"checkpoints: {', '.join(self.checkpoint_names) or 'none'}"
         )
 
-    def rollout_dir(self, checkpoint: str) -> Path:
-        """``<root>/rollouts/<checkpoint>`` (which need not exist yet)."""
+    def rollout_dir(self, checkpoint: str, folder: str = ROLLOUTS_DIR) -> Path:
+        """``<root>/rollouts/<checkpoint>`` (which need not exist yet); ``folder``:
+        another rollouts folder, e.g. :data:`AR_ROLLOUTS_DIR`."""
         self.checkpoint(checkpoint)
-        return self.root / ROLLOUTS_DIR / checkpoint
+        return self.root / folder / checkpoint
 
-    def rollout_paths(self, checkpoint: str) -> dict[str, Path]:
-        """Recording id -> rollout file of ``checkpoint`` (natural order of the ids).
+    def rollout_paths(self, checkpoint: str, folder: str = ROLLOUTS_DIR) -> dict[str, Path]:
+        """Recording id -> rollout file of ``checkpoint`` (natural order of the ids) in
+        ``folder`` (``rollouts/`` by default).
 
         Example:
             >>> # sorted(load_policy("data/policies/xbg").rollout_paths("epoch_03"))
@@ -846,11 +850,11 @@ class Policy:
         Raises:
             PolicyError: unknown checkpoint, or two files for one recording (both named).
         """
-        folder = self.rollout_dir(checkpoint)
-        if not folder.is_dir():
+        where = self.rollout_dir(checkpoint, folder)
+        if not where.is_dir():
             return {}
         found: dict[str, Path] = {}
-        for p in sorted(folder.iterdir()):
+        for p in sorted(where.iterdir()):
             if p.name.startswith(".") or p.suffix.lower() not in SUFFIXES or not p.is_file():
                 continue
             if p.stem in found:
@@ -861,8 +865,11 @@ class Policy:
             found[p.stem] = p
         return {k: found[k] for k in sorted(found, key=natural_key)}
 
-    def load_rollout(self, checkpoint: str, recording_id: str) -> Rollout:
-        """The rollout of ``checkpoint`` for ``recording_id``, named after this policy.
+    def load_rollout(
+        self, checkpoint: str, recording_id: str, folder: str = ROLLOUTS_DIR
+    ) -> Rollout:
+        """The rollout of ``checkpoint`` for ``recording_id`` (in ``folder``), named after this
+        policy.
 
         Example:
             >>> # ro = load_policy("data/policies/xbg").load_rollout("epoch_03", "s02_session1")
@@ -872,7 +879,7 @@ class Policy:
                 that have one are listed).
             RolloutError: the file is malformed.
         """
-        paths = self.rollout_paths(checkpoint)
+        paths = self.rollout_paths(checkpoint, folder)
         if recording_id not in paths:
             have = list(paths)
             listed = ", ".join(have[:10]) + (
@@ -880,7 +887,7 @@ class Policy:
             )
             raise PolicyError(
                 f"policy {self.name!r} checkpoint {checkpoint!r} has no rollout for recording "
-                f"{recording_id!r} in {self.root / ROLLOUTS_DIR / checkpoint}; "
+                f"{recording_id!r} in {self.root / folder / checkpoint}; "
                 + (f"it has rollouts for {listed}" if have else "it has no rollouts")
             )
         return read_rollout(

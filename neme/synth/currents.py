@@ -42,12 +42,24 @@ class MotorModel:
         return np.tile(np.asarray(getattr(self, name), float), 2)
 
 
-def lowpass(x: np.ndarray, rate_hz: float, cutoff_hz: float = CUTOFF_HZ) -> np.ndarray:
-    """Causal 2nd-order Butterworth low-pass along axis 0, started in steady state."""
+def lowpass(
+    x: np.ndarray,
+    rate_hz: float,
+    cutoff_hz: float = CUTOFF_HZ,
+    zi: np.ndarray | None = None,
+    *,
+    return_state: bool = False,
+):
+    """Causal 2nd-order Butterworth low-pass along axis 0, started in steady state.
+
+    ``zi``: the filter's state after the samples before ``x`` (to filter a signal block by
+    block); ``return_state``: return ``(y, state after x)``, the state for the next block.
+    """
     b, a = signal.butter(2, cutoff_hz, btype="low", fs=rate_hz)
-    zi = signal.lfilter_zi(b, a)[:, None] * x[:1]
-    y, _ = signal.lfilter(b, a, x, axis=0, zi=zi)
-    return y
+    if zi is None:
+        zi = signal.lfilter_zi(b, a)[:, None] * x[:1]
+    y, zf = signal.lfilter(b, a, x, axis=0, zi=zi)
+    return (y, zf) if return_state else y
 
 
 def motor_currents(

@@ -19,8 +19,8 @@ Modules:
 - :mod:`~neme.evaluation.policies.processing`: normalisation, training windows with their
   horizon targets, the open-loop windows of a rollout;
 - :mod:`~neme.evaluation.policies.episodes`: the recordings of a dataset split, observed;
-- :mod:`~neme.evaluation.policies.training`: :func:`train_policy` (a checkpoint per epoch)
-  and :func:`build_baselines`;
+- :mod:`~neme.evaluation.policies.training`: :func:`train_policy` (a checkpoint per epoch),
+  :func:`ensure_policy` (train unless trained so before) and :func:`build_baselines`;
 - :mod:`~neme.evaluation.policies.rollout`: :func:`rollout_policy`, offline open-loop rollouts;
 - :mod:`~neme.evaluation.policies.errors`: :class:`PolicyError`, :class:`PolicyExistsError`.
 """
@@ -37,7 +37,12 @@ from neme.evaluation.policies.observations import (
     project_keypoints,
 )
 from neme.evaluation.policies.rollout import rollout_policy
-from neme.evaluation.policies.training import build_baselines, train_policy
+from neme.evaluation.policies.training import (
+    build_baselines,
+    ensure_policy,
+    policy_differences,
+    train_policy,
+)
 
 __all__ = [
     "BASELINES",
@@ -50,8 +55,10 @@ __all__ = [
     "XBGPolicy",
     "build_baselines",
     "checkpoint_name",
+    "ensure_policy",
     "keypoints_3d",
     "observe",
+    "policy_differences",
     "project_keypoints",
     "rollout_policy",
     "train_policy",

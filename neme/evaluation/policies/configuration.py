@@ -25,10 +25,10 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
-from neme.classifier.models import ModelConfig
+from neme.classifier.models import ARCHITECTURES, ModelConfig
 from neme.evaluation.policies.errors import PolicyError
 from neme.evaluation.policies.observations import VARIANTS, ObservationSpec
 from neme.fields import check_fields
@@ -60,29 +60,37 @@ class PolicyConfig:
         variant: observation variant, ``"full"`` (XBG) or ``"image2d"`` (XBG-RGB).
         window: frames per input window (16 = 1.6 s at 10 Hz).
         horizon: the target is the action this many frames after the window's last frame.
-        hidden, layers: LSTM width and depth.
-        architecture: the :mod:`neme.classifier.models` sequence model used as a regressor (``"lstm"``).
+        hidden, layers: the network's width and depth.
+        architecture: the :mod:`neme.classifier.models` sequence model used as a regressor;
+            ``"lstm"`` (the paper's XBG) or ``"transformer"`` (a small encoder, the zoo's other
+            family); xlstm, mamba and mamba2 build too.
         epochs: epochs, one checkpoint each.
         lr: Adam learning rate.
         batch_size: windows per optimisation step.
         optimiser: ``"adam"`` (default betas, no weight decay).
         seed: initial weights and shuffling.
         stride: frames between the ends of consecutive training windows.
+        data_fraction: share of the training split used, in (0, 1]; each training recording
+            keeps its first ``ceil(data_fraction * T)`` frames (T its frame count): the windows,
+            their targets and the normalisers' statistics come from that prefix only, every
+            training subject stays in, and the validation split is used whole. The window
+            count is recorded in each checkpoint (``extra["windows"]["train"]``).
         observation: the observation; ``None`` means ``ObservationSpec(variant)``.
     """
 
-    variant: str = "full"
+    variant: str = field(default="full", metadata={"choices": tuple(VARIANTS)})
     window: int = 16
     horizon: int = 10
     hidden: int = 64
     layers: int = 1
-    architecture: str = "lstm"
+    architecture: str = field(default="lstm", metadata={"choices": ARCHITECTURES})
     epochs: int = 12
     lr: float = 5e-4
     batch_size: int = 64
     optimiser: str = "adam"
     seed: int = 0
     stride: int = 1
+    data_fraction: float = 1.0
     observation: ObservationSpec | None = None
 
     def __post_init__(self) -> None:
@@ -94,6 +102,17 @@ class PolicyConfig:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
                 raise PolicyError(f"PolicyConfig.{name}={v!r} must be a positive int")
+        if self.architecture not in ARCHITECTURES:
+            raise PolicyError(
+                f"PolicyConfig.architecture={self.architecture!r}; valid: "
+                f"{', '.join(ARCHITECTURES)}"
+            )
+        f = self.data_fraction
+        if isinstance(f, bool) or not isinstance(f, (int, float)) or not 0 < f <= 1:
+            raise PolicyError(
+                f"PolicyConfig.data_fraction={f!r} must be a number in (0, 1] "
+                "(the share of the training split used; 1 = all of it)"
+            )
         if not self.lr > 0:
             raise PolicyError(f"PolicyConfig.lr={self.lr!r} must be > 0 (paper: 5e-4)")
         if self.optimiser not in OPTIMISERS:

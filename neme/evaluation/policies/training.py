@@ -39,6 +39,7 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import math
 import os
 import shutil
 import time
@@ -74,7 +75,13 @@ from neme.io.rollouts import (
 )
 from neme.recording import ACTION_NAMES, CANONICAL_RATE_HZ
 
-__all__ = ["build_baselines", "train_policy", "validation_loss"]
+__all__ = [
+    "build_baselines",
+    "ensure_policy",
+    "policy_differences",
+    "train_policy",
+    "validation_loss",
+]
 
 log = logging.getLogger(__name__)
 
@@ -91,6 +98,11 @@ def validation_loss(model: nn.Module, windows: TrainingWindows, batch_size: int 
             x, y = windows.batch(np.arange(a, min(a + batch_size, len(windows))))
             total += float(((model(x) - y).double() ** 2).sum())
     return total / (len(windows) * len(ACTION_NAMES))
+
+
+def _prefix(frames: int, fraction: float) -> int:
+    """The frames of a recording that ``data_fraction`` keeps: the first ``ceil(f * T)``."""
+    return min(frames, math.ceil(round(fraction * frames, 6)))
 
 
 def _holds_policy(out: Path) -> bool:
@@ -172,13 +184,18 @@ def train_policy(
     episodes = {
         s: read_episodes(root, e, spec, f"reading {s}", progress) for s, e in entries.items()
     }
-    obs_norm, act_norm = fit_normalisers(
-        [e.observations for e in episodes["train"]], [e.actions for e in episodes["train"]]
-    )
+    # data_fraction: the first ceil(fraction * T) frames of each training recording
+    kept = {
+        s: [_prefix(len(e.actions), config.data_fraction if s == "train" else 1.0) for e in v]
+        for s, v in episodes.items()
+    }
+    obs = {s: [e.observations[:k] for e, k in zip(v, kept[s])] for s, v in episodes.items()}
+    act = {s: [e.actions[:k] for e, k in zip(v, kept[s])] for s, v in episodes.items()}
+    obs_norm, act_norm = fit_normalisers(obs["train"], act["train"])
     windows = {
         s: TrainingWindows.build(
-            [e.observations for e in episodes[s]],
-            [e.actions for e in episodes[s]],
+            obs[s],
+            act[s],
             config.window,
             config.horizon,
             obs_norm,
@@ -189,10 +206,15 @@ def train_policy(
     }
     for s, w in windows.items():
         if len(w) == 0:
+            part = (
+                f"the first {config.data_fraction:g} of each recording of "
+                if s == "train" and config.data_fraction < 1
+                else ""
+            )
             raise PolicyError(
-                f"the {s} split of {root} has no window of {config.window} "
+                f"{part}the {s} split of {root} has no window of {config.window} "
                 f"frames with a target {config.horizon} frames later; use "
-                "longer recordings or a shorter window/horizon"
+                "longer recordings, a larger data_fraction or a shorter window/horizon"
             )
     identity = dataset_identity(root, manifest, {s: [e.id for e in v] for s, v in episodes.items()})
     _clear_out_dir(out)  # only now that the data are known to be usable
@@ -219,6 +241,7 @@ def train_policy(
         "train_config": config.to_dict(),
         "data": identity,
         "windows": {s: len(w) for s, w in windows.items()},
+        "frames": {s: sum(k) for s, k in kept.items()},
         "torch": torch.__version__,
     }
     results: list[dict[str, Any]] = []
@@ -289,10 +312,9 @@ def build_baselines(
     >>> # build_baselines("data/demo", "data/demo")
     >>> # {'xbg': PosixPath('data/demo/policies/xbg'), 'xbg_rgb': PosixPath(...)}
 
-    A policy folder with a ``policy.json`` is complete and is not retrained if it was trained
-    with the same config on the same dataset; one holding checkpoints without ``policy.json``
-    (an interrupted run) is retrained; one trained differently is an error unless
-    ``overwrite``. Missing rollouts are written in every case. On the 64-minute demo dataset
+    Each policy is trained by :func:`ensure_policy`: one trained before with the same config
+    on the same dataset is kept; one trained differently is an error unless ``overwrite``.
+    Missing rollouts are written in every case. On the 64-minute demo dataset
     (about 24k training windows) each policy trains in well under a minute on one CPU thread.
 
     Returns:
@@ -307,44 +329,102 @@ def build_baselines(
     unknown = [n for n in names if n not in BASELINES]
     if unknown:
         raise PolicyError(f"unknown baseline(s) {unknown}; valid: {', '.join(BASELINES)}")
-    sha = (
-        hashlib.sha256((root / "dataset.json").read_bytes()).hexdigest()
-        if (root / "dataset.json").is_file()
-        else None
-    )
     for name in names:
         variant, description = BASELINES[name]
         config = PolicyConfig(
             variant=variant, epochs=epochs, hidden=hidden, layers=layers, seed=seed
         )
         pdir = Path(data_root) / POLICIES_DIR / name
-        meta = load_policy(pdir).meta if (pdir / MANIFEST).is_file() else None
-        retrain = meta is None
-        if meta is not None:
-            wanted = json.loads(json.dumps(config.to_dict()))
-            had = {k: v for k, v in (meta.get("training") or {}).items() if k in wanted}
-            diffs = [f"{k}: {had.get(k)!r} -> {v!r}" for k, v in wanted.items() if had.get(k) != v]
-            if (meta.get("data") or {}).get("manifest_sha256") != sha:
-                diffs.append(f"dataset: {root} differs from the one it was trained on")
-            if diffs:
-                if not overwrite:
-                    raise PolicyExistsError(
-                        f"policy {pdir} was trained differently ({'; '.join(diffs)}); pass "
-                        "overwrite=True to retrain it, or remove the folder"
-                    )
-                retrain = True
-        if retrain:
-            log.info("training policy %s (%s)", name, variant)
-            train_policy(
-                root,
-                pdir,
-                config,
-                progress,
-                name=name,
-                description=description,
-                threads=threads,
-                overwrite=True,
-            )
+        ensure_policy(
+            root,
+            pdir,
+            config,
+            progress,
+            name=name,
+            description=description,
+            threads=threads,
+            overwrite=overwrite,
+        )
         rollout_policy(pdir, root, split, progress, threads=threads)
         out[name] = pdir
     return out
+
+
+def ensure_policy(
+    dataset_root: str | os.PathLike,
+    policy_dir: str | os.PathLike,
+    config: PolicyConfig = _PAPER_CONFIG,
+    progress: bool = True,
+    *,
+    name: str | None = None,
+    description: str | None = None,
+    threads: int | None = 1,
+    overwrite: bool = False,
+) -> bool:
+    """:func:`train_policy` unless ``policy_dir`` already holds this policy; returns whether
+    it trained.
+
+    >>> # ensure_policy("data/demo", "data/demo/policies/xbg", PolicyConfig("full"))
+    >>> # False (trained before with this config on this dataset: kept)
+
+    A folder with a ``policy.json`` trained with the same config (fields a policy was trained
+    without take their defaults) on the same dataset, with a checkpoint for every epoch, is
+    kept; one holding checkpoints without ``policy.json`` (an interrupted run) or missing
+    some epoch is retrained; one trained differently is an error unless ``overwrite``.
+
+    Raises:
+        PolicyExistsError: the policy was trained with another config or dataset (the
+            message says what differs) and ``overwrite`` is false.
+    """
+    root, pdir = Path(dataset_root), Path(policy_dir)
+    if (pdir / MANIFEST).is_file():
+        diffs = policy_differences(pdir, config, root)
+        if diffs and not overwrite:
+            raise PolicyExistsError(
+                f"policy {pdir} was trained differently ({'; '.join(diffs)}); pass "
+                "overwrite=True to retrain it, or remove the folder"
+            )
+        epochs = [checkpoint_name(e) for e in range(1, config.epochs + 1)]
+        if not diffs and all(
+            (pdir / CHECKPOINTS_DIR / c / "config.json").is_file() for c in epochs
+        ):
+            return False
+    log.info("training policy %s (%s, %s)", name or pdir.name, config.variant, config.architecture)
+    train_policy(
+        root,
+        pdir,
+        config,
+        progress,
+        name=name,
+        description=description,
+        threads=threads,
+        overwrite=True,
+    )
+    return True
+
+
+def policy_differences(
+    policy_dir: str | os.PathLike, config: PolicyConfig, dataset_root: str | os.PathLike
+) -> list[str]:
+    """How the policy in ``policy_dir`` was trained differently from ``config`` on
+    ``dataset_root``: one ``"field: had -> wanted"`` per field, and the dataset if it changed;
+    empty when the folder has no ``policy.json`` or was trained so.
+
+    Fields added to :class:`PolicyConfig` since the policy was trained take their defaults.
+    """
+    pdir, root = Path(policy_dir), Path(dataset_root)
+    if not (pdir / MANIFEST).is_file():
+        return []
+    meta = load_policy(pdir).meta
+    wanted = json.loads(json.dumps(config.to_dict()))
+    fields = {k: v for k, v in (meta.get("training") or {}).items() if k in wanted}
+    try:  # fields added since the policy was trained take their defaults
+        had = json.loads(json.dumps(PolicyConfig.from_dict(fields).to_dict()))
+    except PolicyError:
+        had = fields
+    diffs = [f"{k}: {had.get(k)!r} -> {v!r}" for k, v in wanted.items() if had.get(k) != v]
+    manifest = root / "dataset.json"
+    sha = hashlib.sha256(manifest.read_bytes()).hexdigest() if manifest.is_file() else None
+    if (meta.get("data") or {}).get("manifest_sha256") != sha:
+        diffs.append(f"dataset: {root} differs from the one it was trained on")
+    return diffs
