@@ -84,6 +84,7 @@ from neme.bench.payload import (
     PayloadWorld,
 )
 from neme.errors import ConfigError
+from neme.evaluation.policies.feedback import JointController
 from neme.fields import check_fields, check_numbers
 from neme.recording import CURRENT_NAMES, JOINT_NAMES
 from neme.synth.config import MAX_JOINT_ACCELERATION, MAX_JOINT_VELOCITY, SynthConfig
@@ -600,6 +601,14 @@ class BenchWorld:
         self.horizon = max(p.frames for p in self.plans)
         self._robot = synth_robot()
         self.lower, self.upper = self._robot.joint_lower, self._robot.joint_upper
+        self._controller = JointController(
+            config.rate_hz,
+            config.control_substeps,
+            self.lower,
+            self.upper,
+            config.max_joint_velocity,
+            config.max_joint_acceleration,
+        )
         # the description moved and collided: the embedded one unless given (a real one brings
         # its collision meshes to the payload's hands)
         self.robot = robot or load_ergocub(prefer_real=False, visuals=False)
@@ -940,24 +949,7 @@ class BenchWorld:
         if not np.all(np.isfinite(a)):
             raise BenchError("actions hold NaN or infinite values")
         self._log["actions"].append(a.copy())
-        S = c.control_substeps
-        h = c.dt / S
-        vmax, amax = c.max_joint_velocity, c.max_joint_acceleration
-        target = np.clip(a[:, :21], self.lower, self.upper)
-        qs, vs = [], []
-        for _ in range(S):
-            e = target - self.q
-            # the fastest velocity from which the target can still be reached without overshoot
-            v_des = np.sign(e) * np.minimum.reduce(
-                [np.full_like(e, vmax), np.sqrt(2 * amax * np.abs(e)), np.abs(e) / h]
-            )
-            self.qd = self.qd + np.clip(v_des - self.qd, -amax * h, amax * h)
-            q = self.q + self.qd * h
-            at_limit = (q < self.lower) | (q > self.upper)
-            self.q = np.clip(q, self.lower, self.upper)
-            self.qd = np.where(at_limit, 0.0, self.qd)
-            qs.append(self.q.copy())
-            vs.append(self.qd.copy())
+        self.q, self.qd, qs, vs = self._controller.step(self.q, self.qd, a[:, :21])
         # walking: clip, rate-limit, integrate
         cmd = np.clip(a[:, 21:], -np.array(c.max_walking), np.array(c.max_walking))
         acc = np.array(c.max_walking_acceleration) * c.dt
@@ -976,7 +968,7 @@ class BenchWorld:
         touch = self.payload.touching().sum(1) / 2.0
         on_robot = np.isin(self.box_mode, (_ROBOT,))
         payload_kg = np.where(on_robot, self._mass * touch, 0.0)
-        raw = self._raw_currents(np.stack(qs, 1), np.stack(vs, 1), payload_kg)
+        raw = self._raw_currents(qs.transpose(1, 0, 2), vs.transpose(1, 0, 2), payload_kg)
         y, self._zi = signal.lfilter(*self._ba, raw.transpose(1, 0, 2), axis=0, zi=self._zi)
         self.currents = y[-1]
         self.frame += 1

@@ -71,12 +71,13 @@ class JointController:
     def step(
         self, q: np.ndarray, qd: np.ndarray, target: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """One frame towards ``target`` from ``(q, qd)``: the new ``(q, qd)`` and the poses and
-        velocities of every sub-step, ``(substeps, n)`` each."""
+        """One frame towards ``target`` from ``(q, qd)`` (``(..., n)`` joints: one robot or a
+        batch): the new ``(q, qd)`` and the poses and velocities of every sub-step,
+        ``(substeps, ..., n)`` each."""
         h = 1.0 / (self.rate_hz * self.substeps)
         vmax, amax = self.max_velocity, self.max_acceleration
         target = np.clip(target, self.lower, self.upper)
-        qs, vs = np.empty((self.substeps, len(q))), np.empty((self.substeps, len(q)))
+        qs, vs = np.empty((self.substeps, *np.shape(q))), np.empty((self.substeps, *np.shape(q)))
         for k in range(self.substeps):
             e = target - q
             v_des = np.sign(e) * np.minimum.reduce(
