@@ -672,8 +672,21 @@ def _train_named_policy(args: argparse.Namespace, t0: float) -> int:
     return 0
 
 
+def _cmd_policy_rollout(args: argparse.Namespace) -> int:
+    from neme.evaluation.policies.rollout import rollout_policy
+    from neme.workspace import Workspace
+
+    ws = Workspace(Path(args.data))
+    for p in ws.policies(args.policy):
+        paths = rollout_policy(p.root, ws.root, args.split, not args.quiet,
+                               autoregressive=args.autoregressive)  # fmt: skip
+        print(f"{p.name}: {len(paths)} {'autoregressive ' * args.autoregressive}rollouts")
+    return 0
+
+
 def _cmd_zoo(args: argparse.Namespace) -> int:
     from neme.evaluation.zoo import STAGES, ZooConfig, build_zoo, default_zoo
+    from neme.workspace import Workspace
 
     config = ZooConfig.read(args.config) if args.config else default_zoo()
     if args.print_config:
@@ -682,6 +695,13 @@ def _cmd_zoo(args: argparse.Namespace) -> int:
     if not args.data:
         raise UsageError("--data DIR is required (the data root that receives policies/)")
     t0 = time.perf_counter()
+    if args.neme_seeds:
+        from neme.evaluation.ensemble import train_seeds
+
+        base = Workspace(Path(args.data)).default_classifier().path.name
+        seeds = range(1, args.neme_seeds + 1)
+        made = train_seeds(Path(args.data), seeds, base=base, progress=not args.quiet)
+        print("NeME seeds: " + ", ".join(p.name for p in made))
     result = build_zoo(
         Path(args.data),
         config,
@@ -1110,6 +1130,18 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_options = _policy_train_options
     t.add_argument("--quiet", action="store_true", help="no progress bar")
     t.set_defaults(func=_cmd_policy_train)
+    t = psub.add_parser(
+        "rollout",
+        help="write a policy's rollouts on a split (rollouts/), or its autoregressive offline "
+        "rollouts (rollouts_ar/: its own joints and currents fed back); existing ones kept",
+    )
+    t.add_argument("--data", required=True, help="data root (dataset.json, policies/)")
+    t.add_argument("--policy", nargs="+", required=True, help="policies (policies/<name>/)")
+    t.add_argument("--split", default="test", choices=("train", "validation", "test"))
+    t.add_argument("--autoregressive", action="store_true",
+                   help="rollouts_ar/: the recorded human, the policy's own joints and currents")  # fmt: skip
+    t.add_argument("--quiet", action="store_true", help="no progress bar")
+    t.set_defaults(func=_cmd_policy_rollout)
     t = psub.add_parser("list", help="the policies of a data root, their checkpoints and rollouts")
     t.add_argument("--data", required=True)
     t.set_defaults(func=_cmd_policy_list)
@@ -1127,6 +1159,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=int, default=1,
                    help="checkpoints benched at once, one process each")  # fmt: skip
     s.add_argument("--no-bench", action="store_true", help="train, roll out and score only")
+    s.add_argument("--neme-seeds", type=int, default=0,
+                   help="first train this many more seeds of the NeME (neme/<name>_s1 ...): "
+                   "the ensemble criterion mF1_ens")  # fmt: skip
     s.add_argument("--print-config", action="store_true",
                    help="print the zoo as JSON (a start for a zoo file) and exit")  # fmt: skip
     s.add_argument("--quiet", action="store_true", help="no progress bars")

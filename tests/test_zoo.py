@@ -180,3 +180,25 @@ def test_the_cli_builds_a_zoo_from_a_file_and_trains_a_named_policy(zoo_root, tm
     assert (training["architecture"], training["data_fraction"]) == ("transformer", 0.5)
     assert main(["policy", "train", "--dataset", str(root), "--arch", "transformer"]) == 2
     assert "--arch" in capsys.readouterr().err  # the baselines have fixed architectures
+
+
+@pytest.mark.slow
+def test_autoregressive_rollouts_from_the_cli_are_scored_as_their_own_columns(zoo_root, tmp_path):
+    from neme.evaluation.scoring import score_policies
+
+    root, _ = zoo_root
+    data = tmp_path / "data"
+    shutil.copytree(root, data, ignore=shutil.ignore_patterns("bench", "scores"))
+    assert main(["policy", "rollout", "--data", str(data), "--policy", "lstm_s0",
+                 "--autoregressive", "--quiet"]) == 0  # fmt: skip
+    policy = load_policy(data / "policies" / "lstm_s0")
+    tests = Workspace(data).manifest.splits["test"]
+    for ck in policy.checkpoints:
+        assert len(list((policy.root / "rollouts_ar" / ck.name).glob("*.npz"))) == len(tests)
+    ws = Workspace(data)
+    (scores,) = score_policies([policy], ws.read_split("test"), ws.default_classifier().path,
+                               kinematics=ws.kinematics, progress=False)  # fmt: skip
+    rows = scores.per_checkpoint()
+    assert rows[["mA_ar", "mF1_ar", "dtw_ar"]].notna().all().all()
+    # fed back its own joints, an undertrained policy drifts from the teleoperated motion
+    assert (rows["dtw_ar"] >= rows["dtw"] - 1e-9).all()
