@@ -83,13 +83,13 @@ def demo_protocol(args) -> None:
     from neme.bench.deploy import BenchPlan, bench_policy
     from neme.bench.policy import XBGAdapter
     from neme.bench.world import BenchConfig, BenchWorld, dataset_subjects, make_trials
-    from neme.demo import PROTOCOL_TRIALS
     from neme.evaluation.policies.modeling import CHECKPOINTS_DIR
     from neme.workspace import Workspace
 
     ws = Workspace(args.data)
     subjects = dataset_subjects(args.data, "test")
-    plan = BenchPlan(trials=-(-PROTOCOL_TRIALS // len(subjects)))
+    plan = BenchPlan()
+    plan = BenchPlan(trials=plan.trials_per_subject(len(subjects)))
     policies = [p for p in ws.policies() if p.checkpoint_names]
     n_ck = sum(len(p.checkpoint_names) for p in policies)
     per_ck = len(subjects) * len(plan.behaviours) * plan.trials

@@ -1177,7 +1177,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument("--policy", required=True, help="the policy (policies/<name>/)")
     s.add_argument("--checkpoints", nargs="+", help="default: every checkpoint")
-    s.add_argument("--trials", type=int, default=10, help="trials per behaviour and subject")
+    s.add_argument("--trials", type=int, default=None,
+                   help="trials per behaviour and subject (default: the protocol's 30 per "
+                   "behaviour shared by the subjects: 10 each for 3, 15 for 2)")  # fmt: skip
     s.add_argument("--behaviours", default="wave,shake,pick,still",
                    help="comma-separated (also walk, pick_walk, pick_still)")  # fmt: skip
     s.add_argument("--seed", type=int, default=0)

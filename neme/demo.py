@@ -130,11 +130,6 @@ def build_demo(
     return DemoData(root, neme_dir, policies, built)
 
 
-#: Trials per behaviour and checkpoint in the paper's protocol (3 subjects x 10): the demo's
-#: test subjects share them (its 2 test subjects: 15 each).
-PROTOCOL_TRIALS = 30
-
-
 def bench_demo(root: str | os.PathLike, policies, *, progress: bool = True, plan=None) -> None:
     """Bench every checkpoint of ``policies`` (in turn) with ``plan`` (default the paper's
     protocol, :class:`neme.bench.deploy.BenchPlan`), keeping each policy's
@@ -148,9 +143,9 @@ def bench_demo(root: str | os.PathLike, policies, *, progress: bool = True, plan
 
     ws = Workspace(root)
     people = len(dataset_subjects(root, "test"))
-    plan = plan or BenchPlan(trials=-(-PROTOCOL_TRIALS // people))
+    plan = plan or BenchPlan()
     pols = ws.policies(policies)
-    n_trials = people * len(plan.behaviours) * plan.trials
+    n_trials = people * len(plan.behaviours) * plan.trials_per_subject(people)
     for pol in pols:
         total = len(pol.checkpoint_names)
         write_status(pol.root, BenchStatus(pol.name, "waiting", total=total, trials=n_trials))

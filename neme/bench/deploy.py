@@ -2,7 +2,7 @@
 refereed, written as a trial log that the reports and the selection read.
 
 Example:
-    >>> BenchPlan().behaviours, BenchPlan().trials          # the paper's protocol per subject
+    >>> BenchPlan().behaviours, BenchPlan().trials_per_subject(3)   # the paper's protocol
     (('wave', 'shake', 'pick', 'still'), 10)
     >>> # bench_policy(Workspace("data/demo"), "xbg")        # policies/xbg/bench/trials.csv
 
@@ -32,7 +32,18 @@ from neme.fields import check_numbers
 
 log = logging.getLogger(__name__)
 
-__all__ = ["BENCH_LOG", "EPISODES_DIR", "BenchPlan", "BenchRunError", "bench_policy"]
+__all__ = [
+    "BENCH_LOG",
+    "EPISODES_DIR",
+    "PROTOCOL_TRIALS",
+    "BenchPlan",
+    "BenchRunError",
+    "bench_policy",
+]
+
+#: Trials of each behaviour per checkpoint in the paper's protocol (3 subjects x 10), shared by
+#: the subjects when a plan does not say how many each (2 subjects: 15 each).
+PROTOCOL_TRIALS = 30
 
 #: Where a policy's bench trial log goes, in its folder.
 BENCH_LOG = Path("bench") / "trials.csv"
@@ -59,12 +70,17 @@ class BenchRunError(NemeError, ValueError):
 
 @dataclass(frozen=True)
 class BenchPlan:
-    """Which trials a checkpoint is benched on: every behaviour with every test subject,
-    ``trials`` times each (the paper: 3 people x 10 trials per behaviour), from ``seed``."""
+    """Which trials a checkpoint is benched on: every behaviour with every subject, ``trials``
+    times each, from ``seed``; ``trials=None``: the protocol's :data:`PROTOCOL_TRIALS` per
+    behaviour shared by the subjects (the paper: 3 people x 10 trials per behaviour)."""
 
     behaviours: tuple[str, ...] = ("wave", "shake", "pick", "still")
-    trials: int = 10
+    trials: int | None = None
     seed: int = 0
+
+    def trials_per_subject(self, subjects: int) -> int:
+        """Trials of each behaviour for each of ``subjects`` people."""
+        return self.trials or -(-PROTOCOL_TRIALS // max(int(subjects), 1))
 
     def __post_init__(self) -> None:
         unknown = [b for b in self.behaviours if b not in BENCH_BEHAVIOURS]
@@ -72,7 +88,8 @@ class BenchPlan:
             raise BenchRunError(
                 f"BenchPlan.behaviours: {unknown or 'none'} not among {', '.join(BENCH_BEHAVIOURS)}"
             )
-        check_numbers(self, ["trials"], BenchRunError)
+        if self.trials is not None:
+            check_numbers(self, ["trials"], BenchRunError)
 
 
 def _read_log(path: Path) -> list[dict[str, str]]:
@@ -223,8 +240,9 @@ def bench_policy(
         raise BenchRunError(
             f"policy {policy!r} has no checkpoint {', '.join(missing)} (has {', '.join(names)})"
         )
-    trials = make_trials(dataset_subjects(workspace.root, subjects), plan.behaviours,
-                         plan.trials, plan.seed)  # fmt: skip
+    people = dataset_subjects(workspace.root, subjects)
+    trials = make_trials(people, plan.behaviours, plan.trials_per_subject(len(people)),
+                         plan.seed)  # fmt: skip
     path = Path(out) if out else pol.root / BENCH_LOG
     rows = _read_log(path)
     seeds = sorted({str(r.get("seed")) for r in rows})

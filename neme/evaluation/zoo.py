@@ -31,7 +31,7 @@ The default zoo (:func:`default_zoo`), 12 epochs each with the paper's protocol 
 (:func:`~neme.evaluation.policies.training.ensure_policy`), roll every checkpoint out on the
 test split, score every checkpoint with the workspace's default NeME
 (:func:`~neme.evaluation.scoring.score_policies`) and bench every checkpoint in the
-closed loop with the demo's protocol (:data:`neme.demo.PROTOCOL_TRIALS` trials per behaviour
+closed loop with the demo's protocol (:data:`neme.bench.deploy.PROTOCOL_TRIALS` trials per behaviour
 and checkpoint, shared by the test subjects). Everything is resumed: a member trained with
 the same config is kept, rollouts and scores already there are kept (the score cache), and the
 bench runs only the trials its log lacks, so a second call trains and benches nothing. A
@@ -51,7 +51,6 @@ from __future__ import annotations
 
 import json
 import logging
-import math
 import os
 import re
 import time
@@ -397,10 +396,9 @@ def build_zoo(
     if bench:
         from neme.bench.deploy import BENCH_LOG, BenchPlan, bench_policy
         from neme.bench.world import dataset_subjects
-        from neme.demo import PROTOCOL_TRIALS
 
         people = len(dataset_subjects(root, "test"))
-        trials = config.trials or math.ceil(PROTOCOL_TRIALS / people)
+        trials = config.trials or BenchPlan().trials_per_subject(people)
         plan = BenchPlan(config.behaviours, trials, config.bench_seed)
     predictor = Predictor.from_checkpoint(neme_dir)
     members = [Predictor.from_checkpoint(p) for p in seed_members(neme_dir)]
