@@ -213,7 +213,8 @@ def test_autoregressive_rollout_feeds_the_policy_its_own_joints():
 
 def _copy_policy(eval_root, tmp_path, name="noisy"):
     dst = tmp_path / name
-    shutil.copytree(eval_root / "policies" / name, dst)
+    # without the cache other tests may have written into the shared data root
+    shutil.copytree(eval_root / "policies" / name, dst, ignore=shutil.ignore_patterns("scores"))
     return dst
 
 
