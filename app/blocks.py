@@ -235,7 +235,10 @@ def build_blocks(
                             study_criterion = gr.Dropdown(
                                 [], label="criterion", elem_id="neme-study-criterion"
                             )
-                            study_plot = gr.Plot(label="Policy A: figure 1, the criterion's pick")
+                            study_plot = gr.Plot(
+                                label="Policy A: figure 1, the criterion's pick",
+                                elem_id="neme-study-plot",
+                            )
                             study_html = gr.HTML(elem_id="neme-study")
                         with gr.Accordion("DTW alignment of a chunk", open=False):
                             with gr.Row():

@@ -256,6 +256,59 @@ def test_comparing_two_policies_shows_their_mf1(server, context, data_root):
     page.close()
 
 
+def test_the_comparison_says_which_criterion_predicts_sr_and_marks_its_pick(
+    server, context, data_root
+):
+    from conftest import write_bench_log
+
+    from app.evaluate import EvaluationData
+    from neme.evaluation.selection import STUDY_CRITERIA, pick
+
+    # the bench's trials of noisy: fewer successes as the noise grows
+    per_subject = {"epoch_01": [9, 7, 8], "epoch_02": [6, 4, 8], "epoch_03": [1, 3, 2]}
+    write_bench_log(
+        data_root / "policies" / "noisy" / "bench" / "trials.csv",
+        "noisy",
+        {ck: dict(zip(("p1", "p2", "p3"), ks)) for ck, ks in per_subject.items()},
+    )
+    study = EvaluationData(data_root).study()
+    assert study is not None and {"mF1", "dtw"} <= set(study.present)
+    page = _open(context, server)
+    page.get_by_role("tab", name="Compare policies").click()
+    page.wait_for_selector("#neme-compare", timeout=20_000)
+    time.sleep(1.0)  # checkpoint lists filled on load
+    page.click("#neme-compare")
+    page.wait_for_selector("#neme-mf1 .main-svg", timeout=60_000)
+    page.get_by_text("Which criterion predicts SR").click()
+    page.wait_for_selector("#neme-study table", timeout=60_000)
+    text = page.inner_text("#neme-study")
+    assert all(c in text for c in study.present), text[:400]
+    table = study.scope("noisy")
+
+    def marked(criterion: str) -> str:
+        values = study.table[study.table.policy == "noisy"][criterion].to_numpy(float)
+        checkpoints = list(study.table[study.table.policy == "noisy"].checkpoint)
+        return f"{criterion} picks {checkpoints[pick(values, STUDY_CRITERIA[criterion])]}"
+
+    assert table.loc["mF1", "direction"] == "higher"
+    page.wait_for_function(
+        "t => document.querySelector('#neme-study-plot').innerText.includes(t)",
+        arg=marked("mF1"),
+        timeout=60_000,
+    )
+    box = page.locator("#neme-study-criterion input")
+    box.click()
+    box.fill("dtw")
+    page.keyboard.press("Enter")
+    page.wait_for_function(
+        "t => document.querySelector('#neme-study-plot').innerText.includes(t)",
+        arg=marked("dtw"),
+        timeout=60_000,
+    )
+    assert not page.errors, page.errors
+    page.close()
+
+
 def test_every_route_is_behind_the_login_when_auth_is_set(eval_root, context):
     import httpx
     import uvicorn
