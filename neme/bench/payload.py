@@ -425,16 +425,22 @@ class PayloadWorld:
             )
         return slots
 
+    def _rest_hands(self, slots: np.ndarray, pos: np.ndarray, quat: np.ndarray) -> None:
+        """The hands of the model ``slots`` (mask or indices) at ``pos``/``quat`` (their rows):
+        targets and bodies there, at rest."""
+        d, m = self.data, self.model
+        d.mocap_pos[self._mocap[slots]] = pos[slots]
+        d.mocap_quat[self._mocap[slots]] = quat[slots]
+        adr = self._hand_qpos[slots][..., None]
+        d.qpos[adr + np.arange(3)] = pos[slots]
+        d.qpos[adr + 3 + np.arange(4)] = quat[slots]
+        dof = m.jnt_dofadr[m.body_jntadr[self._hand_body[slots]]]
+        d.qvel[dof[..., None] + np.arange(6)] = 0.0
+
     def set_hands(self, hands: HandPoses) -> None:
         """Put the hands at ``hands`` at once (their targets and the bodies, at rest)."""
         pos, quat = self._hand_targets(hands)
-        self.data.mocap_pos[self._mocap] = pos
-        self.data.mocap_quat[self._mocap] = quat
-        qpos = self.data.qpos
-        qpos[self._hand_qpos[..., None] + np.arange(3)] = pos
-        qpos[self._hand_qpos[..., None] + 3 + np.arange(4)] = quat
-        dof = self.model.jnt_dofadr[self.model.body_jntadr[self._hand_body]]
-        self.data.qvel[dof[..., None] + np.arange(6)] = 0.0
+        self._rest_hands(np.ones(len(pos), bool), pos, quat)
         self._targets = (pos, quat)
         self._mj.mj_forward(self.model, self.data)
         self._contacts()
@@ -514,16 +520,7 @@ class PayloadWorld:
                 self._mj.mj_step(m, d)
         # the trials without a free box: boxes as they were, hands at their targets at rest
         d.qpos[box_q], d.qvel[box_v] = kept
-        still = self._hand_qpos[~moving]
-        d.mocap_pos[self._mocap[~moving]] = pos[~moving]
-        d.mocap_quat[self._mocap[~moving]] = q[~moving]
-        d.qpos[still[..., None] + np.arange(3)] = pos[~moving]
-        d.qpos[still[..., None] + 3 + np.arange(4)] = q[~moving]
-        dof = m.jnt_dofadr[m.body_jntadr[self._hand_body[~moving]]]
-        d.qvel[dof[..., None] + np.arange(6)] = 0.0
-        if not moving.any():
-            d.mocap_pos[self._mocap] = pos
-            d.mocap_quat[self._mocap] = q
+        self._rest_hands(~moving, pos, q)
         self._mj.mj_forward(m, d)
         self._targets = (pos, q)
         self.time_s += steps * self.config.timestep_s
