@@ -361,6 +361,35 @@ def _train_options(s: argparse.ArgumentParser) -> None:
     s.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+def _engine_options(s: argparse.ArgumentParser, what: str) -> None:
+    """``--engine`` and where Ray runs (:mod:`neme.cluster`)."""
+    g = s.add_argument_group("engine")
+    g.add_argument(
+        "--engine",
+        choices=("local", "ray"),
+        default="local",
+        help=f"local: {what} in a pool of --workers processes on this machine; ray: on a Ray "
+        "cluster, one CPU each, as many at once as it has CPUs (needs pip install -e '.[ray]')",
+    )
+    g.add_argument(
+        "--address",
+        default=None,
+        help="with --engine ray: the cluster (HOST:PORT of `ray start --head`, auto, or "
+        "ray://HOST:10001); default: a private cluster on this machine for this run",
+    )
+    g.add_argument(
+        "--ray-cpus", type=int, default=None, help="the private cluster's CPUs (default: all)"
+    )
+
+
+def _ray_options(args: argparse.Namespace):
+    from neme.cluster import RayOptions
+
+    if args.engine != "ray" and (args.address or args.ray_cpus):
+        raise UsageError("--address and --ray-cpus go with --engine ray")
+    return RayOptions(address=args.address, cpus=args.ray_cpus)
+
+
 def _sweep_options(s: argparse.ArgumentParser) -> None:
     from neme.classifier.sweep import SweepConfig
 
@@ -369,6 +398,7 @@ def _sweep_options(s: argparse.ArgumentParser) -> None:
     add_config_options(s, SweepConfig, _SWEEP_OPTIONS, {"architectures": "--arch"})
     s.add_argument("--results", default=None, help="folder for table1.md/.csv (default: --out)")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
+    _engine_options(s, "runs train")
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
@@ -402,6 +432,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         SweepConfig(**{name: getattr(args, name) for name in _SWEEP_OPTIONS}),
         progress=not args.quiet,
         results_dir=Path(args.results) if args.results else None,
+        engine=args.engine,
+        ray=_ray_options(args),
     )
     print(result.table_markdown)
     print(
@@ -708,6 +740,8 @@ def _cmd_zoo(args: argparse.Namespace) -> int:
         bench=not args.no_bench,
         workers=args.workers,
         progress=not args.quiet,
+        engine=args.engine,
+        ray=_ray_options(args),
     )
     for m in result.members:
         did = [("trained" if m.trained else "kept")]
@@ -731,7 +765,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     plan = BenchPlan(tuple(args.behaviours.split(",")), args.trials, args.seed)
     path = bench_policy(Workspace(args.data), args.policy, args.checkpoints, plan,
                         progress=not args.quiet, episodes=not args.no_episodes,
-                        subjects=args.subjects, workers=args.workers)  # fmt: skip
+                        subjects=args.subjects, workers=args.workers, engine=args.engine,
+                        ray=_ray_options(args))  # fmt: skip
     sr = success_rates(read_trials(path))
     print(f"trial log: {path}")
     cols = ["checkpoint", "behaviour", "successes", "trials", "sr", "wilson_lo", "wilson_hi"]
@@ -1165,6 +1200,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--print-config", action="store_true",
                    help="print the zoo as JSON (a start for a zoo file) and exit")  # fmt: skip
     s.add_argument("--quiet", action="store_true", help="no progress bars")
+    _engine_options(s, "policies are built and checkpoints benched")
     s.set_defaults(func=_cmd_zoo)
 
     s = sub.add_parser(
@@ -1195,6 +1231,7 @@ def build_parser() -> argparse.ArgumentParser:
         "(bench/episodes/<checkpoint>/, replayed by `neme app`)",
     )
     s.add_argument("--quiet", action="store_true", help="no progress bar")
+    _engine_options(s, "checkpoints are benched")
     s.set_defaults(func=_cmd_bench)
 
     s = sub.add_parser(

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from neme.bench.episode import BENCH_BEHAVIOURS
+from neme.cluster import RayOptions, check_engine, check_visible, parallel_map
 from neme.errors import NemeError
 from neme.fields import check_numbers
 
@@ -170,6 +171,7 @@ def _bench_checkpoint(job: _Job) -> tuple[str, list[dict], float]:
     from neme.bench.world import BenchWorld
     from neme.evaluation.policies.modeling import CHECKPOINTS_DIR
 
+    check_visible(job.policy_root)
     t0 = time.perf_counter()
     adapter = XBGAdapter.from_checkpoint(job.policy_root / CHECKPOINTS_DIR / job.checkpoint)
     eps = BenchWorld(list(job.trials), job.config).run(adapter)
@@ -179,12 +181,6 @@ def _bench_checkpoint(job: _Job) -> tuple[str, list[dict], float]:
         _write_episodes(job.episodes, eps, verdicts, job.policy, job.checkpoint, job.config)
     rows = [_row(job.policy, job.checkpoint, t, v, job.seed, wall) for t, v in zip(job.trials, verdicts)]  # fmt: skip
     return job.checkpoint, rows, wall
-
-
-def _one_thread() -> None:
-    import torch
-
-    torch.set_num_threads(1)
 
 
 def bench_policy(
@@ -199,6 +195,8 @@ def bench_policy(
     episodes: bool = True,
     subjects: str | Sequence[str] = "test",
     workers: int = 1,
+    engine: str = "local",
+    ray: RayOptions | None = None,
 ) -> Path:
     """Bench the checkpoints of ``policy`` (default all) of a :class:`neme.workspace.Workspace`
     on ``plan``'s trials with the dataset's ``subjects`` (split names or subject ids,
@@ -209,8 +207,10 @@ def bench_policy(
     Only the trials the log lacks are run (a trial's episode does not depend on the trials it
     is stepped with), so an interrupted bench resumes and ``trials=20`` after ``trials=10``
     adds 10 per subject and behaviour. ``workers`` > 1 benches that many checkpoints at once in
-    worker processes of one torch thread each (same log). A log holds one seed: another seed
-    needs another ``out``.
+    worker processes of one torch thread each (same log); ``engine="ray"`` benches every
+    checkpoint as a Ray task instead, on the cluster of ``ray`` (:func:`neme.cluster.parallel_map`;
+    Ray's files under the log's folder). A log holds one seed: another seed needs another
+    ``out``.
 
     With ``episodes`` every trial is also written as an MCAP recording (the human, the
     robot's measured joints, the payload, the referee's events and verdict;
@@ -222,15 +222,13 @@ def bench_policy(
         PolicyError: an unknown policy. BenchRunError: an unknown checkpoint, a log of another
         seed, or ``workers`` < 1. BenchError: unknown subjects.
     """
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-    from multiprocessing import get_context
-
     from tqdm.auto import tqdm
 
     from neme.bench.world import BenchConfig, dataset_subjects, make_trials
 
     if int(workers) != workers or workers < 1:
         raise BenchRunError(f"workers must be an integer >= 1, not {workers!r}")
+    check_engine(engine)
     config = config or BenchConfig(seed=plan.seed)
     pol = workspace.policy(policy)  # a PolicyError names the known ones
     names = list(pol.checkpoint_names)
@@ -283,14 +281,9 @@ def bench_policy(
                  len(new), wall)  # fmt: skip
 
     try:
-        if workers == 1 or len(jobs) <= 1:
-            for job in jobs:
-                landed(*_bench_checkpoint(job))
-        else:
-            ctx = get_context("spawn")
-            with ProcessPoolExecutor(min(workers, len(jobs)), ctx, initializer=_one_thread) as ex:
-                for fut in as_completed([ex.submit(_bench_checkpoint, j) for j in jobs]):
-                    landed(*fut.result())
+        for result in parallel_map(_bench_checkpoint, jobs, engine=engine, workers=workers,
+                                   folder=path.parent, ray=ray):  # fmt: skip
+            landed(*result)
     finally:
         bar.close()
     return path

@@ -54,6 +54,7 @@ from neme.classifier.datasets import PreparedData, load_dataset
 from neme.classifier.models import ARCHITECTURES, ModelConfig
 from neme.classifier.models.checkpoint import CONFIG
 from neme.classifier.train import TrainConfig, train
+from neme.cluster import RayOptions, check_engine, ray_session
 from neme.errors import NemeError
 from neme.io.atomic import atomic_file
 
@@ -304,10 +305,15 @@ def _run_many(
     workers: int,
     progress: bool,
     desc: str,
+    engine: str = "local",
+    retries: int = 2,
 ) -> tuple[list[dict], int]:
-    """Run configs (finished ones are skipped); returns rows and the number trained."""
+    """Run configs (finished ones are skipped); returns rows and the number trained. With
+    ``engine="ray"`` the runs are a Tune grid in the open Ray session (``workers`` unused:
+    as many at once as the cluster has CPUs)."""
     from tqdm.auto import tqdm
 
+    (out / "runs").mkdir(parents=True, exist_ok=True)
     todo = [(c, out / "runs" / run_slug(c)) for c in configs]
     rows = [json.loads((d / DONE).read_text())["row"] for c, d in todo if is_finished(d)]
     todo = [(c, d) for c, d in todo if not is_finished(d)]
@@ -322,7 +328,12 @@ def _run_many(
     )
     bar = tqdm(total=len(configs), initial=len(rows), desc=desc, unit="run", disable=not progress)
     try:
-        if workers <= 1 or len(todo) <= 1:
+        if engine == "ray":
+            from neme.classifier.ray_sweep import run_trials
+
+            phase = "selection" if "selection" in desc else "seeds"
+            rows += run_trials(todo, data, out, phase, retries, on_done=bar.update)
+        elif workers <= 1 or len(todo) <= 1:
             import torch
 
             old = torch.get_num_threads()
@@ -486,9 +497,26 @@ def run_sweep(
     config: SweepConfig | None = None,
     progress: bool = True,
     results_dir: str | os.PathLike | None = None,
+    engine: str = "local",
+    ray: RayOptions | None = None,
 ) -> SweepResult:
     """Run (or resume) the sweep ``config`` (default :class:`SweepConfig`) and write
-    ``runs.csv``, ``table1.md`` and ``table1.csv``."""
+    ``runs.csv``, ``table1.md`` and ``table1.csv``.
+
+    ``engine="ray"`` trains the runs through Ray Tune (:mod:`neme.classifier.ray_sweep`) on
+    the cluster of ``ray`` (default: a private one on this machine, its files under
+    ``<out_dir>/ray/``); the run folders, ``runs.csv`` and table 1 are the same as the local
+    pool's, and either engine resumes a sweep the other started.
+    """
+    check_engine(engine)
+    if engine == "ray":
+        with ray_session(out_dir, ray) as _:
+            retries = (ray or RayOptions()).retries
+            return _sweep(data, out_dir, config, progress, results_dir, engine, retries)
+    return _sweep(data, out_dir, config, progress, results_dir)
+
+
+def _sweep(data, out_dir, config, progress, results_dir, engine="local", retries=2) -> SweepResult:
     t0 = time.perf_counter()
     config = SweepConfig() if config is None else config
     grid = config.resolved_grid()
@@ -503,14 +531,16 @@ def run_sweep(
     feats = data.features
     cells = [(a, L) for a in archs for L in wins]
     phase1 = [grid.config(a, L, p, seeds[0], feats) for a, L in cells for p in grid.points()]
-    rows, trained = _run_many(phase1, data, out, workers, progress, "sweep (selection seed)")
+    rows, trained = _run_many(phase1, data, out, workers, progress, "sweep (selection seed)",
+                              engine, retries)  # fmt: skip
     selected = select(rows, seeds[0])
     phase2 = [
         grid.config(a, L, _point_of(selected[(a, L)]), s, feats)
         for a, L in cells
         for s in seeds[1:]
     ]
-    rows2, trained2 = _run_many(phase2, data, out, workers, progress, "sweep (other seeds)")
+    rows2, trained2 = _run_many(phase2, data, out, workers, progress, "sweep (other seeds)",
+                                engine, retries)  # fmt: skip
     all_rows = sorted(
         rows + rows2, key=lambda r: (archs.index(r["architecture"]), int(r["window"]), r["slug"])
     )

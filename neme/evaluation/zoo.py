@@ -49,6 +49,7 @@ refused, naming them and the file::
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
@@ -59,6 +60,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from neme.cluster import RayOptions
 from neme.errors import NemeError
 from neme.evaluation.policies.configuration import BASELINES, PolicyConfig
 from neme.evaluation.policies.errors import PolicyError
@@ -337,6 +339,56 @@ def _trial_rows(path: Path) -> int:
         return sum(1 for _ in csv.DictReader(f))
 
 
+@dataclass(frozen=True)
+class _MemberJob:
+    """One member's train, rollout and score stages: what a worker needs."""
+
+    root: Path
+    member: ZooMember
+    folder: Path
+    progress: bool
+    threads: int | None
+
+
+def _build_member(job: _MemberJob) -> ZooMemberReport:
+    """Train, roll out and score one member (in this process or a worker's)."""
+    from neme.classifier.predict import Predictor
+    from neme.cluster import check_visible
+    from neme.evaluation.ensemble import seed_members
+    from neme.evaluation.policies.rollout import rollout_policy
+    from neme.evaluation.policies.training import ensure_policy
+    from neme.evaluation.scoring import score_policies
+    from neme.io.rollouts import ROLLOUTS_DIR, load_policy
+    from neme.workspace import Workspace
+
+    check_visible(job.root)
+    member, pdir, progress = job.member, job.folder, job.progress
+    report = ZooMemberReport(member.name, pdir)
+    t = time.perf_counter()
+    report.trained = ensure_policy(job.root, pdir, member.config, progress, name=member.name,
+                                   description=member.description, threads=job.threads)  # fmt: skip
+    report.seconds["train"] = time.perf_counter() - t
+    t = time.perf_counter()
+    before = sum(1 for _ in (pdir / ROLLOUTS_DIR).glob("*/*.npz"))
+    paths = rollout_policy(pdir, job.root, "test", progress, threads=job.threads)
+    report.rollouts = len(paths) - before
+    report.seconds["rollouts"] = time.perf_counter() - t
+    t = time.perf_counter()
+    ws = Workspace(job.root)
+    neme_dir = ws.default_classifier().path
+    (scores,) = score_policies(
+        [load_policy(pdir)],
+        ws.read_split("test"),
+        Predictor.from_checkpoint(neme_dir),
+        kinematics=ws.kinematics,
+        progress=progress,
+        ensemble=[Predictor.from_checkpoint(p) for p in seed_members(neme_dir)],
+    )
+    report.scored = int(scores.timing.get("scored", 0))
+    report.seconds["score"] = time.perf_counter() - t
+    return report
+
+
 def build_zoo(
     root: str | os.PathLike,
     config: ZooConfig | None = None,
@@ -345,6 +397,8 @@ def build_zoo(
     workers: int = 1,
     progress: bool = True,
     threads: int | None = 1,
+    engine: str = "local",
+    ray: RayOptions | None = None,
 ) -> ZooResult:
     """Train, roll out, score and bench every member of a zoo in the data root ``root`` (a
     synthetic dataset with a NeME under ``neme/``); what exists is kept (module docstring).
@@ -356,27 +410,30 @@ def build_zoo(
         root: the data root: dataset (``dataset.json``), NeME and ``policies/``.
         config: the zoo (default :func:`default_zoo`).
         bench: bench every checkpoint (``False``: train, roll out and score only).
-        workers: checkpoints benched at once, one process each.
+        workers: with the local engine, checkpoints benched at once, one process each.
         progress: progress bars (the zoo's and each stage's).
-        threads: torch threads while training and rolling out.
+        threads: torch threads while training and rolling out (the Ray engine: 1).
+        engine: ``local`` (members one after another in this process) or ``ray``: each
+            member's train, rollout and score stages as a Ray task of one CPU, then every
+            checkpoint's bench as a task (:func:`neme.cluster.parallel_map`), on the cluster
+            of ``ray`` (default: a private one, its files under ``<root>/policies/ray/``).
 
     Raises:
         PolicyExistsError: a member's folder holds a policy trained with another config or
             dataset (nothing is built then; the message says what differs).
         UnknownClassifierError: the data root has no NeME to score with.
         BenchError: the dataset was not made by the synthetic world (with ``bench``).
+        EngineError: Ray missing, or a Ray task that failed for good.
     """
     from tqdm.auto import tqdm
 
-    from neme.classifier.predict import Predictor
-    from neme.evaluation.ensemble import seed_members
+    from neme.cluster import check_engine, parallel_map, ray_session
     from neme.evaluation.policies.errors import PolicyExistsError
-    from neme.evaluation.policies.rollout import rollout_policy
-    from neme.evaluation.policies.training import ensure_policy, policy_differences
-    from neme.evaluation.scoring import score_policies
-    from neme.io.rollouts import POLICIES_DIR, ROLLOUTS_DIR, load_policy
+    from neme.evaluation.policies.training import policy_differences
+    from neme.io.rollouts import POLICIES_DIR
     from neme.workspace import Workspace
 
+    check_engine(engine)
     config = default_zoo() if config is None else config
     root = Path(root)
     ws = Workspace(root)
@@ -391,72 +448,49 @@ def build_zoo(
             f"{root / POLICIES_DIR}: these zoo members were trained differently: "
             f"{', '.join(clashes)}; remove their folders or rename the members"
         )
-    neme_dir = ws.default_classifier().path
+    ws.default_classifier()  # no NeME to score with: say so before anything is trained
     plan = None
     if bench:
-        from neme.bench.deploy import BENCH_LOG, BenchPlan, bench_policy
+        from neme.bench.deploy import BenchPlan
         from neme.bench.world import dataset_subjects
 
         people = len(dataset_subjects(root, "test"))
         trials = config.trials or BenchPlan().trials_per_subject(people)
         plan = BenchPlan(config.behaviours, trials, config.bench_seed)
-    predictor = Predictor.from_checkpoint(neme_dir)
-    members = [Predictor.from_checkpoint(p) for p in seed_members(neme_dir)]
-    recordings = None
-    reports: list[ZooMemberReport] = []
-    bar = tqdm(config.members, desc="zoo", unit="policy", disable=not progress)
-    for member in bar:
-        bar.set_postfix_str(member.name)
-        pdir = folders[member.name]
-        report = ZooMemberReport(member.name, pdir)
-        t = time.perf_counter()
-        report.trained = ensure_policy(
-            root,
-            pdir,
-            member.config,
-            progress,
-            name=member.name,
-            description=member.description,
-            threads=threads,
-        )
-        report.seconds["train"] = time.perf_counter() - t
-        t = time.perf_counter()
-        before = sum(1 for _ in (pdir / ROLLOUTS_DIR).glob("*/*.npz"))
-        paths = rollout_policy(pdir, root, "test", progress, threads=threads)
-        report.rollouts = len(paths) - before
-        report.seconds["rollouts"] = time.perf_counter() - t
-        t = time.perf_counter()
-        if recordings is None:
-            recordings = ws.read_split("test")
-        (scores,) = score_policies(
-            [load_policy(pdir)],
-            recordings,
-            predictor,
-            kinematics=ws.kinematics,
-            progress=progress,
-            ensemble=members,
-        )
-        report.scored = int(scores.timing.get("scored", 0))
-        report.seconds["score"] = time.perf_counter() - t
-        if plan is not None:
-            t = time.perf_counter()
-            before = _trial_rows(pdir / BENCH_LOG)
-            bench_policy(
-                ws,
-                member.name,
-                plan=plan,
-                progress=progress,
-                episodes=config.episodes,
-                workers=workers,
+    remote = engine == "ray"
+    jobs = [
+        _MemberJob(root, m, folders[m.name], progress and not remote, 1 if remote else threads)
+        for m in config.members
+    ]
+    session = ray_session(root / POLICIES_DIR, ray) if remote else contextlib.nullcontext()
+    bar = tqdm(total=len(jobs), desc="zoo", unit="policy", disable=not progress)
+    reports: dict[str, ZooMemberReport] = {}
+    with session:
+        for report in parallel_map(_build_member, jobs, engine=engine, ray=ray,
+                                   folder=root / POLICIES_DIR):  # fmt: skip
+            if plan is not None:
+                _bench_member(ws, report, plan, config, progress and not remote, workers,
+                              engine, ray)  # fmt: skip
+            log.info(
+                "zoo member %s: %s in %s",
+                report.name,
+                "built" if report.built else "already built",
+                ", ".join(f"{s} {v:.1f} s" for s, v in report.seconds.items()),
             )
-            report.trials = _trial_rows(pdir / BENCH_LOG) - before
-            report.seconds["bench"] = time.perf_counter() - t
-        log.info(
-            "zoo member %s: %s in %s",
-            member.name,
-            "built" if report.built else "already built",
-            ", ".join(f"{s} {v:.1f} s" for s, v in report.seconds.items()),
-        )
-        reports.append(report)
+            reports[report.name] = report
+            bar.set_postfix_str(report.name)
+            bar.update()
     bar.close()
-    return ZooResult(root, reports)
+    return ZooResult(root, [reports[m.name] for m in config.members])
+
+
+def _bench_member(ws, report, plan, config, progress, workers, engine, ray) -> None:
+    """Bench one built member's checkpoints (only the trials its log lacks)."""
+    from neme.bench.deploy import BENCH_LOG, bench_policy
+
+    t = time.perf_counter()
+    before = _trial_rows(report.path / BENCH_LOG)
+    bench_policy(ws, report.name, plan=plan, progress=progress, episodes=config.episodes,
+                 workers=workers, engine=engine, ray=ray)  # fmt: skip
+    report.trials = _trial_rows(report.path / BENCH_LOG) - before
+    report.seconds["bench"] = time.perf_counter() - t
