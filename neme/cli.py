@@ -375,7 +375,7 @@ def _engine_options(s: argparse.ArgumentParser, what: str) -> None:
         "--address",
         default=None,
         help="with --engine ray: the cluster (HOST:PORT of `ray start --head`, auto, or "
-        "ray://HOST:10001); default: a private cluster on this machine for this run",
+        "ray://HOST:10001 with ray[client]); default: a private cluster on this machine for this run",
     )
     g.add_argument(
         "--ray-cpus", type=int, default=None, help="the private cluster's CPUs (default: all)"
@@ -764,7 +764,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
     plan = BenchPlan(tuple(args.behaviours.split(",")), args.trials, args.seed)
     path = bench_policy(Workspace(args.data), args.policy, args.checkpoints, plan,
-                        progress=not args.quiet, episodes=not args.no_episodes,
+                        out=args.out, progress=not args.quiet, episodes=not args.no_episodes,
                         subjects=args.subjects, workers=args.workers, engine=args.engine,
                         ray=_ray_options(args))  # fmt: skip
     sr = success_rates(read_trials(path))
@@ -1224,6 +1224,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "(default: the test split, unseen in training)")  # fmt: skip
     s.add_argument("--workers", type=int, default=1,
                    help="checkpoints benched at once, one process each")  # fmt: skip
+    s.add_argument("--out", default=None,
+                   help="the trial log to write or extend (default: "
+                   "policies/<policy>/bench/trials.csv; one log per seed)")  # fmt: skip
     s.add_argument(
         "--no-episodes",
         action="store_true",

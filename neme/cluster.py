@@ -139,7 +139,7 @@ def _short_temp(folder: Path) -> Path:
 
 
 def _prune_sessions(folder: Path) -> None:
-    """Remove the session folders of earlier runs (their logs), keep the newest."""
+    """Remove the session folders of earlier runs (their logs), keep the newest (this run's)."""
     sessions = sorted(p for p in folder.glob("session_*") if p.is_dir() and not p.is_symlink())
     for old in sessions[:-1]:
         shutil.rmtree(old, ignore_errors=True)
@@ -169,6 +169,18 @@ def _private_auth(folder: Path) -> dict[str, str]:
     return {"RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN_PATH": str(token)}
 
 
+def _reload_auth() -> None:
+    """Make Ray read the authentication settings again (it caches the first token it read,
+    which is another cluster's after a session with one in this process)."""
+    try:
+        from ray._raylet import AuthenticationTokenLoader, Config
+
+        Config.initialize("")
+        AuthenticationTokenLoader.instance().reset_cache()
+    except (ImportError, AttributeError):  # a Ray without token authentication
+        pass
+
+
 @contextlib.contextmanager
 def ray_session(folder: str | os.PathLike, options: RayOptions | None = None) -> Iterator[Any]:
     """Ray, connected for the ``with`` block: a private cluster whose files are under
@@ -194,7 +206,6 @@ def ray_session(folder: str | os.PathLike, options: RayOptions | None = None) ->
         runtime_env={"env_vars": dict(WORKER_ENV)},
     )
     if options.private:
-        _prune_sessions(folder)
         env |= _private_auth(folder)
         kwargs |= dict(
             num_cpus=options.cpus or os.cpu_count() or 1,
@@ -207,6 +218,7 @@ def ray_session(folder: str | os.PathLike, options: RayOptions | None = None) ->
         kwargs["address"] = options.address
     t0 = time.perf_counter()
     with _environment(env):
+        _reload_auth()
         try:
             ray.init(**kwargs)
         except (ConnectionError, RuntimeError, ValueError, OSError) as e:
@@ -222,8 +234,11 @@ def ray_session(folder: str | os.PathLike, options: RayOptions | None = None) ->
             yield ray
         finally:
             ray.shutdown()
-            if options.private and temp != folder:
-                temp.unlink(missing_ok=True)
+            if options.private:
+                _prune_sessions(folder)
+                if temp != folder:
+                    temp.unlink(missing_ok=True)
+    _reload_auth()
 
 
 def _one_thread() -> None:
