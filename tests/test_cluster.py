@@ -231,7 +231,9 @@ def _tree(root: Path, names) -> dict[str, str]:
     files = {}
     for name in names:
         pdir = root / "policies" / name
-        for p in sorted([*pdir.glob("rollouts/*/*.npz"), *pdir.glob("checkpoints/*/*.safetensors")]):
+        for p in sorted(
+            [*pdir.glob("rollouts/*/*.npz"), *pdir.glob("checkpoints/*/*.safetensors")]
+        ):
             files[str(p.relative_to(root))] = hashlib.sha256(p.read_bytes()).hexdigest()
     return files
 
