@@ -30,7 +30,8 @@ Runs: each run lives in ``<out>/runs/<slug>/`` (slug = readable config + 8 hex d
 the config's SHA-256) with ``checkpoint/`` (:func:`neme.classifier.train.train`) and ``done.json``
 (written atomically after the checkpoint); a run with both is finished and is never redone,
 so an interrupted sweep resumes where it stopped. Runs go to a pool of ``workers`` processes
-(one torch thread each). ``<out>/runs.csv`` lists every finished run (with its wall and
+(one torch thread each), or with ``engine="ray"`` to Ray Tune on a cluster
+(:mod:`neme.classifier.ray_sweep`, docs/cluster.md): the same folders and rows either way. ``<out>/runs.csv`` lists every finished run (with its wall and
 CPU seconds: on a shared machine the CPU seconds are the cost of the run itself); ``table1.md`` and
 ``table1.csv`` (in ``results_dir``, default ``<out>``) hold the table.
 """
