@@ -63,6 +63,20 @@ def small_dataset(tmp_path_factory) -> Path:
     return root
 
 
+def with_tiny_policy(dataset: Path, folder: Path, epochs: int = 2) -> Path:
+    """A copy of ``dataset`` as ``folder/data`` with a policy ``tiny``: an XBG LSTM of width 8,
+    one checkpoint per epoch (``epoch_01`` ...), trained here in a few seconds."""
+    import shutil
+
+    from neme.evaluation.policies import PolicyConfig, train_policy
+
+    root = folder / "data"
+    shutil.copytree(dataset, root)
+    config = PolicyConfig("full", epochs=epochs, hidden=8, window=4, horizon=2, seed=0)
+    train_policy(root, root / "policies" / "tiny", config, progress=False)
+    return root
+
+
 @pytest.fixture(scope="session")
 def shared_robots() -> Path:
     """The real ergoCub descriptions beside the checkout; skips the test when absent."""

@@ -3,7 +3,6 @@ timeline, the robot, the human and the payload in the 3D scene, the cursor scrub
 
 from __future__ import annotations
 
-import shutil
 import socket
 import threading
 import time
@@ -39,14 +38,12 @@ def _wait(cond, what: str, timeout: float = 30.0):
 @pytest.fixture(scope="module")
 def benched_root(small_dataset, tmp_path_factory):
     """A data root whose policy ``tiny`` is benched on a hand-over and a standstill."""
+    from conftest import with_tiny_policy
+
     from neme.bench.deploy import BenchPlan, bench_policy
-    from neme.evaluation.policies import PolicyConfig, train_policy
     from neme.workspace import Workspace
 
-    root = tmp_path_factory.mktemp("bench-app") / "data"
-    shutil.copytree(small_dataset, root)
-    config = PolicyConfig("full", epochs=1, hidden=8, window=4, horizon=2, seed=0)
-    train_policy(root, root / "policies" / "tiny", config, progress=False)
+    root = with_tiny_policy(small_dataset, tmp_path_factory.mktemp("bench-app"), epochs=1)
     bench_policy(Workspace(root), "tiny", None, BenchPlan(("pick", "still"), 1), progress=False)
     return root
 

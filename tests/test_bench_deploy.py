@@ -8,6 +8,8 @@ import pytest
 
 pytest.importorskip("mujoco")
 
+from conftest import with_tiny_policy
+
 from neme.bench.deploy import BenchPlan, BenchRunError, bench_policy
 from neme.cli import main
 from neme.evaluation.success import read_trials, success_rates
@@ -16,13 +18,7 @@ from neme.workspace import Workspace
 
 @pytest.fixture(scope="module")
 def benched_root(small_dataset, tmp_path_factory):
-    from neme.evaluation.policies import PolicyConfig, train_policy
-
-    root = tmp_path_factory.mktemp("bench") / "data"
-    shutil.copytree(small_dataset, root)
-    config = PolicyConfig("full", epochs=2, hidden=8, window=4, horizon=2, seed=0)
-    train_policy(root, root / "policies" / "tiny", config, progress=False)
-    return root
+    return with_tiny_policy(small_dataset, tmp_path_factory.mktemp("bench"))
 
 
 def test_bench_writes_a_trial_log_per_checkpoint_that_success_rates_read(benched_root, capsys):

@@ -183,14 +183,12 @@ def test_an_episode_without_motor_currents_cannot_be_written(episodes, tmp_path)
 
 @pytest.fixture(scope="module")
 def benched(small_dataset, tmp_path_factory):
+    from conftest import with_tiny_policy
+
     from neme.bench.deploy import BenchPlan, bench_policy
-    from neme.evaluation.policies import PolicyConfig, train_policy
     from neme.workspace import Workspace
 
-    root = tmp_path_factory.mktemp("bench-episodes") / "data"
-    shutil.copytree(small_dataset, root)
-    config = PolicyConfig("full", epochs=1, hidden=8, window=4, horizon=2, seed=0)
-    train_policy(root, root / "policies" / "tiny", config, progress=False)
+    root = with_tiny_policy(small_dataset, tmp_path_factory.mktemp("bench-episodes"), epochs=1)
     plan = BenchPlan(("still", "pick"), trials=1, seed=0)
     log = bench_policy(Workspace(root), "tiny", None, plan, progress=False)
     return root, log

@@ -197,13 +197,9 @@ def test_a_sweep_on_two_nodes_equals_the_local_one_and_survives_a_killed_worker(
 
 @pytest.fixture(scope="module")
 def tiny_policy_root(small_dataset, tmp_path_factory):
-    from neme.evaluation.policies import PolicyConfig, train_policy
+    from conftest import with_tiny_policy
 
-    root = tmp_path_factory.mktemp("cluster") / "data"
-    shutil.copytree(small_dataset, root)
-    config = PolicyConfig("full", epochs=2, hidden=8, window=4, horizon=2, seed=0)
-    train_policy(root, root / "policies" / "tiny", config, progress=False)
-    return root
+    return with_tiny_policy(small_dataset, tmp_path_factory.mktemp("cluster"))
 
 
 @pytest.mark.slow

@@ -163,7 +163,7 @@ class SweepConfig:
     Attributes:
         grid: the grid (a name of :data:`GRIDS`, or a :class:`Grid`); reduced or paper.
         seeds: the first selects the grid point, all are averaged.
-        workers: parallel processes (1 thread each).
+        workers: parallel processes of the local engine (1 thread each; Ray: the cluster's CPUs).
         architectures: subset of architectures (default: the grid's).
         windows: subset of window lengths (default: the grid's).
     """
