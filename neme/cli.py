@@ -607,7 +607,11 @@ def _cmd_export(args: argparse.Namespace) -> int:
             export_recording(rec, out / f"{rec.stem}.labelled.mcap", overwrite=args.overwrite)
         )
     written += export_labels(
-        rec, out, formats=tuple(args.formats), overwrite=args.overwrite
+        rec,
+        out,
+        formats=tuple(args.formats),
+        overwrite=args.overwrite,
+        labelstudio_url=args.labelstudio_url,
     ).values()
     print("wrote " + ", ".join(str(p) for p in written))
     return 0
@@ -617,7 +621,13 @@ def _cmd_import_labels(args: argparse.Namespace) -> int:
     from neme.io.interchange import import_labels
 
     state = import_labels(
-        Path(args.recording), Path(args.labels), author=args.author, fmt=args.format
+        Path(args.recording),
+        Path(args.labels),
+        author=args.author,
+        fmt=args.format,
+        tier=args.tier,
+        annotation=args.annotation,
+        t0=args.t0,
     )
     print(
         f"{args.recording}: labels version {state.version} ({len(state.segments)} segments) "
@@ -1016,6 +1026,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument("--labels-only", action="store_true", help="only the label files, no MCAP")
     s.add_argument("--overwrite", action="store_true", help="replace existing output files")
+    s.add_argument(
+        "--labelstudio-url",
+        default="/data/local-files/?d=",
+        metavar="PREFIX",
+        help="Label Studio: the URL prefix of the exported time-series CSV in the tasks' "
+        "data.csv (default: Label Studio's local files storage, with the export folder as "
+        "its document root; see data/README.md)",
+    )
     s.set_defaults(func=_cmd_export)
 
     s = sub.add_parser(
@@ -1024,9 +1042,26 @@ def build_parser() -> argparse.ArgumentParser:
         "a recording's sidecar as a new version",
     )
     s.add_argument("recording", help="the recording (.mcap)")
-    s.add_argument("labels", help="the labels file (.csv, .json, Label Studio .json, .eaf)")
+    s.add_argument(
+        "labels",
+        help="the labels file (.csv, .json, .eaf, or a Label Studio export: JSON, JSON_MIN, CSV)",
+    )
     s.add_argument("--author", required=True, help="who imports (kept in the provenance)")
     s.add_argument("--format", choices=LABEL_FORMATS, help="default: from the file")
+    s.add_argument(
+        "--annotation",
+        metavar="ID|latest",
+        help="Label Studio: the annotation (or prediction) id to read when a task has several, "
+        "or latest: the one saved last",
+    )
+    s.add_argument("--tier", metavar="NAME", help="ELAN: the tier to read (default: behaviour)")
+    s.add_argument(
+        "--t0",
+        type=float,
+        metavar="SECONDS",
+        help="Label Studio, ELAN: the origin of the file's times on the recording's clock "
+        "(default: the recording's first frame; needed for labels made for another recording)",
+    )
     s.set_defaults(func=_cmd_import_labels)
 
     s = sub.add_parser(

@@ -260,8 +260,11 @@ def test_export_labels_writes_every_format(source, tmp_path) -> None:
         "json": "s01_session1.labels.json",
         "labelstudio": "s01_session1.labelstudio.json",
         "eaf": "s01_session1.eaf",
+        "labelstudio_csv": "s01_session1.labelstudio.csv",  # what Label Studio shows
+        "labelstudio_config": "s01_session1.labelstudio.xml",
     }
-    for fmt, p in paths.items():
+    for fmt in ("csv", "json", "labelstudio", "eaf"):
+        p = paths[fmt]
         back = read_labels(p, recording=source)
         if fmt == "eaf":
             assert [(s.behaviour, s.author) for s in back] == [

@@ -270,8 +270,9 @@ def test_reads_a_label_studio_json_export(tmp_path, mcap) -> None:
         (0.5, 2.25, "wave"),
         (2.25, 4.0, "pick"),
     ]
+    # no provenance of NeME's: the annotator's segments, as of the annotation's last save
     assert {(s.source, s.author, s.created, s.confidence) for s in segs} == {
-        ("human", "Label Studio user 3", "2024-03-01T10:00:00.123456Z", None)
+        ("human", "Label Studio user 3", "2024-03-01T10:05:00.000000Z", None)
     }
     # without a recording or an origin, the times stay seconds since the start
     assert [s.start_s for s in read_labels(path)] == [0.5, 2.25]
@@ -338,7 +339,7 @@ def test_label_studio_several_annotations_or_tasks_must_be_picked(tmp_path, rec)
     with pytest.raises(
         LabelFormatError,
         match=r"two\.json: task 0 \(id 7\): has 2 annotations.*"
-        r"id 12 by Label Studio user 3.*annotation=<id>",
+        r"id 12 by Label Studio user 3.*--annotation ID, or --annotation latest",
     ):
         read_labels(path, t0=T0)
     assert len(read_labels(path, t0=T0, annotation=13)) == 1

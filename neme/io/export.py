@@ -336,35 +336,61 @@ def read_exported_labels(path: str | os.PathLike) -> LabelState:
     )
 
 
+#: Where Label Studio finds the exported time-series CSV, by default: its local files storage,
+#: with ``LABEL_STUDIO_LOCAL_FILES_DOCUMENT_ROOT`` the export folder (data/README.md).
+LABEL_STUDIO_URL = "/data/local-files/?d="
+LABEL_STUDIO_CSV = ".labelstudio.csv"
+LABEL_STUDIO_CONFIG = ".labelstudio.xml"
+
+
 def export_labels(
     recording_path: str | os.PathLike,
     out_dir: str | os.PathLike,
     formats: Sequence[str] = FORMATS,
     *,
     overwrite: bool = False,
+    labelstudio_url: str = LABEL_STUDIO_URL,
 ) -> dict[str, Path]:
     """Write the sidecar's current labels of a recording in each format; returns format -> file.
 
     Example:
         >>> # export_labels("s01.mcap", "export")
         >>> # {'csv': export/s01.labels.csv, 'json': export/s01.labels.json,
-        >>> #  'labelstudio': export/s01.labelstudio.json, 'eaf': export/s01.eaf}
+        >>> #  'labelstudio': export/s01.labelstudio.json, 'eaf': export/s01.eaf,
+        >>> #  'labelstudio_csv': export/s01.labelstudio.csv,
+        >>> #  'labelstudio_config': export/s01.labelstudio.xml}
 
     Label Studio and ELAN times are relative to the recording's first frame (read from the
-    recording); see :mod:`neme.io.interchange`.
+    recording); see :mod:`neme.io.interchange`. For Label Studio, everything a project needs
+    to show the task is written beside the tasks: the time-series CSV (``time`` and every
+    joint and walking channel at 10 Hz, :func:`neme.io.interchange.labelstudio_series`), whose
+    URL the task holds in ``data.csv`` (``labelstudio_url`` + its file name), and the labelling
+    config that plots it (``.labelstudio.xml``).
 
     Raises:
         LabelFormatError: an unknown format.
         TargetExistsError: a file exists and ``overwrite`` is False (none is written then).
     """
-    from neme.io.interchange import default_file_name, detect_format, write_labels
+    from neme.io.interchange import (
+        default_file_name,
+        detect_format,
+        labelstudio_config,
+        labelstudio_series,
+        write_labels,
+    )
     from neme.io.mcap import read_recording
 
     src, out_dir = Path(recording_path), Path(out_dir)
     fmts = [detect_format(src, f) for f in formats]
     paths = {f: out_dir / default_file_name(src, f) for f in fmts}
+    extra = {}
+    if "labelstudio" in fmts:
+        extra = {
+            "labelstudio_csv": out_dir / f"{src.stem}{LABEL_STUDIO_CSV}",
+            "labelstudio_config": out_dir / f"{src.stem}{LABEL_STUDIO_CONFIG}",
+        }
     if not overwrite:
-        exist = [str(p) for p in paths.values() if p.exists()]
+        exist = [str(p) for p in (*paths.values(), *extra.values()) if p.exists()]
         if exist:
             raise TargetExistsError(
                 f"{', '.join(exist)} exist(s); pass overwrite=True to "
@@ -377,5 +403,12 @@ def export_labels(
         else None
     )
     for f, p in paths.items():
-        write_labels(p, state, fmt=f, recording=rec, overwrite=overwrite)
-    return paths
+        url = labelstudio_url + extra["labelstudio_csv"].name if f == "labelstudio" else None
+        write_labels(p, state, fmt=f, recording=rec, overwrite=overwrite, csv_url=url)
+    if extra:
+        text, columns = labelstudio_series(read_recording(src))  # the canonical 10 Hz
+        for p, body in ((extra["labelstudio_csv"], text),
+                        (extra["labelstudio_config"], labelstudio_config(columns))):  # fmt: skip
+            with atomic_file(p, "w", overwrite=overwrite) as f:
+                f.write(body)
+    return {**paths, **extra}

@@ -75,6 +75,7 @@ __all__ = [
     "write_labels",
     "import_labels",
     "labelstudio_config",
+    "labelstudio_series",
     "default_file_name",
 ]
 
@@ -85,6 +86,13 @@ FORMATS: tuple[str, ...] = ("csv", "json", "labelstudio", "eaf")
 LS_FROM_NAME = "label"
 LS_TO_NAME = "ts"
 LS_TYPE = "timeserieslabels"
+#: Label Studio: the task data key of the time-series CSV's URL, and its time column.
+LS_CSV = "csv"
+LS_TIME = "time"
+#: Label Studio: the task data key of the provenance NeME exported (a list of segments).
+LS_DATA_NEME = "neme_segments"
+#: How close a segment's bounds must stay to the exported ones for their provenance to hold.
+LS_RESOLUTION_S = 1e-3
 #: ELAN: the tier, linguistic type and controlled vocabulary NeME writes.
 EAF_TIER = "behaviour"
 EAF_CV = "behaviours"
@@ -163,7 +171,7 @@ def detect_format(path: str | os.PathLike, fmt: str | None = None) -> str:
         return "labelstudio"
     suffix = p.suffix.lower()
     if suffix == ".csv":
-        return "csv"
+        return "labelstudio" if _looks_like_labelstudio_csv(p) else "csv"
     if suffix == ".eaf":
         return "eaf"
     if suffix == ".json":
@@ -187,8 +195,25 @@ def _looks_like_labelstudio(doc: Any) -> bool:
     if isinstance(doc, dict):
         return bool(keys & doc.keys())
     if isinstance(doc, list) and doc and isinstance(doc[0], dict):
-        return bool((keys | {"data"}) & doc[0].keys()) and "start_s" not in doc[0]
+        if "start_s" in doc[0]:
+            return False
+        rows = [d for d in doc if isinstance(d, dict)]
+        return bool((keys | {"data"}) & doc[0].keys()) or any(
+            _is_regions(v) for d in rows for v in d.values()
+        )  # the JSON_MIN export: a row per annotation, its regions under the control's name
     return False
+
+
+def _looks_like_labelstudio_csv(path: Path) -> bool:
+    """A CSV file whose header is that of Label Studio's CSV export, not NeME's."""
+    try:
+        with path.open(newline="", encoding="utf-8-sig") as f:
+            header = [h.strip() for h in next(csv.reader(f), [])]
+    except (OSError, UnicodeDecodeError, csv.Error):
+        return False
+    return not set(_CSV_REQUIRED) <= set(header) and bool(
+        {"annotation_id", "annotator"} & set(header)
+    )
 
 
 def default_file_name(recording_path: str | os.PathLike, fmt: str) -> str:
@@ -283,7 +308,7 @@ def _finish(
                         f"its times are relative to t0 = {file_t0!r} s (recording "
                         f"{file_id or '?'}) but recording {clock.id or clock.file or '?'} starts at "
                         f"{clock.t0!r} s; these labels were made for another recording (pass t0= "
-                        "to place them anyway)"
+                        "to place them anyway: --t0 SECONDS from the command line)"
                     ),
                 )
         elif file_t0 is not None:
@@ -350,6 +375,7 @@ def write_labels(
     recording: Recording | str | os.PathLike | None = None,
     t0: float | None = None,
     overwrite: bool = False,
+    csv_url: str | None = None,
 ) -> Path:
     """Write labels to ``path`` in a standard format, atomically.
 
@@ -367,6 +393,8 @@ def write_labels(
         t0: the origin of relative times, seconds on the recording's clock (instead of
             ``recording``'s first frame).
         overwrite: replace an existing file (default: refuse).
+        csv_url: Label Studio: the URL of the task's time-series CSV (``data.csv``;
+            :func:`labelstudio_series`), which Label Studio needs to import and show the task.
 
     Raises:
         LabelFormatError: a relative format without ``recording`` or ``t0``; a segment before
@@ -396,7 +424,7 @@ def write_labels(
         if f == "labelstudio":
             text = (
                 json.dumps(
-                    _to_labelstudio(segs, clock.t0, rec_id, clock.file, state),
+                    _to_labelstudio(segs, clock.t0, rec_id, clock.file, state, csv_url),
                     indent=1,
                     ensure_ascii=False,
                 )
@@ -412,42 +440,81 @@ def write_labels(
     return path
 
 
-def labelstudio_config() -> str:
+def labelstudio_config(channels: Sequence[str] = ("l_shoulder_pitch",)) -> str:
     """A Label Studio labelling config matching the files NeME writes (``label`` -> ``ts``).
 
     Example:
         >>> print(labelstudio_config().splitlines()[1])
           <TimeSeriesLabels name="label" toName="ts">
+        >>> labelstudio_config(["neck_pitch", "walking_forward"]).count("<Channel ")
+        2
 
-    The time series CSV it expects has a ``time`` column in seconds since the recording's
-    first frame (the time base NeME's Label Studio files use) and one column per channel; add
-    a ``<Channel column="..."/>`` per column to plot.
+    The time series CSV it expects (task ``data.csv``: its URL) has a ``time`` column in
+    seconds since the recording's first frame (the time base NeME's Label Studio files use) and
+    one column per channel; ``channels`` are the columns plotted (:func:`labelstudio_series`
+    writes such a CSV with every joint and the walking command).
     """
     labels = "\n".join(
         f'    <Label value="{b.label}" background="{b.colour}"/>' for b in BEHAVIOURS
     )
+    plotted = "\n".join(f'    <Channel column="{c}"/>' for c in channels)
     return (
         f'<View>\n  <TimeSeriesLabels name="{LS_FROM_NAME}" toName="{LS_TO_NAME}">\n'
         f"{labels}\n  </TimeSeriesLabels>\n"
-        f'  <TimeSeries name="{LS_TO_NAME}" valueType="url" value="$csv" timeColumn="time">\n'
-        '    <Channel column="l_shoulder_pitch"/>\n  </TimeSeries>\n</View>\n'
+        f'  <TimeSeries name="{LS_TO_NAME}" valueType="url" value="${LS_CSV}" '
+        f'timeColumn="{LS_TIME}" sep=",">\n{plotted}\n  </TimeSeries>\n</View>\n'
     )
 
 
-def _provenance(s: Segment) -> dict:
+def labelstudio_series(recording: Recording) -> tuple[str, tuple[str, ...]]:
+    """The time-series CSV of a Label Studio task: ``time`` (seconds since the first frame,
+    6 decimals) and every joint (rad) and walking command channel; returns (text, columns).
+
+    Example:
+        >>> import numpy as np
+        >>> rec = Recording.from_arrays(100 + np.arange(3) / 10, joints=np.zeros((3, 21)),
+        ...                             walking=np.zeros((3, 3)), currents=np.zeros((3, 8)))
+        >>> text, columns = labelstudio_series(rec)
+        >>> text.splitlines()[2].split(",")[:2], len(columns)
+        (['0.100000', '0'], 24)
+    """
+    joints, walking = recording.channels["joints"], recording.channels["walking"]
+    columns = (*joints.names, *(f"walking_{n}" for n in walking.names))
+    t = recording.timestamps - recording.timestamps[0]
+    table = np.column_stack([t, joints.data, walking.data])
+    buf = io.StringIO()
+    buf.write(",".join((LS_TIME, *columns)) + "\n")
+    for row in table:
+        buf.write(f"{row[0]:.6f}," + ",".join(f"{v:.6g}" for v in row[1:]) + "\n")
+    return buf.getvalue(), columns
+
+
+def _provenance(s: Segment, **bounds: float | int) -> dict:
+    """The segment's provenance, and what it describes (behaviour and bounds in the file's
+    units): a reader trusts it only while the segment is unchanged."""
     return {
         "source": s.source,
         "author": s.author,
         "created": s.created,
         "confidence": s.confidence,
+        "behaviour": s.behaviour,
+        **bounds,
     }
 
 
 def _to_labelstudio(
-    segs: list[Segment], t0: float, rec_id: str, rec_file: str, state: LabelState | None
+    segs: list[Segment],
+    t0: float,
+    rec_id: str,
+    rec_file: str,
+    state: LabelState | None,
+    csv_url: str | None = None,
 ) -> list[dict]:
     result = []
+    records = []
     for i, s in enumerate(segs):
+        prov = _provenance(s, start=float(s.start_s - t0), end=float(s.end_s - t0))
+        records.append({"id": f"neme{i + 1:04d}", **prov})
         item = {
             "id": f"neme{i + 1:04d}",
             "from_name": LS_FROM_NAME,
@@ -460,15 +527,19 @@ def _to_labelstudio(
                 "instant": False,
                 "timeserieslabels": [behaviour(s.behaviour).label],
             },
-            "neme": _provenance(s),
+            "neme": prov,
         }
         if s.confidence is not None:
             item["score"] = float(s.confidence)
         result.append(item)
     data: dict[str, Any] = {"recording_id": rec_id}
+    if csv_url:
+        data[LS_CSV] = csv_url
     if rec_file:
         data["recording"] = rec_file
     data["t0_s"] = float(t0)
+    # Label Studio's editor drops the regions' own keys on save; the task's data keeps these
+    data[LS_DATA_NEME] = records
     created = max((s.created for s in segs if s.created), default="") or now_iso()
     ann: dict[str, Any] = {
         "result": result,
@@ -521,8 +592,9 @@ def _to_eaf(
     prop(_PROP_T0, repr(float(t0)))
     if state is not None:
         prop(_PROP_VERSION, str(state.version))
-    for i, s in enumerate(segs):
-        prop(f"{_PROP_SEGMENT}a{i + 1}", json.dumps(_provenance(s), ensure_ascii=False))
+    for i, (s, (a, b)) in enumerate(zip(segs, ms)):
+        prov = _provenance(s, start_ms=a, end_ms=b)
+        prop(f"{_PROP_SEGMENT}a{i + 1}", json.dumps(prov, ensure_ascii=False))
     prop("lastUsedAnnotation", str(len(segs)))
     order = ET.SubElement(root, "TIME_ORDER")
     slots: dict[int, str] = {}
@@ -603,7 +675,7 @@ def read_labels(
         tier: ELAN: the tier to read (default ``behaviour``, else the only tier, else the only
             tier with time-aligned annotations).
         annotation: Label Studio: the id of the annotation (or prediction) to read when a task
-            has several.
+            has several, or ``"latest"``: the last saved (``updated_at``).
 
     Raises:
         LabelFormatError: an unreadable file, an unknown behaviour, ``end <= start``,
@@ -817,13 +889,163 @@ def _pick_task(path, tasks: list, clock: _Clock) -> tuple[int, dict]:
     return hits[0]
 
 
-def _read_labelstudio(
-    path: Path, clock: _Clock, annotation: int | str | None
-) -> tuple[list[_Item], float | None, str]:
+def _is_regions(value: Any) -> bool:
+    """Whether ``value`` is a JSON_MIN/CSV export's list of time-series regions."""
+    return (
+        isinstance(value, list)
+        and bool(value)
+        and all(isinstance(r, dict) and {"start", "end", LS_TYPE} <= r.keys() for r in value)
+    )
+
+
+_MIN_KEYS = {"id", "annotator", "annotation_id", "created_at", "updated_at", "lead_time"}
+
+
+def _rows_as_tasks(rows: list) -> list[dict]:
+    """Label Studio's JSON_MIN or CSV export (a row per annotation: the task's data, the
+    annotation's id, annotator and times, the regions under the control's name) as tasks."""
+    tasks: dict[str, dict] = {}
+    for i, row in enumerate(rows):
+        if not isinstance(row, dict):
+            return rows  # not rows of an export: the task reader says what is wrong
+        control = next((k for k, v in row.items() if _is_regions(v)), LS_FROM_NAME)
+        tid = str(row.get("id", f"row {i}"))
+        data = {k: v for k, v in row.items() if k not in _MIN_KEYS | {control}}
+        task = tasks.setdefault(tid, {"id": row.get("id", tid), "data": data, "annotations": []})
+        regions = row.get(control) if _is_regions(row.get(control)) else []
+        task["annotations"].append(
+            {
+                "id": row.get("annotation_id"),
+                "completed_by": row.get("annotator"),
+                "created_at": row.get("created_at", ""),
+                "updated_at": row.get("updated_at", ""),
+                "result": [{"type": LS_TYPE, "from_name": control, "value": r} for r in regions],
+            }
+        )
+    return list(tasks.values())
+
+
+def _csv_cell(value: str) -> Any:
+    """A CSV export's cell: JSON where it holds a list or an object, else the text."""
+    text = value.strip()
+    if text[:1] in "[{":
+        try:
+            return json.loads(text)
+        except ValueError:
+            return value
+    return value
+
+
+def _load_labelstudio(path: Path) -> list:
+    """The tasks of a Label Studio export: JSON (a list of tasks, or one), JSON_MIN or CSV."""
+    if path.suffix.lower() == ".csv":
+        try:
+            text = path.read_text(encoding="utf-8-sig")
+        except UnicodeDecodeError as e:
+            raise _fail(path, "", f"not UTF-8 text ({e})") from e
+        rows = [
+            {k: _csv_cell(v or "") for k, v in row.items() if k}
+            for row in csv.DictReader(io.StringIO(text, newline=""))
+        ]
+        return _rows_as_tasks(rows)
     doc = _load_json(path)
     tasks = [doc] if isinstance(doc, dict) else doc
     if not isinstance(tasks, list):
         raise _fail(path, "", "expected Label Studio's JSON export: a list of tasks")
+    keys = {"annotations", "completions", "predictions"}
+    if tasks and all(isinstance(t, dict) and not keys & t.keys() for t in tasks):
+        if any(_is_regions(v) for t in tasks for v in t.values()):
+            return _rows_as_tasks(tasks)
+    return tasks
+
+
+def _ls_time_of(ann: dict) -> datetime:
+    """When an annotation was last saved (``updated_at``, else ``created_at``), for ``latest``."""
+    for key in ("updated_at", "created_at"):
+        value = ann.get(key)
+        if isinstance(value, str) and value:
+            try:
+                dt = datetime.fromisoformat(value.strip().replace("Z", "+00:00"))
+            except ValueError:
+                continue
+            return dt if dt.tzinfo else dt.replace(tzinfo=timezone.utc)
+    return datetime.min.replace(tzinfo=timezone.utc)
+
+
+def _choose(path, tw: str, task: dict, annotation: int | str | None) -> list[tuple]:
+    """The annotation (or prediction) to read: [(kind, index, object)], or [] for none."""
+    anns = [
+        ("annotation", k, a)
+        for k, a in enumerate(task.get("annotations") or task.get("completions") or [])
+    ]
+    preds, pred_ids = [], []
+    for k, p in enumerate(task.get("predictions") or []):
+        if isinstance(p, dict):
+            preds.append(("prediction", k, p))
+        elif isinstance(p, (int, str)) and not isinstance(p, bool):
+            pred_ids.append(p)  # the JSON export's default: a prediction by its id only
+        else:
+            raise _fail(path, f"{tw}, prediction {k}", f"expected an object or an id, not {p!r}")
+    for kind, k, a in anns:
+        if not isinstance(a, dict):
+            raise _fail(path, f"{tw}, {kind} {k}", f"expected an object, not {a!r}")
+    live = [x for x in anns if not x[2].get("was_cancelled")]
+    only_ids = (
+        f"its predictions are in the file as ids only ({', '.join(map(str, pred_ids))}), "
+        "which hold no segments"
+    )
+    if annotation == "latest":
+        if not live:
+            raise _fail(path, tw, "has no annotation to take as the latest" +
+                        (f"; {only_ids}" if pred_ids else ""))  # fmt: skip
+        return [max(live, key=lambda x: _ls_time_of(x[2]))]
+    if annotation is not None:
+        chosen = [x for x in anns + preds if str(x[2].get("id")) == str(annotation)]
+        if chosen:
+            return chosen[:1]
+        if str(annotation) in map(str, pred_ids):
+            raise _fail(path, tw, f"prediction {annotation} is in the file as its id only, "
+                        "without its segments: pick an annotation (--annotation ID or latest)")  # fmt: skip
+        ids = [x[2].get("id") for x in anns + preds]
+        raise _fail(path, tw, f"no annotation or prediction with id {annotation!r} "
+                    f"(--annotation); ids: {ids}")  # fmt: skip
+    chosen = live or preds
+    if len(chosen) > 1:
+        listing = "; ".join(
+            f"{kind} id {a.get('id', k)} by {_ls_author(a) or a.get('model_version') or '?'}, "
+            f"{len(a.get('result') or [])} results, saved {a.get('updated_at') or a.get('created_at') or '?'}"
+            for kind, k, a in chosen
+        )
+        raise _fail(
+            path,
+            tw,
+            f"has {len(chosen)} {chosen[0][0]}s ({listing}); pick one with --annotation ID, "
+            "or --annotation latest for the last saved (annotation= in Python)",
+        )
+    if not chosen and pred_ids:
+        raise _fail(path, tw, f"has no annotation, and {only_ids}: save an annotation of the "
+                    "task in Label Studio (or accept its prediction) and export again")  # fmt: skip
+    return chosen
+
+
+def _unchanged(record: Any, label: Any, start: float, end: float, resolution: float) -> bool:
+    """Whether a provenance ``record`` describes this very segment (same behaviour, bounds
+    within ``resolution``): provenance is trusted only while the segment is unchanged."""
+    if not isinstance(record, dict) or "behaviour" not in record:
+        return False
+    bounds = [record.get(k) for k in (("start", "end") if "start" in record else ("start_ms", "end_ms"))]  # fmt: skip
+    try:
+        same = _behaviour_name(record["behaviour"]) == _behaviour_name(label)
+        a, b = (float(x) for x in bounds)
+    except (UnknownBehaviourError, TypeError, ValueError):
+        return False
+    return same and abs(a - start) <= resolution and abs(b - end) <= resolution
+
+
+def _read_labelstudio(
+    path: Path, clock: _Clock, annotation: int | str | None
+) -> tuple[list[_Item], float | None, str]:
+    tasks = _load_labelstudio(path)
     if not tasks:
         return [], None, ""
     ti, task = _pick_task(path, tasks, clock)
@@ -832,49 +1054,30 @@ def _read_labelstudio(
         raise _fail(
             path,
             tw,
-            "has no 'annotations' (Label Studio's JSON export); the JSON_MIN "
-            "and CSV exports are not read: export the project as JSON",
+            "has no 'annotations' and no time-series regions: not a Label Studio export of a "
+            "time-series project (its JSON, JSON_MIN and CSV exports are read)",
         )
     data = task.get("data") if isinstance(task.get("data"), dict) else {}
     file_t0 = data.get("t0_s")
     if file_t0 is not None:
         file_t0 = _number(path, f"{tw}, data", "t0_s", file_t0)
     file_id = str(data.get("recording_id", ""))
-
-    anns = [
-        ("annotation", k, a)
-        for k, a in enumerate(task.get("annotations") or task.get("completions") or [])
-    ]
-    preds = [("prediction", k, a) for k, a in enumerate(task.get("predictions") or [])]
-    for kind, k, a in anns + preds:
-        if not isinstance(a, dict):
-            raise _fail(path, f"{tw}, {kind} {k}", f"expected an object, not {a!r}")
-    if annotation is not None:
-        chosen = [x for x in anns + preds if str(x[2].get("id")) == str(annotation)]
-        if not chosen:
-            ids = [x[2].get("id") for x in anns + preds]
-            raise _fail(path, tw, f"no annotation or prediction with id {annotation!r}; ids: {ids}")
-    else:
-        chosen = [x for x in anns if not x[2].get("was_cancelled")] or preds
-        if len(chosen) > 1:
-            listing = "; ".join(
-                f"{kind} id {a.get('id', k)} by "
-                f"{_ls_author(a) or a.get('model_version') or '?'}, "
-                f"{len(a.get('result') or [])} results"
-                for kind, k, a in chosen
-            )
-            raise _fail(
-                path,
-                tw,
-                f"has {len(chosen)} {chosen[0][0]}s ({listing}); pass annotation=<id> to pick one",
-            )
+    records = data.get(LS_DATA_NEME)
+    records = records if isinstance(records, list) else []
+    chosen = _choose(path, tw, task, annotation)
     if not chosen:
         return [], file_t0, file_id
     kind, k, ann = chosen[0]
     aw = f"{tw}, {kind} {k}{_ls_id(ann)}"
-    default_source = "human" if kind == "annotation" else "model"
-    default_author = _ls_author(ann) if kind == "annotation" else str(ann.get("model_version", ""))
-    default_created = str(ann.get("created_at", "") or "")
+    # a segment without trusted provenance is the tool user's edit, made when it was saved
+    if kind == "annotation":
+        default = (
+            "human",
+            _ls_author(ann),
+            str(ann.get("updated_at") or ann.get("created_at") or ""),
+        )
+    else:
+        default = ("model", str(ann.get("model_version", "")), str(ann.get("created_at", "") or ""))
     results = ann.get("result") or []
     if not isinstance(results, list):
         raise _fail(path, aw, "'result' must be a list")
@@ -905,19 +1108,30 @@ def _read_labelstudio(
         end, abs_b = _ls_time(path, where, "end", value["end"])
         if abs_a != abs_b:
             raise _fail(path, where, "start and end mix a date with a number of seconds")
-        prov = res.get("neme") if isinstance(res.get("neme"), dict) else {}
-        conf = prov.get(
-            "confidence", res.get("score", ann.get("score") if kind == "prediction" else None)
-        )
-        author = prov.get("author", default_author)
-        created = prov.get("created", default_created)
+        own = res.get("neme")
+        prov = None
+        if not abs_a:
+            prov = next((c for c in [own, *records]
+                         if _unchanged(c, labels[0], start, end, LS_RESOLUTION_S)), None)  # fmt: skip
+        if prov is not None:
+            source, author, created = (
+                prov.get("source"),
+                prov.get("author", ""),
+                prov.get("created", ""),
+            )
+            conf = prov.get("confidence")
+        else:
+            source, author, created = default
+            conf = None
+            if kind == "prediction":  # a model's region, as the model gave it
+                conf = res.get("score", ann.get("score"))
         items.append(
             _Item(
                 start,
                 end,
                 labels[0],
                 where,
-                _source(path, where, prov.get("source", default_source)),
+                _source(path, where, source),
                 author if isinstance(author, str) else str(author),
                 created if isinstance(created, str) else str(created),
                 _confidence(path, where, conf),
@@ -995,7 +1209,9 @@ def _read_eaf(path: Path, tier: str | None) -> tuple[list[_Item], float | None, 
     if tier is not None:
         chosen = next((t for t in tiers if t.get("TIER_ID") == tier), None)
         if chosen is None:
-            raise _fail(path, "", f"no tier {tier!r}; tiers: {[t.get('TIER_ID') for t in tiers]}")
+            raise _fail(
+                path, "", f"no tier {tier!r} (--tier); tiers: {[t.get('TIER_ID') for t in tiers]}"
+            )
     else:
         named = [t for t in tiers if (t.get("TIER_ID") or "").lower() in ("behaviour", "behavior")]
         aligned = [t for t in tiers if t.find("ANNOTATION/ALIGNABLE_ANNOTATION") is not None]
@@ -1013,10 +1229,11 @@ def _read_eaf(path: Path, tier: str | None) -> tuple[list[_Item], float | None, 
                 path,
                 "",
                 f"has {len(tiers)} tiers ({listing}) and none is called "
-                f"'{EAF_TIER}'; pass tier= to pick one",
+                f"'{EAF_TIER}'; pick one with --tier NAME (tier= in Python)",
             )
     tid = chosen.get("TIER_ID")
     annotator = chosen.get("ANNOTATOR", "")
+    saved = root.get("DATE", "")  # ELAN sets it on every save
     items = []
     for wrap in chosen.findall("ANNOTATION"):
         for ann in wrap:
@@ -1046,7 +1263,8 @@ def _read_eaf(path: Path, tier: str | None) -> tuple[list[_Item], float | None, 
                 t.append(slots[sid] / 1000.0)
             value_el = ann.find("ANNOTATION_VALUE")
             value = (value_el.text or "").strip() if value_el is not None else ""
-            source, author, created, conf = "human", annotator, "", None
+            # without provenance for this very segment: the ELAN user's edit, made when saved
+            source, author, created, conf = "human", annotator, saved, None
             prop = props.get(f"{_PROP_SEGMENT}{aid}")
             if prop is not None:
                 try:
@@ -1059,9 +1277,12 @@ def _read_eaf(path: Path, tier: str | None) -> tuple[list[_Item], float | None, 
                         f"{at(prop[1])}, PROPERTY {_PROP_SEGMENT}{aid}",
                         f"provenance is not a JSON object ({e})",
                     ) from e
-                source = _source(path, where, d.get("source"))
-                author, created = str(d.get("author", "") or ""), str(d.get("created", "") or "")
-                conf = _confidence(path, where, d.get("confidence"))
+                ms = [slots[ann.get(ref)] for ref in ("TIME_SLOT_REF1", "TIME_SLOT_REF2")]
+                if _unchanged(d, value, ms[0], ms[1], 0.5):  # EAF resolves whole milliseconds
+                    source = _source(path, where, d.get("source"))
+                    author = str(d.get("author", "") or "")
+                    created = str(d.get("created", "") or "")
+                    conf = _confidence(path, where, d.get("confidence"))
             items.append(_Item(t[0], t[1], value, where, source, author, created, conf))
     file_t0 = None
     if _PROP_T0 in props:
@@ -1082,6 +1303,7 @@ def import_labels(
     fmt: str | None = None,
     tier: str | None = None,
     annotation: int | str | None = None,
+    t0: float | None = None,
 ) -> LabelState:
     """Read a labels file and save its segments as the recording's next label version.
 
@@ -1104,7 +1326,7 @@ def import_labels(
     recording_path, labels_path = Path(recording_path), Path(labels_path)
     f = detect_format(labels_path, fmt)
     rec = read_recording(recording_path, resample=False, fill_missing=True)
-    segs = read_labels(labels_path, fmt=f, recording=rec, tier=tier, annotation=annotation)
+    segs = read_labels(labels_path, fmt=f, recording=rec, tier=tier, annotation=annotation, t0=t0)
     note = f"{author} (imported from {labels_path.name})"
     when = now_iso()
     segs = [replace(s, author=s.author or note, created=s.created or when) for s in segs]
