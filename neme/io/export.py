@@ -186,7 +186,9 @@ def export_recording(
             "rewritten; choose another out_path"
         )
     if out.exists() and not overwrite:
-        raise RecordingExistsError(f"{out} already exists; pass overwrite=True to replace it")
+        raise RecordingExistsError(
+            f"{out} already exists; --overwrite (overwrite=True in Python) replaces it"
+        )
     state, origin = _labels_state(src, segments)
     events = boundary_events(state.segments)
     label_ns = [int(v) for v in _to_ns([t for t, _ in events])] if events else []
@@ -286,7 +288,9 @@ def export_recording(
                 w.add_metadata(METADATA_LABELS, _labels_metadata(state, origin, src, rec_id))
                 w.finish()
         except TargetExistsError as e:
-            raise RecordingExistsError(f"{e} (pass overwrite=True to replace it)") from None
+            raise RecordingExistsError(
+                f"{e} (--overwrite (overwrite=True in Python) replaces it)"
+            ) from None
     return out
 
 
@@ -393,7 +397,7 @@ def export_labels(
         exist = [str(p) for p in (*paths.values(), *extra.values()) if p.exists()]
         if exist:
             raise TargetExistsError(
-                f"{', '.join(exist)} exist(s); pass overwrite=True to "
+                f"{', '.join(exist)} exist(s); --overwrite (overwrite=True in Python) would "
                 "replace them (nothing was written)"
             )
     state = LabelStore(src).load()

@@ -185,7 +185,7 @@ def detect_format(path: str | os.PathLike, fmt: str | None = None) -> str:
         return "json"
     raise LabelFormatError(
         f"{path}: cannot tell the label format from the suffix {suffix or '(none)'!r}; name the "
-        f"file .csv, .json, .labelstudio.json or .eaf, or pass fmt= one of {', '.join(FORMATS)}",
+        f"file .csv, .json, .labelstudio.json or .eaf, or choose one with --format (fmt= in Python): {', '.join(FORMATS)}",
         path=path,
     )
 
@@ -436,7 +436,9 @@ def write_labels(
         with atomic_file(path, "w", overwrite=overwrite) as out:
             out.write(text)
     except TargetExistsError as e:
-        raise TargetExistsError(f"{e}: pass overwrite=True to replace it") from None
+        raise TargetExistsError(
+            f"{e}: --overwrite (overwrite=True in Python) replaces it"
+        ) from None
     return path
 
 
