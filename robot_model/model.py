@@ -278,6 +278,16 @@ def load_urdf(
     return RobotModel(robot_name, path.resolve(), model, visual_model, roots, source)
 
 
+_LOGGED: set[str] = set()
+
+
+def _log_once(message: str) -> None:
+    """Which description is used, said once per process and description (not at every load)."""
+    if message not in _LOGGED:
+        _LOGGED.add(message)
+        logger.info(message)
+
+
 def load_ergocub(
     robot: str | None = None,
     path: str | os.PathLike[str] | None = None,
@@ -300,17 +310,15 @@ def load_ergocub(
     robot = robot or DEFAULT_ERGOCUB
     found = find_ergocub(robot, path) if (prefer_real or path is not None) else None
     if found is None:
-        logger.info(
-            "using the embedded ergoCub description (%s); no real %s found in %s",
-            embedded_urdf().name,
-            robot,
-            ", ".join(MODEL_PATH_VARIABLES),
+        _log_once(
+            f"using the embedded ergoCub description ({embedded_urdf().name}); no real {robot} "
+            f"found in {', '.join(MODEL_PATH_VARIABLES)}"
         )
         return load_urdf(embedded_urdf(), visuals=visuals, name="ergoCub", source="embedded")
     package_root = (
         found.parents[3] if found.parent.parent.parent.name == "ergoCub" else found.parent
     )
-    logger.info("using the real %s description at %s", robot, found)
+    _log_once(f"using the real {robot} description at {found}")
     try:
         return load_urdf(found, [package_root], visuals=visuals, name=robot, source="real")
     except MeshNotFoundError as exc:

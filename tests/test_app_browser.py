@@ -168,6 +168,44 @@ def test_a_segment_made_in_the_ui_is_saved_and_still_there_after_a_reload(
     page.close()
 
 
+def test_the_hotkeys_work_after_orbiting_the_3d_view(server, context, data_root):
+    from app.catalog import DataRoot
+
+    page = _open(context, server)
+    canvas = page.frame_locator("#neme-scene iframe").locator("canvas").first
+    canvas.wait_for(timeout=60_000)
+    box = canvas.bounding_box()
+    cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    page.mouse.move(cx, cy)  # orbit the robot: the scene's frame takes the focus
+    page.mouse.down()
+    page.mouse.move(cx + 80, cy + 20, steps=8)
+    page.mouse.up()
+    assert page.evaluate("document.activeElement.tagName") == "IFRAME"
+    store = DataRoot(data_root).label_store(_first_id(data_root))
+    before = store.load().version
+    lane = _stable_box(page, ".nt-lane-title[data-lane='head']")
+    y = lane["y"] + 40
+    page.mouse.move(_x(page, 2.0), y)  # in the first view (0-40 s), clear of the other tests'
+    page.mouse.down()
+    page.mouse.move(_x(page, 12.0), y, steps=10)
+    page.mouse.up()
+    _wait(lambda: "press 1" in page.inner_text(".nt-status"), "the hint")  # and it holds:
+    page.keyboard.press("2")  # hotkey 2 = shake
+    _wait(lambda: store.load().version == before + 1, "the segment to be saved")
+    t0 = float(DataRoot(data_root).read(_first_id(data_root)).timestamps[0])
+    new = [s for s in store.load().segments if 1.0 < s.start_s - t0 < s.end_s - t0 < 13.0]
+    assert [s.behaviour for s in new] == ["shake"]
+    # the keys stay with the timeline: a second range, another digit
+    page.mouse.move(_x(page, 13.0), y)
+    page.mouse.down()
+    page.mouse.move(_x(page, 18.0), y, steps=10)
+    page.mouse.up()
+    page.keyboard.press("1")
+    _wait(lambda: store.load().version == before + 2, "the second segment to be saved")
+    assert not page.errors, page.errors
+    page.close()
+
+
 def test_the_3d_view_shows_the_robot_and_follows_the_timeline_cursor(server, context, data_root):
     from app.catalog import DataRoot
 

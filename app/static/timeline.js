@@ -80,6 +80,21 @@
     var host = element.querySelector(".nt-host") || element;
     host.innerHTML = "";
     var rootEl = el("div", "nt-root", host);
+    // the keys come to the timeline whenever the pointer is used on it, even when another
+    // frame (the 3D view) had the focus: pointerdown's preventDefault keeps the browser from
+    // moving it, so the timeline takes it itself
+    rootEl.tabIndex = -1;
+    rootEl.style.outline = "none";
+    function takeKeys() {
+      if (document.activeElement !== rootEl) rootEl.focus({ preventScroll: true });
+    }
+    function keysHere() {
+      var a = document.activeElement;
+      return document.hasFocus() && !(a && a.tagName === "IFRAME");
+    }
+    rootEl.addEventListener("pointerdown", takeKeys, true);
+    rootEl.addEventListener("focusout", function () { setTimeout(function () { schedule(false); }, 0); });
+    window.addEventListener("blur", function () { if (element.isConnected) schedule(false); });
     rootEl.setAttribute("data-elem", cfg.elem_id);
     var bar = el("div", "nt-bar", rootEl);
     var zoom = el("span", "nt-zoom", bar);
@@ -442,7 +457,8 @@
                             (S.cursor !== null ? " \u00b7 cursor " + fmt(S.cursor) : "");
       var msg = S.message;
       if (!msg) {
-        if (S.brush) msg = "Selected " + fmt(S.brush[0]) + " \u2013 " + fmt(S.brush[1]) + ": press 1\u20137 or click a behaviour (Esc cancels).";
+        if (S.brush && !keysHere()) msg = "Selected " + fmt(S.brush[0]) + " \u2013 " + fmt(S.brush[1]) + ": the keys are with the 3D view; click a behaviour below, or click the timeline and press 1\u20137.";
+        else if (S.brush) msg = "Selected " + fmt(S.brush[0]) + " \u2013 " + fmt(S.brush[1]) + ": press 1\u20137 or click a behaviour (Esc cancels).";
         else if (S.selected !== null && S.segs.items[S.selected]) {
           var s = S.segs.items[S.selected];
           msg = "Segment " + (S.selected + 1) + ": " + (labels[s.behaviour] || s.behaviour) + " " + fmt(s.start_s) + " \u2013 " + fmt(s.end_s) +
