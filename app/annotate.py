@@ -482,8 +482,10 @@ class AnnotationSession:
 
     # output ----------------------------------------------------------------------------------
     def export(self, fmt: str) -> Path:
-        """The shown labels as ``<id>.labels.json`` or ``<id>.labels.csv`` in a temporary
-        folder of this session (for a download button); returns the file."""
+        """The shown labels as ``<id>.v<version>.labels.json`` or ``.csv`` in a temporary
+        folder of this session (for a download button); returns the file. The CSV has the
+        recording's clock (``start_s``, ``end_s``) and seconds since its first frame, as the
+        page shows them (``start_rel_s``, ``end_rel_s``)."""
         self._require_open()
         fmt = str(fmt).lower().lstrip(".")
         if fmt not in EXPORT_FORMATS:
@@ -492,8 +494,11 @@ class AnnotationSession:
             )
         if self._export_dir is None or not self._export_dir.is_dir():
             self._export_dir = Path(tempfile.mkdtemp(prefix="neme-labels-"))
-        path = self._export_dir / f"{_safe_name(self.recording_id)}.labels.{fmt}"
-        (labels_to_json if fmt == "json" else labels_to_csv)(self._segments, path)
+        path = self._export_dir / f"{_safe_name(self.recording_id)}.v{self._version}.labels.{fmt}"
+        if fmt == "json":
+            labels_to_json(self._segments, path)
+        else:
+            labels_to_csv(self._segments, path, t0=self.t0)
         return path
 
     def _seg_dict(self, k: int, s: Segment) -> dict:

@@ -295,6 +295,8 @@ def build_blocks(
                     None,
                     None,
                     None,
+                    None,
+                    None,
                 )
             if full:
                 rec = data.read(s.recording_id)
@@ -330,6 +332,9 @@ def build_blocks(
                 None if seg is None else round(seg["start"], 3),
                 None if seg is None else round(seg["end"], 3),
                 None if seg is None else seg["behaviour"],
+                # the download buttons hold the current labels: a click downloads them at once
+                s.export("json"),
+                s.export("csv"),
             )
 
         ann_outputs = [
@@ -342,6 +347,8 @@ def build_blocks(
             sel_start,
             sel_end,
             sel_behaviour,
+            export_json,
+            export_csv,
         ]
 
         # --- page load: this tab's scene and the first recording --------------------------
@@ -533,15 +540,6 @@ def build_blocks(
 
         accept_all.click(on_accept(False), [session, tab], [session, tab, *ann_outputs])
         accept_view.click(on_accept(True), [session, tab], [session, tab, *ann_outputs])
-
-        def on_export(fmt):
-            def handler(s):
-                return s.export(fmt) if s.is_open else None
-
-            return handler
-
-        export_json.click(on_export("json"), [session], [export_json])
-        export_csv.click(on_export("csv"), [session], [export_csv])
 
         # --- transport and the shared cursor ------------------------------------------------
         def transport(action):

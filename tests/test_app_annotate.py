@@ -211,7 +211,7 @@ def test_export_json_and_csv(data: DataRoot) -> None:
     s.add(1.0, 2.0, "wave")
     s.add(4.0, 6.0, "pick_walk")
     j = s.export("json")
-    assert j.name == "s01_session1.labels.json"
+    assert j.name == f"s01_session1.v{s.version}.labels.json"
     items = json.loads(j.read_text())
     assert [(d["behaviour"], d["author"], d["source"]) for d in items] == [
         ("wave", "ana", "human"),
@@ -219,10 +219,11 @@ def test_export_json_and_csv(data: DataRoot) -> None:
     ]
     assert items[0]["start_s"] == s.segments[0].start_s
     c = s.export("CSV")
-    assert c.name == "s01_session1.labels.csv"
+    assert c.name == f"s01_session1.v{s.version}.labels.csv"
     rows = list(csv.DictReader(io.StringIO(c.read_text())))
     assert [r["behaviour"] for r in rows] == ["wave", "pick_walk"]
-    assert float(rows[1]["end_s"]) == s.segments[1].end_s
+    assert float(rows[1]["end_s"]) == s.segments[1].end_s  # the recording's clock
+    assert (rows[1]["start_rel_s"], rows[1]["end_rel_s"]) == ("4.000", "6.000")  # as shown
     with pytest.raises(AnnotationError, match="formats: json, csv"):
         s.export("xlsx")
 

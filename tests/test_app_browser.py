@@ -206,6 +206,38 @@ def test_the_hotkeys_work_after_orbiting_the_3d_view(server, context, data_root)
     page.close()
 
 
+def test_every_export_click_downloads_the_labels_shown(server, context, data_root):
+    page = _open(context, server)
+
+    def download(button: str) -> str:
+        with page.expect_download(timeout=12_000) as d:
+            page.get_by_role("button", name=button).click()
+        return Path(d.value.path()).read_text()
+
+    first = json.loads(download("Export JSON"))
+    assert json.loads(download("Export JSON")) == first  # every click, not every other one
+    page.evaluate("window.scrollTo(0, 0)")
+    lane = _stable_box(page, ".nt-lane-title[data-lane='head']")
+    y = lane["y"] + 40
+    page.mouse.move(_x(page, 30.0), y)
+    page.mouse.down()
+    page.mouse.move(_x(page, 34.0), y, steps=6)
+    page.mouse.up()
+    page.keyboard.press("7")  # pick_still
+    _wait(lambda: "saved v" in page.inner_text("#neme-status"), "the save")
+    time.sleep(1.0)
+    after = json.loads(download("Export JSON"))
+    assert len(after) == len(first) + 1 and "pick_still" in {d["behaviour"] for d in after}
+    rows = download("Export CSV").splitlines()
+    header = rows[0].split(",")
+    assert {"start_s", "end_s", "start_rel_s", "end_rel_s"} <= set(header)
+    new = next(r.split(",") for r in rows[1:] if "pick_still" in r)
+    start_rel = float(new[header.index("start_rel_s")])
+    assert 29.0 < start_rel < 31.0  # seconds from the start, as the page shows them
+    assert not page.errors, page.errors
+    page.close()
+
+
 def test_the_3d_view_shows_the_robot_and_follows_the_timeline_cursor(server, context, data_root):
     from app.catalog import DataRoot
 

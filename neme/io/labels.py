@@ -322,17 +322,25 @@ def labels_to_json(
 
 
 def labels_to_csv(
-    labels: LabelState | Sequence[Segment], path: str | os.PathLike | None = None
+    labels: LabelState | Sequence[Segment],
+    path: str | os.PathLike | None = None,
+    t0: float | None = None,
 ) -> str:
-    """The segments as CSV with columns start_s,end_s,behaviour,source,author,created,confidence."""
+    """The segments as CSV with columns start_s,end_s,behaviour,source,author,created,confidence
+    (times on the recording's clock); with ``t0`` (its first frame) also ``start_rel_s`` and
+    ``end_rel_s``, seconds since the first frame, as the app shows them."""
+    fields = _CSV_FIELDS if t0 is None else (*_CSV_FIELDS, "start_rel_s", "end_rel_s")
     buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=_CSV_FIELDS, lineterminator="\n")
+    w = csv.DictWriter(buf, fieldnames=fields, lineterminator="\n")
     w.writeheader()
     for s in _segments_of(labels):
         d = s.to_dict()
         d["start_s"], d["end_s"] = repr(float(s.start_s)), repr(float(s.end_s))
         d["confidence"] = "" if s.confidence is None else repr(float(s.confidence))
-        w.writerow({k: d[k] for k in _CSV_FIELDS})
+        if t0 is not None:
+            d["start_rel_s"] = f"{s.start_s - t0:.3f}"
+            d["end_rel_s"] = f"{s.end_s - t0:.3f}"
+        w.writerow({k: d[k] for k in fields})
     text = buf.getvalue()
     if path is not None:
         _atomic_write(Path(path), text)
