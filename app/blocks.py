@@ -197,8 +197,12 @@ def build_blocks(
                         with gr.Row():
                             export_json = gr.DownloadButton("Export JSON", size="sm")
                             export_csv = gr.DownloadButton("Export CSV", size="sm")
-                        gr.Dataframe(
-                            data.table(), label="Recordings", interactive=False, max_height=200
+                        recordings_table = gr.Dataframe(
+                            data.table(),
+                            label="Recordings",
+                            interactive=False,
+                            max_height=200,
+                            elem_id="neme-recordings",
                         )
                     with gr.Tab("Compare policies"):
                         with gr.Row():
@@ -351,7 +355,9 @@ def build_blocks(
             export_csv,
         ]
 
-        # --- page load: this tab's scene and the first recording --------------------------
+        # --- page load: this tab's scene and the recording of the URL, or this user's last ------
+        last_opened: dict[str, str] = {}  # user -> the recording they last opened (this server)
+
         def on_load(rec_id, name, gt, s, t, request: gr.Request):
             scene_for(request)  # started before the iframe loads (viser retries only with focus)
             key = scenes.key(request.session_hash)
@@ -368,21 +374,37 @@ def build_blocks(
             )
             if request.username:
                 name = request.username
+            # the listing as it is now (labels saved since the server started), not as it was
+            ids_now = data.ids()
+            wanted = request.query_params.get("recording") or last_opened.get(name)
+            rec_id = wanted if wanted in ids_now else (ids_now[0] if ids_now else None)
             if rec_id:
                 s.open(data, rec_id, name, start_from_ground_truth=gt)
                 show(request, data.read(rec_id))
+                last_opened[name] = rec_id
                 t.selected = None
-            return (iframe, name, s, t, *annotation_outputs(s, t, full=True))
+            listing = gr.update(choices=_choices(data), value=rec_id)
+            return (iframe, name, listing, data.table(), s, t,
+                    *annotation_outputs(s, t, full=True))  # fmt: skip
 
         demo.load(
             on_load,
             [recording, author, from_gt, session, tab],
-            [scene_html, author, session, tab, *ann_outputs],
+            [scene_html, author, recording, recordings_table, session, tab, *ann_outputs],
+        )
+        # the address names the recording open, to reload it or to share it
+        recording.change(
+            None,
+            [recording],
+            None,
+            js="(v) => { if (v) { const u = new URL(window.location.href);"
+            " u.searchParams.set('recording', v); history.replaceState(null, '', u); } }",
         )
 
         def on_open(rec_id, name, gt, s, t, request: gr.Request):
             if not rec_id:
                 return (s, t, *annotation_outputs(s, t))
+            last_opened[request.username or name] = rec_id
             s.open(data, rec_id, name, start_from_ground_truth=gt)
             t.view, t.selected, t.last_frame, t.probabilities = None, None, -1, None
             show(request, data.read(rec_id))

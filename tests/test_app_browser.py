@@ -10,6 +10,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import re
 import shutil
 import socket
 import threading
@@ -234,6 +235,49 @@ def test_every_export_click_downloads_the_labels_shown(server, context, data_roo
     new = next(r.split(",") for r in rows[1:] if "pick_still" in r)
     start_rel = float(new[header.index("start_rel_s")])
     assert 29.0 < start_rel < 31.0  # seconds from the start, as the page shows them
+    assert not page.errors, page.errors
+    page.close()
+
+
+def test_a_fresh_page_shows_labels_saved_since_the_server_started(server, context, data_root):
+    from app.catalog import DataRoot
+    from neme.recording import Segment
+
+    data = DataRoot(data_root)
+    rid = data.ids()[1]  # another editor saves the second recording
+    t0 = float(data.read(rid).timestamps[0])
+    store = data.label_store(rid)
+    version = store.load().version
+    store.save([Segment(t0 + 0.0, t0 + 60.0, "still", author="erin")], author="erin",
+               expected_version=version)  # fmt: skip
+    page = _open(context, server)
+    row = page.locator("#neme-recordings [role=row]", has_text=rid).first
+    cells = [c.strip() for c in row.locator("[role=gridcell], td").all_inner_texts()]
+    assert str(version + 1) in cells and "erin" in cells, cells
+    page.locator("#neme-recording input").click()
+    option = page.get_by_role("option", name=re.compile(re.escape(rid)))
+    assert "100% labelled" in option.inner_text()  # all of its 0.7 min
+    page.close()
+
+
+def test_a_reload_reopens_the_recording_and_the_address_names_it(server, context, data_root):
+    from app.catalog import DataRoot
+
+    ids = DataRoot(data_root).ids()
+    page = _open(context, server + f"?recording={ids[1]}")  # a shared link
+    _wait(
+        lambda: ids[1] in page.locator("#neme-recording input").input_value(),
+        "the link's recording",
+    )
+    page.locator("#neme-recording input").click()
+    page.get_by_role("option", name=re.compile(re.escape(ids[2]))).click()
+    _wait(lambda: f"recording={ids[2]}" in page.url, "the address to name the recording")
+    page.reload()
+    _wait(
+        lambda: ids[2] in page.locator("#neme-recording input").input_value(), "the same recording"
+    )
+    page.goto(server)  # no recording in the address: this user's last
+    _wait(lambda: ids[2] in page.locator("#neme-recording input").input_value(), "the last one")
     assert not page.errors, page.errors
     page.close()
 
