@@ -83,6 +83,26 @@ def _compare_notes(out: dict) -> str:
     return "  \n".join([legend, *(out.get("notes") or [])])
 
 
+def bounds_error(index, start, end, segments: int) -> str | None:
+    """Why the selected segment's fields cannot be applied as typed (None: they can).
+
+    >>> bounds_error(0, 40, 30, 2)
+    'start 40 s is not before end 30 s: nothing was saved'
+    >>> bounds_error(0, None, 30, 2), bounds_error(None, 1, 2, 2)
+    ('start is empty: type the start in seconds', 'select a segment first (click it, or a row of the table)')
+    >>> bounds_error(1, 10, 12.5, 2) is None
+    True
+    """
+    if index is None or not 0 <= int(index) < segments:
+        return "select a segment first (click it, or a row of the table)"
+    for name, v in (("start", start), ("end", end)):
+        if v is None or (isinstance(v, float) and v != v):
+            return f"{name} is empty: type the {name} in seconds"
+    if float(start) >= float(end):
+        return f"start {start:g} s is not before end {end:g} s: nothing was saved"
+    return None
+
+
 def _choices(data: DataRoot) -> list[tuple[str, str]]:
     out = []
     for e in data.recordings():
@@ -168,6 +188,7 @@ def build_blocks(
                                 sel_behaviour = gr.Dropdown(
                                     [(b.label, b.name) for b in BEHAVIOURS], label="behaviour"
                                 )
+                            sel_error = gr.Markdown("", elem_id="neme-sel-error")
                             with gr.Row():
                                 apply_btn = gr.Button("Apply", size="sm")
                                 split_btn = gr.Button("Split at cursor", size="sm")
@@ -286,8 +307,11 @@ def build_blocks(
             scene.load(rec, robot=robot)
             return scene
 
-        def annotation_outputs(s: AnnotationSession, t: _Tab, *, full: bool = False, ack=None):
-            """Timeline update, status, table, conflict buttons, selected-segment fields."""
+        def annotation_outputs(
+            s: AnnotationSession, t: _Tab, *, full: bool = False, ack=None, field_error: str = ""
+        ):
+            """Timeline update, status, table, conflict buttons, selected-segment fields, the
+            fields' error, the export buttons' files."""
             if not s.is_open:
                 return (
                     gr.skip(),
@@ -299,6 +323,7 @@ def build_blocks(
                     None,
                     None,
                     None,
+                    "",
                     None,
                     None,
                 )
@@ -336,6 +361,7 @@ def build_blocks(
                 None if seg is None else round(seg["start"], 3),
                 None if seg is None else round(seg["end"], 3),
                 None if seg is None else seg["behaviour"],
+                f"**{field_error}**" if field_error else "",
                 # the download buttons hold the current labels: a click downloads them at once
                 s.export("json"),
                 s.export("csv"),
@@ -351,6 +377,7 @@ def build_blocks(
             sel_start,
             sel_end,
             sel_behaviour,
+            sel_error,
             export_json,
             export_csv,
         ]
@@ -482,20 +509,25 @@ def build_blocks(
         # --- buttons and numeric fields -----------------------------------------------------
         def edit(op):
             def handler(s, t, idx, start, end, beh, request: gr.Request):
+                error = ""
                 if s.is_open:
-                    op(s, t, idx, start, end, beh, request)
-                return (s, t, *annotation_outputs(s, t))
+                    error = op(s, t, idx, start, end, beh, request) or ""
+                return (s, t, *annotation_outputs(s, t, field_error=error))
 
             return handler
 
         def _apply(s, t, idx, start, end, beh, request):
-            if idx is None:
-                return
+            """The fields as typed, or an error shown beside them (nothing saved then)."""
+            error = bounds_error(idx, start, end, len(s.segments))
+            if error:
+                return error
             i = int(idx)
-            if start is not None and end is not None:
-                s.set_bounds(i, float(start), float(end))
+            moved = s.set_bounds(i, float(start), float(end))
+            if not moved and s.status_kind == "refused":
+                return s.status
             if beh and i < len(s.segments) and s.segments[i].behaviour != beh:
                 s.relabel(i, beh)
+            return None
 
         def _split(s, t, idx, start, end, beh, request):
             if idx is not None:

@@ -220,9 +220,9 @@ def test_every_export_click_downloads_the_labels_shown(server, context, data_roo
     page.evaluate("window.scrollTo(0, 0)")
     lane = _stable_box(page, ".nt-lane-title[data-lane='head']")
     y = lane["y"] + 40
-    page.mouse.move(_x(page, 30.0), y)
+    page.mouse.move(_x(page, 0.2), y)  # clear of the other tests' segments
     page.mouse.down()
-    page.mouse.move(_x(page, 34.0), y, steps=6)
+    page.mouse.move(_x(page, 1.8), y, steps=6)
     page.mouse.up()
     page.keyboard.press("7")  # pick_still
     _wait(lambda: "saved v" in page.inner_text("#neme-status"), "the save")
@@ -234,7 +234,7 @@ def test_every_export_click_downloads_the_labels_shown(server, context, data_roo
     assert {"start_s", "end_s", "start_rel_s", "end_rel_s"} <= set(header)
     new = next(r.split(",") for r in rows[1:] if "pick_still" in r)
     start_rel = float(new[header.index("start_rel_s")])
-    assert 29.0 < start_rel < 31.0  # seconds from the start, as the page shows them
+    assert 0.0 <= start_rel < 1.0  # seconds from the start, as the page shows them
     assert not page.errors, page.errors
     page.close()
 
@@ -278,6 +278,49 @@ def test_a_reload_reopens_the_recording_and_the_address_names_it(server, context
     )
     page.goto(server)  # no recording in the address: this user's last
     _wait(lambda: ids[2] in page.locator("#neme-recording input").input_value(), "the last one")
+    assert not page.errors, page.errors
+    page.close()
+
+
+def test_the_exact_bound_fields_say_what_is_wrong_beside_them_and_save_nothing_then(
+    server, context, data_root
+):
+    from app.catalog import DataRoot
+    from neme.recording import Segment
+
+    data = DataRoot(data_root)
+    rid = data.ids()[3]
+    t0 = float(data.read(rid).timestamps[0])
+    store = data.label_store(rid)
+    store.save([Segment(t0 + 5.0, t0 + 10.0, "wave", author="ana")], author="ana",
+               expected_version=store.load().version)  # fmt: skip
+    page = _open(context, server + f"?recording={rid}")
+    seg = _stable_box(page, ".nt-track-seg .nt-seg[data-behaviour='wave']")
+    page.mouse.click(seg["x"] + seg["width"] / 2, seg["y"] + seg["height"] / 2)  # select it
+    _wait(lambda: page.locator("#neme-sel-start input").input_value() == "5", "the fields")
+    version = store.load().version
+    error = page.locator("#neme-sel-error")
+
+    def apply(start: str, end: str, expect: str) -> str:
+        page.locator("#neme-sel-start input").fill(start)
+        page.locator("#neme-sel-end input").fill(end)
+        page.get_by_role("button", name="Apply", exact=True).click()
+        _wait(lambda: expect in error.inner_text(), f"{expect!r} beside the fields")
+        return error.inner_text()
+
+    apply("40", "30", "start 40 s is not before end 30 s")
+    assert store.load().version == version  # not swapped and saved
+    field, msg = page.locator("#neme-sel-start").bounding_box(), error.bounding_box()
+    assert 0 < msg["y"] - field["y"] < 250  # beside the field, not in the status line on top
+    assert "not before" not in apply("", "30", "start is empty")  # the old error goes
+    assert store.load().version == version
+    page.locator("#neme-sel-start input").fill("6")
+    page.locator("#neme-sel-end input").fill("9")
+    page.get_by_role("button", name="Apply", exact=True).click()
+    _wait(lambda: store.load().version == version + 1, "the valid bounds to be saved")
+    _wait(lambda: not error.inner_text().strip(), "the error to go")
+    (seg,) = store.load().segments
+    assert (round(seg.start_s - t0, 3), round(seg.end_s - t0, 3)) == (6.0, 9.0)
     assert not page.errors, page.errors
     page.close()
 
