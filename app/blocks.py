@@ -45,7 +45,7 @@ from app.timeline import (
     timeline_update,
     view_payload,
 )
-from neme.behaviours import BEHAVIOURS
+from neme.behaviours import BEHAVIOURS, behaviour
 
 log = logging.getLogger(__name__)
 
@@ -115,8 +115,8 @@ def _segment_rows(session: AnnotationSession) -> pd.DataFrame:
     p = session.as_payload()
     rows = [
         {
-            "#": s["index"],
-            "behaviour": s["behaviour"],
+            "#": s["index"] + 1,  # as the timeline's hint counts them ("Segment 1")
+            "behaviour": behaviour(s["behaviour"]).label,  # as the rest of the page names them
             "start (s)": round(s["start"], 2),
             "end (s)": round(s["end"], 2),
             "source": s["source"],
@@ -182,7 +182,12 @@ def build_blocks(
                             )
                         with gr.Accordion("Selected segment", open=True):
                             with gr.Row():
-                                sel_index = gr.Number(label="#", precision=0, interactive=False)
+                                sel_index = gr.Number(
+                                    label="#",
+                                    precision=0,
+                                    interactive=False,
+                                    elem_id="neme-sel-index",
+                                )
                                 sel_start = gr.Number(label="start (s)", elem_id="neme-sel-start")
                                 sel_end = gr.Number(label="end (s)", elem_id="neme-sel-end")
                                 sel_behaviour = gr.Dropdown(
@@ -357,7 +362,7 @@ def build_blocks(
                 _segment_rows(s),
                 gr.update(visible=conflict),
                 gr.update(visible=conflict),
-                sel,
+                None if sel is None else sel + 1,  # counted from 1, as the timeline's hint
                 None if seg is None else round(seg["start"], 3),
                 None if seg is None else round(seg["end"], 3),
                 None if seg is None else seg["behaviour"],
@@ -508,8 +513,9 @@ def build_blocks(
 
         # --- buttons and numeric fields -----------------------------------------------------
         def edit(op):
-            def handler(s, t, idx, start, end, beh, request: gr.Request):
+            def handler(s, t, shown, start, end, beh, request: gr.Request):
                 error = ""
+                idx = t.selected  # the selection this tab holds (the "#" field counts from 1)
                 if s.is_open:
                     error = op(s, t, idx, start, end, beh, request) or ""
                 return (s, t, *annotation_outputs(s, t, field_error=error))

@@ -325,6 +325,32 @@ def test_the_exact_bound_fields_say_what_is_wrong_beside_them_and_save_nothing_t
     page.close()
 
 
+def test_the_segment_is_named_numbered_and_timed_alike_everywhere(server, context, data_root):
+    from app.catalog import DataRoot
+    from neme.recording import Segment
+
+    data = DataRoot(data_root)
+    rid = data.ids()[4]
+    t0 = float(data.read(rid).timestamps[0])
+    store = data.label_store(rid)
+    store.save([Segment(t0 + 20.5, t0 + 31.0, "pick_still", author="ana")], author="ana",
+               expected_version=store.load().version)  # fmt: skip
+    page = _open(context, server + f"?recording={rid}")
+    seg = _stable_box(page, ".nt-track-seg .nt-seg[data-behaviour='pick_still']")
+    page.mouse.click(seg["x"] + seg["width"] / 2, seg["y"] + seg["height"] / 2)
+    _wait(lambda: page.locator("#neme-sel-start input").input_value(), "the fields")
+    hint = page.inner_text(".nt-status")
+    assert hint.startswith("Segment 1: Pick + still 20.5 s \u2013 31 s"), hint
+    assert page.locator("#neme-sel-start input").input_value() == "20.5"
+    assert page.locator("#neme-sel-end input").input_value() == "31"
+    number = page.locator("#neme-sel-index input, #neme-sel-index textarea").first
+    assert number.input_value() == "1"
+    table = page.inner_text("#neme-segments")
+    assert "Pick + still" in table and "pick_still" not in table
+    assert not page.errors, page.errors
+    page.close()
+
+
 def test_the_3d_view_shows_the_robot_and_follows_the_timeline_cursor(server, context, data_root):
     from app.catalog import DataRoot
 

@@ -29,6 +29,12 @@
     if (parent) parent.appendChild(n);
     return n;
   }
+  // seconds from the start, as the selected segment's fields show them (the hint's unit)
+  function secs(t) {
+    if (t === null || t === undefined || !isFinite(t)) return "-";
+    return (Math.round(t * 1000) / 1000).toString() + " s";
+  }
+
   function fmt(t) {
     if (t === null || t === undefined || !isFinite(t)) return "-";
     var s = Math.abs(t), sign = t < 0 ? "-" : "";
@@ -457,11 +463,11 @@
                             (S.cursor !== null ? " \u00b7 cursor " + fmt(S.cursor) : "");
       var msg = S.message;
       if (!msg) {
-        if (S.brush && !keysHere()) msg = "Selected " + fmt(S.brush[0]) + " \u2013 " + fmt(S.brush[1]) + ": the keys are with the 3D view; click a behaviour below, or click the timeline and press 1\u20137.";
-        else if (S.brush) msg = "Selected " + fmt(S.brush[0]) + " \u2013 " + fmt(S.brush[1]) + ": press 1\u20137 or click a behaviour (Esc cancels).";
+        if (S.brush && !keysHere()) msg = "Selected " + secs(S.brush[0]) + " \u2013 " + secs(S.brush[1]) + ": the keys are with the 3D view; click a behaviour below, or click the timeline and press 1\u20137.";
+        else if (S.brush) msg = "Selected " + secs(S.brush[0]) + " \u2013 " + secs(S.brush[1]) + ": press 1\u20137 or click a behaviour (Esc cancels).";
         else if (S.selected !== null && S.segs.items[S.selected]) {
           var s = S.segs.items[S.selected];
-          msg = "Segment " + (S.selected + 1) + ": " + (labels[s.behaviour] || s.behaviour) + " " + fmt(s.start_s) + " \u2013 " + fmt(s.end_s) +
+          msg = "Segment " + (S.selected + 1) + ": " + (labels[s.behaviour] || s.behaviour) + " " + secs(s.start_s) + " \u2013 " + secs(s.end_s) +
                 ". Drag its edges; 1\u20137 relabels, Delete removes, s splits at the cursor.";
         } else msg = "Drag across the lanes to select a range; click a segment to select it; wheel zooms, shift+wheel or the overview pans; click the time axis to move the cursor.";
       }
