@@ -1225,7 +1225,8 @@ class SceneManager:
             return robot, why
 
     def _new_scene(self) -> RobotScene:
-        return self._factory() if self._factory is not None else RobotScene(self.robot)
+        # no controls of viser's in the view: the page's transport row is the only one
+        return self._factory() if self._factory is not None else RobotScene(self.robot, gui=False)
 
     def get(self, session_id: str) -> RobotScene:
         """The session's scene, created (and started) if it has none."""

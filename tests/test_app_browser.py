@@ -351,6 +351,21 @@ def test_the_segment_is_named_numbered_and_timed_alike_everywhere(server, contex
     page.close()
 
 
+def test_one_set_of_playback_controls_and_it_plays(server, context):
+    page = _open(context, server)
+    frame = page.frame_locator("#neme-scene iframe")
+    frame.locator("canvas").first.wait_for(timeout=60_000)
+    time.sleep(2.0)  # viser's panel, when it has one, is drawn by then
+    for name in ("Play", "Frame", "Speed"):
+        assert frame.get_by_text(name, exact=True).count() == 0, f"viser's own {name!r} control"
+    _wait(lambda: "frame 0 " in page.inner_text("#neme-frame"), "the start")
+    page.locator("#neme-play").click()
+    _wait(lambda: "frame 0 " not in page.inner_text("#neme-frame"), "the page's Play to play")
+    page.locator("#neme-pause").click()
+    assert not page.errors, page.errors
+    page.close()
+
+
 def test_the_3d_view_shows_the_robot_and_follows_the_timeline_cursor(server, context, data_root):
     from app.catalog import DataRoot
 
