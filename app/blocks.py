@@ -9,9 +9,12 @@ suggestion tracks, segment editing, NeME suggestions, probabilities; **Compare p
 policy checkpoints side by side: mF1 bars, table 2, figure 1 of each, DTW alignment of a chunk,
 and which criterion predicts SR: a criterion's pick on policy A's figure 1, the agreement table;
 **Bench replays**: any benched trial in 3D with the referee's verdict, :mod:`app.bench`)
-and, on the right, the 3D view of this tab's own scene with its transport controls. The time
-cursor is shared: moving it on the timeline poses the robot; playing, stepping or using the
-scene's own slider moves the timeline's cursor (a timer polls the scene four times a second).
+and, on the right, the 3D view of this tab's own scene with the page's transport controls (the
+only ones: the scene has no panel of its own). The time cursor is shared: moving it on the
+timeline poses the robot; playing or stepping moves the timeline's cursor (a timer polls the
+scene four times a second). The page's address names the recording open (``?recording=ID``):
+a reload reopens it, and a link opens it for someone else; without one, a fresh page opens the
+recording its user opened last.
 Below the title, a line says how far a bench run has come (:mod:`app.progress`); while one is
 going on, a second timer polls it every few seconds and draws table 2 and figure 1 of the
 comparison again when a trial log has changed (a checkpoint landed).
