@@ -161,7 +161,7 @@ def build_blocks(
         with gr.Row():
             with gr.Column(scale=3):
                 with gr.Tabs():
-                    with gr.Tab("Annotate"):
+                    with gr.Tab("Annotate") as annotate_tab:
                         with gr.Row():
                             recording = gr.Dropdown(
                                 _choices(data),
@@ -449,6 +449,19 @@ def build_blocks(
             on_open, [recording, author, from_gt, session, tab], [session, tab, *ann_outputs]
         )
 
+        def on_annotate_tab(s, request: gr.Request):
+            """Back on Annotate, the view shows the recording being labelled again (the
+            comparison or a bench replay may have drawn other robots or another recording)."""
+            if not s.is_open:
+                return
+            scene = scenes.find(request.session_hash)
+            if scene is None or (scene.recording_id == s.recording_id and len(scene.robots) == 1):
+                return
+            t_s = scene.time_s if scene.recording_id == s.recording_id else 0.0
+            show(request, data.read(s.recording_id)).set_time(t_s)
+
+        annotate_tab.select(on_annotate_tab, [session], None)
+
         def on_author(name, s):
             if s.is_open and name.strip():
                 s.author = name.strip()
@@ -666,8 +679,13 @@ def build_blocks(
             if key == t.info_key:
                 return t, gr.skip(), gr.skip()
             t.info_key = key
+            robots = scene.robots
+            shown = (
+                f"{scene.recording_id}" if len(robots) <= 1
+                else f"{scene.recording_id}: {', '.join(robots)}"
+            )  # fmt: skip
             info = (
-                f"frame {frame} / {scene.n_frames - 1} · t = {scene.time_s:.1f} s"
+                f"{shown} · frame {frame} / {scene.n_frames - 1} · t = {scene.time_s:.1f} s"
                 + (" · playing" if scene.playing else "")
                 + f" · {scene.robot.name} ({scene.robot.source} description)"
             )

@@ -366,6 +366,28 @@ def test_one_set_of_playback_controls_and_it_plays(server, context):
     page.close()
 
 
+def test_back_on_annotate_the_view_shows_the_recording_being_labelled(server, context, data_root):
+    from app.catalog import DataRoot
+
+    ids = DataRoot(data_root).ids()
+    page = _open(context, server + f"?recording={ids[2]}")
+    page.frame_locator("#neme-scene iframe").locator("canvas").first.wait_for(timeout=60_000)
+    _wait(lambda: page.inner_text("#neme-frame").startswith(ids[2] + " "), "the line to name it")
+    page.get_by_role("tab", name="Compare policies").click()
+    page.wait_for_selector("#neme-compare", timeout=20_000)
+    page.click("#neme-compare")
+    _wait(
+        lambda: ":" in page.inner_text("#neme-frame").split("·")[0], "the comparison's robots", 60
+    )
+    compared = page.inner_text("#neme-frame")
+    assert not compared.startswith(ids[2] + " "), compared
+    page.get_by_role("tab", name="Annotate").click()
+    _wait(lambda: page.inner_text("#neme-frame").startswith(ids[2] + " "), "the labelled recording")
+    assert ids[2] in page.locator("#neme-recording input").input_value()
+    assert not page.errors, page.errors
+    page.close()
+
+
 def test_the_3d_view_shows_the_robot_and_follows_the_timeline_cursor(server, context, data_root):
     from app.catalog import DataRoot
 
