@@ -262,7 +262,7 @@ def build_blocks(
                         table2_html = gr.HTML(elem_id="neme-table2")
                         summary = gr.Dataframe(label="summary", interactive=False)
                         with gr.Row():
-                            fig1_a = gr.Plot(label="Policy A over epochs")
+                            fig1_a = gr.Plot(label="Policy A over epochs", elem_id="neme-fig1-a")
                             fig1_b = gr.Plot(label="Policy B over epochs")
                         with gr.Accordion("Which criterion predicts SR", open=False):
                             study_criterion = gr.Dropdown(

@@ -388,6 +388,31 @@ def test_back_on_annotate_the_view_shows_the_recording_being_labelled(server, co
     page.close()
 
 
+def test_figure_1_keeps_its_two_right_axes_apart_and_explains_its_stars(server, context):
+    page = _open(context, server)
+    page.get_by_role("tab", name="Compare policies").click()
+    page.wait_for_selector("#neme-compare", timeout=20_000)
+    page.click("#neme-compare")
+    page.wait_for_selector("#neme-fig1-a .y3tick", timeout=60_000)
+    time.sleep(1.0)
+    boxes = page.evaluate(
+        """() => {
+          const r = (sel) => [...document.querySelectorAll('#neme-fig1-a ' + sel)]
+            .map((e) => e.getBoundingClientRect()).filter((b) => b.width > 0);
+          return {y2: r('.y2tick text'), t2: r('.g-y2title text'), y3: r('.y3tick text'),
+                  t3: r('.g-y3title text')};
+        }"""
+    )
+    assert boxes["y2"] and boxes["y3"] and boxes["t2"], boxes
+    right_of_y2 = max(b["right"] for b in boxes["y2"] + boxes["t2"])
+    left_of_y3 = min(b["left"] for b in boxes["y3"] + boxes["t3"])
+    assert right_of_y2 < left_of_y3, (right_of_y2, left_of_y3)  # no text over the other's
+    legend = page.locator("#neme-fig1-a .legend").first.text_content()
+    assert "checkpoint each criterion picks" in legend
+    assert not page.errors, page.errors
+    page.close()
+
+
 def test_the_3d_view_shows_the_robot_and_follows_the_timeline_cursor(server, context, data_root):
     from app.catalog import DataRoot
 

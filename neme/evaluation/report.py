@@ -282,8 +282,8 @@ def criteria_figure(
         >>> import pandas as pd
         >>> t = pd.DataFrame({"epoch": [1, 2], "mF1": [60.0, 65.0], "sr": [50.0, 70.0],
         ...                   "sr_std": [10.0, 5.0]})
-        >>> len(criteria_figure(t).data)        # band, mF1 + its pick, SR
-        4
+        >>> len(criteria_figure(t).data)        # band, mF1 + its pick, SR, the picks' legend
+        5
     """
     import plotly.graph_objects as go
 
@@ -339,6 +339,7 @@ def criteria_figure(
                     yaxis="y",
                 )
             )
+    picked = False
     for key in ("mF1", "mA", "sr", "val_loss", "dtw"):
         if key not in table.columns or table[key].isna().all():
             continue
@@ -356,6 +357,7 @@ def criteria_figure(
             )
         )
         if key in CRITERIA:
+            picked = True
             i = pick(table[key].to_numpy(float), CRITERIA[key])
             fig.add_trace(
                 go.Scatter(
@@ -368,9 +370,21 @@ def criteria_figure(
                     hovertemplate=f"{label} picks {names[i]}<extra></extra>",
                 )
             )
+    if picked:  # what the stars mean, in the legend
+        fig.add_trace(
+            go.Scatter(
+                x=[None],
+                y=[None],
+                mode="markers",
+                marker={"symbol": "star", "size": 12, "color": "#444"},
+                name="★ the checkpoint each criterion picks (its colour)",
+            )
+        )
+    # two right-hand axes: the DTW axis is shifted past the validation loss's ticks and title
+    # (plotly's autoshift), however narrow the figure is drawn
     fig.update_layout(
         title=title,
-        xaxis={"title": "epoch", "domain": [0, 0.86], "dtick": 1},
+        xaxis={"title": "epoch", "domain": [0, 0.8], "dtick": 1},
         yaxis={"title": "mF1, mA, SR (%)"},
         yaxis2={
             "title": "validation loss",
@@ -383,7 +397,8 @@ def criteria_figure(
             "overlaying": "y",
             "side": "right",
             "anchor": "free",
-            "position": 0.95,
+            "autoshift": True,
+            "shift": 8,
             "tickformat": ".2f",
         },
         legend={"orientation": "h", "y": -0.2},
