@@ -35,7 +35,7 @@ import pandas as pd
 from app.annotate import AnnotationSession
 from app.bench import build_bench_tab
 from app.catalog import DataRoot
-from app.evaluate import EvaluationData
+from app.evaluate import EvaluationData, chunks_display, summary_display
 from app.progress import BenchJob, bench_status
 from app.proxy import scene_src
 from app.scene import SceneManager
@@ -83,7 +83,13 @@ def _compare_notes(out: dict) -> str:
         f"3D: teleoperated (centre), **{out['a']['label']}** and "
         f"**{out['b']['label']}** beside it, on {out['recording_id']}."
     )
-    return "  \n".join([legend, *(out.get("notes") or [])])
+    classes = (
+        "mF1 and table 2 cover the four behaviours of the paper's table 2 (Handwave, "
+        "Handshake, Payload reception, Standstill) and their average. As in the paper, the "
+        "walking behaviours are left out: the policies drive the upper body's joints, the legs "
+        "follow a walking command, so the legs' positions in a rollout are unknown."
+    )
+    return "  \n".join([legend, classes, *(out.get("notes") or [])])
 
 
 def bounds_error(index, start, end, segments: int) -> str | None:
@@ -257,10 +263,15 @@ def build_blocks(
                             compare_btn = gr.Button(
                                 "Compare", variant="primary", elem_id="neme-compare"
                             )
-                        cmp_notes = gr.Markdown("")
+                        cmp_notes = gr.Markdown("", elem_id="neme-compare-notes")
                         mf1_plot = gr.Plot(label="per-class mF1", elem_id="neme-mf1")
                         table2_html = gr.HTML(elem_id="neme-table2")
-                        summary = gr.Dataframe(label="summary", interactive=False)
+                        summary = gr.Dataframe(
+                            summary_display(None),
+                            label="summary (table-2 averages)",
+                            interactive=False,
+                            elem_id="neme-summary",
+                        )
                         with gr.Row():
                             fig1_a = gr.Plot(label="Policy A over epochs", elem_id="neme-fig1-a")
                             fig1_b = gr.Plot(label="Policy B over epochs")
@@ -284,9 +295,13 @@ def build_blocks(
                                     label="keypoint",
                                 )
                             chunks_table = gr.Dataframe(
-                                label="chunks (select one)", interactive=False, max_height=200
+                                chunks_display([]),
+                                label="chunks: the ground-truth segments (select one)",
+                                interactive=False,
+                                max_height=200,
+                                elem_id="neme-chunks",
                             )
-                            alignment_plot = gr.Plot(label="alignment")
+                            alignment_plot = gr.Plot(label="alignment", elem_id="neme-alignment")
                     build_bench_tab(demo, data, scenes, static_prefix=static_prefix)
             with gr.Column(scale=2):
                 scene_html = gr.HTML("<p>starting the 3D view…</p>", elem_id="neme-scene")
@@ -720,12 +735,12 @@ def build_blocks(
             scene.add_robot(out["a"]["label"], out["joints_a"])
             scene.add_robot(out["b"]["label"], out["joints_b"])
             t.last_frame = -1
-            chunks = pd.DataFrame(evaluation.chunks(pa, ca, out["recording_id"]))
+            chunks = chunks_display(evaluation.chunks(pa, ca, out["recording_id"]), out["dtw_unit"])
             return (
                 t,
                 out["mf1_figure"],
                 out["table2_html"],
-                out["summary"],
+                summary_display(out["summary"], out["dtw_unit"]),
                 out["figure1_a"],
                 out["figure1_b"],
                 chunks,
@@ -763,9 +778,8 @@ def build_blocks(
             if not t.compare:
                 return gr.skip()
             s = t.compare["a" if side == "A" else "b"]
-            return pd.DataFrame(
-                evaluation.chunks(s["policy"], s["checkpoint"], t.compare["recording_id"])
-            )
+            chunks = evaluation.chunks(s["policy"], s["checkpoint"], t.compare["recording_id"])
+            return chunks_display(chunks, t.compare["dtw_unit"])
 
         dtw_side.change(on_side, [dtw_side, tab], [chunks_table])
 

@@ -439,6 +439,7 @@ class EvaluationData:
             "scores_a": ats[0],
             "scores_b": ats[1],
             "summary": _summary(ats, sides, labels),
+            "dtw_unit": str(scores[0].dtw_conventions.get("unit", "cm")),
             "mf1_figure": mf1_bars(
                 {lab: at["mF1"] for lab, at in zip(labels, ats)},
                 MF1_CLASSES,
@@ -678,6 +679,9 @@ def _at_checkpoint(scores: PolicyScores, checkpoint: str) -> PolicyScores:
     )
 
 
+SUMMARY_COLUMNS = ("label", "policy", "checkpoint", "epoch", "val_loss", "mA", "mF1", "dtw")
+
+
 def _summary(ats: list[pd.DataFrame], sides, labels: list[str]) -> pd.DataFrame:
     rows = []
     for at, (p, ck), label in zip(ats, sides, labels):
@@ -690,4 +694,53 @@ def _summary(ats: list[pd.DataFrame], sides, labels: list[str]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-__all__ = ["EvaluationData", "EvaluationDataError", "ChunkAlignment"]
+def summary_display(summary: pd.DataFrame | None, unit: str = "cm") -> pd.DataFrame:
+    """The comparison's summary as the page shows it: named columns with their units (also
+    before the first comparison, with no rows), numbers rounded as the report rounds them.
+
+    >>> summary_display(None).columns.tolist()[-3:]
+    ['mA (%)', 'mF1 (%)', 'DTW (cm)']
+    >>> f = pd.DataFrame([{"label": "x e1", "val_loss": 0.5149564258257405, "mF1": 61.234}])
+    >>> summary_display(f)[["validation loss", "mF1 (%)"]].to_dict("records")
+    [{'validation loss': 0.515, 'mF1 (%)': 61.2}]
+    """
+    names = {"val_loss": "validation loss", "mA": "mA (%)", "mF1": "mF1 (%)",
+             "dtw": f"DTW ({unit})"}  # fmt: skip
+    digits = {"val_loss": 3, "mA": 1, "mF1": 1, "dtw": 2}
+    frame = pd.DataFrame(columns=list(SUMMARY_COLUMNS)) if summary is None else summary.copy()
+    for col, d in digits.items():
+        if col in frame:
+            frame[col] = pd.to_numeric(frame[col], errors="coerce").round(d)
+    return frame.rename(columns=names)
+
+
+CHUNK_COLUMNS = ("#", "behaviour", "start (s)", "end (s)", "frames")
+
+
+def chunks_display(chunks: list[dict], unit: str = "cm") -> pd.DataFrame:
+    """The DTW chunks as the page lists them, one row per chunk in :meth:`EvaluationData.chunks`'
+    order: counted from 1, the behaviour's name, seconds since the first frame, the DTW with
+    its unit.
+
+    >>> c = [{"index": 0, "label": "Handwave", "start_rel_s": 12.0, "end_rel_s": 18.5,
+    ...       "frames": 65, "dtw": 3.14159}]
+    >>> chunks_display(c).to_dict("records")  # doctest: +NORMALIZE_WHITESPACE
+    [{'#': 1, 'behaviour': 'Handwave', 'start (s)': 12.0, 'end (s)': 18.5, 'frames': 65,
+      'DTW (cm)': 3.14}]
+    """
+    rows = [
+        {"#": c["index"] + 1, "behaviour": c["label"], "start (s)": round(c["start_rel_s"], 2),
+         "end (s)": round(c["end_rel_s"], 2), "frames": c["frames"],
+         f"DTW ({unit})": round(float(c["dtw"]), 2)}
+        for c in chunks
+    ]  # fmt: skip
+    return pd.DataFrame(rows, columns=[*CHUNK_COLUMNS, f"DTW ({unit})"])
+
+
+__all__ = [
+    "ChunkAlignment",
+    "EvaluationData",
+    "EvaluationDataError",
+    "chunks_display",
+    "summary_display",
+]

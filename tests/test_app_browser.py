@@ -413,6 +413,33 @@ def test_figure_1_keeps_its_two_right_axes_apart_and_explains_its_stars(server, 
     page.close()
 
 
+def test_the_comparison_reads_as_finished_before_and_after_a_run(server, context):
+    page = _open(context, server)
+    page.get_by_role("tab", name="Compare policies").click()
+    page.wait_for_selector("#neme-compare", timeout=20_000)
+    head = page.locator("#neme-summary [role=columnheader]").all_inner_texts()
+    assert "mF1 (%)" in " ".join(head) and "1" not in [h.strip() for h in head]  # named at once
+    page.click("#neme-compare")
+    page.wait_for_selector("#neme-table2 table", timeout=60_000)
+    page.get_by_text("DTW alignment of a chunk").click()  # open its accordion
+    page.wait_for_selector("#neme-chunks [role=gridcell]", timeout=60_000)
+    time.sleep(1.0)
+    summary = page.inner_text("#neme-summary")
+    assert not re.search(r"\d\.\d{5,}", summary), summary  # no raw floats
+    chunks = page.inner_text("#neme-chunks")
+    assert "start (s)" in chunks and "DTW (cm)" in chunks
+    assert not re.search(r"\b1[67]\d{8}", chunks), chunks  # no epoch timestamps
+    assert "four behaviours of the paper's table 2" in page.inner_text("#neme-compare-notes")
+    # a chunk's alignment: its title in two lines, inside the figure
+    page.locator("#neme-chunks [role=gridcell]").first.click()
+    page.wait_for_selector("#neme-alignment .gtitle", timeout=30_000)
+    title = page.locator("#neme-alignment .gtitle").bounding_box()
+    plot = page.locator("#neme-alignment .main-svg").first.bounding_box()
+    assert plot["x"] <= title["x"] and title["x"] + title["width"] <= plot["x"] + plot["width"]
+    assert not page.errors, page.errors
+    page.close()
+
+
 def test_the_3d_view_shows_the_robot_and_follows_the_timeline_cursor(server, context, data_root):
     from app.catalog import DataRoot
 

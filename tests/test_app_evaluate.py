@@ -129,7 +129,7 @@ def test_alignment_of_a_replay_is_free_and_diagonal(data, busy):
     fig = data.alignment_figure("oracle", "replay", rid, 2, "r_hand_palm")
     assert list(zip(fig.data[1].y, fig.data[1].x)) == list(al.alignment.path)
     assert np.asarray(fig.data[0].z).shape == (chunk["frames"], chunk["frames"])
-    assert "r_hand_palm: DTW 0 cm" in fig.layout.title.text
+    assert "r_hand_palm<br><sub>DTW 0 cm" in fig.layout.title.text
 
 
 def test_alignment_is_the_keypoint_value_of_the_chunk_dtw(data, busy):

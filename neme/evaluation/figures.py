@@ -399,12 +399,15 @@ def dtw_alignment_figure(
         + (f", band {conv.band}" if conv.band is not None else "")
         + ")"
     )
-    fig.update_layout(
-        title=f"{head}: {summary}" if head else summary,
+    fig.update_layout(  # two lines: the title fits however narrow the figure is drawn
+        title={
+            "text": f"{head}<br><sub>{summary}</sub>" if head else summary,
+            "font": {"size": 14},
+        },
         template="plotly_white",
-        height=520,
+        height=540,
         legend={"orientation": "h", "y": -0.12},
-        margin={"l": 60, "r": 20, "t": 60, "b": 40},
+        margin={"l": 60, "r": 20, "t": 80, "b": 40},
     )
     return fig
 
