@@ -112,6 +112,7 @@ class AnnotationSession:
         self.root: DataRoot | None = None
         self.recording_id: str = ""
         self.author: str = ""
+        self._stored: tuple[Segment, ...] = ()
         self.recording: Recording | None = None
         self.store = None
         self.history = sg.EditHistory()
@@ -227,6 +228,7 @@ class AnnotationSession:
 
     def _take(self, state: LabelState) -> None:
         self._segments = tuple(state.segments)
+        self._stored = self._segments  # what the sidecar holds, as far as this session knows
         self._version, self._saved_at, self._saved_by = state.version, state.saved_at, state.author
         self._dirty, self.conflict = False, None
 
@@ -517,6 +519,18 @@ class AnnotationSession:
             "created": s.created,
             "confidence": s.confidence,
         }
+
+    def unsaved(self) -> list[int]:
+        """The indices of the shown segments that are not saved (none unless an edit could not
+        be saved: a conflict or an error), so that the page draws them apart.
+
+        >>> AnnotationSession().unsaved()
+        []
+        """
+        if not self._dirty:
+            return []
+        stored = set(self._stored)
+        return [k for k, s in enumerate(self._segments) if s not in stored]
 
     def as_payload(self) -> dict:
         """Everything the annotation UI draws, JSON-ready.

@@ -361,13 +361,14 @@ def build_blocks(
                     width_px=t.width_px,
                     visible_groups=t.lanes,
                     selected=t.selected,
+                    unsaved=s.unsaved(),
                 )
                 update = timeline_update(payload)
             else:
                 update = timeline_update(
                     {
                         "segments": segments_payload(
-                            s.segments, t0=s.t0, selected=t.selected, ack=ack
+                            s.segments, t0=s.t0, selected=t.selected, ack=ack, unsaved=s.unsaved()
                         )
                     }
                 )
@@ -477,9 +478,11 @@ def build_blocks(
 
         annotate_tab.select(on_annotate_tab, [session], None)
 
-        def on_author(name, s):
-            if s.is_open and name.strip():
-                s.author = name.strip()
+        def on_author(name, s, request: gr.Request):
+            # logged in, the author is the user; else the name as typed: an empty name makes
+            # every edit refused (who made it is saved with it), never saved as the last name
+            if s.is_open:
+                s.author = request.username or name.strip()
             return s
 
         author.change(on_author, [author, session], [session])

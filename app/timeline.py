@@ -615,17 +615,24 @@ def events_payload(
 
 
 def segments_payload(
-    segments: Iterable[Segment], *, t0: float, selected: int | None = None, ack: int | None = None
+    segments: Iterable[Segment],
+    *,
+    t0: float,
+    selected: int | None = None,
+    ack: int | None = None,
+    unsaved: Iterable[int] = (),
 ) -> dict:
     """The labels for the segment track, in seconds from the first frame (``t0``: its clock time).
 
     ``selected`` is the index (in ``segments``' order, the order events refer to) of the
     selected segment; ``ack`` the ``seq`` of the event this answers: the JavaScript then drops
-    its provisional drawing of that edit (otherwise after a few seconds).
+    its provisional drawing of that edit (otherwise after a few seconds). ``unsaved``: the
+    indices of segments that are not saved (a conflict), drawn so (``"unsaved": true``).
 
     >>> segments_payload([Segment(101.0, 103.5, "shake")], t0=100.0, selected=0, ack=4)["items"]
     [{'start_s': 1.0, 'end_s': 3.5, 'behaviour': 'shake', 'source': 'human', 'confidence': None}]
     """
+    unsaved = set(unsaved)
     items = [
         {
             "start_s": round(s.start_s - t0, 6),
@@ -633,8 +640,9 @@ def segments_payload(
             "behaviour": s.behaviour,
             "source": s.source,
             "confidence": None if s.confidence is None else round(float(s.confidence), 3),
+            **({"unsaved": True} if k in unsaved else {}),
         }
-        for s in segments
+        for k, s in enumerate(segments)
     ]
     if selected is not None and not 0 <= selected < len(items):
         selected = None
@@ -670,6 +678,7 @@ def timeline_payload(
     selected: int | None = None,
     ack: int | None = None,
     events: Mapping[str, Any] | None = None,
+    unsaved: Iterable[int] = (),
 ) -> dict:
     """Everything the timeline draws for ``recording``: the four props (:data:`PROPS`).
 
@@ -692,7 +701,7 @@ def timeline_payload(
             visible_groups=visible_groups,
             events=events,
         ),
-        "segments": segments_payload(segments, t0=t0, selected=selected, ack=ack),
+        "segments": segments_payload(segments, t0=t0, selected=selected, ack=ack, unsaved=unsaved),
         "cursor": cursor_payload(cursor_s),
     }
 

@@ -282,7 +282,7 @@ def test_a_reload_reopens_the_recording_and_the_address_names_it(server, context
     page.close()
 
 
-def test_the_exact_bound_fields_say_what_is_wrong_beside_them_and_save_nothing_then(
+def test_a_selected_segment_is_named_alike_everywhere_and_its_fields_say_what_is_wrong(
     server, context, data_root
 ):
     from app.catalog import DataRoot
@@ -292,12 +292,20 @@ def test_the_exact_bound_fields_say_what_is_wrong_beside_them_and_save_nothing_t
     rid = data.ids()[3]
     t0 = float(data.read(rid).timestamps[0])
     store = data.label_store(rid)
-    store.save([Segment(t0 + 5.0, t0 + 10.0, "wave", author="ana")], author="ana",
+    store.save([Segment(t0 + 20.5, t0 + 31.0, "pick_still", author="ana")], author="ana",
                expected_version=store.load().version)  # fmt: skip
     page = _open(context, server + f"?recording={rid}")
-    seg = _stable_box(page, ".nt-track-seg .nt-seg[data-behaviour='wave']")
+    seg = _stable_box(page, ".nt-track-seg .nt-seg[data-behaviour='pick_still']")
     page.mouse.click(seg["x"] + seg["width"] / 2, seg["y"] + seg["height"] / 2)  # select it
-    _wait(lambda: page.locator("#neme-sel-start input").input_value() == "5", "the fields")
+    _wait(lambda: page.locator("#neme-sel-start input").input_value() == "20.5", "the fields")
+    # one name, one count, one unit: the hint, the fields, the table
+    hint = page.inner_text(".nt-status")
+    assert hint.startswith("Segment 1: Pick + still 20.5 s \u2013 31 s"), hint
+    assert page.locator("#neme-sel-end input").input_value() == "31"
+    assert page.locator("#neme-sel-index input").first.input_value() == "1"
+    table = page.inner_text("#neme-segments")
+    assert "Pick + still" in table and "pick_still" not in table
+
     version = store.load().version
     error = page.locator("#neme-sel-error")
 
@@ -314,85 +322,38 @@ def test_the_exact_bound_fields_say_what_is_wrong_beside_them_and_save_nothing_t
     assert 0 < msg["y"] - field["y"] < 250  # beside the field, not in the status line on top
     assert "not before" not in apply("", "30", "start is empty")  # the old error goes
     assert store.load().version == version
-    page.locator("#neme-sel-start input").fill("6")
-    page.locator("#neme-sel-end input").fill("9")
+    page.locator("#neme-sel-start input").fill("21")
+    page.locator("#neme-sel-end input").fill("30")
     page.get_by_role("button", name="Apply", exact=True).click()
     _wait(lambda: store.load().version == version + 1, "the valid bounds to be saved")
     _wait(lambda: not error.inner_text().strip(), "the error to go")
-    (seg,) = store.load().segments
-    assert (round(seg.start_s - t0, 3), round(seg.end_s - t0, 3)) == (6.0, 9.0)
+    (saved,) = store.load().segments
+    assert (round(saved.start_s - t0, 3), round(saved.end_s - t0, 3)) == (21.0, 30.0)
     assert not page.errors, page.errors
     page.close()
 
 
-def test_the_segment_is_named_numbered_and_timed_alike_everywhere(server, context, data_root):
+def test_the_comparison_reads_as_finished_and_annotate_gets_its_view_back(
+    server, context, data_root
+):
     from app.catalog import DataRoot
-    from neme.recording import Segment
 
-    data = DataRoot(data_root)
-    rid = data.ids()[4]
-    t0 = float(data.read(rid).timestamps[0])
-    store = data.label_store(rid)
-    store.save([Segment(t0 + 20.5, t0 + 31.0, "pick_still", author="ana")], author="ana",
-               expected_version=store.load().version)  # fmt: skip
+    rid = DataRoot(data_root).ids()[2]
     page = _open(context, server + f"?recording={rid}")
-    seg = _stable_box(page, ".nt-track-seg .nt-seg[data-behaviour='pick_still']")
-    page.mouse.click(seg["x"] + seg["width"] / 2, seg["y"] + seg["height"] / 2)
-    _wait(lambda: page.locator("#neme-sel-start input").input_value(), "the fields")
-    hint = page.inner_text(".nt-status")
-    assert hint.startswith("Segment 1: Pick + still 20.5 s \u2013 31 s"), hint
-    assert page.locator("#neme-sel-start input").input_value() == "20.5"
-    assert page.locator("#neme-sel-end input").input_value() == "31"
-    number = page.locator("#neme-sel-index input, #neme-sel-index textarea").first
-    assert number.input_value() == "1"
-    table = page.inner_text("#neme-segments")
-    assert "Pick + still" in table and "pick_still" not in table
-    assert not page.errors, page.errors
-    page.close()
-
-
-def test_one_set_of_playback_controls_and_it_plays(server, context):
-    page = _open(context, server)
-    frame = page.frame_locator("#neme-scene iframe")
-    frame.locator("canvas").first.wait_for(timeout=60_000)
-    time.sleep(2.0)  # viser's panel, when it has one, is drawn by then
-    for name in ("Play", "Frame", "Speed"):
-        assert frame.get_by_text(name, exact=True).count() == 0, f"viser's own {name!r} control"
-    _wait(lambda: "frame 0 " in page.inner_text("#neme-frame"), "the start")
-    page.locator("#neme-play").click()
-    _wait(lambda: "frame 0 " not in page.inner_text("#neme-frame"), "the page's Play to play")
-    page.locator("#neme-pause").click()
-    assert not page.errors, page.errors
-    page.close()
-
-
-def test_back_on_annotate_the_view_shows_the_recording_being_labelled(server, context, data_root):
-    from app.catalog import DataRoot
-
-    ids = DataRoot(data_root).ids()
-    page = _open(context, server + f"?recording={ids[2]}")
     page.frame_locator("#neme-scene iframe").locator("canvas").first.wait_for(timeout=60_000)
-    _wait(lambda: page.inner_text("#neme-frame").startswith(ids[2] + " "), "the line to name it")
+    # the line under the view names the recording
+    _wait(lambda: page.inner_text("#neme-frame").startswith(rid + " "), "the line to name it")
     page.get_by_role("tab", name="Compare policies").click()
     page.wait_for_selector("#neme-compare", timeout=20_000)
+    head = page.locator("#neme-summary [role=columnheader]").all_inner_texts()
+    assert "mF1 (%)" in " ".join(head) and "1" not in [h.strip() for h in head]  # named at once
     page.click("#neme-compare")
+    page.wait_for_selector("#neme-table2 table", timeout=60_000)
     _wait(
         lambda: ":" in page.inner_text("#neme-frame").split("·")[0], "the comparison's robots", 60
     )
-    compared = page.inner_text("#neme-frame")
-    assert not compared.startswith(ids[2] + " "), compared
-    page.get_by_role("tab", name="Annotate").click()
-    _wait(lambda: page.inner_text("#neme-frame").startswith(ids[2] + " "), "the labelled recording")
-    assert ids[2] in page.locator("#neme-recording input").input_value()
-    assert not page.errors, page.errors
-    page.close()
 
-
-def test_figure_1_keeps_its_two_right_axes_apart_and_explains_its_stars(server, context):
-    page = _open(context, server)
-    page.get_by_role("tab", name="Compare policies").click()
-    page.wait_for_selector("#neme-compare", timeout=20_000)
-    page.click("#neme-compare")
+    # figure 1: the two right-hand axes apart, the stars explained
     page.wait_for_selector("#neme-fig1-a .y3tick", timeout=60_000)
     time.sleep(1.0)
     boxes = page.evaluate(
@@ -409,23 +370,12 @@ def test_figure_1_keeps_its_two_right_axes_apart_and_explains_its_stars(server, 
     assert right_of_y2 < left_of_y3, (right_of_y2, left_of_y3)  # no text over the other's
     legend = page.locator("#neme-fig1-a .legend").first.text_content()
     assert "checkpoint each criterion picks" in legend
-    assert not page.errors, page.errors
-    page.close()
 
-
-def test_the_comparison_reads_as_finished_before_and_after_a_run(server, context):
-    page = _open(context, server)
-    page.get_by_role("tab", name="Compare policies").click()
-    page.wait_for_selector("#neme-compare", timeout=20_000)
-    head = page.locator("#neme-summary [role=columnheader]").all_inner_texts()
-    assert "mF1 (%)" in " ".join(head) and "1" not in [h.strip() for h in head]  # named at once
-    page.click("#neme-compare")
-    page.wait_for_selector("#neme-table2 table", timeout=60_000)
-    page.get_by_text("DTW alignment of a chunk").click()  # open its accordion
-    page.wait_for_selector("#neme-chunks [role=gridcell]", timeout=60_000)
-    time.sleep(1.0)
+    # the tables: rounded, in seconds from the start, with units; why four classes
     summary = page.inner_text("#neme-summary")
     assert not re.search(r"\d\.\d{5,}", summary), summary  # no raw floats
+    page.get_by_text("DTW alignment of a chunk").click()  # open its accordion
+    page.wait_for_selector("#neme-chunks [role=gridcell]", timeout=60_000)
     chunks = page.inner_text("#neme-chunks")
     assert "start (s)" in chunks and "DTW (cm)" in chunks
     assert not re.search(r"\b1[67]\d{8}", chunks), chunks  # no epoch timestamps
@@ -436,6 +386,72 @@ def test_the_comparison_reads_as_finished_before_and_after_a_run(server, context
     title = page.locator("#neme-alignment .gtitle").bounding_box()
     plot = page.locator("#neme-alignment .main-svg").first.bounding_box()
     assert plot["x"] <= title["x"] and title["x"] + title["width"] <= plot["x"] + plot["width"]
+
+    # back on Annotate, the view shows the recording being labelled, not the comparison
+    page.get_by_role("tab", name="Annotate").click()
+    _wait(lambda: page.inner_text("#neme-frame").startswith(rid + " "), "the labelled recording")
+    assert rid in page.locator("#neme-recording input").input_value()
+    assert not page.errors, page.errors
+    page.close()
+
+
+def test_the_small_things_of_the_annotator_s_day(server, context, data_root):
+    from app.catalog import DataRoot
+    from neme.recording import Segment
+
+    data = DataRoot(data_root)
+    rid = data.ids()[5]  # a recording no other test labels
+    store = data.label_store(rid)
+    page = _open(context, server + f"?recording={rid}")
+    # ? shows every key
+    lane = _stable_box(page, ".nt-lane-title[data-lane='head']")
+    page.mouse.click(_x(page, 35.0), lane["y"] + 40)
+    page.keyboard.press("?")
+    sheet = page.locator(".nt-help")
+    _wait(lambda: sheet.is_visible(), "the shortcut sheet")
+    assert "Handwave" in sheet.inner_text() and "undo" in sheet.inner_text()
+    page.keyboard.press("Escape")
+    _wait(lambda: not sheet.is_visible(), "the sheet to close")
+    # a lane's title has its own strip: the curves start below it
+    title = page.locator(".nt-lane-title[data-lane='head']").bounding_box()
+    top = page.evaluate(
+        "(() => { const d = document.querySelector('.nt-plot')._fullLayout; const ya = d.yaxis;"
+        " return d.margin.t + (1 - ya.domain[1]) * d._size.h; })()"
+    )
+    plot_y = page.locator(".nt-plot").bounding_box()["y"]
+    assert plot_y + top >= title["y"] + title["height"] - 1, (plot_y + top, title)
+    # NeME's suggestions on a recording with no labels: nothing to disagree with, no red strip
+    page.get_by_text("NeME suggestions").click()
+    page.get_by_role("button", name="Suggest", exact=True).click()
+    page.wait_for_selector(".nt-track-sugg .nt-sugg", timeout=60_000)
+    assert page.locator(".nt-track-sugg .nt-dis").count() == 0
+    # an empty name saves nothing under the last name
+    page.locator("#neme-author input, #neme-author textarea").first.fill("")
+    page.locator("#neme-author input, #neme-author textarea").first.press("Tab")
+    time.sleep(1.0)
+    before = store.load().version
+    page.mouse.move(_x(page, 2.0), lane["y"] + 40)
+    page.mouse.down()
+    page.mouse.move(_x(page, 6.0), lane["y"] + 40, steps=6)
+    page.mouse.up()
+    page.keyboard.press("1")
+    _wait(lambda: "author" in page.inner_text("#neme-status"), "the refusal")
+    assert store.load().version == before
+    # a conflict: the segment that is not saved is drawn apart from the saved ones
+    page.locator("#neme-author input, #neme-author textarea").first.fill("ana")
+    page.locator("#neme-author input, #neme-author textarea").first.press("Tab")
+    time.sleep(1.0)
+    t0 = float(data.read(rid).timestamps[0])
+    store.save([Segment(t0 + 30.0, t0 + 33.0, "still", author="bo")], author="bo",
+               expected_version=before)  # fmt: skip  # someone else saves meanwhile
+    page.mouse.move(_x(page, 10.0), lane["y"] + 40)
+    page.mouse.down()
+    page.mouse.move(_x(page, 14.0), lane["y"] + 40, steps=6)
+    page.mouse.up()
+    page.keyboard.press("2")
+    _wait(lambda: "conflict" in page.inner_text("#neme-status"), "the conflict")
+    page.wait_for_selector(".nt-seg.nt-unsaved[data-behaviour='shake']", timeout=20_000)
+    assert page.locator(".nt-seg.nt-unsaved").count() == 1
     assert not page.errors, page.errors
     page.close()
 
@@ -475,6 +491,13 @@ def test_the_3d_view_shows_the_robot_and_follows_the_timeline_cursor(server, con
 
     after = _wait(changed, "the pose on screen to change", 30)
     assert after.std() > 8
+    # one set of playback controls: the page's (viser's own panel is not drawn)
+    for name in ("Play", "Frame", "Speed"):
+        assert frame.get_by_text(name, exact=True).count() == 0, f"viser's own {name!r} control"
+    shown = page.inner_text("#neme-frame")
+    page.locator("#neme-play").click()
+    _wait(lambda: page.inner_text("#neme-frame").split("·")[1] != shown.split("·")[1], "Play")
+    page.locator("#neme-pause").click()
     _shot(page, "scene.png")
     assert not page.errors, page.errors
     page.close()

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import json
 import os
 import secrets
 import shutil
@@ -241,7 +242,6 @@ def test_a_zoo_built_on_the_cluster_is_the_local_zoo(
     from conftest import write_untrained_neme
 
     from neme.evaluation.policies import PolicyConfig
-    from neme.evaluation.success import read_trials
     from neme.evaluation.zoo import ZooConfig, ZooMember, build_zoo
     from neme.workspace import Workspace
 
@@ -257,19 +257,24 @@ def test_a_zoo_built_on_the_cluster_is_the_local_zoo(
         roots[engine] = root = tmp_path / engine
         shutil.copytree(small_dataset, root)
         write_untrained_neme(root, Workspace(root).read_split("test"), hidden=8)
-    build_zoo(roots["local"], zoo, progress=False)
+    # the members' bench goes through bench_policy's Ray tasks, tested above: not again here
+    build_zoo(roots["local"], zoo, progress=False, bench=False)
     for k in ("RAY_AUTH_MODE", "RAY_AUTH_TOKEN_PATH"):
         monkeypatch.setenv(k, ray_cluster.env[k])
-    result = build_zoo(roots["ray"], zoo, progress=False, engine="ray",
+    result = build_zoo(roots["ray"], zoo, progress=False, engine="ray", bench=False,
                        ray=RayOptions(address=ray_cluster.address))  # fmt: skip
     assert [m.name for m in result.members] == ["a", "b"]
-    assert all(m.trained and m.scored and m.trials for m in result.members)
+    assert all(m.trained and m.scored and m.rollouts for m in result.members)
     local, ray = (_tree(roots[e], ("a", "b")) for e in ("local", "ray"))
     assert local.keys() == ray.keys() and len(local) > 4
     assert local == ray  # same checkpoints and rollouts, byte for byte
-    for name in ("a", "b"):
-        logs = [read_trials(roots[e] / "policies" / name / "bench" / "trials.csv") for e in roots]
-        assert logs[0].drop(columns="wall_s").equals(logs[1].drop(columns="wall_s"))
+    for name in ("a", "b"):  # and the same scores of every checkpoint
+        rows = []
+        for e in roots:
+            (cache,) = (roots[e] / "policies" / name / "scores").glob("*.json")
+            checkpoints = json.loads(cache.read_text())["checkpoints"]
+            rows.append({ck: v["rows"] for ck, v in checkpoints.items()})
+        assert rows[0] == rows[1] and len(rows[0]) == 2
 
 
 @pytest.mark.slow

@@ -11,6 +11,7 @@
   "use strict";
 
   var MARGIN = { l: 64, r: 14, t: 6, b: 26 };
+  var TITLE_H = 14;  // px: the strip of a lane's title, above its data
   var HEIGHT = { group: 84, probabilities: 64, suggestions: 34, events: 46, segments: 40 };
   var GAP = 6;
   var EDGE_PX = 6;          // grab distance of a segment edge
@@ -289,7 +290,8 @@
         if (l.kind === "segments" || l.kind === "suggestions" || l.kind === "events") return;
         yi += 1;
         var name = yi === 1 ? "yaxis" : "yaxis" + yi, ref = yi === 1 ? "y" : "y" + yi;
-        var dom = [1 - (l.top + l.h) / H, 1 - l.top / H];
+        // the lane's title has its own strip above the data (it was drawn over the curves)
+        var dom = [1 - (l.top + l.h) / H, 1 - (l.top + Math.min(TITLE_H, l.h / 3)) / H];
         axes[name] = { domain: dom, anchor: "x", zeroline: false, nticks: 3, tickfont: { size: 9 },
                        fixedrange: true, automargin: false, gridcolor: "rgba(128,128,128,0.15)" };
         if (l.kind === "group") {
@@ -379,11 +381,13 @@
         var box = segBox(s.start_s, s.end_s);
         if (!box) return;
         var cls = "nt-seg" + (i === S.selected ? " nt-selected" : "") + (s.source === "model" ? " nt-model" : "") +
+                  (s.unsaved ? " nt-unsaved" : "") +
                   (S.prov && S.prov.kind === "resize" && S.prov.index === i ? " nt-editing" : "");
         var label = box[1] > 48 ? (labels[s.behaviour] || s.behaviour) : "";
         html.push('<div class="' + cls + '" data-index="' + i + '" data-behaviour="' + s.behaviour + '" style="left:' +
                   box[0].toFixed(1) + "px;width:" + box[1].toFixed(1) + "px;background:" + (colours[s.behaviour] || "#888") +
-                  '" title="' + (labels[s.behaviour] || s.behaviour) + " " + fmt(s.start_s) + " \u2013 " + fmt(s.end_s) + '">' + label + "</div>");
+                  '" title="' + (labels[s.behaviour] || s.behaviour) + " " + fmt(s.start_s) + " \u2013 " + fmt(s.end_s) +
+                  (s.unsaved ? " (not saved)" : "") + '">' + label + "</div>");
       });
       segTrack.innerHTML = html.join("");
       var sugg = S.vw && S.vw.suggestions;
@@ -397,7 +401,8 @@
                   box[1].toFixed(1) + "px;height:" + Math.max(2, conf * hh).toFixed(1) + "px;background:" + (colours[name] || "#888") +
                   '" title="NeME: ' + (labels[name] || name) + " (" + Math.round(conf * 100) + "%) " + fmt(r[0]) + " \u2013 " + fmt(r[1]) + '"></div>');
         });
-        disagreements(sugg.runs, items).forEach(function (d) {
+        // with no labels there is nothing to disagree with: no strip (it was red end to end)
+        (items.length ? disagreements(sugg.runs, items) : []).forEach(function (d) {
           var box = segBox(d[0], d[1]);
           if (box) sh.push('<div class="nt-dis" style="left:' + box[0].toFixed(1) + "px;width:" + box[1].toFixed(1) + 'px"></div>');
         });
@@ -469,7 +474,7 @@
           var s = S.segs.items[S.selected];
           msg = "Segment " + (S.selected + 1) + ": " + (labels[s.behaviour] || s.behaviour) + " " + secs(s.start_s) + " \u2013 " + secs(s.end_s) +
                 ". Drag its edges; 1\u20137 relabels, Delete removes, s splits at the cursor.";
-        } else msg = "Drag across the lanes to select a range; click a segment to select it; wheel zooms, shift+wheel or the overview pans; click the time axis to move the cursor.";
+        } else msg = "Drag across the lanes to select a range; click a segment to select it; wheel zooms, shift+wheel or the overview pans; click the time axis to move the cursor; ? lists every key.";
       }
       status.textContent = msg;
     }
@@ -753,6 +758,31 @@
       schedule(false);
     }
 
+    // "?": every key and gesture of the timeline, on top of it
+    var help = el("div", "nt-help", rootEl);
+    help.style.display = "none";
+    (function () {
+      var rows = Object.keys(hotkeys).sort().map(function (k) {
+        return ["<kbd>" + k + "</kbd>", "label the selection (or relabel the selected segment): " + labels[hotkeys[k]]];
+      }).concat([
+        ["drag", "across the lanes: select a range; a segment's edge: resize it"],
+        ["click", "a segment: select it; the time axis: move the cursor"],
+        ["<kbd>Delete</kbd> <kbd>Backspace</kbd>", "remove the selected segment"],
+        ["<kbd>s</kbd>", "split the segment under the cursor at the cursor"],
+        ["<kbd>Ctrl</kbd>+<kbd>Z</kbd> / <kbd>Ctrl</kbd>+<kbd>Y</kbd>", "undo / redo (every edit is saved as a version)"],
+        ["<kbd>+</kbd> <kbd>-</kbd>, wheel", "zoom"],
+        ["<kbd>\u2190</kbd> <kbd>\u2192</kbd>, shift+wheel", "pan (or drag the overview)"],
+        ["<kbd>Esc</kbd>", "cancel the selection; close this sheet"],
+        ["<kbd>?</kbd>", "show or hide this sheet"]
+      ]);
+      help.innerHTML = "<b>Timeline keys</b> (after using the pointer on the timeline)<table>" +
+        rows.map(function (r) { return "<tr><td>" + r[0] + "</td><td>" + r[1] + "</td></tr>"; }).join("") + "</table>";
+    })();
+    function toggleHelp(show) {
+      var on = show === undefined ? help.style.display === "none" : show;
+      help.style.display = on ? "" : "none";
+    }
+
     // keyboard: while the page has focus and no text field is focused
     function onKey(e) {
       if (!element.isConnected) { document.removeEventListener("keydown", onKey); return; }
@@ -766,6 +796,7 @@
         return;
       }
       if (e.altKey) return;
+      if (k === "?") { toggleHelp(); e.preventDefault(); return; }
       if (hotkeys[k]) { choose(hotkeys[k]); e.preventDefault(); }
       else if ((k === "Delete" || k === "Backspace") && S.selected !== null) { emit({ type: "delete", index: S.selected }); e.preventDefault(); }
       else if (k === "s" || k === "S") {
@@ -781,6 +812,7 @@
         }
         e.preventDefault();
       } else if (k === "Escape") {
+        if (help.style.display !== "none") { toggleHelp(false); return; }
         S.brush = null;
         if (S.selected !== null) select(null);
       } else if (k === "+" || k === "=") zoomBy(0.5);
