@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import html
 import logging
+from collections.abc import Sequence
 
 import gradio as gr
 import pandas as pd
@@ -38,7 +39,7 @@ from app.catalog import DataRoot
 from app.evaluate import EvaluationData, chunks_display, summary_display
 from app.progress import BenchJob, bench_status
 from app.proxy import scene_src
-from app.scene import SceneManager
+from app.scene import HUMAN_COLOUR, SceneManager
 from app.timeline import (
     cursor_payload,
     make_timeline,
@@ -49,6 +50,7 @@ from app.timeline import (
     view_payload,
 )
 from neme.behaviours import BEHAVIOURS, behaviour
+from neme.evaluation.figures import POLICY_COLOURS
 
 log = logging.getLogger(__name__)
 
@@ -110,6 +112,23 @@ def bounds_error(index, start, end, segments: int) -> str | None:
     if float(start) >= float(end):
         return f"start {start:g} s is not before end {end:g} s: nothing was saved"
     return None
+
+
+def scene_legend_html(policies: Sequence[tuple[str, str]] = ()) -> str:
+    """The 3D view's legend: the teleoperated robot, the human, each compared policy in the
+    colour its bars have (``policies``: (label, hex colour)).
+
+    >>> "#ff8c00" in scene_legend_html([("xbg epoch_03", "#ff8c00")])
+    True
+    """
+    human = "#{:02x}{:02x}{:02x}".format(*HUMAN_COLOUR)
+    items = [("teleoperated (the recording)", "#b4b4b4"), ("human", human), *policies]
+    return "".join(
+        f'<span class="neme-key" style="margin-right:14px;white-space:nowrap">'
+        f'<span style="display:inline-block;width:11px;height:11px;border-radius:2px;'
+        f'background:{c};margin-right:4px;vertical-align:-1px"></span>{html.escape(n)}</span>'
+        for n, c in items
+    )
 
 
 def _choices(data: DataRoot) -> list[tuple[str, str]]:
@@ -305,6 +324,7 @@ def build_blocks(
                     build_bench_tab(demo, data, scenes, static_prefix=static_prefix)
             with gr.Column(scale=2):
                 scene_html = gr.HTML("<p>starting the 3D view…</p>", elem_id="neme-scene")
+                scene_legend = gr.HTML(scene_legend_html(), elem_id="neme-scene-legend")
                 with gr.Row():
                     play = gr.Button("▶ Play", size="sm", elem_id="neme-play")
                     pause = gr.Button("❚❚ Pause", size="sm", elem_id="neme-pause")
@@ -469,14 +489,15 @@ def build_blocks(
             """Back on Annotate, the view shows the recording being labelled again (the
             comparison or a bench replay may have drawn other robots or another recording)."""
             if not s.is_open:
-                return
+                return gr.skip()
             scene = scenes.find(request.session_hash)
             if scene is None or (scene.recording_id == s.recording_id and len(scene.robots) == 1):
-                return
+                return gr.skip()
             t_s = scene.time_s if scene.recording_id == s.recording_id else 0.0
             show(request, data.read(s.recording_id)).set_time(t_s)
+            return scene_legend_html()
 
-        annotate_tab.select(on_annotate_tab, [session], None)
+        annotate_tab.select(on_annotate_tab, [session], [scene_legend])
 
         def on_author(name, s, request: gr.Request):
             # logged in, the author is the user; else the name as typed: an empty name makes
@@ -735,8 +756,10 @@ def build_blocks(
             out = evaluation.compare(pa, ca, pb, cb, rid or None)
             t.compare = out
             scene = show(request, evaluation.recording(out["recording_id"]))
-            scene.add_robot(out["a"]["label"], out["joints_a"])
-            scene.add_robot(out["b"]["label"], out["joints_b"])
+            sides = [(out[k]["label"], POLICY_COLOURS[i]) for i, k in enumerate("ab")]
+            for (label, colour), joints in zip(sides, (out["joints_a"], out["joints_b"])):
+                rgb = tuple(int(colour[i : i + 2], 16) for i in (1, 3, 5))
+                scene.add_robot(label, joints, colour=rgb)
             t.last_frame = -1
             chunks = chunks_display(evaluation.chunks(pa, ca, out["recording_id"]), out["dtw_unit"])
             return (
@@ -749,6 +772,7 @@ def build_blocks(
                 chunks,
                 _compare_notes(out),
                 out["recording_id"],
+                scene_legend_html(sides),
             )
 
         compare_btn.click(
@@ -764,6 +788,7 @@ def build_blocks(
                 chunks_table,
                 cmp_notes,
                 cmp_recording,
+                scene_legend,
             ],
         )
 

@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from neme.errors import NemeError
+from neme.evaluation.figures import POLICY_COLOURS
 from robot_model import Kinematics, RobotModel, load_ergocub
 from robot_model.visual import (
     PoseTrack,
@@ -65,15 +66,15 @@ GUI_SLIDER_S = 0.25
 CAMERA_LOOK_AT = (0.35, 0.0, 0.75)
 CAMERA_POSITION = (2.6, 2.0, 1.75)
 
-#: Ghost colours (RGB), in the order ghosts are added.
-GHOST_COLOURS: tuple[tuple[int, int, int], ...] = (
-    (255, 140, 0),
-    (0, 170, 190),
-    (160, 80, 230),
-    (60, 180, 75),
-    (230, 50, 150),
-    (50, 110, 240),
-)
+#: The 3D view's width / height on the page (its narrower half-angle keeps things in view).
+VIEW_ASPECT = 456 / 520
+
+#: Ghost colours (RGB), in the order ghosts are added: the compared policies' colours of the
+#: figures (:data:`neme.evaluation.figures.POLICY_COLOURS`), one colour per policy everywhere.
+GHOST_COLOURS: tuple[tuple[int, int, int], ...] = tuple(
+    tuple(int(c[i : i + 2], 16) for i in (1, 3, 5)) for c in POLICY_COLOURS
+)  # type: ignore[assignment]
+HUMAN_COLOUR = (40, 90, 200)
 
 #: Lateral spacing of ghosts [m]: the k-th one stands at y = +-ceil(k / 2) * GHOST_SPACING_M.
 GHOST_SPACING_M = 0.9
@@ -534,16 +535,20 @@ class RobotScene:
         self._show(0, notify=True)
 
     def _frame_robots(self) -> None:
-        """Move the camera back along its default direction until every robot is in view.
+        """Move the camera back along its default direction until every robot and the human
+        are in view.
 
         With ghosts beside the loaded robot the view widens (every connected browser's camera
         and the one new browsers start with); back with the loaded robot alone, it returns.
+        The human's skeleton (where it is 98% of the time) is kept inside the view's cone.
         """
         span = max(
             (abs(float(r.offset[1])) + abs(float(r.offset[0])) for r in self._robots.values()),
             default=0.0,
         )
         zoom = 1.0 + 0.6 * span
+        if self._human is not None:
+            zoom = max(zoom, self._zoom_for(self._human_box()))
         if abs(zoom - self._camera_zoom) < 1e-6:
             return
         self._camera_zoom = zoom
@@ -554,6 +559,36 @@ class RobotScene:
             with client.atomic():
                 client.camera.look_at = CAMERA_LOOK_AT
                 client.camera.position = position
+
+    def _human_box(self) -> np.ndarray:
+        """The corners (8, 3) of the box the human's keypoints stay in 98% of the time, in the
+        scene's frame (m)."""
+        pts = self._human[0].reshape(-1, 3).astype(np.float64)
+        pts = pts[np.isfinite(pts).all(axis=1)]
+        if not len(pts):
+            return np.zeros((0, 3))
+        lo, hi = np.percentile(pts, 1, axis=0), np.percentile(pts, 99, axis=0)
+        lo[2] += self.visual.root_height
+        hi[2] += self.visual.root_height
+        return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                         for z in (lo[2], hi[2])])  # fmt: skip
+
+    def _zoom_for(self, points: np.ndarray, most: float = 4.0) -> float:
+        """The least zoom (from 1, in steps of 0.05) at which ``points`` are inside the view's
+        cone (the narrower of its half-angles, with a 10% margin)."""
+        if not len(points):
+            return 1.0
+        target = np.asarray(CAMERA_LOOK_AT, dtype=np.float64)
+        back = np.asarray(CAMERA_POSITION, dtype=np.float64) - target
+        half = math.atan(math.tan(self.server.initial_camera.fov / 2) * VIEW_ASPECT) * 0.9
+        for zoom in np.arange(1.0, most + 1e-9, 0.05):
+            eye = target + zoom * back
+            axis = (target - eye) / np.linalg.norm(target - eye)
+            rays = points - eye
+            cos = rays @ axis / np.linalg.norm(rays, axis=1)
+            if np.all(cos > math.cos(half)):
+                return float(zoom)
+        return most
 
     @property
     def camera_zoom(self) -> float:
@@ -716,7 +751,7 @@ class RobotScene:
             cloud = scene.add_point_cloud(
                 "/human/joints",
                 points=np.zeros((len(keypoints), 3), np.float32),
-                colors=(40, 90, 200),
+                colors=HUMAN_COLOUR,
                 point_size=0.04,
                 point_shape="circle",
                 precision="float32",

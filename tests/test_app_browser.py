@@ -371,6 +371,18 @@ def test_the_comparison_reads_as_finished_and_annotate_gets_its_view_back(
     legend = page.locator("#neme-fig1-a .legend").first.text_content()
     assert "checkpoint each criterion picks" in legend
 
+    # one colour per policy: the bars and the legend of the 3D view (its robots' colours)
+    bars = page.evaluate(
+        "[...document.querySelectorAll('#neme-mf1 .trace.bars')].map((t) =>"
+        " getComputedStyle(t.querySelector('.point path')).fill)"
+    )
+    keys = page.evaluate(
+        "[...document.querySelectorAll('#neme-scene-legend .neme-key')].map((k) =>"
+        " [k.textContent, getComputedStyle(k.firstElementChild).backgroundColor])"
+    )
+    colours = dict(keys)
+    assert "human" in colours and len(keys) == 4, keys
+    assert bars == [c for name, c in keys[2:]], (bars, keys)
     # the tables: rounded, in seconds from the start, with units; why four classes
     summary = page.inner_text("#neme-summary")
     assert not re.search(r"\d\.\d{5,}", summary), summary  # no raw floats

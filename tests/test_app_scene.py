@@ -202,18 +202,44 @@ def test_the_camera_steps_back_to_show_every_robot_and_returns(robot, recording)
 
     with RobotScene(robot, gui=False) as s:
         s.load(recording)
-        alone = distance(s)
+        alone, zoom_alone = distance(s), s.camera_zoom  # the robot and its human in view
         s.add_robot("policy A", recording.joints)
         s.add_robot("policy B", recording.joints)  # at y = +0.9 and -0.9
         wide = distance(s)
-        assert s.camera_zoom > 1.4 and wide > 1.4 * alone
+        assert s.camera_zoom >= 1.5 and wide > 1.1 * alone
         # the view's half-width at the ghosts' distance covers them (and half a robot more)
         half_fov = math.atan(math.tan(s.server.initial_camera.fov / 2) * 456 / 520)
         assert (wide - 0.9) * math.tan(half_fov) > 0.9 + 0.3
         s.remove_robot("policy B")
         assert alone < distance(s) <= wide
         s.load(recording)  # ghosts go with the recording
-        assert distance(s) == pytest.approx(alone) and s.camera_zoom == 1.0
+        assert distance(s) == pytest.approx(alone) and s.camera_zoom == zoom_alone
+
+
+def test_the_camera_keeps_a_far_human_in_view(robot):
+    rec = make_recording()
+    far = rec.channels["human"].data.copy()
+    far[:, 0::3] += 2.3  # 3.5 m in front of the robot: out of the default view
+    rec = dataclasses.replace(
+        rec,
+        channels={**rec.channels, "human": dataclasses.replace(rec.channels["human"], data=far)},
+    )
+
+    def inside(s, points) -> bool:
+        cam = s.server.initial_camera
+        eye, target = np.asarray(cam.position), np.asarray(cam.look_at)
+        axis = (target - eye) / np.linalg.norm(target - eye)
+        half = math.atan(math.tan(cam.fov / 2) * 456 / 520)
+        rays = points - eye
+        return bool(np.all(rays @ axis / np.linalg.norm(rays, axis=1) > math.cos(half)))
+
+    with RobotScene(robot, gui=False) as s:
+        s.load(make_recording())
+        near_zoom = s.camera_zoom
+        s.load(rec)
+        pts = far.reshape(len(far), -1, 3)[:, :, :].reshape(-1, 3)
+        pts = pts[np.isfinite(pts).all(axis=1)] + (0.0, 0.0, s.visual.root_height)
+        assert s.camera_zoom > near_zoom and inside(s, pts)
 
 
 def test_trail_covers_the_last_seconds_of_the_hands(scene, recording, kin):
@@ -541,16 +567,5 @@ def test_scene_renders_through_the_proxy_in_chromium(proxied):
                 else 1.0
             )
         assert changed >= 0.002, changed  # the arm moved on screen
-        # viser's own time control drives the scene, and follows it
-        box = page.locator(
-            "input[type=number], input[inputmode=decimal], input[inputmode=numeric]"
-        ).first
-        box.fill("42")
-        box.press("Enter")
-        while scene.frame != 42 and time.monotonic() < deadline + 25:
-            time.sleep(0.1)
-        assert scene.frame == 42
-        scene.set_frame(17)
-        while box.input_value() != "17" and time.monotonic() < deadline + 30:
-            time.sleep(0.1)
-        assert box.input_value() == "17"
+        # the app's scenes have no controls of viser's own: the page's transport row is the one
+        assert page.locator("input[type=number]").count() == 0

@@ -203,12 +203,17 @@ def _value(entry, name: str, measure: str) -> float:
     return math.nan if v is None or pd.isna(v) else float(v)
 
 
+#: One colour per compared policy, in order (A, B, ...): the bars here and the robots in 3D.
+POLICY_COLOURS: tuple[str, ...] = ("#ff8c00", "#00aabe", "#a050e6", "#3cb44b", "#e63296", "#326ef0")
+
+
 def mf1_bars(
     scores: Mapping[str, pd.Series | pd.DataFrame | Mapping[str, float | None]],
     classes: Sequence[str] = MF1_CLASSES,
     *,
     measure: str = "mF1",
     title: str | None = None,
+    colours: Sequence[str] = POLICY_COLOURS,
 ) -> go.Figure:
     """Grouped bars of a measure per class, one bar group per class and one colour per entry.
 
@@ -225,6 +230,8 @@ def mf1_bars(
             absent) gets no bar and the text ``–``.
         classes: behaviour names, ``"average"`` (table 2's four classes) or ``"all"``.
         measure: the column read from a frame (``"mF1"`` or ``"mA"``), also the axis title.
+        colours: the entries' colours, in order (default :data:`POLICY_COLOURS`, as the
+            compared robots are drawn in 3D).
 
     Raises:
         FigureError: no entries.
@@ -233,11 +240,12 @@ def mf1_bars(
         raise FigureError("mf1_bars needs at least one entry to draw")
     labels = [_class_label(c) for c in classes]
     fig = go.Figure()
-    for name, entry in scores.items():
+    for k, (name, entry) in enumerate(scores.items()):
         values = [_value(entry, c, measure) for c in classes]
         fig.add_trace(
             go.Bar(
                 name=str(name),
+                marker={"color": colours[k % len(colours)]},
                 x=labels,
                 y=values,
                 text=["–" if math.isnan(v) else f"{v:.1f}" for v in values],
