@@ -50,15 +50,20 @@ from app.timeline import (
     view_payload,
 )
 from neme.behaviours import BEHAVIOURS, behaviour
-from neme.evaluation.figures import POLICY_COLOURS
+from neme.evaluation.figures import POLICY_COLOUR_NAMES, POLICY_COLOURS
 
 log = logging.getLogger(__name__)
 
 SPEEDS = ("0.25", "0.5", "1", "2", "4")
 CSS = """
 #neme-status {font-family: monospace; font-size: 0.9em}
-#neme-scene iframe {width: 100%; height: 520px; border: 0; border-radius: 6px}
+#neme-scene iframe {width: 100%; height: min(520px, calc(100vh - 250px)); border: 0; border-radius: 6px}
 #neme-table2 {overflow-x: auto !important; max-width: 100%}
+/* in sight while the fields, suggestions or the DTW alignment below are used: the 3D view's
+   column and the timeline (its lanes fit the window's height, the labels lane last) */
+.gradio-container {overflow: clip !important}  /* hidden made it a scroll box: no sticky */
+#neme-view-col {position: sticky; top: 4px; align-self: flex-start; max-height: 100vh; overflow-y: auto}
+#timeline {position: sticky; top: 0; z-index: 20; background: var(--background-fill-primary)}
 """
 
 
@@ -322,7 +327,7 @@ def build_blocks(
                             )
                             alignment_plot = gr.Plot(label="alignment", elem_id="neme-alignment")
                     build_bench_tab(demo, data, scenes, static_prefix=static_prefix)
-            with gr.Column(scale=2):
+            with gr.Column(scale=2, elem_id="neme-view-col"):
                 scene_html = gr.HTML("<p>starting the 3D view…</p>", elem_id="neme-scene")
                 scene_legend = gr.HTML(scene_legend_html(), elem_id="neme-scene-legend")
                 with gr.Row():
@@ -348,6 +353,7 @@ def build_blocks(
             log.info("3D view of %s: %s", rec.meta.id, why)
             scene = scene_for(request)
             scene.load(rec, robot=robot)
+            scene.set_legend([])
             return scene
 
         def annotation_outputs(
@@ -760,6 +766,9 @@ def build_blocks(
             for (label, colour), joints in zip(sides, (out["joints_a"], out["joints_b"])):
                 rgb = tuple(int(colour[i : i + 2], 16) for i in (1, 3, 5))
                 scene.add_robot(label, joints, colour=rgb)
+            scene.set_legend(
+                [(label, POLICY_COLOUR_NAMES[i]) for i, (label, _) in enumerate(sides)]
+            )
             t.last_frame = -1
             chunks = chunks_display(evaluation.chunks(pa, ca, out["recording_id"]), out["dtw_unit"])
             return (

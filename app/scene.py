@@ -299,6 +299,8 @@ class RobotScene:
             camera.position = CAMERA_POSITION
         self._camera_zoom = 1.0
         self._gui = self._build_gui() if gui else None
+        if not gui:  # viser's panel holds the legend of the robots: no controls of its own
+            self._legend = self._build_legend()
         # The robot stands in its neutral pose until a recording is loaded.
         self._main = self.robot.name
         self._add_robot_nodes(
@@ -368,10 +370,27 @@ class RobotScene:
         if self._closed:
             raise SceneClosedError("the scene is closed")
 
-    def _build_gui(self):
+    def _panel(self):
         gui = self.server.gui
         gui.configure_theme(control_width="small", show_logo=False, show_share_button=False)
         gui.main_panel.float(x=-10, y=10)  # top right, over the canvas (which keeps the full width)
+        return gui
+
+    def _build_legend(self):
+        return self._panel().add_markdown("**teleoperated** (the recording) · **human** (blue)")
+
+    def set_legend(self, robots: Sequence[tuple[str, str]]) -> None:
+        """The view's legend: the teleoperated robot, the human and ``robots`` (name, colour
+        name) as drawn (no legend without the panel, ``gui=True``)."""
+        legend = getattr(self, "_legend", None)
+        if legend is None or self._closed:
+            return
+        parts = ["**teleoperated** (the recording)", "**human** (blue)"]
+        parts += [f"**{name}** ({colour})" for name, colour in robots]
+        legend.content = " · ".join(parts)
+
+    def _build_gui(self):
+        gui = self._panel()
         slider = gui.add_slider("Frame", min=0, max=1, step=1, initial_value=0, disabled=True)
         play = gui.add_button("Play", disabled=True)
         speed = gui.add_dropdown(

@@ -468,6 +468,36 @@ def test_the_small_things_of_the_annotator_s_day(server, context, data_root):
     page.close()
 
 
+def test_the_labels_lane_and_the_3d_view_stay_in_sight_at_1366_by_768(server, context, data_root):
+    from app.catalog import DataRoot
+
+    rid = DataRoot(data_root).ids()[5]
+    page = _open(context, server + f"?recording={rid}")
+    page.set_viewport_size({"width": 1366, "height": 768})
+    page.get_by_text("NeME suggestions").click()
+    page.get_by_role("button", name="Suggest", exact=True).click()  # the NeME lanes on
+    page.wait_for_selector(".nt-track-sugg .nt-sugg", timeout=60_000)
+    page.wait_for_selector(".nt-lane-title[data-lane='probabilities']", timeout=30_000)
+    time.sleep(1.0)
+
+    def in_sight(selector: str) -> bool:
+        box = page.locator(selector).first.bounding_box()
+        return box is not None and box["y"] >= -1 and box["y"] + box["height"] <= 768 + 1
+
+    assert in_sight(".nt-track-seg") and in_sight(".nt-main"), "below the fold at 768 px"
+    canvas = "#neme-scene iframe"
+    assert in_sight(canvas)
+    # using what is below the timeline: the fields, the suggestions, the probabilities
+    for target in ("#neme-sel-start", "#neme-segments", "#neme-recordings"):
+        page.locator(target).scroll_into_view_if_needed()
+        time.sleep(0.5)
+        assert in_sight(".nt-track-seg"), f"the labels lane scrolled away at {target}"
+        assert in_sight(canvas), f"the 3D view scrolled away at {target}"
+    _shot(page, "annotate-1366x768.png")
+    assert not page.errors, page.errors
+    page.close()
+
+
 def test_the_3d_view_shows_the_robot_and_follows_the_timeline_cursor(server, context, data_root):
     from app.catalog import DataRoot
 

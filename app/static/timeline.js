@@ -12,6 +12,7 @@
 
   var MARGIN = { l: 64, r: 14, t: 6, b: 26 };
   var TITLE_H = 14;  // px: the strip of a lane's title, above its data
+  var MIN_GROUP = 40;  // px: the least height of a joint lane
   var HEIGHT = { group: 84, probabilities: 64, suggestions: 34, events: 46, segments: 40 };
   var GAP = 6;
   var EDGE_PX = 6;          // grab distance of a segment edge
@@ -164,11 +165,24 @@
       return keys;
     }
 
+    function groupHeight() {
+      // the joint lanes share what the window's height leaves, so that the labels lane and the
+      // time axis stay in sight (at 1366 x 768 too); never under MIN_GROUP px each
+      if (!S.vw) return HEIGHT.group;
+      var n = S.vw.lanes.filter(function (l) { return !S.hidden.has(l.key); }).length;
+      if (!n) return HEIGHT.group;
+      var fixed = (S.vw.probabilities && !S.hidden.has("probabilities") ? HEIGHT.probabilities + GAP : 0) +
+                  (S.vw.suggestions ? HEIGHT.suggestions + GAP : 0) + (S.vw.events ? HEIGHT.events + GAP : 0) +
+                  (cfg.readonly ? 0 : HEIGHT.segments) + MARGIN.t + MARGIN.b + 110;  // overview, buttons, hint
+      var room = (window.innerHeight || 1000) * 0.62 - fixed;
+      return Math.max(MIN_GROUP, Math.min(HEIGHT.group, Math.floor(room / n - GAP)));
+    }
+
     function layoutLanes() {
-      var lanes = [], top = 0;
+      var lanes = [], top = 0, gh = groupHeight();
       function add(key, kind, title, h, data) { lanes.push({ key: key, kind: kind, title: title, top: top, h: h, data: data }); top += h + GAP; }
       if (S.vw) {
-        S.vw.lanes.forEach(function (l) { if (!S.hidden.has(l.key)) add(l.key, "group", l.title + (l.decimated ? "" : " \u00b7 every frame"), HEIGHT.group, l); });
+        S.vw.lanes.forEach(function (l) { if (!S.hidden.has(l.key)) add(l.key, "group", l.title + (l.decimated ? "" : " \u00b7 every frame"), gh, l); });
         if (S.vw.probabilities && !S.hidden.has("probabilities")) add("probabilities", "probabilities", "NeME probabilities", HEIGHT.probabilities, S.vw.probabilities);
         if (S.vw.suggestions) add("suggestions", "suggestions", "NeME suggestion (red: disagrees with the labels)", HEIGHT.suggestions, S.vw.suggestions);
         if (S.vw.events) add("events", "events", S.vw.events.title || "Events", HEIGHT.events, S.vw.events);
@@ -837,6 +851,13 @@
     if (window.ResizeObserver) {
       new ResizeObserver(function () { if (measure()) { drawOverview(); schedule(true); } }).observe(main);
     }
+    // the lanes' heights follow the window's (see groupHeight)
+    var lastH = window.innerHeight;
+    window.addEventListener("resize", function () {
+      if (!element.isConnected || Math.abs(window.innerHeight - lastH) < 8) return;
+      lastH = window.innerHeight;
+      schedule(true);
+    });
 
     // debugging and tests: what is drawn
     keep.api = {

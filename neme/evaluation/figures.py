@@ -205,6 +205,7 @@ def _value(entry, name: str, measure: str) -> float:
 
 #: One colour per compared policy, in order (A, B, ...): the bars here and the robots in 3D.
 POLICY_COLOURS: tuple[str, ...] = ("#ff8c00", "#00aabe", "#a050e6", "#3cb44b", "#e63296", "#326ef0")
+POLICY_COLOUR_NAMES: tuple[str, ...] = ("orange", "teal", "purple", "green", "pink", "blue")
 
 
 def mf1_bars(
