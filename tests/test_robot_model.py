@@ -284,3 +284,16 @@ def test_icub_loads_by_name_from_icub_models():
     assert all(Path(g.meshPath).is_file() for g in icub.visual_model.geometryObjects)
     with pytest.raises(URDFNotFoundError, match="iCubGazeboV2_5"):
         load_icub("iCubNoSuchRobot")
+
+
+def test_which_description_is_used_is_logged_once_not_at_every_load(caplog, monkeypatch):
+    import logging
+
+    from robot_model import load_ergocub, model
+
+    monkeypatch.setattr(model, "_LOGGED", set())
+    with caplog.at_level(logging.INFO, logger=model.logger.name):
+        for _ in range(3):  # as the app loads it at every recording opened
+            load_ergocub(prefer_real=False, visuals=False)
+    said = [r for r in caplog.records if "embedded ergoCub description" in r.getMessage()]
+    assert len(said) == 1
