@@ -1028,11 +1028,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--overwrite", action="store_true", help="replace existing output files")
     s.add_argument(
         "--labelstudio-url",
-        default="/data/local-files/?d=",
+        default=None,
         metavar="PREFIX",
         help="Label Studio: the URL prefix of the exported time-series CSV in the tasks' "
-        "data.csv (default: Label Studio's local files storage, with the export folder as "
-        "its document root; see data/README.md)",
+        "data.csv (default: /data/local-files/?d=<out folder name>/, Label Studio's local "
+        "files storage with the out folder's parent as its document root; data/README.md)",
     )
     s.set_defaults(func=_cmd_export)
 

@@ -67,7 +67,8 @@ def test_the_export_has_what_label_studio_needs_to_show_the_task(recording, tmp_
     series = config.find("TimeSeries")
     # the config's $csv is in every task, pointing at the CSV beside it
     key = series.get("value").lstrip("$")
-    assert task["data"][key] == "/data/local-files/?d=s01.labelstudio.csv"
+    # Label Studio's local files storage, its document root the export folder's parent
+    assert task["data"][key] == "/data/local-files/?d=ls/s01.labelstudio.csv"
     with (out / "s01.labelstudio.csv").open(newline="") as f:
         rows = list(csv.reader(f))
     header, body = rows[0], np.array(rows[1:], dtype=float)

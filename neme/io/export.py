@@ -341,7 +341,8 @@ def read_exported_labels(path: str | os.PathLike) -> LabelState:
 
 
 #: Where Label Studio finds the exported time-series CSV, by default: its local files storage,
-#: with ``LABEL_STUDIO_LOCAL_FILES_DOCUMENT_ROOT`` the export folder (data/README.md).
+#: with ``LABEL_STUDIO_LOCAL_FILES_DOCUMENT_ROOT`` the export folder's parent (Label Studio
+#: wants a storage in a subfolder of its document root) and ``<folder>/`` after this prefix.
 LABEL_STUDIO_URL = "/data/local-files/?d="
 LABEL_STUDIO_CSV = ".labelstudio.csv"
 LABEL_STUDIO_CONFIG = ".labelstudio.xml"
@@ -353,7 +354,7 @@ def export_labels(
     formats: Sequence[str] = FORMATS,
     *,
     overwrite: bool = False,
-    labelstudio_url: str = LABEL_STUDIO_URL,
+    labelstudio_url: str | None = None,
 ) -> dict[str, Path]:
     """Write the sidecar's current labels of a recording in each format; returns format -> file.
 
@@ -368,8 +369,10 @@ def export_labels(
     recording); see :mod:`neme.io.interchange`. For Label Studio, everything a project needs
     to show the task is written beside the tasks: the time-series CSV (``time`` and every
     joint and walking channel at 10 Hz, :func:`neme.io.interchange.labelstudio_series`), whose
-    URL the task holds in ``data.csv`` (``labelstudio_url`` + its file name), and the labelling
-    config that plots it (``.labelstudio.xml``).
+    URL the task holds in ``data.csv`` (``labelstudio_url`` + its file name; default
+    ``/data/local-files/?d=<out_dir's name>/``: Label Studio's local files storage with the
+    export folder's parent as its document root), and the labelling config that plots it
+    (``.labelstudio.xml``).
 
     Raises:
         LabelFormatError: an unknown format.
@@ -406,8 +409,11 @@ def export_labels(
         if {"labelstudio", "eaf"} & set(fmts)
         else None
     )
+    prefix = labelstudio_url
+    if prefix is None:
+        prefix = f"{LABEL_STUDIO_URL}{out_dir.resolve().name}/"
     for f, p in paths.items():
-        url = labelstudio_url + extra["labelstudio_csv"].name if f == "labelstudio" else None
+        url = prefix + extra["labelstudio_csv"].name if f == "labelstudio" else None
         write_labels(p, state, fmt=f, recording=rec, overwrite=overwrite, csv_url=url)
     if extra:
         text, columns = labelstudio_series(read_recording(src))  # the canonical 10 Hz
