@@ -114,6 +114,14 @@ def _x(page, t: float) -> float:
     return box["x"] + page.evaluate(f"window.__nemeTimeline.state.timeline.api.x2px({t})")
 
 
+def _drag(page, t0: float, t1: float, y: float) -> None:
+    """Drag across the timeline from ``t0`` to ``t1`` (seconds) at height ``y``: a range."""
+    page.mouse.move(_x(page, t0), y)
+    page.mouse.down()
+    page.mouse.move(_x(page, t1), y, steps=8)
+    page.mouse.up()
+
+
 def _image(locator) -> np.ndarray:
     from PIL import Image
 
@@ -149,10 +157,7 @@ def test_a_segment_made_in_the_ui_is_saved_and_still_there_after_a_reload(
     page = _open(context, server)
     lane = _stable_box(page, ".nt-lane-title[data-lane='head']")
     y = lane["y"] + 40
-    page.mouse.move(_x(page, 20.0), y)
-    page.mouse.down()
-    page.mouse.move(_x(page, 40.0), y, steps=10)
-    page.mouse.up()
+    _drag(page, 20.0, 40.0, y)
     page.keyboard.press("1")  # hotkey 1 = wave
     _wait(lambda: "saved v1" in page.inner_text("#neme-status"), "the save to be shown")
     store = DataRoot(data_root).label_store(_first_id(data_root))
@@ -186,10 +191,7 @@ def test_the_hotkeys_work_after_orbiting_the_3d_view(server, context, data_root)
     before = store.load().version
     lane = _stable_box(page, ".nt-lane-title[data-lane='head']")
     y = lane["y"] + 40
-    page.mouse.move(_x(page, 2.0), y)  # in the first view (0-40 s), clear of the other tests'
-    page.mouse.down()
-    page.mouse.move(_x(page, 12.0), y, steps=10)
-    page.mouse.up()
+    _drag(page, 2.0, 12.0, y)
     _wait(lambda: "press 1" in page.inner_text(".nt-status"), "the hint")  # and it holds:
     page.keyboard.press("2")  # hotkey 2 = shake
     _wait(lambda: store.load().version == before + 1, "the segment to be saved")
@@ -197,10 +199,7 @@ def test_the_hotkeys_work_after_orbiting_the_3d_view(server, context, data_root)
     new = [s for s in store.load().segments if 1.0 < s.start_s - t0 < s.end_s - t0 < 13.0]
     assert [s.behaviour for s in new] == ["shake"]
     # the keys stay with the timeline: a second range, another digit
-    page.mouse.move(_x(page, 13.0), y)
-    page.mouse.down()
-    page.mouse.move(_x(page, 18.0), y, steps=10)
-    page.mouse.up()
+    _drag(page, 13.0, 18.0, y)
     page.keyboard.press("1")
     _wait(lambda: store.load().version == before + 2, "the second segment to be saved")
     assert not page.errors, page.errors
@@ -220,10 +219,7 @@ def test_every_export_click_downloads_the_labels_shown(server, context, data_roo
     page.evaluate("window.scrollTo(0, 0)")
     lane = _stable_box(page, ".nt-lane-title[data-lane='head']")
     y = lane["y"] + 40
-    page.mouse.move(_x(page, 0.2), y)  # clear of the other tests' segments
-    page.mouse.down()
-    page.mouse.move(_x(page, 1.8), y, steps=6)
-    page.mouse.up()
+    _drag(page, 0.2, 1.8, y)
     page.keyboard.press("7")  # pick_still
     _wait(lambda: "saved v" in page.inner_text("#neme-status"), "the save")
     time.sleep(1.0)
@@ -442,10 +438,7 @@ def test_the_small_things_of_the_annotator_s_day(server, context, data_root):
     page.locator("#neme-author input, #neme-author textarea").first.press("Tab")
     time.sleep(1.0)
     before = store.load().version
-    page.mouse.move(_x(page, 2.0), lane["y"] + 40)
-    page.mouse.down()
-    page.mouse.move(_x(page, 6.0), lane["y"] + 40, steps=6)
-    page.mouse.up()
+    _drag(page, 2.0, 6.0, lane["y"] + 40)
     page.keyboard.press("1")
     _wait(lambda: "author" in page.inner_text("#neme-status"), "the refusal")
     assert store.load().version == before
@@ -456,10 +449,7 @@ def test_the_small_things_of_the_annotator_s_day(server, context, data_root):
     t0 = float(data.read(rid).timestamps[0])
     store.save([Segment(t0 + 30.0, t0 + 33.0, "still", author="bo")], author="bo",
                expected_version=before)  # fmt: skip  # someone else saves meanwhile
-    page.mouse.move(_x(page, 10.0), lane["y"] + 40)
-    page.mouse.down()
-    page.mouse.move(_x(page, 14.0), lane["y"] + 40, steps=6)
-    page.mouse.up()
+    _drag(page, 10.0, 14.0, lane["y"] + 40)
     page.keyboard.press("2")
     _wait(lambda: "conflict" in page.inner_text("#neme-status"), "the conflict")
     page.wait_for_selector(".nt-seg.nt-unsaved[data-behaviour='shake']", timeout=20_000)
