@@ -23,6 +23,7 @@ class FakeRequest:
     username: str | None = None
     headers: dict = field(default_factory=lambda: {"host": "127.0.0.1:7860"})
     url: SimpleNamespace = field(default_factory=lambda: SimpleNamespace(scheme="http"))
+    query_params: dict = field(default_factory=dict)  # the page's address: ?recording=...
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +34,8 @@ def page(eval_root, tmp_path_factory):
     demo = build_blocks(data, scenes)
     handlers = {}
     for f in demo.fns.values():
-        handlers.setdefault(f.fn.__name__, f.fn)
+        if f.fn is not None:  # not a browser-only (js) handler
+            handlers.setdefault(f.fn.__name__, f.fn)
     yield handlers, data, scenes, demo
     scenes.close_all()
 
@@ -50,7 +52,7 @@ def _open(handlers, data, demo, tab_id: str, author: str):
     session, tab = _states(demo)
     rid = data.ids()[0]
     out = handlers["on_load"](rid, author, False, session, tab, FakeRequest(tab_id))
-    return out[2], out[3], rid
+    return out[4], out[5], rid  # after the view, the name, the listing and its table
 
 
 def _event(**kw) -> str:
@@ -73,7 +75,7 @@ def test_a_timeline_create_event_is_saved_with_its_author(page):
     assert [x.behaviour for x in saved.segments] == ["shake"] and saved.segments[0].author == "ana"
     assert "saved" in out[3] and "v1" in out[3]  # the status shown
     rows = out[4]
-    assert list(rows["behaviour"]) == ["shake"]
+    assert list(rows["behaviour"]) == ["Handshake"]  # as the rest of the page names it
     # an overlapping create is refused with a message, nothing saved
     out = handlers["on_timeline"](
         _event(type="create", seq=2, start_s=15.0, end_s=25.0, behaviour="wave"),

@@ -89,7 +89,7 @@ def test_the_pages_timer_draws_table2_and_figure1_again_when_a_checkpoint_lands(
         demo = build_blocks(DataRoot(root), scenes)
     finally:
         scenes.close_all()
-    [tick] = [f.fn for f in demo.fns.values() if f.fn.__name__ == "on_bench_tick"]
+    [tick] = [f.fn for f in demo.fns.values() if f.fn and f.fn.__name__ == "on_bench_tick"]
     tab = _Tab()
     tab.compare = EvaluationData(root).compare("noisy", "epoch_02", "oracle", "replay")
     unchanged = tick(tab)
