@@ -154,7 +154,7 @@ def test_a_segment_made_in_the_ui_is_saved_and_still_there_after_a_reload(
 ):
     from app.catalog import DataRoot
 
-    page = _open(context, server)
+    page = _open(context, server + f"?recording={_first_id(data_root)}")
     lane = _stable_box(page, ".nt-lane-title[data-lane='head']")
     y = lane["y"] + 40
     _drag(page, 20.0, 40.0, y)
@@ -177,7 +177,7 @@ def test_a_segment_made_in_the_ui_is_saved_and_still_there_after_a_reload(
 def test_the_hotkeys_work_after_orbiting_the_3d_view(server, context, data_root):
     from app.catalog import DataRoot
 
-    page = _open(context, server)
+    page = _open(context, server + f"?recording={_first_id(data_root)}")
     canvas = page.frame_locator("#neme-scene iframe").locator("canvas").first
     canvas.wait_for(timeout=60_000)
     box = canvas.bounding_box()
@@ -207,7 +207,7 @@ def test_the_hotkeys_work_after_orbiting_the_3d_view(server, context, data_root)
 
 
 def test_every_export_click_downloads_the_labels_shown(server, context, data_root):
-    page = _open(context, server)
+    page = _open(context, server + f"?recording={_first_id(data_root)}")
 
     def download(button: str) -> str:
         with page.expect_download(timeout=12_000) as d:
@@ -491,7 +491,7 @@ def test_the_labels_lane_and_the_3d_view_stay_in_sight_at_1366_by_768(server, co
 def test_the_3d_view_shows_the_robot_and_follows_the_timeline_cursor(server, context, data_root):
     from app.catalog import DataRoot
 
-    page = _open(context, server)
+    page = _open(context, server + f"?recording={_first_id(data_root)}")
     frame = page.frame_locator("#neme-scene iframe")
     canvas = frame.locator("canvas").first
     canvas.wait_for(timeout=60_000)

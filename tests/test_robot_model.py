@@ -237,6 +237,9 @@ def test_falls_back_to_the_embedded_model_when_nothing_is_installed(no_model_pat
     for var in MODEL_PATH_VARIABLES:
         no_model_paths.setenv(var, "")
     assert find_ergocub() is None
+    from robot_model import model
+
+    no_model_paths.setattr(model, "_LOGGED", set())  # said once per process: say it here
     with caplog.at_level("INFO"):
         robot = load_ergocub()
     assert robot.source == "embedded" and robot.urdf == embedded_urdf()
