@@ -582,7 +582,9 @@ class RobotScene:
     def _human_box(self) -> np.ndarray:
         """The corners (8, 3) of the box the human's keypoints stay in 98% of the time, in the
         scene's frame (m)."""
-        pts = self._human[0].reshape(-1, 3).astype(np.float64)
+        frames = self._human[0]
+        step = max(1, len(frames) // 2048)  # a few thousand frames tell where the human stays
+        pts = frames[::step].reshape(-1, 3).astype(np.float64)
         pts = pts[np.isfinite(pts).all(axis=1)]
         if not len(pts):
             return np.zeros((0, 3))

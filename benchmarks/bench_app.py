@@ -89,7 +89,8 @@ What it does:
    - *props*: the timeline's ``overview`` prop of the new recording reached the page;
    - *timeline*: its plot holds the new recording (x range and last point at the end);
    - *3D pose*: the 3D view rendered the robot in the new recording's first pose;
-   - *slider*: the viser panel's frame slider ends at the last frame;
+   - *slider*: the viser panel's frame slider ends at the last frame (``-`` in the app, whose
+     scenes have no viser controls: the page's transport row is the only one);
    - *info*: the frame line under the 3D view (``#neme-frame``) reads ``/ <last frame>``.
 
    The page's times are taken by a probe in the page; *3D pose* and *slider* by one in the
@@ -437,7 +438,8 @@ OPEN_SCENE_PROBE_JS = """(opt) => {
 }"""
 
 #: Whether the 3D view's frame's pose and slider probes saw the new recording (or time is up).
-OPEN_SCENE_DONE_JS = """(opt) => (window.__openScene.slider !== null
+OPEN_SCENE_DONE_JS = """(opt) => ((window.__openScene.slider !== null
+      || !document.querySelector('[role=slider]'))  /* the app's scenes have no slider now */
     && window.__pose.firstChangeAfter(opt.sel) !== null)
   || performance.timeOrigin + performance.now() > opt.sel + opt.timeout_ms"""
 
