@@ -122,6 +122,15 @@ def _drag(page, t0: float, t1: float, y: float) -> None:
     page.mouse.up()
 
 
+def _compare(page) -> None:
+    """Open the comparison tab, compare the default checkpoints, wait for the mF1 bars."""
+    page.get_by_role("tab", name="Compare policies").click()
+    page.wait_for_selector("#neme-compare", timeout=20_000)
+    time.sleep(1.0)  # checkpoint lists filled on load
+    page.click("#neme-compare")
+    page.wait_for_selector("#neme-mf1 .main-svg", timeout=60_000)
+
+
 def _image(locator) -> np.ndarray:
     from PIL import Image
 
@@ -556,11 +565,7 @@ def test_comparing_two_policies_shows_their_mf1(server, context, data_root):
     from app.evaluate import EvaluationData
 
     page = _open(context, server)
-    page.get_by_role("tab", name="Compare policies").click()
-    page.wait_for_selector("#neme-compare", timeout=20_000)
-    time.sleep(1.0)  # checkpoint lists filled on load
-    page.click("#neme-compare")
-    page.wait_for_selector("#neme-mf1 .main-svg", timeout=60_000)
+    _compare(page)
     expected = EvaluationData(data_root).compare("noisy", "epoch_03", "oracle", "replay")
     text = page.inner_text("#neme-mf1")
     for side in ("scores_a", "scores_b"):
@@ -601,11 +606,7 @@ def test_the_comparison_says_which_criterion_predicts_sr_and_marks_its_pick(
     study = EvaluationData(data_root).study()
     assert study is not None and {"mF1", "dtw"} <= set(study.present)
     page = _open(context, server)
-    page.get_by_role("tab", name="Compare policies").click()
-    page.wait_for_selector("#neme-compare", timeout=20_000)
-    time.sleep(1.0)  # checkpoint lists filled on load
-    page.click("#neme-compare")
-    page.wait_for_selector("#neme-mf1 .main-svg", timeout=60_000)
+    _compare(page)
     page.get_by_text("Which criterion predicts SR").click()
     page.wait_for_selector("#neme-study table", timeout=60_000)
     text = page.inner_text("#neme-study")

@@ -50,6 +50,7 @@ refused, naming them and the file::
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import logging
 import os
@@ -350,11 +351,23 @@ class _MemberJob:
     threads: int | None
 
 
+@functools.lru_cache(maxsize=1)
+def _scoring_inputs(root: str, manifest_sha256: str, neme_files: tuple) -> tuple:
+    """The test recordings, the default NeME and its seed members of a data root, read once per
+    process for every member scored in it (again when the manifest or a NeME file changes)."""
+    from neme.classifier.predict import Predictor
+    from neme.evaluation.ensemble import seed_members
+    from neme.workspace import Workspace
+
+    ws = Workspace(root)
+    neme_dir = ws.default_classifier().path
+    members = [Predictor.from_checkpoint(p) for p in seed_members(neme_dir)]
+    return ws.read_split("test"), Predictor.from_checkpoint(neme_dir), members
+
+
 def _build_member(job: _MemberJob) -> ZooMemberReport:
     """Train, roll out and score one member (in this process or a worker's)."""
-    from neme.classifier.predict import Predictor
     from neme.cluster import check_visible
-    from neme.evaluation.ensemble import seed_members
     from neme.evaluation.policies.rollout import rollout_policy
     from neme.evaluation.policies.training import ensure_policy
     from neme.evaluation.scoring import score_policies
@@ -376,13 +389,16 @@ def _build_member(job: _MemberJob) -> ZooMemberReport:
     t = time.perf_counter()
     ws = Workspace(job.root)
     neme_dir = ws.default_classifier().path
+    stamp = tuple(sorted((str(f), f.stat().st_mtime_ns) for f in neme_dir.parent.rglob("*")
+                         if f.is_file()))  # fmt: skip
+    recordings, predictor, ensemble = _scoring_inputs(str(job.root), ws.manifest_sha256(), stamp)
     (scores,) = score_policies(
         [load_policy(pdir)],
-        ws.read_split("test"),
-        Predictor.from_checkpoint(neme_dir),
+        recordings,
+        predictor,
         kinematics=ws.kinematics,
         progress=progress,
-        ensemble=[Predictor.from_checkpoint(p) for p in seed_members(neme_dir)],
+        ensemble=ensemble,
     )
     report.scored = int(scores.timing.get("scored", 0))
     report.seconds["score"] = time.perf_counter() - t
