@@ -96,8 +96,10 @@ class RayOptions:
             raise ConfigError("RayOptions.address is empty: give HOST:PORT, auto, or no address")
         if self.cpus is not None and (int(self.cpus) != self.cpus or self.cpus < 1):
             raise ConfigError(f"RayOptions.cpus={self.cpus!r} must be a positive integer")
-        if self.object_store_mb < 64:
-            raise ConfigError(f"RayOptions.object_store_mb={self.object_store_mb} is under 64 MiB")
+        if self.object_store_mb < 75:  # Ray's own minimum
+            raise ConfigError(
+                f"RayOptions.object_store_mb={self.object_store_mb} is under Ray's minimum, 75 MiB"
+            )
         if int(self.retries) != self.retries or self.retries < 0:
             raise ConfigError(f"RayOptions.retries={self.retries!r} must be an integer >= 0")
 
@@ -222,6 +224,8 @@ def ray_session(folder: str | os.PathLike, options: RayOptions | None = None) ->
         try:
             ray.init(**kwargs)
         except (ConnectionError, RuntimeError, ValueError, OSError) as e:
+            if options.private and temp != folder:
+                temp.unlink(missing_ok=True)
             where = "a private Ray cluster" if options.private else f"Ray at {options.address}"
             raise EngineError(f"could not start or reach {where}: {e}") from e
         log.info(

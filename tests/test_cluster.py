@@ -308,6 +308,20 @@ def test_a_private_cluster_keeps_its_files_in_the_run_folder_and_raises_the_task
     assert len(list(ray_dir.glob("session_2*"))) == 1 and not sessions[0].exists()
 
 
+def test_a_private_cluster_that_fails_to_start_leaves_no_link(tmp_path, monkeypatch):
+    import ray
+
+    def refuse(**kwargs):
+        raise RuntimeError("no room for the object store")
+
+    monkeypatch.setattr(ray, "init", refuse)  # Ray's start is outside the project
+    folder = tmp_path / ("a-rather-long-folder-name-" * 3) / "sweep"
+    before = set(Path(tempfile.gettempdir()).glob("neme-ray-*"))
+    with pytest.raises(EngineError, match="could not start or reach a private Ray cluster: no "):
+        list(parallel_map(abs, [1], engine="ray", folder=folder, ray=RayOptions(cpus=1)))
+    assert set(Path(tempfile.gettempdir()).glob("neme-ray-*")) == before
+
+
 def test_without_ray_the_engine_says_how_to_install_it(
     small_dataset, tmp_path, monkeypatch, capsys
 ):
