@@ -115,6 +115,7 @@ class AnnotationSession:
         self._stored: tuple[Segment, ...] = ()
         self.recording: Recording | None = None
         self.store = None
+        self.blind = False
         self.history = sg.EditHistory()
         self.conflict: Conflict | None = None
         self.suggestions: tuple[Segment, ...] = ()
@@ -135,6 +136,7 @@ class AnnotationSession:
         author: str,
         *,
         start_from_ground_truth: bool = False,
+        blind: bool = False,
     ) -> AnnotationSession:
         """Open ``recording_id`` of ``root`` for ``author``; returns the session.
 
@@ -143,7 +145,12 @@ class AnnotationSession:
             recording_id: an id from ``root.recordings()``.
             author: who edits (recorded on every segment and saved version).
             start_from_ground_truth: with no sidecar yet, save the recording's ground-truth
-                segments as version 1 instead of starting from nothing.
+                segments as version 1 instead of starting from nothing (not in a blind pass:
+                it would be the same for every annotator).
+            blind: edit ``author``'s own blind pass of the recording
+                (``<recording file>.passes/<author>.labels.json``) rather than its labels;
+                the recording's labels and the other passes are not shown. A review merges
+                the passes (:mod:`neme.review`).
 
         Raises:
             AnnotationError: no author.
@@ -155,26 +162,27 @@ class AnnotationSession:
                 "an author name is needed to annotate (it is saved with every "
                 "edit); got an empty one"
             )
-        store = root.label_store(recording_id)
+        store = root.label_store(recording_id, annotator=author.strip() if blind else None)
         rec = root.read(recording_id)
         state = store.load()
         self._reset()
         self.root, self.recording_id, self.author = root, recording_id, author.strip()
-        self.recording, self.store = rec, store
+        self.recording, self.store, self.blind = rec, store, bool(blind)
         self._take(state)
         self.history.reset(state.segments)
+        mine = f"your blind pass ({self.author}; no one else's labels shown): " if blind else ""
         if state.version:
             self._set(
                 "opened",
-                f"opened v{state.version}, saved {_when(state.saved_at)} by "
+                f"{mine}opened v{state.version}, saved {_when(state.saved_at)} by "
                 f"{state.author or 'someone'}",
             )
-        elif start_from_ground_truth and rec.segments:
+        elif start_from_ground_truth and rec.segments and not blind:
             self._segments = tuple(rec.segments)
             self.history.reset(self._segments)
             self._save("started from the recording's ground truth")
         else:
-            self._set("opened", "no labels yet: nothing saved for this recording")
+            self._set("opened", f"{mine}no labels yet: nothing saved for this recording")
         return self
 
     @property
@@ -496,7 +504,8 @@ class AnnotationSession:
             )
         if self._export_dir is None or not self._export_dir.is_dir():
             self._export_dir = Path(tempfile.mkdtemp(prefix="neme-labels-"))
-        path = self._export_dir / f"{_safe_name(self.recording_id)}.v{self._version}.labels.{fmt}"
+        stem = _safe_name(self.recording_id) + (f".pass-{_safe_name(self.author)}" * self.blind)
+        path = self._export_dir / f"{stem}.v{self._version}.labels.{fmt}"
         if fmt == "json":
             labels_to_json(self._segments, path)
         else:

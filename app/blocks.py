@@ -39,6 +39,7 @@ from app.catalog import DataRoot
 from app.evaluate import EvaluationData, chunks_display, summary_display
 from app.progress import BenchJob, bench_status
 from app.proxy import scene_src
+from app.review import build_review_tab
 from app.scene import HUMAN_COLOUR, SceneManager
 from app.timeline import (
     cursor_payload,
@@ -204,6 +205,11 @@ def build_blocks(
                                 value="annotator", label="Your name", scale=1, elem_id="neme-author"
                             )
                             from_gt = gr.Checkbox(False, label="Start from ground truth")
+                            blind = gr.Checkbox(
+                                False,
+                                label="Blind pass (my own labels; no one else's shown)",
+                                elem_id="neme-blind",
+                            )
                         status = gr.Markdown("", elem_id="neme-status")
                         timeline = make_timeline("timeline", static_base=static_prefix)
                         with gr.Row():
@@ -326,6 +332,7 @@ def build_blocks(
                                 elem_id="neme-chunks",
                             )
                             alignment_plot = gr.Plot(label="alignment", elem_id="neme-alignment")
+                    build_review_tab(data, author, recording)
                     build_bench_tab(demo, data, scenes, static_prefix=static_prefix)
             with gr.Column(scale=2, elem_id="neme-view-col"):
                 scene_html = gr.HTML("<p>starting the 3D view…</p>", elem_id="neme-scene")
@@ -435,7 +442,7 @@ def build_blocks(
         # --- page load: this tab's scene and the recording of the URL, or this user's last ------
         last_opened: dict[str, str] = {}  # user -> the recording they last opened (this server)
 
-        def on_load(rec_id, name, gt, s, t, request: gr.Request):
+        def on_load(rec_id, name, gt, bl, s, t, request: gr.Request):
             scene_for(request)  # started before the iframe loads (viser retries only with focus)
             key = scenes.key(request.session_hash)
             src = scene_src(
@@ -455,19 +462,20 @@ def build_blocks(
             ids_now = data.ids()
             wanted = request.query_params.get("recording") or last_opened.get(name)
             rec_id = wanted if wanted in ids_now else (ids_now[0] if ids_now else None)
+            bl = request.query_params.get("blind", "") in ("1", "true", "yes")
             if rec_id:
-                s.open(data, rec_id, name, start_from_ground_truth=gt)
+                s.open(data, rec_id, name, start_from_ground_truth=gt, blind=bl)
                 show(request, data.read(rec_id))
                 last_opened[name] = rec_id
                 t.selected = None
             listing = gr.update(choices=_choices(data), value=rec_id)
-            return (iframe, name, listing, data.table(), s, t,
+            return (iframe, name, listing, data.table(), bl, s, t,
                     *annotation_outputs(s, t, full=True))  # fmt: skip
 
         demo.load(
             on_load,
-            [recording, author, from_gt, session, tab],
-            [scene_html, author, recording, recordings_table, session, tab, *ann_outputs],
+            [recording, author, from_gt, blind, session, tab],
+            [scene_html, author, recording, recordings_table, blind, session, tab, *ann_outputs],
         )
         # the address names the recording open, to reload it or to share it
         recording.change(
@@ -477,42 +485,70 @@ def build_blocks(
             js="(v) => { if (v) { const u = new URL(window.location.href);"
             " u.searchParams.set('recording', v); history.replaceState(null, '', u); } }",
         )
+        blind.change(  # and whether it is a blind pass
+            None,
+            [blind],
+            None,
+            js="(b) => { const u = new URL(window.location.href);"
+            " if (b) u.searchParams.set('blind', '1'); else u.searchParams.delete('blind');"
+            " history.replaceState(null, '', u); }",
+        )
 
-        def on_open(rec_id, name, gt, s, t, request: gr.Request):
+        def on_open(rec_id, name, gt, bl, s, t, request: gr.Request):
             if not rec_id:
                 return (s, t, *annotation_outputs(s, t))
-            last_opened[request.username or name] = rec_id
-            s.open(data, rec_id, name, start_from_ground_truth=gt)
+            name = request.username or name
+            last_opened[name] = rec_id
+            if bl and not name.strip():
+                gr.Warning("a blind pass is an annotator's own: type your name first")
+                bl = False
+            s.open(data, rec_id, name, start_from_ground_truth=gt and not bl, blind=bl)
             t.view, t.selected, t.last_frame, t.probabilities = None, None, -1, None
             show(request, data.read(rec_id))
             return (s, t, *annotation_outputs(s, t, full=True))
 
-        recording.input(
-            on_open, [recording, author, from_gt, session, tab], [session, tab, *ann_outputs]
-        )
+        for changed in (recording.input, blind.input):
+            changed(
+                on_open,
+                [recording, author, from_gt, blind, session, tab],
+                [session, tab, *ann_outputs],
+            )
 
-        def on_annotate_tab(s, request: gr.Request):
+        def on_annotate_tab(s, t, request: gr.Request):
             """Back on Annotate, the view shows the recording being labelled again (the
-            comparison or a bench replay may have drawn other robots or another recording)."""
+            comparison or a bench replay may have drawn other robots or another recording),
+            and labels saved meanwhile (a review, another tab) are shown if nothing is unsaved."""
             if not s.is_open:
-                return gr.skip()
+                return (gr.skip(), s, *[gr.skip()] * len(ann_outputs))
+            moved_on = not s.dirty and s.store.load().version != s.version
+            if moved_on:
+                s.reload()
             scene = scenes.find(request.session_hash)
-            if scene is None or (scene.recording_id == s.recording_id and len(scene.robots) == 1):
-                return gr.skip()
-            t_s = scene.time_s if scene.recording_id == s.recording_id else 0.0
-            show(request, data.read(s.recording_id)).set_time(t_s)
-            return scene_legend_html()
+            legend = gr.skip()
+            if scene is not None and (
+                scene.recording_id != s.recording_id or len(scene.robots) > 1
+            ):
+                t_s = scene.time_s if scene.recording_id == s.recording_id else 0.0
+                show(request, data.read(s.recording_id)).set_time(t_s)
+                legend = scene_legend_html()
+            outs = annotation_outputs(s, t) if moved_on else [gr.skip()] * len(ann_outputs)
+            return (legend, s, *outs)
 
-        annotate_tab.select(on_annotate_tab, [session], [scene_legend])
+        annotate_tab.select(on_annotate_tab, [session, tab], [scene_legend, session, *ann_outputs])
 
-        def on_author(name, s, request: gr.Request):
+        def on_author(name, s, t, request: gr.Request):
             # logged in, the author is the user; else the name as typed: an empty name makes
             # every edit refused (who made it is saved with it), never saved as the last name
-            if s.is_open:
-                s.author = request.username or name.strip()
-            return s
+            if not s.is_open:
+                return (s, *[gr.skip()] * len(ann_outputs))
+            who = request.username or name.strip()
+            if s.blind and who and who != s.author:  # a blind pass is its annotator's own
+                s.open(data, s.recording_id, who, blind=True)
+                return (s, *annotation_outputs(s, t, full=True))
+            s.author = who
+            return (s, *[gr.skip()] * len(ann_outputs))
 
-        author.change(on_author, [author, session], [session])
+        author.change(on_author, [author, session, tab], [session, *ann_outputs])
 
         # --- timeline events ----------------------------------------------------------------
         def on_timeline(value, s, t, request: gr.Request):

@@ -314,9 +314,12 @@ class DataRoot:
                 self._reads.popitem(last=False)
         return rec
 
-    def label_store(self, recording_id: str) -> LabelStore:
-        """The label sidecar of ``recording_id`` (verifying it belongs to the file)."""
-        return LabelStore(self.path_of(recording_id), recording_id=recording_id)
+    def label_store(self, recording_id: str, annotator: str | None = None) -> LabelStore:
+        """The label sidecar of ``recording_id`` (verifying it belongs to the file), or with
+        ``annotator`` that annotator's blind pass of it."""
+        return LabelStore(
+            self.path_of(recording_id), recording_id=recording_id, annotator=annotator
+        )
 
     # checkpoints -----------------------------------------------------------------------------
     def neme_checkpoints(self) -> list[tuple[str, Path]]:

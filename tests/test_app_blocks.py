@@ -51,8 +51,8 @@ def _states(demo):
 def _open(handlers, data, demo, tab_id: str, author: str):
     session, tab = _states(demo)
     rid = data.ids()[0]
-    out = handlers["on_load"](rid, author, False, session, tab, FakeRequest(tab_id))
-    return out[4], out[5], rid  # after the view, the name, the listing and its table
+    out = handlers["on_load"](rid, author, False, False, session, tab, FakeRequest(tab_id))
+    return out[5], out[6], rid  # after the view, name, listing, its table and the blind box
 
 
 def _event(**kw) -> str:
@@ -135,7 +135,8 @@ def test_compare_returns_both_sides_mf1_and_ghosts_in_the_scene(page):
 def test_each_tab_loads_its_scene_by_key_from_the_other_loopback_name(page):
     handlers, data, scenes, demo = page
     session, tab = _states(demo)
-    out = handlers["on_load"](data.ids()[0], "ana", False, session, tab, FakeRequest("tab-g"))
+    out = handlers["on_load"](data.ids()[0], "ana", False, False, session, tab,
+                              FakeRequest("tab-g"))  # fmt: skip
     key = scenes.key("tab-g")
     assert f'src="http://localhost:7860/scene/{key}/"' in out[0]
     assert f'data-neme-cursor-endpoint="/scene-cursor/{key}"' in out[0]

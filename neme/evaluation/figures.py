@@ -39,7 +39,7 @@ import pandas as pd
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from neme.behaviours import behaviour
+from neme.behaviours import BEHAVIOURS, behaviour
 from neme.classifier.evaluate import TABLE2_CLASSES
 from neme.evaluation.scoring import ALL, AVERAGE
 from neme.plot import FigureError, minmax_indices
@@ -98,6 +98,43 @@ def _lane_traces(lanes: Mapping[str, Sequence[Segment]], t0: float) -> list[go.S
                 )
             )
     return traces
+
+
+def lanes_figure(
+    lanes: Mapping[str, Sequence[Segment]], t0: float, duration_s: float, title: str = ""
+) -> go.Figure:
+    """Segments of several annotations, one lane each (top to bottom in the given order),
+    coloured by behaviour, over seconds from ``t0`` (e.g. two blind passes and the labels).
+
+    >>> from neme.recording import Segment
+    >>> f = lanes_figure({"ana": [Segment(1, 3, "wave")], "bob": []}, 0.0, 10.0)
+    >>> list(f.layout.yaxis.ticktext)  # bottom to top
+    ['bob', 'ana']
+    """
+    names = list(lanes)
+    rows = {n: lanes[n] for n in reversed(names)}  # the first lane on top
+    fig = go.Figure(_lane_traces(rows, t0))
+    used = {s.behaviour for segs in lanes.values() for s in segs}
+    for b in BEHAVIOURS:  # a legend of the behaviours drawn
+        if b.name in used:
+            fig.add_trace(
+                go.Scatter(x=[None], y=[None], mode="markers", name=b.label,
+                           marker={"color": b.colour, "size": 10, "symbol": "square"})
+            )  # fmt: skip
+    fig.update_layout(
+        title={"text": title} if title else None,
+        height=90 + 34 * max(len(names), 1),
+        margin={"l": 10, "r": 10, "t": 40 if title else 10, "b": 40},
+        legend={"orientation": "h", "y": -0.35 if len(names) < 3 else -0.2},
+        xaxis={"title": "time (s from the first frame)", "range": [0, duration_s]},
+        yaxis={
+            "tickvals": list(range(len(names))),
+            "ticktext": list(reversed(names)),
+            "range": [-0.6, len(names) - 0.4],
+            "fixedrange": True,
+        },
+    )
+    return fig
 
 
 def probabilities_figure(

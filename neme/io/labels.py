@@ -32,6 +32,7 @@ import hashlib
 import io
 import json
 import os
+import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,6 +42,7 @@ from neme.io.atomic import atomic_file
 from neme.recording import Segment, first_overlap, now_iso
 
 SUFFIX = ".labels.json"
+PASSES_SUFFIX = ".passes"
 FORMAT = "neme.labels"
 FORMAT_VERSION = 1
 _FINGERPRINT_BYTES = 1 << 20
@@ -82,6 +84,44 @@ def sidecar_path(recording_path: str | os.PathLike) -> Path:
     return p.with_name(p.name + SUFFIX)
 
 
+def _pass_file_name(annotator: str) -> str:
+    """A file name for an annotator's pass: their name with anything but ``A-Za-z0-9._-``
+    replaced, plus a short hash of the name when it had to change (so no two names collide)."""
+    safe = re.sub(r"[^A-Za-z0-9._-]+", "_", annotator).strip("._") or "annotator"
+    if safe != annotator:
+        safe += "-" + hashlib.sha256(annotator.encode()).hexdigest()[:6]
+    return safe + SUFFIX
+
+
+def passes_folder(recording_path: str | os.PathLike) -> Path:
+    """``<recording file>.passes/``: the blind passes of a recording, one sidecar each."""
+    p = Path(recording_path)
+    return p.with_name(p.name + PASSES_SUFFIX)
+
+
+def pass_path(recording_path: str | os.PathLike, annotator: str) -> Path:
+    """``<recording file>.passes/<annotator>.labels.json``: one annotator's blind pass."""
+    if not isinstance(annotator, str) or not annotator.strip():
+        raise LabelError("a blind pass belongs to an annotator; got an empty name")
+    return passes_folder(recording_path) / _pass_file_name(annotator.strip())
+
+
+def pass_annotators(recording_path: str | os.PathLike) -> list[str]:
+    """The annotators with a blind pass of this recording (their names as saved), sorted.
+
+    A pass sidecar that does not parse is skipped here (opening it says why)."""
+    names = []
+    for f in sorted(passes_folder(recording_path).glob("*" + SUFFIX)):
+        try:
+            doc = json.loads(f.read_text(encoding="utf-8"))
+            name = doc.get("annotator") if isinstance(doc, dict) else None
+        except (OSError, ValueError):
+            continue
+        if isinstance(name, str) and name:
+            names.append(name)
+    return sorted(names)
+
+
 def fingerprint(recording_path: str | os.PathLike) -> dict:
     """Identity of a recording file: its size and a SHA-256 of its first and last MiB."""
     p = Path(recording_path)
@@ -104,24 +144,32 @@ class LabelState:
     saved_at: str = ""
     author: str = ""
     message: str = ""
+    review: dict | None = None
 
     def to_dict(self) -> dict:
-        return {
+        d = {
             "version": self.version,
             "saved_at": self.saved_at,
             "author": self.author,
             "message": self.message,
             "segments": [s.to_dict() for s in self.segments],
         }
+        if self.review is not None:
+            d["review"] = self.review
+        return d
 
     @classmethod
     def from_dict(cls, d: dict) -> LabelState:
+        review = d.get("review")
+        if review is not None and not isinstance(review, dict):
+            raise ValueError(f"version {d.get('version')}: review must be an object")
         return cls(
             int(d["version"]),
             tuple(Segment.from_dict(s) for s in d.get("segments", [])),
             d.get("saved_at", ""),
             d.get("author", ""),
             d.get("message", ""),
+            review,
         )
 
 
@@ -147,6 +195,10 @@ class LabelStore:
         recording_id: stored in the sidecar (default: the recording file's stem).
         verify: raise :class:`LabelMismatchError` on load when the sidecar's fingerprint does
             not match the recording file (e.g. the recording was replaced).
+        annotator: keep this annotator's **blind pass** instead of the recording's labels:
+            ``<recording file>.passes/<annotator>.labels.json`` (:func:`pass_path`), same
+            format and history, with ``"annotator"`` recorded in it. The passes are merged
+            into the recording's labels by a review (:mod:`neme.review`).
     """
 
     def __init__(
@@ -155,9 +207,15 @@ class LabelStore:
         *,
         recording_id: str | None = None,
         verify: bool = True,
+        annotator: str | None = None,
     ) -> None:
         self.recording_path = Path(recording_path)
-        self.path = sidecar_path(self.recording_path)
+        self.annotator = annotator.strip() if annotator is not None else None
+        self.path = (
+            sidecar_path(self.recording_path)
+            if annotator is None
+            else pass_path(self.recording_path, annotator)
+        )
         self.recording_id = recording_id if recording_id is not None else self.recording_path.stem
         self.verify = verify
 
@@ -222,7 +280,13 @@ class LabelStore:
 
     # writing -------------------------------------------------------------------------------
     def save(
-        self, segments: Iterable[Segment], *, author: str, expected_version: int, message: str = ""
+        self,
+        segments: Iterable[Segment],
+        *,
+        author: str,
+        expected_version: int,
+        message: str = "",
+        review: dict | None = None,
     ) -> LabelState:
         """Save ``segments`` as the next version, atomically.
 
@@ -231,6 +295,7 @@ class LabelStore:
             author: who saves.
             expected_version: the version the edit started from (0 for a first save).
             message: a note kept in the history.
+            review: a review decision this version records (:mod:`neme.review`).
 
         Raises:
             LabelConflictError: the sidecar's version is not ``expected_version``.
@@ -253,7 +318,7 @@ class LabelStore:
             hist = list(doc.get("history", [])) if doc is not None else []
             if doc is not None:
                 hist.append(current.to_dict())
-            new = LabelState(current.version + 1, segs, now_iso(), author, message)
+            new = LabelState(current.version + 1, segs, now_iso(), author, message, review)
             rec = (
                 fingerprint(self.recording_path)
                 if self.recording_path.exists()
@@ -263,6 +328,7 @@ class LabelStore:
                 "format": FORMAT,
                 "format_version": FORMAT_VERSION,
                 "recording_id": self.recording_id,
+                **({"annotator": self.annotator} if self.annotator is not None else {}),
                 "recording": rec,
                 **new.to_dict(),
                 "history": hist,
@@ -284,6 +350,7 @@ class LabelStore:
 
     @contextlib.contextmanager
     def _lock(self):
+        self.path.parent.mkdir(parents=True, exist_ok=True)  # a pass's folder, on first save
         if fcntl is None:
             yield
             return
