@@ -110,7 +110,8 @@ class ReviewView:
         return "\n\n".join(lines)
 
     def agreement_table(self, pair: str | None) -> pd.DataFrame:
-        """Per behaviour: frames and segments of each, kappa, matched, segment F1, onset error."""
+        """Per behaviour either annotator used: frames and segments of each, kappa, matched,
+        segment F1, onset error."""
         cols = ["behaviour", "frames A", "frames B", "kappa", "segments A", "segments B",
                 "matched", "segment F1", "onset error (s)"]  # fmt: skip
         if not pair or pair not in self.pairs:
@@ -129,6 +130,7 @@ class ReviewView:
                 _num(r.onset_error_s),
             ]  # fmt: skip
             for r in per.itertuples()
+            if r.frames_a or r.frames_b
         ]
         a, b = pair.split(_PAIR, 1)
         frame = pd.DataFrame(rows, columns=cols)
@@ -184,7 +186,7 @@ class ReviewView:
             except (TypeError, ValueError) as e:
                 raise ReviewTabError(f"the fixed segment is not valid: {e}") from None
         st = decide(self.store, c, action, reviewer=reviewer,
-                    expected_version=self.labels.version, segment=seg)  # fmt: skip
+                    expected_version=self.labels.version, segment=seg, t0=self.t0)  # fmt: skip
         return f"✔ {st.message}: saved v{st.version} by {st.author}"
 
 
@@ -266,7 +268,8 @@ def build_review_tab(data: DataRoot, author, recording) -> None:
         )
 
     def on_tab(current, rid, tolerance, chosen, t):
-        return render(rid or current, tolerance, chosen, t)
+        """On opening the tab: the recording the Annotate tab has open."""
+        return render(current or rid, tolerance, chosen, t)
 
     tab.select(on_tab, [recording, rec, tol, pair, state], outputs)
     for ev in (rec.input, tol.submit, pair.input, refresh.click):

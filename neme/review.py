@@ -133,8 +133,8 @@ def pending(cands: Sequence[Candidate], decided: Mapping[str, LabelState]) -> li
     return [c for c in cands if c.key not in decided]
 
 
-def _span(s: Segment) -> str:
-    return f"{s.behaviour} {s.start_s:.2f}-{s.end_s:.2f} s"
+def _span(s: Segment, t0: float = 0.0) -> str:
+    return f"{s.behaviour} {s.start_s - t0:.2f}-{s.end_s - t0:.2f} s"
 
 
 def decide(
@@ -145,6 +145,7 @@ def decide(
     reviewer: str,
     expected_version: int,
     segment: Segment | None = None,
+    t0: float = 0.0,
 ) -> LabelState:
     """Record ``action`` on ``candidate`` in the recording's labels (a new version).
 
@@ -154,6 +155,8 @@ def decide(
         reviewer: who decides; the author of the version and of the added segment.
         expected_version: the labels' version the reviewer sees (a conflict otherwise).
         segment: the reviewer's segment for ``fix``.
+        t0: the message gives times in seconds from ``t0`` (e.g. the recording's first frame,
+            as the app shows them); the segments stay on the recording's clock.
 
     Raises:
         ReviewError: an unknown action, a fix without a segment, a candidate decided already.
@@ -172,7 +175,7 @@ def decide(
     done = decisions(store).get(candidate.key)
     if done is not None:
         raise ReviewError(
-            f"candidate {_span(candidate.segment)} was decided already "
+            f"candidate {_span(candidate.segment, t0)} was decided already "
             f"({done.review['action']}, version {done.version} by {done.author})"
         )
     current = store.load()
@@ -182,9 +185,9 @@ def decide(
         added = replace(base, source="human", author=reviewer.strip(), created=now_iso())
     who = ", ".join(candidate.annotators)
     why = f"{who} agree" if candidate.agreed else f"only {who}"
-    message = f"review: {action} {_span(candidate.segment)} ({why})"
+    message = f"review: {action} {_span(candidate.segment, t0)} ({why})"
     if action == "fix":
-        message += f" as {_span(added)}"
+        message += f" as {_span(added, t0)}"
     record = {
         "action": action,
         "candidate": candidate.key,

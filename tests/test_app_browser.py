@@ -467,6 +467,60 @@ def test_the_small_things_of_the_annotator_s_day(server, context, data_root):
     page.close()
 
 
+def _name(page, who: str) -> None:
+    field = page.locator("#neme-author input, #neme-author textarea").first
+    field.fill(who)
+    field.press("Tab")
+
+
+def test_two_blind_passes_are_compared_and_reviewed_into_the_labels(server, context, data_root):
+    from app.catalog import DataRoot
+
+    data = DataRoot(data_root)
+    rid = data.ids()[4]  # a recording no other test labels
+    store = data.label_store(rid)
+    before = store.load().version
+    for who, (a, b) in (("ana", (5.0, 15.0)), ("bob", (5.4, 15.0))):
+        page = _open(context, server + f"?recording={rid}&blind=1")
+        assert page.locator("#neme-blind input").is_checked()
+        _name(page, who)
+        _wait(lambda: f"your blind pass ({who}" in page.inner_text("#neme-status"), "the pass")
+        assert page.locator(".nt-track-seg .nt-seg").count() == 0  # no one else's labels
+        lane = _stable_box(page, ".nt-lane-title[data-lane='head']")
+        _drag(page, a, b, lane["y"] + 40)
+        page.keyboard.press("2")  # shake
+        _wait(lambda: "saved v1" in page.inner_text("#neme-status"), "the pass to be saved")
+        page.close()
+    assert store.load().version == before  # the recording's labels are untouched
+    page = _open(context, server + f"?recording={rid}")
+    _name(page, "eve")
+    time.sleep(1.0)
+    page.get_by_role("tab", name="Review").click()
+    _wait(lambda: "ana vs bob" in page.inner_text("#neme-agreement-summary"), "the agreement")
+    summary = page.inner_text("#neme-agreement-summary")
+    assert re.search(r"kappa 0\.9\d \(almost perfect\)", summary), summary
+    assert "1 matched within ±1 s" in summary and "0 of 1 candidates decided" in summary
+    assert "Handshake" in page.inner_text("#neme-agreement")
+    page.locator("#neme-candidates [role=gridcell]").first.click()
+    _wait(lambda: page.locator("#neme-review-index input").input_value() == "1", "the choice")
+    page.locator("#neme-review-end input").fill("14")
+    page.locator("#neme-fix").click()
+    _wait(lambda: "saved v" in page.inner_text("#neme-review-status"), "the decision")
+    saved = store.load()
+    assert saved.version == before + 1 and saved.author == "eve"
+    assert saved.review["action"] == "fix" and saved.review["from"] == ["ana", "bob"]
+    t0 = float(data.read(rid).timestamps[0])
+    (seg,) = saved.segments
+    assert seg.behaviour == "shake" and seg.end_s - t0 == pytest.approx(14.0)
+    _wait(lambda: "fixed by eve" in page.inner_text("#neme-candidates"), "the decided row")
+    _shot(page, "review.png")
+    # back on Annotate, the reviewed labels are there without a reload
+    page.get_by_role("tab", name="Annotate").click()
+    page.wait_for_selector(".nt-track-seg .nt-seg[data-behaviour='shake']", timeout=20_000)
+    assert not page.errors, page.errors
+    page.close()
+
+
 def test_the_labels_lane_and_the_3d_view_stay_in_sight_at_1366_by_768(server, context, data_root):
     from app.catalog import DataRoot
 

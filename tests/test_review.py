@@ -124,10 +124,11 @@ def test_a_blind_session_edits_only_its_own_pass(eval_root):
     assert view.pairs == ["ana vs bob"]
     assert "**ana vs bob**: kappa 0.9" in view.summary() and "1 matched" in view.summary()
     table = view.agreement_table("ana vs bob").set_index("behaviour")
-    assert table.loc["Handshake", "matched"] == 1 and table.loc["Handwave", "kappa"] == "—"
+    assert table.loc["Handshake", "matched"] == 1 and list(table.index) == ["Handshake"]
     assert list(view.candidates_table()["status"]) == ["pending"]
     msg = view.decide(1, "accept", "eve")
-    assert msg.startswith("✔ review: accept shake") and "saved v2 by eve" in msg
+    assert msg.startswith("✔ review: accept shake 5.10-8.00 s (ana, bob agree)"), msg
+    assert "saved v2 by eve" in msg
     assert "accepted by eve (v2)" in ReviewView(data, rid).candidates_table()["status"][0]
     with pytest.raises(ReviewTabError, match="no candidate #4"):
         view.decide(4, "accept", "eve")
