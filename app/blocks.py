@@ -33,6 +33,7 @@ from collections.abc import Sequence
 import gradio as gr
 import pandas as pd
 
+from app import look_next
 from app.annotate import AnnotationSession
 from app.bench import build_bench_tab
 from app.catalog import DataRoot
@@ -43,6 +44,7 @@ from app.review import build_review_tab
 from app.scene import HUMAN_COLOUR, SceneManager
 from app.timeline import (
     cursor_payload,
+    encode_props,
     make_timeline,
     parse_event,
     segments_payload,
@@ -80,6 +82,7 @@ class _Tab:
         self.info_key: tuple | None = None
         self.compare: dict | None = None
         self.probabilities = None  # NeME Predictions of the open recording, once asked
+        self.regions: list = []  # "where to look next" regions of the open recording
 
     def __deepcopy__(self, memo):
         return _Tab()
@@ -259,6 +262,29 @@ def build_blocks(
                                 accept_all = gr.Button("Accept all", size="sm")
                                 accept_view = gr.Button("Accept in view", size="sm")
                             probabilities = gr.Plot(label="NeME probabilities over time")
+                        with gr.Accordion("Where to look next", open=False):
+                            with gr.Row():
+                                next_score = gr.Dropdown(
+                                    list(look_next.SCORE_CHOICES),
+                                    value="attention",
+                                    label="rank by (with the NeME checkpoint above)",
+                                    elem_id="neme-next-score",
+                                )
+                                next_btn = gr.Button("Rank", size="sm", elem_id="neme-next-rank")
+                            next_regions = gr.Dataframe(
+                                None,
+                                label="this recording: regions of 10 s (select one to go there)",
+                                interactive=False,
+                                max_height=240,
+                                elem_id="neme-next-regions",
+                            )
+                            next_recordings = gr.Dataframe(
+                                None,
+                                label="all recordings (select one to open it)",
+                                interactive=False,
+                                max_height=240,
+                                elem_id="neme-next-recordings",
+                            )
                         with gr.Row():
                             export_json = gr.DownloadButton("Export JSON", size="sm")
                             export_csv = gr.DownloadButton("Export CSV", size="sm")
@@ -682,6 +708,55 @@ def build_blocks(
             on_suggest,
             [neme_pick, min_conf, session, tab],
             [session, tab, probabilities, *ann_outputs],
+        )
+
+        def on_rank(name, score, s, t, progress=gr.Progress()):  # noqa: B008 (Gradio's way)
+            if not name:
+                gr.Warning("no NeME checkpoint in this data root: train one (neme train)")
+                return t, None, None
+            table = look_next.recordings_table(
+                data, name, score, progress=lambda f, d: progress(f, desc=d)
+            )
+            t.regions = look_next.session_regions(data, s, name, score) if s.is_open else []
+            return t, look_next.regions_table(t.regions, s.t0) if s.is_open else None, table
+
+        next_btn.click(
+            on_rank,
+            [neme_pick, next_score, session, tab],
+            [tab, next_regions, next_recordings],
+        )
+
+        def on_next_region(s, t, evt: gr.SelectData, request: gr.Request):
+            row = evt.index[0] if isinstance(evt.index, list | tuple) else evt.index
+            if not s.is_open or row is None or not 0 <= int(row) < len(t.regions):
+                return (t, *[gr.skip()] * len(ann_outputs))
+            r = t.regions[int(row)]
+            a, b = r.start_s - s.t0, r.end_s - s.t0
+            pad = 0.25 * (b - a)
+            t.view = (max(a - pad, 0.0), b + pad)
+            scene = scene_for(request)
+            scene.pause()
+            t.last_frame = scene.set_time(a)
+            outs = list(annotation_outputs(s, t, full=True))
+            outs[0]["cursor"] = encode_props({"cursor": cursor_payload(a, follow=False)})["cursor"]
+            return (t, *outs)
+
+        next_regions.select(on_next_region, [session, tab], [tab, *ann_outputs])
+
+        def on_next_recording(name, gt, bl, s, t, evt: gr.SelectData, request: gr.Request):
+            rid = (evt.row_value or [None])[0]
+            if rid not in data.ids():
+                return (gr.skip(), s, t, *[gr.skip()] * len(ann_outputs))
+            t.regions = []
+            return (
+                rid,
+                *on_open(rid, name, gt, bl, s, t, request),
+            )
+
+        next_recordings.select(
+            on_next_recording,
+            [author, from_gt, blind, session, tab],
+            [recording, session, tab, *ann_outputs],
         )
 
         def on_accept(in_view):

@@ -473,6 +473,20 @@ def _name(page, who: str) -> None:
     field.press("Tab")
 
 
+def _blind_pass(context, url: str, who: str, a: float, b: float) -> None:
+    """``who`` labels a shake from ``a`` to ``b`` s in their blind pass of the page at ``url``."""
+    page = _open(context, url)
+    assert page.locator("#neme-blind input").is_checked()
+    _name(page, who)
+    _wait(lambda: f"your blind pass ({who}" in page.inner_text("#neme-status"), "the pass")
+    assert page.locator(".nt-track-seg .nt-seg").count() == 0  # no one else's labels
+    lane = _stable_box(page, ".nt-lane-title[data-lane='head']")
+    _drag(page, a, b, lane["y"] + 40)
+    page.keyboard.press("2")  # shake
+    _wait(lambda: "saved v1" in page.inner_text("#neme-status"), "the pass to be saved")
+    page.close()
+
+
 def test_two_blind_passes_are_compared_and_reviewed_into_the_labels(server, context, data_root):
     from app.catalog import DataRoot
 
@@ -481,16 +495,7 @@ def test_two_blind_passes_are_compared_and_reviewed_into_the_labels(server, cont
     store = data.label_store(rid)
     before = store.load().version
     for who, (a, b) in (("ana", (5.0, 15.0)), ("bob", (5.4, 15.0))):
-        page = _open(context, server + f"?recording={rid}&blind=1")
-        assert page.locator("#neme-blind input").is_checked()
-        _name(page, who)
-        _wait(lambda: f"your blind pass ({who}" in page.inner_text("#neme-status"), "the pass")
-        assert page.locator(".nt-track-seg .nt-seg").count() == 0  # no one else's labels
-        lane = _stable_box(page, ".nt-lane-title[data-lane='head']")
-        _drag(page, a, b, lane["y"] + 40)
-        page.keyboard.press("2")  # shake
-        _wait(lambda: "saved v1" in page.inner_text("#neme-status"), "the pass to be saved")
-        page.close()
+        _blind_pass(context, server + f"?recording={rid}&blind=1", who, a, b)
     assert store.load().version == before  # the recording's labels are untouched
     page = _open(context, server + f"?recording={rid}")
     _name(page, "eve")
@@ -517,6 +522,50 @@ def test_two_blind_passes_are_compared_and_reviewed_into_the_labels(server, cont
     # back on Annotate, the reviewed labels are there without a reload
     page.get_by_role("tab", name="Annotate").click()
     page.wait_for_selector(".nt-track-seg .nt-seg[data-behaviour='shake']", timeout=20_000)
+    assert not page.errors, page.errors
+    page.close()
+
+
+def test_where_to_look_next_ranks_what_neme_doubts_and_goes_there(server, context, data_root):
+    from app.catalog import DataRoot
+    from neme.classifier.uncertainty import rank_recordings, regions
+
+    data = DataRoot(data_root)
+    rid = data.ids()[2]
+    (name, _), *_ = data.neme_checkpoints()
+    preds = data.predictions(rid, name)
+    expected = regions(preds.timestamps, preds.probabilities, score="uncertainty", top=3)
+    t0 = float(preds.timestamps[0])
+    page = _open(context, server + f"?recording={rid}")
+    page.get_by_text("Where to look next").click()
+    page.locator("#neme-next-score input").click()
+    page.get_by_role("option", name="NeME unsure").click()
+    page.locator("#neme-next-rank").click()
+    page.wait_for_selector("#neme-next-regions [role=gridcell]", timeout=60_000)
+    rows = page.locator("#neme-next-regions [role=row]")
+    starts = [float(rows.nth(k).locator("[role=gridcell]").nth(1).inner_text()) for k in (1, 2, 3)]
+    assert starts == pytest.approx([round(r.start_s - t0, 1) for r in expected], abs=0.05)
+    # every recording ranked as the library ranks them
+    items = [(r, (p := data.predictions(r, name)).timestamps, p.probabilities, ())
+             for r in data.ids()]  # fmt: skip
+    best = rank_recordings(items, score="uncertainty")["recording"].tolist()
+    page.wait_for_selector("#neme-next-recordings [role=gridcell]", timeout=60_000)
+    listed = page.locator("#neme-next-recordings [role=row]")
+    shown = [listed.nth(k + 1).locator("[role=gridcell]").first.inner_text() for k in range(6)]
+    assert shown == best
+    # a region: the timeline shows it and the cursor (and the robot) go to its start
+    rows.nth(2).locator("[role=gridcell]").first.click()
+    stats = "window.__nemeTimeline.state.timeline.api.stats()"
+    a, b = expected[1].start_s - t0, expected[1].end_s - t0
+    _wait(lambda: abs((page.evaluate(stats)["cursor"] or -1) - a) < 0.06, "the cursor to go there")
+    lo, hi = page.evaluate(stats)["range"]
+    assert lo <= a < b <= hi + 0.11 and hi - lo < 3 * (b - a)
+    _wait(lambda: f"t = {a:.1f} s" in page.inner_text("#neme-frame"), "the robot to follow")
+    # a recording: it opens
+    other = next(r for r in best if r != rid)
+    listed.nth(best.index(other) + 1).locator("[role=gridcell]").first.click()
+    _wait(lambda: other in page.locator("#neme-recording input").input_value(), "it to open")
+    _wait(lambda: page.inner_text("#neme-frame").startswith(other), "its view")
     assert not page.errors, page.errors
     page.close()
 
