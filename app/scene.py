@@ -45,6 +45,7 @@ import numpy as np
 
 from neme.errors import NemeError
 from neme.evaluation.figures import POLICY_COLOURS
+from neme.synth.human_motion import BONES
 from robot_model import Kinematics, RobotModel, load_ergocub
 from robot_model.visual import (
     PoseTrack,
@@ -80,22 +81,7 @@ HUMAN_COLOUR = (40, 90, 200)
 GHOST_SPACING_M = 0.9
 
 #: Bones of the human skeleton, by keypoint name (pairs whose keypoints are absent are skipped).
-HUMAN_BONES: tuple[tuple[str, str], ...] = (
-    ("head", "neck"),
-    ("neck", "l_shoulder"),
-    ("neck", "r_shoulder"),
-    ("l_shoulder", "l_elbow"),
-    ("l_elbow", "l_wrist"),
-    ("r_shoulder", "r_elbow"),
-    ("r_elbow", "r_wrist"),
-    ("neck", "pelvis"),
-    ("pelvis", "l_hip"),
-    ("pelvis", "r_hip"),
-    ("l_hip", "l_knee"),
-    ("l_knee", "l_ankle"),
-    ("r_hip", "r_knee"),
-    ("r_knee", "r_ankle"),
-)
+HUMAN_BONES = BONES  # the skeleton drawn for the human
 
 _SESSION_RE = re.compile(r"^[A-Za-z0-9_-]{1,128}$")
 

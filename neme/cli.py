@@ -894,8 +894,40 @@ def _cmd_report(args: argparse.Namespace) -> int:
     print(markdown_table(result.table2))
     for n in result.notes:
         print(n)
-    print("wrote " + ", ".join(str(p) for p in result.files.values()))
+    page = _stakeholder(args, policies, all_scores)
+    print(page[0].headline)
+    print("wrote " + ", ".join(str(p) for p in [*result.files.values(), page[1]]))
     return 0
+
+
+def _stakeholder(args: argparse.Namespace, policies, all_scores):
+    """``stakeholder.html`` in the report's folder: the winner by the report's criterion (mF1
+    unless ``--checkpoint`` names another criterion), why, figure 1, table 2, bench replays."""
+    from neme.evaluation.selection import STUDY_CRITERIA
+    from neme.evaluation.stakeholder import stakeholder_page, write_stakeholder
+    from neme.evaluation.study import StudyError, study_policies
+    from neme.workspace import Workspace
+
+    trials = _trial_table(args, policies)
+    study = None
+    if trials is not None:
+        try:
+            study = study_policies(all_scores, trials, n_boot=args.n_boot, seed=0)
+        except StudyError:
+            study = None
+    criterion = args.checkpoint if args.checkpoint in STUDY_CRITERIA else "mF1"
+    neme = all_scores[0].neme if all_scores else {}
+    decision, text = stakeholder_page(
+        Workspace(Path(args.data)),
+        all_scores,
+        success=_trials(args, policies),
+        study=study,
+        criterion=criterion,
+        provenance={"data": Path(args.data).name, "split": args.split,
+                    "NeME": str(neme.get("name", "")),
+                    "NeME weights": str(neme.get("weights_sha256", ""))[:12]},
+    )  # fmt: skip
+    return decision, write_stakeholder(Path(args.out) / "stakeholder.html", text)
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
@@ -1296,7 +1328,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--plot", help="with --table: write the criteria-over-checkpoints figure (HTML)")
     s.set_defaults(func=_cmd_select)
 
-    s = sub.add_parser("report", help="table 2 (md, csv, html), figure 1 per policy, selection")
+    s = sub.add_parser(
+        "report",
+        help="table 2 (md, csv, html), figure 1 per policy, selection, and stakeholder.html "
+        "(the winning checkpoint, why, and bench replays, in one self-contained page)",
+    )
     _scoring_args(s)
     s.add_argument("--out", required=True, help="folder for the report files")
     s.add_argument(
@@ -1306,6 +1342,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--checkpoint",
         default="mF1",
         help="checkpoint shown per policy: a criterion (mF1, mA, dtw, val_loss), last, or a name",
+    )
+    s.add_argument(
+        "--n-boot",
+        type=int,
+        default=1000,
+        help="bootstrap replicates of the agreement study on stakeholder.html",
     )
     s.set_defaults(func=_cmd_report)
 

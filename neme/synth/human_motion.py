@@ -45,6 +45,23 @@ KEYPOINTS: tuple[str, ...] = (
     "r_ankle",
     "pelvis",
 )
+#: The skeleton's bones, as pairs of :data:`KEYPOINTS` (what a 3D view draws).
+BONES: tuple[tuple[str, str], ...] = (
+    ("head", "neck"),
+    ("neck", "l_shoulder"),
+    ("neck", "r_shoulder"),
+    ("l_shoulder", "l_elbow"),
+    ("l_elbow", "l_wrist"),
+    ("r_shoulder", "r_elbow"),
+    ("r_elbow", "r_wrist"),
+    ("neck", "pelvis"),
+    ("pelvis", "l_hip"),
+    ("pelvis", "r_hip"),
+    ("l_hip", "l_knee"),
+    ("l_knee", "l_ankle"),
+    ("r_hip", "r_knee"),
+    ("r_knee", "r_ankle"),
+)
 ROOT_HEIGHT_M = 0.78
 ROBOT_HEAD_Z_M = 0.55
 
