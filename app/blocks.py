@@ -4,15 +4,20 @@ Example:
     >>> from app.blocks import build_blocks      # used by app.main.create_app
     >>> # demo = build_blocks(DataRoot("data/demo"), SceneManager(), static_prefix="/neme-static")
 
-Layout: a left column with two tabs (**Annotate**: recording list, timeline with segment and
-suggestion tracks, segment editing, NeME suggestions, probabilities; **Compare policies**: two
+Layout: a left column with tabs (**Annotate**: recording list, timeline with segment and
+suggestion tracks, segment editing, NeME suggestions, probabilities, where to look next
+(:mod:`app.look_next`), a blind pass of one's own; **Compare policies**: two
 policy checkpoints side by side: mF1 bars, table 2, figure 1 of each, DTW alignment of a chunk,
 and which criterion predicts SR: a criterion's pick on policy A's figure 1, the agreement table;
-**Bench replays**: any benched trial in 3D with the referee's verdict, :mod:`app.bench`)
+**Summary**: the stakeholder's screen, the winning checkpoint and why, exported as one HTML
+file (:mod:`app.summary`); **Review**: blind passes compared and reviewed into the labels
+(:mod:`app.review`); **Bench replays**: any benched trial in 3D with the referee's verdict,
+:mod:`app.bench`)
 and, on the right, the 3D view of this tab's own scene with the page's transport controls (the
 only ones: the scene has no panel of its own). The time cursor is shared: moving it on the
 timeline poses the robot; playing or stepping moves the timeline's cursor (a timer polls the
-scene four times a second). The page's address names the recording open (``?recording=ID``):
+scene four times a second). The page's address names the recording open (``?recording=ID``,
+and ``&blind=1`` for a blind pass):
 a reload reopens it, and a link opens it for someone else; without one, a fresh page opens the
 recording its user opened last.
 Below the title, a line says how far a bench run has come (:mod:`app.progress`); while one is
@@ -35,13 +40,14 @@ import pandas as pd
 
 from app import look_next
 from app.annotate import AnnotationSession
-from app.bench import build_bench_tab
+from app.bench import BenchReplays, build_bench_tab, show_replay
 from app.catalog import DataRoot
 from app.evaluate import EvaluationData, chunks_display, summary_display
 from app.progress import BenchJob, bench_status
 from app.proxy import scene_src
 from app.review import build_review_tab
 from app.scene import HUMAN_COLOUR, SceneManager
+from app.summary import StakeholderData, build_summary_tab
 from app.timeline import (
     cursor_payload,
     encode_props,
@@ -186,6 +192,16 @@ def build_blocks(
     ids = data.ids()
     neme_names = [n for n, _ in data.neme_checkpoints()]
     policies = evaluation.policies()
+
+    bench_replays = BenchReplays(data.workspace)
+
+    def show_bench_trial(request: gr.Request, policy: str, checkpoint: str, trial_id: str):
+        """Replay a bench trial in this tab's 3D view, playing (the Summary tab's buttons)."""
+        r = bench_replays.replay(policy, checkpoint, trial_id)
+        robot, _ = scenes.robot_for(r.recording.meta.robot)
+        scene = scenes.get(request.session_hash)
+        show_replay(scene, r, robot=robot)
+        scene.play()
 
     with gr.Blocks(title="NeME workbench") as demo:
         session = gr.State(AnnotationSession())
@@ -358,6 +374,7 @@ def build_blocks(
                                 elem_id="neme-chunks",
                             )
                             alignment_plot = gr.Plot(label="alignment", elem_id="neme-alignment")
+                    build_summary_tab(StakeholderData(evaluation), show_bench_trial)
                     build_review_tab(data, author, recording)
                     build_bench_tab(demo, data, scenes, static_prefix=static_prefix)
             with gr.Column(scale=2, elem_id="neme-view-col"):

@@ -917,7 +917,7 @@ def _stakeholder(args: argparse.Namespace, policies, all_scores):
             study = None
     criterion = args.checkpoint if args.checkpoint in STUDY_CRITERIA else "mF1"
     neme = all_scores[0].neme if all_scores else {}
-    decision, text = stakeholder_page(
+    page = stakeholder_page(
         Workspace(Path(args.data)),
         all_scores,
         success=_trials(args, policies),
@@ -927,7 +927,7 @@ def _stakeholder(args: argparse.Namespace, policies, all_scores):
                     "NeME": str(neme.get("name", "")),
                     "NeME weights": str(neme.get("weights_sha256", ""))[:12]},
     )  # fmt: skip
-    return decision, write_stakeholder(Path(args.out) / "stakeholder.html", text)
+    return page.decision, write_stakeholder(Path(args.out) / "stakeholder.html", page.html)
 
 
 def _cmd_study(args: argparse.Namespace) -> int:

@@ -37,14 +37,19 @@ def _wait(cond, what: str, timeout: float = 30.0):
 
 @pytest.fixture(scope="module")
 def benched_root(small_dataset, tmp_path_factory):
-    """A data root whose policy ``tiny`` is benched on a hand-over and a standstill."""
-    from conftest import with_tiny_policy
+    """A data root whose policy ``tiny`` (2 checkpoints, rolled out, scored by an untrained
+    NeME) is benched on a hand-over and a standstill, 2 trials of each."""
+    from conftest import with_tiny_policy, write_untrained_neme
 
     from neme.bench.deploy import BenchPlan, bench_policy
+    from neme.evaluation.policies import rollout_policy
     from neme.workspace import Workspace
 
-    root = with_tiny_policy(small_dataset, tmp_path_factory.mktemp("bench-app"), epochs=1)
-    bench_policy(Workspace(root), "tiny", None, BenchPlan(("pick", "still"), 1), progress=False)
+    root = with_tiny_policy(small_dataset, tmp_path_factory.mktemp("bench-app"), epochs=2)
+    rollout_policy(root / "policies" / "tiny", root, progress=False)
+    ws = Workspace(root)
+    write_untrained_neme(root, ws.read_split("test"), hidden=8)
+    bench_policy(ws, "tiny", None, BenchPlan(("pick", "still"), 2), progress=False)
     return root
 
 
@@ -70,8 +75,9 @@ def test_a_benched_trial_replays_in_3d_with_its_verdict_on_the_timeline(app_serv
 
     api, url = app_server
     replays = BenchReplays(benched_root)
-    row = replays.trials("tiny", "epoch_01", behaviour="pick").iloc[0]
-    expected = replays.replay("tiny", "epoch_01", row["trial_id"])
+    last = replays.checkpoints("tiny")[-1]  # the tab shows the last checkpoint's trials
+    row = replays.trials("tiny", last, behaviour="pick").iloc[0]
+    expected = replays.replay("tiny", last, row["trial_id"])
     ep = expected.record.episode
     with sync_api.sync_playwright() as p, chromium(p, "neme-bench-", 1500, 1000) as ctx:
         page = ctx.new_page()
@@ -131,5 +137,46 @@ def test_a_benched_trial_replays_in_3d_with_its_verdict_on_the_timeline(app_serv
             "the bench timeline's cursor to follow playback",
         )
         page.click("#neme-pause")
+        assert not errors, errors
+        page.close()
+
+
+def test_the_summary_names_the_winner_replays_its_trials_and_exports_one_file(
+    app_server, benched_root
+):
+    import re
+    from pathlib import Path
+
+    api, url = app_server
+    log = __import__("pandas").read_csv(benched_root / "policies" / "tiny" / "bench" / "trials.csv")
+    with sync_api.sync_playwright() as p, chromium(p, "neme-summary-", 1500, 1000) as ctx:
+        page = ctx.new_page()
+        errors: list[str] = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(url)
+        page.frame_locator("#neme-scene iframe").locator("canvas").first.wait_for(timeout=60_000)
+        page.get_by_role("tab", name="Summary").click()
+        head = page.locator("#neme-stake-headline")
+        _wait(lambda: "wins" in head.inner_text(), "the headline", 60)
+        picked = re.search(r"tiny at (epoch_\d+) wins: picked by mF1", head.inner_text()).group(1)
+        sr = 100 * log[log["checkpoint"] == picked]["success"].astype(bool).mean()
+        assert f"success rate (bench, simulated) is {sr:.0f}%" in head.inner_text()
+        assert "Spearman" in page.inner_text("#neme-stake-reasons")
+        assert "mF1" in page.inner_text("#neme-stake-criteria")
+        page.wait_for_selector("#neme-stake-fig1 .main-svg", timeout=30_000)
+        # the failed trial in the 3D view: the scene loads a bench episode of the winner
+        page.locator("#neme-stake-bad").click()
+        _wait(lambda: "✖ failure" in page.inner_text("#neme-stake-replay"), "the replay line")
+        _wait(lambda: page.inner_text("#neme-frame").startswith("bench"), "the bench trial in 3D")
+        assert picked in page.inner_text("#neme-frame")
+        # one click, one self-contained file with the same headline
+        with page.expect_download(timeout=20_000) as d:
+            page.locator("#neme-stake-export").click()
+        html = Path(d.value.path()).read_text(encoding="utf-8")
+        assert head.inner_text().lstrip("# ").strip() in html
+        assert not re.search(r"<(script|link|img)[^>]+(src|href)=", html)
+        assert html.count("Plotly.addFrames") == len(
+            set(log[log["checkpoint"] == picked]["success"])
+        )
         assert not errors, errors
         page.close()

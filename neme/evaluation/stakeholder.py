@@ -296,6 +296,19 @@ def bench_examples(workspace, policy: str, checkpoint: str) -> list[tuple[str, P
     return out
 
 
+@dataclass
+class StakeholderPage:
+    """What the page shows, part by part (for the app), and the page itself (``html``)."""
+
+    decision: Decision
+    comparison: pd.DataFrame | None
+    figure1: object
+    table2_html: str
+    examples: list[tuple[str, Path]]
+    replays: list[tuple[str, object]]
+    html: str
+
+
 def stakeholder_page(
     workspace,
     scores,
@@ -304,8 +317,12 @@ def stakeholder_page(
     study=None,
     criterion: str = "mF1",
     provenance: Mapping[str, str] | None = None,
-) -> tuple[Decision, str]:
-    """The decision and the whole page for a data root's scored policies (module docstring)."""
+) -> StakeholderPage:
+    """The decision and the whole page for a data root's scored policies (module docstring).
+
+    ``comparison`` is the study's agreement rows of the decision's scope, as text
+    (:func:`neme.evaluation.study.display_table`); ``examples`` the bench trials replayed
+    (:func:`bench_examples`); ``replays`` their 3D animations."""
     from neme.bench.recording import episode_recording, read_episode
     from neme.bench.replay import replay_figure
     from neme.evaluation.figures import study_figure1
@@ -317,22 +334,22 @@ def stakeholder_page(
     comparison = None
     if study is not None:
         rows = display_table(study.agreement[study.agreement["scope"] == decision.scope])
-        keep = ["criterion", "pick", "SR at pick", "Spearman", "regret@1", "within best's interval"]
-        comparison = rows[[c for c in keep if c in rows.columns]]
+        comparison = rows.drop(columns=["scope"])
     if study is not None and decision.policy in study.meta["scopes"]:
-        fig1 = study_figure1(
-            study, decision.policy, criterion if criterion in study.present else None
-        )
+        chosen = criterion if criterion in study.present else None
+        fig1 = study_figure1(study, decision.policy, chosen)
     else:
         fig1 = figure1(next(s for s in scores if s.policy == decision.policy), success)
     rule = criterion if criterion in CRITERIA else "mF1"
     t2 = table2_fragment(html_table(table2(scores, success, rule), (),
                                     sr_legend(success, [s.policy for s in scores])))  # fmt: skip
+    examples = bench_examples(workspace, decision.policy, decision.checkpoint)
     replays = []
-    for caption, path in bench_examples(workspace, decision.policy, decision.checkpoint):
+    for caption, path in examples:
         record = read_episode(path)
         kin = workspace.kinematics(episode_recording(record.episode))
         replays.append((caption, replay_figure(record, kin)))
     meta = {"criterion": criterion, **dict(provenance or {})}
-    return decision, stakeholder_html(decision, figure1=fig1, table2_html=t2,
-                                      comparison=comparison, replays=replays, provenance=meta)  # fmt: skip
+    page = stakeholder_html(decision, figure1=fig1, table2_html=t2, comparison=comparison,
+                            replays=replays, provenance=meta)  # fmt: skip
+    return StakeholderPage(decision, comparison, fig1, t2, examples, replays, page)
