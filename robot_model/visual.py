@@ -419,7 +419,10 @@ class PoseTrack:
         self.positions = np.empty((T, A, 3), np.float32)
         self.wxyz = np.empty((T, A, 4), np.float32)
         self._ready = np.zeros(-(-T // POSE_BLOCK_FRAMES), dtype=bool)
-        self._lock = threading.Lock()
+        # one lock per block: a frame asked for waits for its own block only, never for the
+        # background fill's run of blocks (a single lock, re-taken block after block by the
+        # filling thread, kept the first frame of a 3-hour recording waiting 0.9 s for all)
+        self._locks = [threading.Lock() for _ in range(len(self._ready))]
         self.cancelled = threading.Event()
 
     @property
@@ -430,7 +433,7 @@ class PoseTrack:
     def _block(self, b: int) -> None:
         if self._ready[b]:
             return
-        with self._lock:
+        with self._locks[b]:
             if self._ready[b]:
                 return
             start = b * POSE_BLOCK_FRAMES

@@ -315,6 +315,36 @@ def test_poses_are_computed_by_blocks_on_demand_and_in_the_background(robot, vis
     np.testing.assert_allclose(track.wxyz[2500, hand], rotation_to_wxyz(M[1, :3, :3]), atol=1e-6)
 
 
+def test_a_frame_asked_for_during_the_fill_waits_for_its_own_block_only(robot, visual):
+    import dataclasses
+    import threading
+
+    q = random_joints(robot, 5000, seed=5)  # 3 blocks
+    track = PoseTrack(visual, q)
+    inside, release = threading.Event(), threading.Event()
+    poses = visual.kinematics.poses
+
+    def slow_first_block(qq, frames):  # the fill is stuck computing block 0
+        if np.shares_memory(qq, q[:1]):
+            inside.set()
+            release.wait(30)
+        return poses(qq, frames=frames)
+
+    slowed = type("SlowKinematics", (), {"poses": staticmethod(slow_first_block)})()
+    track.visual = dataclasses.replace(visual, kinematics=slowed)
+    filler = threading.Thread(target=track.fill, daemon=True)
+    filler.start()
+    assert inside.wait(30)
+    asker = threading.Thread(target=track.frame, args=(4999,), daemon=True)
+    asker.start()
+    asker.join(20)  # a deadlock detector, not a timing: block 2 needs nothing of block 0
+    stuck = asker.is_alive()
+    release.set()
+    filler.join(30)
+    assert not stuck, "the last frame waited for the fill's first block"
+    assert track.complete
+
+
 def test_a_cancelled_track_stops_filling(visual):
     track = PoseTrack(visual, np.zeros((5000, 21)))
     track.cancelled.set()
