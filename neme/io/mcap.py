@@ -59,6 +59,7 @@ from neme.io import (
 )
 from neme.io.atomic import TargetExistsError, atomic_file
 from neme.io.labels import OverlapError, check_overlaps
+from neme.io.mcap_integrity import check_chunk, check_file
 from neme.recording import (
     CANONICAL_RATE_HZ,
     CURRENT_NAMES,
@@ -403,7 +404,12 @@ def write_recording(
 
     try:
         with atomic_file(path, "wb", overwrite=overwrite) as f:
-            w = Writer(f, chunk_size=chunk_size, compression=_COMPRESSION[compression])
+            w = Writer(
+                f,
+                chunk_size=chunk_size,
+                compression=_COMPRESSION[compression],
+                enable_data_crcs=True,  # every byte of the file is covered by a CRC
+            )
             w.start(profile="ros2", library="neme")
             schema_ids: dict[str, int] = {}
             ids = []
@@ -452,11 +458,7 @@ _MESSAGE_FIELDS = struct.Struct("<HIQ")  # channel_id, sequence, log_time
 _MESSAGE_PREFIX = 2 + 4 + 8 + 8  # content bytes before the data
 _MESSAGE_LOG_TIME_AT = _RECORD_HEADER_SIZE + 2 + 4  # offset of log_time in the record
 _MESSAGE_DATA_AT = _RECORD_HEADER_SIZE + _MESSAGE_PREFIX  # offset of the data in the record
-# "Chunk": message_start_time (uint64), message_end_time (uint64), uncompressed_size (uint64),
-# uncompressed_crc (uint32), compression (String: uint32 length, then UTF-8), records (uint64
-# length, then the records).
-_CHUNK_UNCOMPRESSED_SIZE_AT = _RECORD_HEADER_SIZE + 8 + 8
-_CHUNK_COMPRESSION_AT = _CHUNK_UNCOMPRESSED_SIZE_AT + 8 + 4
+# "Chunk" records are checked and uncompressed by neme.io.mcap_integrity.check_chunk.
 # "Message Index": channel_id (uint16), records (uint32 byte length, then (log_time, offset)
 # uint64 pairs, the offsets into the chunk's uncompressed records).
 _MESSAGE_INDEX_FIELDS = struct.Struct("<HI")  # channel_id, byte length of the pairs
@@ -490,20 +492,6 @@ class _Raw:
                 yield buf[s : s + n].tobytes()
 
 
-def _decompress(compression: str, data: bytes, size: int) -> bytes:
-    if compression == "":
-        return data
-    if compression == "zstd":
-        import zstandard
-
-        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
-    if compression == "lz4":
-        import lz4.frame
-
-        return lz4.frame.decompress(data)
-    raise McapFormatError(f"unsupported chunk compression {compression!r}")
-
-
 def _u64_at(buf: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     """The little-endian uint64 at each of ``offsets`` in the bytes ``buf``, as int64.
 
@@ -514,18 +502,14 @@ def _u64_at(buf: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     return rows.view("<u8").ravel().astype(np.int64)
 
 
-def _scan_chunk(raw: bytes, mi_bytes: bytes | None, wanted: set[int], out: dict[int, _Raw]) -> None:
-    """Add the messages of the ``wanted`` channels in one Chunk record (``raw``, with its
-    Message Index records ``mi_bytes`` if any) to ``out``."""
-    (usize,) = struct.unpack_from("<Q", raw, _CHUNK_UNCOMPRESSED_SIZE_AT)
-    p = _CHUNK_COMPRESSION_AT
-    (clen,) = struct.unpack_from("<I", raw, p)
-    compression = raw[p + 4 : p + 4 + clen].decode()
-    p += 4 + clen
-    (rlen,) = struct.unpack_from("<Q", raw, p)
-    p += 8
-    data = _decompress(compression, raw[p : p + rlen], usize)
+def _scan_chunk(
+    data: bytes, mi_bytes: bytes | None, wanted: set[int], out: dict[int, _Raw], where: str
+) -> None:
+    """Add the messages of the ``wanted`` channels in one chunk's records (``data``,
+    uncompressed and checked, with its Message Index records ``mi_bytes`` if any) to ``out``;
+    ``where`` names the chunk in errors."""
     buf = np.frombuffer(data, dtype=np.uint8)
+    n_buf = len(buf)
     # vectorised path: message indexes give each channel's record offsets
     if mi_bytes:
         q, n = 0, len(mi_bytes)
@@ -538,10 +522,23 @@ def _scan_chunk(raw: bytes, mi_bytes: bytes | None, wanted: set[int], out: dict[
                         mi_bytes, dtype="<u8", count=alen // 8, offset=q + _MESSAGE_INDEX_PAIRS_AT
                     )
                     off = pairs[1::2].astype(np.int64)
+                    if len(off) and (off.min() < 0 or off.max() + _MESSAGE_DATA_AT > n_buf):
+                        raise McapFormatError(f"{where}: its message index points outside it")
                     if np.any(buf[off] != _OP_MESSAGE):
-                        raise McapFormatError("message index points at a non-message record")
+                        raise McapFormatError(
+                            f"{where}: its message index points at a non-message record"
+                        )
                     rl = _u64_at(buf, off + _RECORD_LENGTH_AT)
                     lt = _u64_at(buf, off + _MESSAGE_LOG_TIME_AT)
+                    owner = buf[off + _RECORD_HEADER_SIZE].astype(np.int64) | (
+                        buf[off + _RECORD_HEADER_SIZE + 1].astype(np.int64) << 8
+                    )
+                    if np.any(owner != ch) or np.any(off + _RECORD_HEADER_SIZE + rl > n_buf):
+                        raise McapFormatError(
+                            f"{where}: its message index disagrees with its records"
+                        )
+                    if np.any(rl < _MESSAGE_PREFIX):
+                        raise McapFormatError(f"{where}: a message record is too short")
                     out.setdefault(ch, _Raw()).pieces.append(
                         (buf, off + _MESSAGE_DATA_AT, rl - _MESSAGE_PREFIX, lt)
                     )
@@ -552,6 +549,8 @@ def _scan_chunk(raw: bytes, mi_bytes: bytes | None, wanted: set[int], out: dict[
     pos, n = 0, len(data)
     while pos < n:
         op, ln = _RECORD_HEADER.unpack_from(data, pos)
+        if pos + _RECORD_HEADER_SIZE + ln > n or (op == _OP_MESSAGE and ln < _MESSAGE_PREFIX):
+            raise McapFormatError(f"{where}: a record at byte {pos} runs past its end")
         if op == _OP_MESSAGE:
             ch, _, lt = _MESSAGE_FIELDS.unpack_from(data, pos + _RECORD_HEADER_SIZE)
             if ch in wanted:
@@ -598,13 +597,40 @@ def _open_reader(path: Path, f):
     if path.stat().st_size == 0:
         raise McapFormatError(f"{path} is empty (0 bytes): not an MCAP file")
     try:
-        return make_reader(f)
+        return make_reader(f, validate_crcs=True)
     except (McapError, ValueError, struct.error, EOFError) as e:
         raise McapFormatError(f"{path} is not a readable MCAP file ({e})") from e
 
 
 def _load(path: Path, wanted_types: Iterable[str]) -> _File:
-    wanted_types = set(wanted_types)
+    """The messages of ``wanted_types`` of a file whose integrity is checked first
+    (:mod:`neme.io.mcap_integrity`); any damage raises :class:`McapFormatError` naming it."""
+    check_file(path)
+    try:
+        return _load_checked(path, set(wanted_types))
+    except McapFormatError:
+        raise
+    except _damage_errors() as e:
+        raise McapFormatError(f"{path} is damaged or not a NeME-readable MCAP file ({e})") from e
+
+
+def _damage_errors() -> tuple[type[BaseException], ...]:
+    """What the mcap library and the decompressors raise on damaged bytes."""
+    import zstandard
+
+    return (
+        McapError,
+        ValueError,
+        struct.error,
+        EOFError,
+        IndexError,
+        KeyError,
+        zstandard.ZstdError,
+        RuntimeError,
+    )  # fmt: skip  (RuntimeError: lz4.frame's)
+
+
+def _load_checked(path: Path, wanted_types: set[str]) -> _File:
     with open(path, "rb") as f:
         reader = _open_reader(path, f)
         try:
@@ -632,7 +658,9 @@ def _load(path: Path, wanted_types: Iterable[str]) -> _File:
                         f"{path}: truncated chunk at byte {ci.chunk_start_offset}"
                     )
                 mi = blob[ci.chunk_length :] if ci.message_index_offsets else None
-                _scan_chunk(blob[: ci.chunk_length], mi, wanted, raw)
+                _, data = check_chunk(blob[: ci.chunk_length], path, ci.chunk_start_offset)
+                where = f"{path}: chunk at byte {ci.chunk_start_offset}"
+                _scan_chunk(data, mi, wanted, raw, where)
             try:
                 metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
             except (McapError, ValueError, struct.error) as e:
@@ -649,7 +677,7 @@ def _scan_linear(path: Path, f, wanted_types):
     chans, schemas, metadata = {}, {}, {}
     per: dict[int, list] = {}
     try:
-        rd = NonSeekingReader(f)
+        rd = NonSeekingReader(f, validate_crcs=True)
         for schema, channel, msg in rd.iter_messages(log_time_order=False):
             chans[channel.id] = channel
             if schema is not None:
@@ -1177,6 +1205,16 @@ def recording_info(path: str | os.PathLike) -> dict:
         >>> # info["metadata"]["id"], info["joint_end_s"] - info["joint_start_s"]
     """
     path = Path(path)
+    check_file(path, data=False)  # the framing and the summary's CRC: cheap
+    try:
+        return _info_checked(path)
+    except McapFormatError:
+        raise
+    except _damage_errors() as e:
+        raise McapFormatError(f"{path} is damaged or not a NeME-readable MCAP file ({e})") from e
+
+
+def _info_checked(path: Path) -> dict:
     with open(path, "rb") as f:
         reader = _open_reader(path, f)
         try:
