@@ -82,7 +82,7 @@ def main() -> None:
                 path = work / f"{comp}_{kind}_{k:03d}.mcap"
                 path.write_bytes(mutate(data, rng, kind))
                 cls, text = outcome(path, lambda p: read_recording(p, resample=False),
-                                    lambda r: same_recording(r, original))  # fmt: skip
+                                    lambda r, o=original: same_recording(r, o))  # fmt: skip
                 counts[cls] += 1
                 by_kind[kind][cls] += 1
                 examples.setdefault(cls, text)
