@@ -59,6 +59,7 @@ from app.timeline import (
     view_payload,
 )
 from neme.behaviours import BEHAVIOURS, behaviour
+from neme.errors import NemeError
 from neme.evaluation.figures import POLICY_COLOUR_NAMES, POLICY_COLOURS
 
 log = logging.getLogger(__name__)
@@ -149,9 +150,21 @@ def scene_legend_html(policies: Sequence[tuple[str, str]] = ()) -> str:
 def _choices(data: DataRoot) -> list[tuple[str, str]]:
     out = []
     for e in data.recordings():
-        dur = "?" if e.duration_s is None else f"{e.duration_s / 60:.1f} min"
-        out.append((f"{e.id} ({dur}, {e.progress:.0%} labelled)", e.id))
+        if e.duration_s is None:  # the file could not be read (the table says why)
+            out.append((f"{e.id} (⚠ cannot be read)", e.id))
+            continue
+        out.append((f"{e.id} ({e.duration_s / 60:.1f} min, {e.progress:.0%} labelled)", e.id))
     return out
+
+
+def _try_open(data: DataRoot, s: AnnotationSession, rec_id: str, name: str, gt: bool, blind: bool):
+    """Open ``rec_id`` in ``s``; None, or why it cannot be opened (``s`` is left as it was)."""
+    try:
+        s.open(data, rec_id, name, start_from_ground_truth=gt, blind=blind)
+    except NemeError as e:
+        log.warning("cannot open %s: %s", rec_id, e)
+        return f"cannot open {rec_id}: {e}"
+    return None
 
 
 def _segment_rows(session: AnnotationSession) -> pd.DataFrame:
@@ -502,18 +515,28 @@ def build_blocks(
             if request.username:
                 name = request.username
             # the listing as it is now (labels saved since the server started), not as it was
-            ids_now = data.ids()
+            entries = data.recordings()
+            ids_now = [e.id for e in entries]
+            readable = [e.id for e in entries if e.duration_s is not None]
             wanted = request.query_params.get("recording") or last_opened.get(name)
-            rec_id = wanted if wanted in ids_now else (ids_now[0] if ids_now else None)
+            rec_id = wanted if wanted in ids_now else (readable[0] if readable else None)
             bl = request.query_params.get("blind", "") in ("1", "true", "yes")
-            if rec_id:
-                s.open(data, rec_id, name, start_from_ground_truth=gt, blind=bl)
-                show(request, data.read(rec_id))
-                last_opened[name] = rec_id
+            problem = None
+            for candidate in dict.fromkeys([rec_id, *readable]) if rec_id else ():
+                why = _try_open(data, s, candidate, name, gt, bl)
+                if why is None:
+                    rec_id = candidate
+                    break
+                problem = problem or why  # the one asked for, then the next readable one
+            if s.is_open:
+                show(request, data.read(s.recording_id))
+                last_opened[name] = s.recording_id
                 t.selected = None
-            listing = gr.update(choices=_choices(data), value=rec_id)
-            return (iframe, name, listing, data.table(), bl, s, t,
-                    *annotation_outputs(s, t, full=True))  # fmt: skip
+            listing = gr.update(choices=_choices(data), value=s.recording_id or rec_id)
+            outs = list(annotation_outputs(s, t, full=True))
+            if problem:
+                outs[1] = f"✖ {problem}" + (f"; showing {s.recording_id}" if s.is_open else "")
+            return (iframe, name, listing, data.table(), bl, s, t, *outs)
 
         demo.load(
             on_load,
@@ -541,11 +564,18 @@ def build_blocks(
             if not rec_id:
                 return (s, t, *annotation_outputs(s, t))
             name = request.username or name
-            last_opened[name] = rec_id
             if bl and not name.strip():
                 gr.Warning("a blind pass is an annotator's own: type your name first")
                 bl = False
-            s.open(data, rec_id, name, start_from_ground_truth=gt and not bl, blind=bl)
+            problem = _try_open(data, s, rec_id, name, gt and not bl, bl)
+            if problem:  # nothing changes but the message (and the list goes back)
+                gr.Warning(problem)
+                outs = list(annotation_outputs(s, t))
+                outs[1] = f"✖ {problem}" + (
+                    f"; still showing {s.recording_id}" if s.is_open else ""
+                )
+                return (s, t, *outs)
+            last_opened[name] = rec_id
             t.view, t.selected, t.last_frame, t.probabilities = None, None, -1, None
             show(request, data.read(rec_id))
             return (s, t, *annotation_outputs(s, t, full=True))

@@ -48,7 +48,7 @@ def recordings_table(
 ) -> pd.DataFrame:
     """Every recording of ``data`` ranked by NeME's mean ``score`` on it, best first."""
     items = []
-    ids = data.ids()
+    ids = [e.id for e in data.recordings() if e.duration_s is not None]  # readable ones
     for k, rid in enumerate(ids):
         if progress is not None:
             progress(k / max(len(ids), 1), f"NeME on {rid}")

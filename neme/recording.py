@@ -20,6 +20,7 @@ Channels follow DESIGN section 4: ``joints`` (21 upper-body joints, rad, in XBG 
 from __future__ import annotations
 
 import dataclasses
+import os
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
@@ -353,8 +354,63 @@ def segments_from_labels(
     return out
 
 
+class RecordingTooLargeError(RecordingError):
+    """A recording whose resampling would need more memory than allowed (the numbers given)."""
+
+
+#: Memory a resampled recording may take (MiB) unless ``max_mb`` or ``NEME_MAX_READ_MB`` says
+#: otherwise: a 3-hour recording at 10 Hz takes about 100 MiB.
+MAX_READ_MB = 2048
+
+
+def _limit_mb(max_mb: float | None) -> float:
+    if max_mb is not None:
+        return float(max_mb)
+    env = os.environ.get("NEME_MAX_READ_MB", "")
+    try:
+        return float(env) if env.strip() else float(MAX_READ_MB)
+    except ValueError:
+        raise RecordingError(f"NEME_MAX_READ_MB={env!r} is not a number of MiB") from None
+
+
+def check_resample_size(rec: Recording, rate_hz: float, max_mb: float | None = None) -> int:
+    """The number of frames resampling ``rec`` at ``rate_hz`` makes; raises
+    :class:`RecordingTooLargeError` (with the span, the longest gap and the memory) when they
+    would take more than ``max_mb`` MiB (default :data:`MAX_READ_MB` or ``NEME_MAX_READ_MB``)."""
+    if not (np.isfinite(rate_hz) and rate_hz > 0):
+        raise RecordingError(f"resampling rate must be a positive number of Hz, got {rate_hz}")
+    t = rec.timestamps
+    span = float(t[-1] - t[0]) if len(t) else 0.0
+    frames = int(np.floor(span * rate_hz + 1e-9)) + 1
+    columns = sum(ch.data.shape[1] for ch in rec.channels.values()) + 1
+    need = frames * columns * 8 / 2**20
+    limit = _limit_mb(max_mb)
+    if need > limit:
+        gaps = np.diff(t)
+        k = int(np.argmax(gaps)) if len(gaps) else 0
+        gap = float(gaps[k]) if len(gaps) else 0.0
+        raise RecordingTooLargeError(
+            f"resampling at {rate_hz:g} Hz would make {frames:,} frames x {columns} values = "
+            f"{need / 1024:.1f} GiB, more than the {limit:,.0f} MiB allowed: the recording spans "
+            f"{_duration(span)} over {len(t):,} samples, its longest gap is {_duration(gap)} "
+            f"(between samples {k} and {k + 1}, at {t[k] - t[0]:.3f} s from its start); "
+            "cut the recording, or allow more with max_mb= or NEME_MAX_READ_MB"
+        )
+    return frames
+
+
+def _duration(seconds: float) -> str:
+    for unit, size in (("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
+        if seconds >= size:
+            return f"{seconds / size:.1f} {unit}"
+    return f"{seconds:.3f} s"
+
+
 def resample(
-    rec: Recording, rate_hz: float = CANONICAL_RATE_HZ, hold: Iterable[str] = ("walking",)
+    rec: Recording,
+    rate_hz: float = CANONICAL_RATE_HZ,
+    hold: Iterable[str] = ("walking",),
+    max_mb: float | None = None,
 ) -> Recording:
     """Resample every channel onto a uniform grid ``t0 + k / rate_hz`` within the recording.
 
@@ -363,9 +419,13 @@ def resample(
     (zero-order hold), since a command holds until the next one. Currents are expected to be
     low-passed below the new Nyquist rate already (the logger's 3 Hz filter), so no further
     anti-aliasing is applied. Segments are kept as they are (they are in seconds).
+
+    Raises:
+        RecordingTooLargeError: the grid would take more than ``max_mb`` MiB
+            (:func:`check_resample_size`), e.g. a recording with a gap of a year in it.
     """
     t = rec.timestamps
-    n = int(np.floor((t[-1] - t[0]) * rate_hz + 1e-9)) + 1
+    n = check_resample_size(rec, rate_hz, max_mb)
     grid = t[0] + np.arange(n) / rate_hz
     hold = set(hold)
     idx = np.clip(np.searchsorted(t, grid, side="right") - 1, 0, len(t) - 1)

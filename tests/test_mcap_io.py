@@ -464,7 +464,7 @@ def test_files_without_message_indexes_or_chunks(tmp_path: Path, layout: str) ->
                     {
                         "header": {"stamp": _stamp(ns)},
                         "name": list(JOINT_NAMES),
-                        "position": [i + k / 100 for k in range(21)],
+                        "position": [i / 10 + k / 100 for k in range(21)],
                     }
                 ),
                 ns,
@@ -472,5 +472,5 @@ def test_files_without_message_indexes_or_chunks(tmp_path: Path, layout: str) ->
         w.finish()
     rec = read_recording(path, resample=False, fill_missing=True)
     assert len(rec) == 50
-    np.testing.assert_allclose(rec.joints[:, 3], np.arange(50) + 0.03)
+    np.testing.assert_allclose(rec.joints[:, 3], np.arange(50) / 10 + 0.03)
     np.testing.assert_allclose(rec.timestamps, 5 + np.arange(50) / 100, atol=1e-9)

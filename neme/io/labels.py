@@ -31,6 +31,7 @@ import csv
 import hashlib
 import io
 import json
+import math
 import os
 import re
 from collections.abc import Iterable, Sequence
@@ -173,6 +174,79 @@ class LabelState:
         )
 
 
+#: A sidecar larger than this is refused unread (a recording's labels are kilobytes).
+MAX_SIDECAR_BYTES = 64 << 20
+_SEGMENT_TEXT = ("behaviour", "source", "author", "created")
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _check_state(d, where: str) -> None:
+    """One state (the current one or one of the history) of a sidecar; ValueError names the
+    field (``history[3].segments[2].end_s``) and what is wrong with it."""
+    if not isinstance(d, dict):
+        raise ValueError(f"{where}: expected an object, got {type(d).__name__}")
+    v = d.get("version")
+    if not (isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= 10**9):
+        raise ValueError(f"{where}version: expected a whole number from 0 to 10^9, got {v!r}")
+    for key in ("saved_at", "author", "message"):
+        if not isinstance(d.get(key, ""), str):
+            raise ValueError(f"{where}{key}: expected text, got {type(d[key]).__name__}")
+    if d.get("review") is not None and not isinstance(d["review"], dict):
+        raise ValueError(f"{where}review: expected an object, got {type(d['review']).__name__}")
+    segs = d.get("segments", [])
+    if not isinstance(segs, list):
+        raise ValueError(f"{where}segments: expected a list, got {type(segs).__name__}")
+    seen = []
+    for k, seg in enumerate(segs):
+        at = f"{where}segments[{k}]"
+        if not isinstance(seg, dict):
+            raise ValueError(f"{at}: expected an object, got {type(seg).__name__}")
+        for key in ("start_s", "end_s"):
+            if not _is_number(seg.get(key)):
+                raise ValueError(f"{at}.{key}: expected a finite number, got {seg.get(key)!r}")
+        if seg["start_s"] < 0:
+            raise ValueError(f"{at}.start_s: {seg['start_s']} is before the clock's origin")
+        if seg["end_s"] <= seg["start_s"]:
+            raise ValueError(
+                f"{at}: ends ({seg['end_s']}) at or before it starts ({seg['start_s']})"
+            )
+        for key in _SEGMENT_TEXT:
+            if key in seg and not isinstance(seg[key], str):
+                raise ValueError(f"{at}.{key}: expected text, got {type(seg[key]).__name__}")
+        conf = seg.get("confidence")
+        if conf is not None and not (_is_number(conf) and 0.0 <= conf <= 1.0):
+            raise ValueError(f"{at}.confidence: expected null or a number in [0, 1], got {conf!r}")
+        seen.append((seg["start_s"], seg["end_s"], k))
+    seen.sort()
+    for (a0, a1, i), (b0, b1, j) in zip(seen, seen[1:]):
+        if b0 < a1 - 1e-9:
+            what = "repeats" if (a0, a1) == (b0, b1) else "overlaps"
+            raise ValueError(f"{where}segments[{max(i, j)}] {what} segments[{min(i, j)}]")
+
+
+def check_document(doc) -> None:
+    """Raise ValueError naming the field when ``doc`` is not a valid labels document (the
+    format, its version, every state's version, texts and segments; see data/README.md)."""
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise ValueError('not a neme.labels document (no "format": "neme.labels")')
+    fv = doc.get("format_version", 0)
+    if not (isinstance(fv, int) and not isinstance(fv, bool)):
+        raise ValueError(f"format_version: expected a whole number, got {fv!r}")
+    if fv > FORMAT_VERSION:
+        raise ValueError(
+            f"format_version {fv} is newer than this NeME understands ({FORMAT_VERSION})"
+        )
+    _check_state(doc, "")
+    history = doc.get("history", [])
+    if not isinstance(history, list):
+        raise ValueError(f"history: expected a list, got {type(history).__name__}")
+    for k, h in enumerate(history):
+        _check_state(h, f"history[{k}].")
+
+
 def check_overlaps(segments: Iterable[Segment]) -> list[Segment]:
     """The segments sorted by start; raises :class:`OverlapError` naming two that overlap."""
     segs = sorted(segments, key=lambda s: (s.start_s, s.end_s))
@@ -222,18 +296,26 @@ class LabelStore:
     # reading -------------------------------------------------------------------------------
     def _read(self) -> dict | None:
         try:
-            text = self.path.read_text(encoding="utf-8")
+            raw = self.path.read_bytes()
         except FileNotFoundError:
             return None
         try:
-            doc = json.loads(text)
-            if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-                raise ValueError("not a neme.labels document")
-            if int(doc.get("format_version", 0)) > FORMAT_VERSION:
+            if len(raw) > MAX_SIDECAR_BYTES:
                 raise ValueError(
-                    f"format_version {doc['format_version']} is newer than this "
-                    f"NeME understands ({FORMAT_VERSION})"
+                    f"{len(raw):,} bytes is more than a label sidecar holds "
+                    f"({MAX_SIDECAR_BYTES:,} at most)"
                 )
+            try:
+                text = raw.decode("utf-8")
+            except UnicodeDecodeError as e:
+                raise ValueError(
+                    f"not UTF-8 text (byte 0x{raw[e.start]:02x} at position {e.start})"
+                ) from None
+            try:
+                doc = json.loads(text)
+            except RecursionError:
+                raise ValueError("nested too deeply to be a labels document") from None
+            check_document(doc)
             LabelState.from_dict(doc)
             for h in doc.get("history", []):
                 LabelState.from_dict(h)

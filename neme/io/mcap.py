@@ -69,9 +69,11 @@ from neme.recording import (
     Channel,
     Recording,
     RecordingMeta,
+    RecordingTooLargeError,
     Segment,
 )
 from neme.recording import resample as _resample
+from neme.values import enforce
 
 log = logging.getLogger(__name__)
 
@@ -763,6 +765,14 @@ class _JointSeries:
     uniform_t: np.ndarray | None = None
 
 
+def _check_unique(names, path: Path, topic: str) -> None:
+    twice = sorted({n for n in names if list(names).count(n) > 1})
+    if twice:
+        raise McapFormatError(
+            f"{path}: topic {topic}: joint names appear twice in one message: {', '.join(twice)}"
+        )
+
+
 def _joint_series(file: _File, ch) -> _JointSeries:
     raw = file.raw.get(ch.id, _Raw())
     if raw.count == 0:
@@ -774,6 +784,7 @@ def _joint_series(file: _File, ch) -> _JointSeries:
         idx = _order(lt, file.path, ch.topic)
         t = lt[idx]
         names = lay.info["names"]
+        _check_unique(names, file.path, ch.topic)
         series = {}
         for fld in fields:
             arr = res[fld][idx]
@@ -789,6 +800,8 @@ def _joint_series(file: _File, ch) -> _JointSeries:
     order_names: list[str] = []
     for t, data in zip(lt_all.tolist(), raw.messages()):
         m = dec(data)
+        if len(set(m.name)) != len(m.name):
+            _check_unique(m.name, file.path, ch.topic)
         for fld in fields:
             vals = getattr(m, fld)
             if len(vals) != len(m.name):
@@ -1148,6 +1161,8 @@ def read_recording(
     resample: bool = True,
     joint_topic: str | None = None,
     fill_missing: bool = False,
+    max_mb: float | None = None,
+    on_bad: str = "refuse",
 ) -> Recording:
     """Read an MCAP recording (ours or anyone's ROS 2 bag) as a :class:`Recording`.
 
@@ -1167,20 +1182,29 @@ def read_recording(
             JointState topic that has all 21 joints).
         fill_missing: fill an absent currents or walking topic with zeros instead of raising;
             what was filled is listed in ``meta.extra["filled"]``.
+        max_mb: the memory the resampled recording may take (MiB; default
+            :data:`neme.recording.MAX_READ_MB` or ``NEME_MAX_READ_MB``).
+        on_bad: NaN, infinite or implausible values (:mod:`neme.values`) are refused
+            (``"refuse"``, the default) or listed in ``meta.extra["bad_values"]`` (``"report"``).
 
     Raises:
         McapFormatError: empty or unreadable file, no JointState topic, non-increasing times.
         MissingJointsError: the joint topic lacks required joints (they are named).
         MissingTopicError: no currents or walking topic and ``fill_missing`` is False.
+        RecordingTooLargeError: resampling would take more than ``max_mb`` (a gap of days).
+        McapValueError: NaN, infinite or implausible values (the channel and frames named).
     """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no recording file {path}")
-    rec = _read_native(path, joint_topic, fill_missing)
+    rec = enforce(_read_native(path, joint_topic, fill_missing), on_bad, source=str(path))
     if resample:
         native = rec.rate_hz
         extra = dict(rec.meta.extra)
-        rec = _resample(rec, rate_hz)
+        try:
+            rec = _resample(rec, rate_hz, max_mb=max_mb)
+        except RecordingTooLargeError as e:
+            raise RecordingTooLargeError(f"{path}: {e}") from None
         extra["resampled"] = {
             "rate_hz": rate_hz,
             "source_rate_hz": native,
