@@ -84,11 +84,11 @@ def _segments_table(segments, duration_s: float) -> list[str]:
     return lines
 
 
-def _recording_summary(path: Path) -> str:
+def _recording_summary(path: Path, on_bad: str = "refuse") -> str:
     from neme.io.mcap import read_recording, recording_info
 
     info = recording_info(path)
-    rec = read_recording(path)
+    rec = read_recording(path, on_bad=on_bad)
     joint_msgs = info["topics"].get(info.get("joint_topic") or "", {}).get("messages", 0)
     native = joint_msgs / info["duration_s"] if info.get("duration_s") else float("nan")
     lines = [
@@ -98,6 +98,9 @@ def _recording_summary(path: Path) -> str:
         f"({len(rec)} frames)",
         "  channels:",
     ]
+    for bad in rec.meta.extra.get("bad_values", []):
+        lines.insert(2, f"  bad values: {bad['channel']}.{bad['column']}: {bad['frames']} frames "
+                        f"{bad['kind']} (first at frames {bad['first'][:5]})")  # fmt: skip
     for name, ch in rec.channels.items():
         lines.append(f"    {name:<16} {ch.data.shape[1]:>3} columns  [{ch.unit}]")
     lines.append("  joints: " + ", ".join(rec.channels["joints"].names))
@@ -159,7 +162,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
     if path.is_dir():
         print(_dataset_summary(path))
     else:
-        print(_recording_summary(path))
+        print(_recording_summary(path, args.on_bad))
     return 0
 
 
@@ -628,6 +631,7 @@ def _cmd_import_labels(args: argparse.Namespace) -> int:
         tier=args.tier,
         annotation=args.annotation,
         t0=args.t0,
+        replace_all=args.replace_all,
     )
     print(
         f"{args.recording}: labels version {state.version} ({len(state.segments)} segments) "
@@ -1094,6 +1098,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="Label Studio, ELAN: the origin of the file's times on the recording's clock "
         "(default: the recording's first frame; needed for labels made for another recording)",
     )
+    s.add_argument(
+        "--replace-all",
+        action="store_true",
+        help="let a file with no segment delete every label (refused otherwise)",
+    )
     s.set_defaults(func=_cmd_import_labels)
 
     s = sub.add_parser(
@@ -1149,6 +1158,13 @@ def build_parser() -> argparse.ArgumentParser:
         "info", help="summarise a recording (channels, rate, joints, segments) or a dataset folder"
     )
     s.add_argument("path")
+    s.add_argument(
+        "--on-bad",
+        choices=("refuse", "report"),
+        default="refuse",
+        help="NaN, infinite or impossible values: refuse the recording (default), or read it "
+        "and list them",
+    )
     s.set_defaults(func=_cmd_info)
 
     s = sub.add_parser(

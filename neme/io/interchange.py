@@ -688,6 +688,24 @@ def read_labels(
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no labels file {path}")
+    if path.stat().st_size > MAX_LABELS_BYTES:
+        raise _fail(path, "", f"{path.stat().st_size:,} bytes is more than a labels file holds "
+                    f"({MAX_LABELS_BYTES:,} at most)")  # fmt: skip
+    try:
+        return _read_labels(path, fmt, recording, t0, tier, annotation)
+    except RecursionError:
+        raise _fail(path, "", "nested too deeply to be a labels file") from None
+    except UnicodeDecodeError as e:
+        raise _fail(path, "", f"not UTF-8 text (byte at position {e.start})") from None
+    except csv.Error as e:
+        raise _fail(path, "", f"not a readable CSV file ({e})") from None
+
+
+#: A labels file larger than this is refused unread.
+MAX_LABELS_BYTES = 64 << 20
+
+
+def _read_labels(path: Path, fmt, recording, t0, tier, annotation) -> list[Segment]:
     f = detect_format(path, fmt)
     clock = _clock(recording, t0)
     if f == "csv":
@@ -1306,6 +1324,7 @@ def import_labels(
     tier: str | None = None,
     annotation: int | str | None = None,
     t0: float | None = None,
+    replace_all: bool = False,
 ) -> LabelState:
     """Read a labels file and save its segments as the recording's next label version.
 
@@ -1319,8 +1338,11 @@ def import_labels(
     without a creation time the time of the import. The version is saved by ``author`` with
     the message ``"imported from <file name> (<format>)"``.
 
+    A file with no segment would delete every label of the recording: that is refused
+    unless ``replace_all`` (``--replace-all``), so an empty export never wipes labels by mistake.
+
     Raises:
-        LabelFormatError: see :func:`read_labels`.
+        LabelFormatError: see :func:`read_labels`; or an empty file without ``replace_all``.
         LabelConflictError: someone saved the labels while importing (nothing was written).
     """
     from neme.io.mcap import read_recording
@@ -1334,6 +1356,14 @@ def import_labels(
     segs = [replace(s, author=s.author or note, created=s.created or when) for s in segs]
     store = LabelStore(recording_path)
     current = store.load()
+    if not segs and current.segments and not replace_all:
+        raise _fail(
+            labels_path,
+            "",
+            f"holds no segment: importing it would delete all {len(current.segments)} labels of "
+            f"{recording_path.name} (version {current.version}); pass --replace-all "
+            "(replace_all=True) to do that",
+        )
     return store.save(
         segs,
         author=author,

@@ -30,6 +30,7 @@ import fnmatch
 import logging
 import math
 import os
+import struct
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,6 +51,7 @@ from neme.recording import (
     Recording,
     RecordingMeta,
 )
+from neme.values import enforce
 
 log = logging.getLogger(__name__)
 
@@ -325,7 +327,12 @@ def _open_log(path: Path, root: str | None) -> _Log:
             else []
         )
         ver = read_char(f["version"]) if isinstance(f.get("version"), h5py.Dataset) else None
-    except Exception:
+    except (KeyError, OSError, RuntimeError, TypeError, ValueError) as e:
+        f.close()
+        if isinstance(e, RobometryError):
+            raise
+        raise RobometryFormatError(f"{path}: the HDF5 structure is damaged ({e})") from e
+    except BaseException:
         f.close()
         raise
     return _Log(path, f, r, leaves, name, desc, ver)
@@ -543,7 +550,11 @@ def _lowpass(cfg: ImportConfig, fs: float, path: Path, key: str):
 
 
 def read_mat(
-    path: str | os.PathLike, config: ImportConfig = ImportConfig(), *, progress: bool = False
+    path: str | os.PathLike,
+    config: ImportConfig = ImportConfig(),
+    *,
+    progress: bool = False,
+    on_bad: str = "refuse",
 ) -> Recording:
     """Read a robot-logger ``.mat`` (MATLAB v7.3) file as a 10 Hz :class:`Recording`.
 
@@ -563,13 +574,22 @@ def read_mat(
         RobometryFormatError: not a MATLAB v7.3 file, no root struct, inconsistent channels.
         MissingChannelError: required channels absent (lists what the file has and what is missing).
         MissingElementsError: required joints or arm currents absent from their channel (named).
+        BadValuesError: NaN, infinite or impossible values (``on_bad="report"`` keeps them,
+            listed in ``meta.extra["bad_values"]``; :mod:`neme.values`).
+
+    HDF5 keeps no checksums of the data, so a changed byte inside a number cannot be detected
+    here unless it makes the value impossible; once imported, the MCAP's CRCs protect it.
     """
     path = Path(path)
     lg = _open_log(path, config.root)
     try:
-        return _read(lg, config, progress)
+        rec = _read(lg, config, progress)
+    except (KeyError, OSError, RuntimeError, TypeError, IndexError, struct.error) as e:
+        # what h5py raises on a damaged file ("Unable to open object by token", ...)
+        raise RobometryFormatError(f"{path}: the HDF5 data are damaged ({e})") from e
     finally:
         lg.f.close()
+    return enforce(rec, on_bad, source=str(path))
 
 
 def _read(lg: _Log, cfg: ImportConfig, progress: bool) -> Recording:
