@@ -164,6 +164,7 @@ class AnnotationSession:
             )
         store = root.label_store(recording_id, annotator=author.strip() if blind else None)
         rec = root.read(recording_id)
+        store.clean()  # leftovers of saves a crash interrupted
         state = store.load()
         self._reset()
         self.root, self.recording_id, self.author = root, recording_id, author.strip()

@@ -150,10 +150,11 @@ def scene_legend_html(policies: Sequence[tuple[str, str]] = ()) -> str:
 def _choices(data: DataRoot) -> list[tuple[str, str]]:
     out = []
     for e in data.recordings():
-        if e.duration_s is None:  # the file could not be read (the table says why)
+        if e.duration_s is None or "cannot be read" in e.problem:  # the table says why
             out.append((f"{e.id} (⚠ cannot be read)", e.id))
             continue
-        out.append((f"{e.id} ({e.duration_s / 60:.1f} min, {e.progress:.0%} labelled)", e.id))
+        flag = ", ⚠ labels cannot be read" if e.problem else ""
+        out.append((f"{e.id} ({e.duration_s / 60:.1f} min, {e.progress:.0%} labelled{flag})", e.id))
     return out
 
 
@@ -517,7 +518,8 @@ def build_blocks(
             # the listing as it is now (labels saved since the server started), not as it was
             entries = data.recordings()
             ids_now = [e.id for e in entries]
-            readable = [e.id for e in entries if e.duration_s is not None]
+            readable = [e.id for e in entries
+                        if e.duration_s is not None and "cannot be read" not in e.problem]  # fmt: skip
             wanted = request.query_params.get("recording") or last_opened.get(name)
             rec_id = wanted if wanted in ids_now else (readable[0] if readable else None)
             bl = request.query_params.get("blind", "") in ("1", "true", "yes")

@@ -137,6 +137,8 @@ class DataRoot:
         self._lock = threading.RLock()
         self._infos: dict[Path, tuple[_StatKey, _Info]] = {}
         self._labels: dict[Path, tuple[_StatKey | None, LabelState | None, str]] = {}
+        self._warned: set[tuple[Path, str]] = set()
+        self._broken: dict[Path, tuple[_StatKey | None, str]] = {}  # files that failed to read
         self._reads: OrderedDict[str, tuple[_StatKey, Recording]] = OrderedDict()
         self._preds: OrderedDict[tuple, object] = OrderedDict()
 
@@ -218,21 +220,25 @@ class DataRoot:
             for p in files:
                 key = _stat_key(p)
                 if key is not None:
-                    infos.append((p, self._info(p, key)))
+                    infos.append((p, key, self._info(p, key)))
             counts: dict[str, int] = {}
-            for _, info in infos:
+            for _, _, info in infos:
                 counts[info.id] = counts.get(info.id, 0) + 1
             entries, used = [], set()
-            for p, info in infos:
+            for p, key, info in infos:
                 rid = info.id if counts[info.id] == 1 else p.stem
                 while rid in used:
                     rid = f"{rid}~"
                 used.add(rid)
-                if rid != info.id:
+                if rid != info.id and (p, rid) not in self._warned:  # once, not every listing
+                    self._warned.add((p, rid))
                     log.warning(
                         "%s: id %r is used by several recordings; listed as %r", p, info.id, rid
                     )
                 state, problem = self._label_state(p)
+                broken = self._broken.get(p)
+                if broken is not None and broken[0] == key:
+                    problem = "; ".join(x for x in (f"cannot be read: {broken[1]}", problem) if x)
                 frames = _frames(info.duration_s)
                 progress = 0.0
                 if state is not None and state.segments and frames and info.start_s is not None:
@@ -302,7 +308,12 @@ class DataRoot:
             if hit is not None and hit[0] == key:
                 self._reads.move_to_end(recording_id)
                 return hit[1]
-        rec = read_recording(path)
+        try:
+            rec = read_recording(path)
+        except NemeError as e:  # listed as broken from now on (until the file changes)
+            with self._lock:
+                self._broken[path] = (key, str(e))
+            raise
         if rec.meta.id != recording_id:
             import dataclasses
 

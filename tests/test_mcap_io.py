@@ -199,13 +199,17 @@ def write_third_party(
     walking: bool = True,
     split: bool = False,
     times_ns=None,
+    names_twice: bool = False,
 ) -> None:
-    """A bag as a ROS 2 system would record it: shuffled names, extra joints, 100 Hz."""
+    """A bag as a ROS 2 system would record it: shuffled names, extra joints, 100 Hz
+    (``names_twice``: l_elbow listed twice in every message, a damaged bag)."""
     rng = np.random.default_rng(3)
     names = [
         j for j in JOINT_NAMES + LEG_JOINT_NAMES + ("hand_thumb", "hand_index") if j not in drop
     ]
     rng.shuffle(names)
+    if names_twice:
+        names.append("l_elbow")
     n = int(seconds * rate)
     t_ns = (
         (np.arange(n) * int(1e9 / rate) + 1_000_000_000_000)

@@ -178,7 +178,7 @@ def detect_format(path: str | os.PathLike, fmt: str | None = None) -> str:
         if p.is_file():
             try:
                 doc = json.loads(p.read_text(encoding="utf-8-sig"))
-            except (ValueError, OSError):
+            except (ValueError, OSError, RecursionError):
                 return "json"  # the reader reports the error
             if _looks_like_labelstudio(doc):
                 return "labelstudio"

@@ -386,6 +386,7 @@ class LabelStore:
         """
         segs = tuple(check_overlaps(segments))
         with self._lock():
+            self._remove_leftovers()
             doc = self._read()
             current = LabelState.from_dict(doc) if doc is not None else LabelState()
             if current.version != expected_version:
@@ -429,6 +430,31 @@ class LabelStore:
             expected_version=expected_version,
             message=f"restore version {version}",
         )
+
+    def leftovers(self) -> list[Path]:
+        """Temporary files of saves that were interrupted (a killed process leaves its
+        ``.<sidecar>.<random>.tmp``; the sidecar itself is never half written)."""
+        folder = self.path.parent
+        if not folder.is_dir():
+            return []
+        return sorted(folder.glob(f".{self.path.name}.*.tmp"))
+
+    def _remove_leftovers(self) -> int:
+        """Remove :meth:`leftovers` (under the save lock, so no save of ours is writing one)."""
+        gone = 0
+        for p in self.leftovers():
+            with contextlib.suppress(FileNotFoundError):
+                p.unlink()
+                gone += 1
+        return gone
+
+    def clean(self) -> int:
+        """Remove the temporary files of interrupted saves; returns how many. Called on every
+        save; the app calls it when a recording is opened."""
+        if not self.leftovers():
+            return 0
+        with self._lock():
+            return self._remove_leftovers()
 
     @contextlib.contextmanager
     def _lock(self):

@@ -532,6 +532,12 @@ def _scan_chunk(
                         )
                     rl = _u64_at(buf, off + _RECORD_LENGTH_AT)
                     lt = _u64_at(buf, off + _MESSAGE_LOG_TIME_AT)
+                    if np.any(lt != pairs[0::2].astype(np.int64)) or len(np.unique(off)) != len(
+                        off
+                    ):
+                        raise McapFormatError(
+                            f"{where}: its message index disagrees with its messages' times"
+                        )
                     owner = buf[off + _RECORD_HEADER_SIZE].astype(np.int64) | (
                         buf[off + _RECORD_HEADER_SIZE + 1].astype(np.int64) << 8
                     )
@@ -663,6 +669,13 @@ def _load_checked(path: Path, wanted_types: set[str]) -> _File:
                 _, data = check_chunk(blob[: ci.chunk_length], path, ci.chunk_start_offset)
                 where = f"{path}: chunk at byte {ci.chunk_start_offset}"
                 _scan_chunk(data, mi, wanted, raw, where)
+            counts = summary.statistics.channel_message_counts if summary.statistics else {}
+            for ch in wanted:  # the summary (CRC-checked) says how many there are
+                if ch in counts and raw.get(ch, _Raw()).count != counts[ch]:
+                    raise McapFormatError(
+                        f"{path}: topic {chans[ch].topic}: {raw.get(ch, _Raw()).count} messages "
+                        f"found where the summary counts {counts[ch]}: the file is damaged"
+                    )
             try:
                 metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
             except (McapError, ValueError, struct.error) as e:
