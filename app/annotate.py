@@ -116,6 +116,7 @@ class AnnotationSession:
         self.recording: Recording | None = None
         self.store = None
         self.blind = False
+        self.read_only = False
         self.history = sg.EditHistory()
         self.conflict: Conflict | None = None
         self.suggestions: tuple[Segment, ...] = ()
@@ -137,6 +138,7 @@ class AnnotationSession:
         *,
         start_from_ground_truth: bool = False,
         blind: bool = False,
+        read_only: bool = False,
     ) -> AnnotationSession:
         """Open ``recording_id`` of ``root`` for ``author``; returns the session.
 
@@ -151,6 +153,8 @@ class AnnotationSession:
                 (``<recording file>.passes/<author>.labels.json``) rather than its labels;
                 the recording's labels and the other passes are not shown. A review merges
                 the passes (:mod:`neme.review`).
+            read_only: a viewer's session: the labels are shown, every edit is refused
+                (``status`` says why) and nothing is ever saved.
 
         Raises:
             AnnotationError: no author.
@@ -169,6 +173,7 @@ class AnnotationSession:
         self._reset()
         self.root, self.recording_id, self.author = root, recording_id, author.strip()
         self.recording, self.store, self.blind = rec, store, bool(blind)
+        self.read_only = bool(read_only)
         self._take(state)
         self.history.reset(state.segments)
         mine = f"your blind pass ({self.author}; no one else's labels shown): " if blind else ""
@@ -178,7 +183,7 @@ class AnnotationSession:
                 f"{mine}opened v{state.version}, saved {_when(state.saved_at)} by "
                 f"{state.author or 'someone'}",
             )
-        elif start_from_ground_truth and rec.segments and not blind:
+        elif start_from_ground_truth and rec.segments and not blind and not read_only:
             self._segments = tuple(rec.segments)
             self.history.reset(self._segments)
             self._save("started from the recording's ground truth")
@@ -286,8 +291,15 @@ class AnnotationSession:
         self._set("saved", f"saved v{st.version} {_when(st.saved_at)} by {st.author}")
         return True
 
+    def _refused_read_only(self) -> bool:
+        if self.read_only:
+            self._set("refused", f"refused: {self.author or 'you'} may look, not edit (a viewer)")
+        return self.read_only
+
     def _edit(self, message: str, op: Callable[[tuple[Segment, ...]], tuple[Segment, ...]]) -> bool:
         self._require_open()
+        if self._refused_read_only():
+            return False
         try:
             new = op(self._segments)
         except sg.SegmentEditError as e:
@@ -396,6 +408,8 @@ class AnnotationSession:
     def _step(self, direction: str) -> bool:
         """Move through the history (``"undo"`` or ``"redo"``) and save the state reached."""
         self._require_open()
+        if self._refused_read_only():
+            return False
         state = getattr(self.history, direction)()
         if state is None:
             self._set("unchanged", f"nothing to {direction}")
@@ -426,6 +440,8 @@ class AnnotationSession:
         """Save the shown labels as a new version on top of whatever is saved now (after a
         conflict). The overwritten version stays in the sidecar's history."""
         self._require_open()
+        if self._refused_read_only():
+            return False
         if not self._dirty:
             self._set("unchanged", f"nothing to overwrite: v{self._version} is saved")
             return False

@@ -158,10 +158,18 @@ def _choices(data: DataRoot) -> list[tuple[str, str]]:
     return out
 
 
-def _try_open(data: DataRoot, s: AnnotationSession, rec_id: str, name: str, gt: bool, blind: bool):
+def _try_open(
+    data: DataRoot,
+    s: AnnotationSession,
+    rec_id: str,
+    name: str,
+    gt: bool,
+    blind: bool,
+    read_only: bool = False,
+):
     """Open ``rec_id`` in ``s``; None, or why it cannot be opened (``s`` is left as it was)."""
     try:
-        s.open(data, rec_id, name, start_from_ground_truth=gt, blind=blind)
+        s.open(data, rec_id, name, start_from_ground_truth=gt, blind=blind, read_only=read_only)
     except NemeError as e:
         log.warning("cannot open %s: %s", rec_id, e)
         return f"cannot open {rec_id}: {e}"
@@ -199,9 +207,16 @@ def build_blocks(
     static_prefix: str | None = None,
     scene_host: str | None = None,
     bench: BenchJob | None = None,
+    role_of=None,
 ) -> gr.Blocks:
     """The Gradio page for ``data`` (see the module docstring); ``scene_host``: see
-    :func:`app.proxy.scene_src`; ``bench``: the background bench whose progress is shown."""
+    :func:`app.proxy.scene_src`; ``bench``: the background bench whose progress is shown;
+    ``role_of``: a logged-in user's role (:mod:`app.accounts`: ``viewer`` sessions edit
+    nothing), None without a login."""
+
+    def viewer(request) -> bool:
+        return role_of is not None and role_of(getattr(request, "username", None)) == "viewer"
+
     evaluation = EvaluationData(data.workspace)
     ids = data.ids()
     neme_names = [n for n, _ in data.neme_checkpoints()]
@@ -389,7 +404,7 @@ def build_blocks(
                             )
                             alignment_plot = gr.Plot(label="alignment", elem_id="neme-alignment")
                     build_summary_tab(StakeholderData(evaluation), show_bench_trial)
-                    build_review_tab(data, author, recording)
+                    build_review_tab(data, author, recording, viewer)
                     build_bench_tab(demo, data, scenes, static_prefix=static_prefix)
             with gr.Column(scale=2, elem_id="neme-view-col"):
                 scene_html = gr.HTML("<p>starting the 3D view…</p>", elem_id="neme-scene")
@@ -515,6 +530,7 @@ def build_blocks(
             )
             if request.username:
                 name = request.username
+                scenes.set_owner(request.session_hash, request.username)
             # the listing as it is now (labels saved since the server started), not as it was
             entries = data.recordings()
             ids_now = [e.id for e in entries]
@@ -525,7 +541,7 @@ def build_blocks(
             bl = request.query_params.get("blind", "") in ("1", "true", "yes")
             problem = None
             for candidate in dict.fromkeys([rec_id, *readable]) if rec_id else ():
-                why = _try_open(data, s, candidate, name, gt, bl)
+                why = _try_open(data, s, candidate, name, gt, bl, viewer(request))
                 if why is None:
                     rec_id = candidate
                     break
@@ -538,7 +554,9 @@ def build_blocks(
             outs = list(annotation_outputs(s, t, full=True))
             if problem:
                 outs[1] = f"✖ {problem}" + (f"; showing {s.recording_id}" if s.is_open else "")
-            return (iframe, name, listing, data.table(), bl, s, t, *outs)
+            # logged in, the author is the login: the name field shows it and cannot change it
+            who = gr.update(value=name, interactive=not request.username)
+            return (iframe, who, listing, data.table(), bl, s, t, *outs)
 
         demo.load(
             on_load,
@@ -569,7 +587,7 @@ def build_blocks(
             if bl and not name.strip():
                 gr.Warning("a blind pass is an annotator's own: type your name first")
                 bl = False
-            problem = _try_open(data, s, rec_id, name, gt and not bl, bl)
+            problem = _try_open(data, s, rec_id, name, gt and not bl, bl, viewer(request))
             if problem:  # nothing changes but the message (and the list goes back)
                 gr.Warning(problem)
                 outs = list(annotation_outputs(s, t))
@@ -618,7 +636,7 @@ def build_blocks(
                 return (s, *[gr.skip()] * len(ann_outputs))
             who = request.username or name.strip()
             if s.blind and who and who != s.author:  # a blind pass is its annotator's own
-                s.open(data, s.recording_id, who, blind=True)
+                s.open(data, s.recording_id, who, blind=True, read_only=viewer(request))
                 return (s, *annotation_outputs(s, t, full=True))
             s.author = who
             return (s, *[gr.skip()] * len(ann_outputs))
@@ -1026,4 +1044,8 @@ def build_blocks(
         )
         demo.load(checkpoints_of, [pol_a], [ck_a])
         demo.load(checkpoints_of, [pol_b], [ck_b])
+    # the page's handlers are not an API: none is listed in the API description, which Gradio
+    # embeds even in the login page (with example values: every recording id and policy name)
+    for fn in demo.fns.values():
+        fn.api_visibility = "private"
     return demo

@@ -48,6 +48,10 @@ log = logging.getLogger(__name__)
 _StatKey = tuple[int, int, int]
 
 
+#: What the listing says of a link that leads out of the data root.
+OUTSIDE = "a link to a file outside the data root: not opened"
+
+
 class DataRootError(NemeError, ValueError):
     """A data root that does not exist or is not a folder."""
 
@@ -138,6 +142,7 @@ class DataRoot:
         self._infos: dict[Path, tuple[_StatKey, _Info]] = {}
         self._labels: dict[Path, tuple[_StatKey | None, LabelState | None, str]] = {}
         self._warned: set[tuple[Path, str]] = set()
+        self._real_root = self.root.resolve()
         self._broken: dict[Path, tuple[_StatKey | None, str]] = {}  # files that failed to read
         self._reads: OrderedDict[str, tuple[_StatKey, Recording]] = OrderedDict()
         self._preds: OrderedDict[tuple, object] = OrderedDict()
@@ -174,8 +179,17 @@ class DataRoot:
         self._infos[path] = (key, out)
         return out
 
+    def _inside(self, path: Path) -> bool:
+        """Whether ``path``, links followed, is a file under the data root."""
+        try:
+            return path.resolve().is_relative_to(self._real_root)
+        except (OSError, RuntimeError):  # a loop of links
+            return False
+
     def _label_state(self, path: Path) -> tuple[LabelState | None, str]:
         side = sidecar_path(path)
+        if not self._inside(path) or (side.exists() and not self._inside(side)):
+            return None, "" if not self._inside(path) else f"labels sidecar {side.name}: {OUTSIDE}"
         key = _stat_key(side)
         hit = self._labels.get(path)
         if hit is not None and hit[0] == key:
@@ -219,8 +233,12 @@ class DataRoot:
             infos = []
             for p in files:
                 key = _stat_key(p)
-                if key is not None:
-                    infos.append((p, key, self._info(p, key)))
+                if key is None:
+                    continue
+                if not self._inside(p):  # a link out of the root: never opened, never named
+                    infos.append((p, key, _Info(p.stem, None, None, "", OUTSIDE)))
+                    continue
+                infos.append((p, key, self._info(p, key)))
             counts: dict[str, int] = {}
             for _, _, info in infos:
                 counts[info.id] = counts.get(info.id, 0) + 1
@@ -298,8 +316,14 @@ class DataRoot:
         return self.entry(recording_id).path
 
     def read(self, recording_id: str) -> Recording:
-        """The recording at the canonical 10 Hz (cached: the last few read stay in memory)."""
+        """The recording at the canonical 10 Hz (cached: the last few read stay in memory).
+
+        Raises:
+            DataRootError: the file is a link to a file outside the data root (never opened).
+        """
         path = self.path_of(recording_id)
+        if not self._inside(path) or not self._inside(sidecar_path(path)):
+            raise DataRootError(f"recording {recording_id}: {OUTSIDE}")
         from neme.io.mcap import read_recording
 
         key = _stat_key(path)

@@ -39,6 +39,7 @@ from pathlib import Path
 
 from starlette.requests import HTTPConnection
 
+from app.accounts import Account, AccountError, Accounts, LoginThrottle
 from neme.errors import NemeError
 
 log = logging.getLogger(__name__)
@@ -50,31 +51,16 @@ class AppConfigError(NemeError, ValueError):
     """Bad launch options (auth spec, auth file, data root)."""
 
 
-def parse_auth(
-    spec: str | None = None, file: str | os.PathLike | None = None
-) -> list[tuple[str, str]] | None:
-    """Credentials from ``USER:PASS`` and/or a file of ``USER:PASS`` lines (``#`` comments).
+def parse_auth(spec: str | None = None, file: str | os.PathLike | None = None) -> Accounts | None:
+    """The accounts of ``--auth USER:PASS`` and ``--auth-file FILE`` (:class:`Accounts`).
 
-    >>> parse_auth("ana:secret")
-    [('ana', 'secret')]
+    >>> parse_auth("ana:secret").check("ana", "secret")
+    True
     """
-    pairs: list[tuple[str, str]] = []
-    lines: list[tuple[str, str]] = []
-    if spec:
-        lines.append(("--auth", spec))
-    if file:
-        path = Path(file)
-        if not path.is_file():
-            raise AppConfigError(f"auth file {path} does not exist")
-        for k, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
-            if line.strip() and not line.lstrip().startswith("#"):
-                lines.append((f"{path}:{k}", line.strip()))
-    for where, text in lines:
-        user, sep, password = text.partition(":")
-        if not sep or not user or not password:
-            raise AppConfigError(f"{where}: expected USER:PASSWORD, got {text[:40]!r}")
-        pairs.append((user, password))
-    return pairs or None
+    try:
+        return Accounts.parse(spec, file)
+    except AccountError as e:
+        raise AppConfigError(str(e)) from None
 
 
 def _gradio_app(api):
@@ -99,10 +85,95 @@ def require_login(api):
     return guard
 
 
+class _LoginGuard:
+    """ASGI middleware: throttles wrong logins (:class:`app.accounts.LoginThrottle`, 429 with
+    ``Retry-After``), and closes a user's 3D scenes when they log out (their keys die)."""
+
+    def __init__(self, app, api, throttle: LoginThrottle, scenes) -> None:
+        self.app, self.api, self.throttle, self.scenes = app, api, throttle, scenes
+
+    def _user_of(self, scope) -> str | None:
+        from http.cookies import SimpleCookie
+
+        gradio_app = _gradio_app(self.api)
+        header = dict(scope.get("headers") or []).get(b"cookie", b"").decode("latin-1")
+        if gradio_app is None or not header:
+            return None
+        jar = SimpleCookie()
+        try:
+            jar.load(header)
+        except Exception:
+            return None
+        for name, morsel in jar.items():
+            if name.startswith("access-token") and morsel.value in gradio_app.tokens:
+                return gradio_app.tokens[morsel.value]
+        return None
+
+    async def __call__(self, scope, receive, send):
+        path = scope.get("path", "") if scope["type"] == "http" else ""
+        if path.endswith("/login") and scope.get("method") == "POST":
+            return await self._login(scope, receive, send)
+        if path.endswith("/logout"):
+            user = self._user_of(scope)
+            await self.app(scope, receive, send)
+            if user:
+                closed = self.scenes.close_owner(user)
+                log.info("%s logged out: %d 3D scene(s) closed", user, closed)
+            return None
+        return await self.app(scope, receive, send)
+
+    async def _login(self, scope, receive, send):
+        import json
+        from urllib.parse import parse_qs
+
+        body, more = b"", True
+        while more:
+            msg = await receive()
+            body += msg.get("body", b"")
+            more = msg.get("more_body", False)
+            if len(body) > 1 << 16:
+                break
+        form = parse_qs(body.decode("utf-8", "replace"))
+        user = (form.get("username") or [""])[0].strip()
+        client = (scope.get("client") or ("?", 0))[0]
+        wait = self.throttle.wait_s(client, user)
+        if wait > 0:
+            log.warning("login for %r from %s refused: too many wrong logins, wait %.0f s",
+                        user, client, wait)  # fmt: skip
+            payload = json.dumps({"detail": f"too many wrong logins: try again in {wait:.0f} s"})
+            await send({"type": "http.response.start", "status": 429, "headers": [
+                (b"content-type", b"application/json"),
+                (b"retry-after", str(max(int(wait + 0.999), 1)).encode())]})  # fmt: skip
+            await send({"type": "http.response.body", "body": payload.encode()})
+            return None
+        status = {}
+
+        async def send_and_see(msg):
+            if msg["type"] == "http.response.start":
+                status["code"] = msg["status"]
+            await send(msg)
+
+        replayed = False
+
+        async def replay():
+            nonlocal replayed
+            if not replayed:
+                replayed = True
+                return {"type": "http.request", "body": body, "more_body": False}
+            return await receive()
+
+        await self.app(scope, replay, send_and_see)
+        ok = status.get("code") == 200
+        self.throttle.record(client, user, ok)
+        if not ok:
+            log.info("wrong login for %r from %s", user, client)
+        return None
+
+
 def create_app(
     data_root: str | os.PathLike,
     *,
-    auth: Sequence[tuple[str, str]] | None = None,
+    auth: Sequence[tuple[str, str]] | Accounts | None = None,
     max_scenes: int = 16,
     scene_host: str | None = None,
     bench=None,
@@ -146,6 +217,8 @@ def create_app(
     api = FastAPI(
         title="NeME workbench", docs_url=None, redoc_url=None, openapi_url=None, lifespan=lifespan
     )
+    if auth is not None and not isinstance(auth, Accounts):
+        auth = Accounts(Account(u, p) for u, p in auth) if auth else None
     guard = require_login(api) if auth else None
     api.include_router(scene_router(scenes))
     files = static_files()
@@ -170,13 +243,18 @@ def create_app(
         return Response(status_code=204)
 
     blocks = build_blocks(
-        data, scenes, static_prefix=STATIC_PREFIX, scene_host=scene_host, bench=bench or None
+        data,
+        scenes,
+        static_prefix=STATIC_PREFIX,
+        scene_host=scene_host,
+        bench=bench or None,
+        role_of=auth.role if auth else None,
     )
     gr.mount_gradio_app(
         api,
         blocks,
         path="/",
-        auth=list(auth) if auth else None,
+        auth=auth.check if auth else None,
         footer_links=[],
         ssr_mode=False,
         css=CSS,
@@ -184,6 +262,9 @@ def create_app(
     )  # the browser's event history slows every event
     api.state.scenes = scenes
     api.state.data = data
+    api.state.throttle = LoginThrottle()
+    if auth:
+        api.add_middleware(_LoginGuard, api=api, throttle=api.state.throttle, scenes=scenes)
     api.state.bench = bench or None
 
     return api
@@ -194,7 +275,7 @@ def serve(
     *,
     host: str = "127.0.0.1",
     port: int = 7860,
-    auth: Sequence[tuple[str, str]] | None = None,
+    auth: Sequence[tuple[str, str]] | Accounts | None = None,
     build_demo_data: bool = True,
     progress: bool = True,
     scene_host: str | None = None,

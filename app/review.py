@@ -204,9 +204,10 @@ class _ReviewTab:
         return _ReviewTab()
 
 
-def build_review_tab(data: DataRoot, author, recording) -> None:
+def build_review_tab(data: DataRoot, author, recording, is_viewer=lambda request: False) -> None:
     """The "Review" tab, inside an open ``gr.Tabs``: ``author`` is the page's name field (the
-    reviewer, unless logged in), ``recording`` the Annotate tab's recording (shown first)."""
+    reviewer, unless logged in), ``recording`` the Annotate tab's recording (shown first);
+    ``is_viewer(request)``: a viewer's decisions are refused."""
     ids = data.ids()
     with gr.Tab("Review") as tab:
         state = gr.State(_ReviewTab())
@@ -293,6 +294,9 @@ def build_review_tab(data: DataRoot, author, recording) -> None:
             reviewer = request.username or (name or "").strip()
             if t.view is None:
                 return "✖ open a recording first", *render(rid, tolerance, chosen, t)
+            if is_viewer(request):
+                return (f"✖ refused: {reviewer} may look, not decide (a viewer)",
+                        *render(rid, tolerance, chosen, t, keep_selection=True))  # fmt: skip
             try:
                 msg = t.view.decide(idx, kind, reviewer, a, b, bname)
             except LabelConflictError as e:

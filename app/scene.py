@@ -1212,6 +1212,7 @@ class SceneManager:
         self._touched: dict[str, float] = {}
         self._keys: dict[str, str] = {}  # session id -> key
         self._sessions: dict[str, str] = {}  # key -> session id
+        self._owners: dict[str, str] = {}  # session id -> logged-in user
         self._lock = threading.RLock()
         self._closing = threading.Event()
         self._janitor: threading.Thread | None = None
@@ -1359,6 +1360,21 @@ class SceneManager:
             return False
         scene.close()
         return True
+
+    def set_owner(self, session_id: str, user: str | None) -> None:
+        """Remember who is logged in on a session (its scene closes when they log out)."""
+        if user:
+            with self._lock:
+                self._owners[session_id] = user
+
+    def close_owner(self, user: str) -> int:
+        """Close the scenes of every session of ``user`` (at logout: their keys die with the
+        login); returns how many were open."""
+        with self._lock:
+            mine = [s for s, u in self._owners.items() if u == user]
+            for s in mine:
+                self._owners.pop(s, None)
+        return sum(self.close(s) for s in mine)
 
     def close_all(self) -> None:
         """Close every scene and stop the janitor."""

@@ -647,6 +647,27 @@ def _cmd_robots(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_app_user(args: argparse.Namespace) -> int:
+    """A line for ``--auth-file``: the user, the scrypt hash of the password, the role."""
+    import getpass
+
+    from app.accounts import ROLES, hash_password
+
+    if ":" in args.user or not args.user.strip():
+        raise UsageError(f"a user name must be non-empty and without ':', got {args.user!r}")
+    if sys.stdin.isatty():
+        password = getpass.getpass(f"password for {args.user}: ")
+        if password != getpass.getpass("again: "):
+            raise UsageError("the two passwords differ")
+    else:
+        password = sys.stdin.readline().rstrip("\n")
+    if len(password) < 8:
+        raise UsageError("a password needs at least 8 characters")
+    assert args.role in ROLES
+    print(f"{args.user}:{hash_password(password)}" + (":viewer" if args.role == "viewer" else ""))
+    return 0
+
+
 def _cmd_app(args: argparse.Namespace) -> int:
     from app.main import parse_auth, serve
 
@@ -1120,7 +1141,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1)")
     s.add_argument("--port", type=int, default=7860)
     s.add_argument("--auth", help="USER:PASSWORD required to log in")
-    s.add_argument("--auth-file", help="file of USER:PASSWORD lines")
+    s.add_argument(
+        "--auth-file",
+        help="file of USER:SECRET[:ROLE] lines: SECRET a password or a hash from "
+        "`neme app-user`, ROLE annotator (default) or viewer (looks, edits nothing)",
+    )
     s.add_argument(
         "--scene-host",
         default=None,
@@ -1153,6 +1178,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_demo)
+
+    s = sub.add_parser(
+        "app-user",
+        help="print an --auth-file line for a user: the scrypt hash of a password read from "
+        "the terminal (or stdin) and the role",
+    )
+    s.add_argument("user")
+    s.add_argument("--role", choices=("annotator", "viewer"), default="annotator")
+    s.set_defaults(func=_cmd_app_user)
 
     s = sub.add_parser(
         "info", help="summarise a recording (channels, rate, joints, segments) or a dataset folder"

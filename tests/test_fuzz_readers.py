@@ -17,7 +17,6 @@ from hypothesis import strategies as st
 from test_mcap_io import make_recording
 
 from neme.cli import main
-from neme.errors import NemeError
 from neme.io import McapFormatError
 from neme.io.labels import CorruptLabelsError, LabelError, LabelStore
 from neme.io.mcap import read_recording, write_recording
@@ -330,7 +329,24 @@ def test_the_app_lists_a_broken_recording_with_its_reason_and_serves_the_rest(
 
 
 # --------------------------------------------------------------------------- housekeeping
-def test_leftovers_of_interrupted_saves_are_removed_and_duplicates_warned_once(tmp_path, caplog):
+def test_leftovers_of_interrupted_saves_are_removed_and_duplicates_warned_once(
+    eval_root, tmp_path, caplog
+):
+    import logging
+    import shutil
+
+    from app.catalog import DataRoot
+
+    root = tmp_path / "data"
+    shutil.copytree(eval_root, root)
+    first = sorted((root / "recordings").glob("*.mcap"))[0]
+    shutil.copy(first, first.with_name("copy_of_first.mcap"))  # the same id in two files
+    data = DataRoot(root)
+    with caplog.at_level(logging.WARNING, logger="app.catalog"):
+        for _ in range(3):
+            data.recordings()
+    warned = [r for r in caplog.records if "is used by several recordings" in r.message]
+    assert len(warned) == 1  # the copy is listed by its file name: said once, not per listing
     _, store = _sidecar(tmp_path)
     stale = store.path.with_name(f".{store.path.name}.abc123.tmp")
     stale.write_text("half a save")
@@ -339,4 +355,3 @@ def test_leftovers_of_interrupted_saves_are_removed_and_duplicates_warned_once(t
     assert not stale.exists()
     stale.write_text("again")
     assert store.clean() == 1 and not stale.exists()
-    assert isinstance(NemeError, type)
