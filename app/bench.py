@@ -398,7 +398,7 @@ def build_bench_tab(demo, data, scenes, *, static_prefix: str | None = None, tim
             return t, f"✖ cannot replay {trial_id}: {e}", gr.skip(), gr.skip()
         robot, why = scenes.robot_for(r.recording.meta.robot)
         log.info("replay of %s in 3D: %s", r.id, why)
-        show_replay(scenes.get(request.session_hash), r, robot=robot)
+        show_replay(scenes.view_of(request.session_hash), r, robot=robot)
         t.replay, t.view, t.last_frame = r, None, -1
         payload = timeline_payload(r.recording, (), view=None, width_px=t.width_px,
                                    visible_groups=t.lanes, cursor_s=0.0, events=r.lane)  # fmt: skip

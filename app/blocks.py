@@ -15,8 +15,9 @@ file (:mod:`app.summary`); **Review**: blind passes compared and reviewed into t
 :mod:`app.bench`)
 and, on the right, the 3D view of this tab's own scene with the page's transport controls (the
 only ones: the scene has no panel of its own). The time cursor is shared: moving it on the
-timeline poses the robot; playing or stepping moves the timeline's cursor (a timer polls the
-scene four times a second). The page's address names the recording open (``?recording=ID``,
+timeline poses the robot; playing or stepping moves the timeline's cursor (the page polls its
+scene's ``/scene-state/<key>``, four times a second while it plays, twice otherwise: no Gradio
+event per tick). The page's address names the recording open (``?recording=ID``,
 and ``&blind=1`` for a blind pass):
 a reload reopens it, and a link opens it for someone else; without one, a fresh page opens the
 recording its user opened last.
@@ -46,7 +47,7 @@ from app.evaluate import EvaluationData, chunks_display, summary_display
 from app.progress import BenchJob, bench_status
 from app.proxy import scene_src
 from app.review import build_review_tab
-from app.scene import HUMAN_COLOUR, SceneManager
+from app.scene import HUMAN_COLOUR, SceneLimitError, SceneManager
 from app.summary import StakeholderData, build_summary_tab
 from app.timeline import (
     cursor_payload,
@@ -228,7 +229,7 @@ def build_blocks(
         """Replay a bench trial in this tab's 3D view, playing (the Summary tab's buttons)."""
         r = bench_replays.replay(policy, checkpoint, trial_id)
         robot, _ = scenes.robot_for(r.recording.meta.robot)
-        scene = scenes.get(request.session_hash)
+        scene = scenes.view_of(request.session_hash)
         show_replay(scene, r, robot=robot)
         scene.play()
 
@@ -419,12 +420,14 @@ def build_blocks(
                     prev_seg = gr.Button("« segment", size="sm")
                     next_seg = gr.Button("segment »", size="sm")
                 trail = gr.Slider(0, 10, value=0, step=0.5, label="hand trails (s)")
-                frame_info = gr.Markdown("", elem_id="neme-frame")
-        timer = gr.Timer(0.25)
+                # the line under the view: written by the page as it follows its scene
+                gr.Markdown("", elem_id="neme-frame")
 
         # --- helpers --------------------------------------------------------------------
         def scene_for(request: gr.Request):
-            return scenes.get(request.session_hash)
+            """The tab's scene; with every 3D view of the server in use, a stand-in that draws
+            nothing (the page annotates without a view and says why)."""
+            return scenes.view_of(request.session_hash)
 
         def show(request: gr.Request, rec):
             """Load ``rec`` into the tab's scene, drawn with the description of its robot."""
@@ -515,19 +518,26 @@ def build_blocks(
         last_opened: dict[str, str] = {}  # user -> the recording they last opened (this server)
 
         def on_load(rec_id, name, gt, bl, s, t, request: gr.Request):
-            scene_for(request)  # started before the iframe loads (viser retries only with focus)
-            key = scenes.key(request.session_hash)
-            src = scene_src(
-                key,
-                request.headers.get("host", ""),
-                scene_host=scene_host,
-                scheme=request.headers.get("x-forwarded-proto", request.url.scheme),
-            )
-            iframe = (
-                f'<div data-neme-cursor-endpoint="/scene-cursor/{key}">'
-                f'<iframe src="{html.escape(src)}" title="3D view" allow="fullscreen" '
-                'referrerpolicy="no-referrer"></iframe></div>'
-            )
+            try:  # started before the iframe loads (viser retries only with focus)
+                scenes.get(request.session_hash)
+                key = scenes.key(request.session_hash)
+            except SceneLimitError as e:
+                key = None
+                iframe = (
+                    f'<p id="neme-no-scene">⚠ No 3D view for this page: {html.escape(str(e))}.</p>'
+                )
+            if key is not None:
+                src = scene_src(
+                    key,
+                    request.headers.get("host", ""),
+                    scene_host=scene_host,
+                    scheme=request.headers.get("x-forwarded-proto", request.url.scheme),
+                )
+                iframe = (
+                    f'<div data-neme-cursor-endpoint="/scene-cursor/{key}">'
+                    f'<iframe src="{html.escape(src)}" title="3D view" allow="fullscreen" '
+                    'referrerpolicy="no-referrer"></iframe></div>'
+                )
             if request.username:
                 name = request.username
                 scenes.set_owner(request.session_hash, request.username)
@@ -892,39 +902,6 @@ def build_blocks(
             scene_for(request).set_trail(float(sec))
 
         trail.change(on_trail, [trail], None, concurrency_limit=None)
-
-        def on_tick(t, request: gr.Request):
-            scene = scenes.find(request.session_hash)
-            if scene is None or scene.n_frames == 0:
-                return t, gr.skip(), gr.skip()
-            frame = scene.frame
-            key = (scene.recording_id, scene.n_frames, frame)
-            if key == t.info_key:
-                return t, gr.skip(), gr.skip()
-            t.info_key = key
-            robots = scene.robots
-            shown = (
-                f"{scene.recording_id}" if len(robots) <= 1
-                else f"{scene.recording_id}: {', '.join(robots)}"
-            )  # fmt: skip
-            info = (
-                f"{shown} · frame {frame} / {scene.n_frames - 1} · t = {scene.time_s:.1f} s"
-                + (" · playing" if scene.playing else "")
-                + f" · {scene.robot.name} ({scene.robot.source} description)"
-            )
-            if frame == t.last_frame or scene.frame_source == "timeline":
-                t.last_frame = frame  # the timeline already shows it (it moved the cursor)
-                return t, gr.skip(), info
-            t.last_frame = frame
-            return t, timeline_update({"cursor": cursor_payload(scene.time_s)}), info
-
-        timer.tick(
-            on_tick,
-            [tab],
-            [tab, timeline, frame_info],
-            concurrency_limit=None,
-            show_progress="hidden",
-        )
 
         # --- comparison ---------------------------------------------------------------------
         def checkpoints_of(policy):

@@ -17,6 +17,8 @@ The FastAPI application serves, on the same port:
   from its loopback port (HTTP and websocket, :mod:`app.proxy`);
 - ``/scene-cursor/<key>?t=...`` (POST): the timeline's cursor while it is dragged, posed
   directly on the tab's scene (no Gradio event per mouse move);
+- ``/scene-state/<key>`` (GET): where the tab's scene is (:func:`app.scene.scene_state`): the
+  page polls it to follow playback and steps (no Gradio event per tick either);
 - ``/neme-static/...``: the timeline's scripts and plotly.js, served from the package (nothing
   is fetched from the internet).
 
@@ -174,7 +176,7 @@ def create_app(
     data_root: str | os.PathLike,
     *,
     auth: Sequence[tuple[str, str]] | Accounts | None = None,
-    max_scenes: int = 16,
+    max_scenes: int = 24,
     scene_host: str | None = None,
     bench=None,
 ):
@@ -241,6 +243,17 @@ def create_app(
             raise HTTPException(status_code=404, detail="no such scene")
         scene.set_time(t, source="timeline")
         return Response(status_code=204)
+
+    @api.get("/scene-state/{key}", dependencies=deps, include_in_schema=False)
+    def scene_state_route(key: str):
+        """Where a tab's scene is (its page follows it: the cursor, the line under the view)."""
+        from app.scene import scene_state
+
+        session_id = scenes.session_of(key)
+        scene = scenes.find(session_id) if session_id is not None else None
+        if scene is None:
+            raise HTTPException(status_code=404, detail="no such scene")
+        return scene_state(scene)
 
     blocks = build_blocks(
         data,

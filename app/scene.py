@@ -1165,6 +1165,58 @@ def check_session_id(session_id: str) -> str:
     return session_id
 
 
+def scene_state(scene) -> dict:
+    """What a page asks of its scene to follow it (``/scene-state/<key>``): the recording, the
+    frame, the time from the first frame, whether it plays, who moved it last, and the line
+    the page shows under the view.
+
+    >>> # scene_state(scene)["line"]
+    >>> # 's01_session1 · frame 120 / 399 · t = 12.0 s · ergoCub (embedded description)'
+    """
+    if scene.n_frames == 0:
+        return {"recording_id": "", "frame": 0, "n_frames": 0, "t_s": 0.0, "playing": False,
+                "source": None, "line": ""}  # fmt: skip
+    frame, robots = scene.frame, scene.robots
+    shown = (
+        f"{scene.recording_id}" if len(robots) <= 1
+        else f"{scene.recording_id}: {', '.join(robots)}"
+    )  # fmt: skip
+    line = (
+        f"{shown} · frame {frame} / {scene.n_frames - 1} · t = {scene.time_s:.1f} s"
+        + (" · playing" if scene.playing else "")
+        + f" · {scene.robot.name} ({scene.robot.source} description)"
+    )
+    return {"recording_id": scene.recording_id, "frame": int(frame), "n_frames": int(scene.n_frames),
+            "t_s": round(float(scene.time_s), 6), "playing": bool(scene.playing),
+            "source": scene.frame_source, "line": line}  # fmt: skip
+
+
+class _NoScene:
+    """What a page without a 3D view poses: nothing (every call does nothing; it has no
+    frames). Handlers use it as they use a :class:`RobotScene`."""
+
+    n_frames = 0
+    frame = 0
+    time_s = 0.0
+    playing = False
+    recording_id = ""
+    robots: tuple[str, ...] = ()
+    frame_source = None
+    closed = False
+
+    def set_time(self, t_s: float, source: str | None = None) -> int:
+        return -1
+
+    def __getattr__(self, name: str):
+        if name.startswith("__"):
+            raise AttributeError(name)
+        return lambda *args, **kwargs: None
+
+
+#: The stand-in scene of a page the server has no 3D view for (:class:`SceneLimitError`).
+NO_SCENE = _NoScene()
+
+
 class SceneManager:
     """One :class:`RobotScene` per browser session, closed when idle or when too many are open.
 
@@ -1185,18 +1237,22 @@ class SceneManager:
     A scene is idle when no browser is connected to it and nothing touched it (``get``,
     ``find``, ``touch``, a frame change) for ``idle_minutes``; idle scenes are closed on every
     ``get`` and by a janitor thread every ``janitor_s`` seconds. When ``max_scenes`` are open,
-    the least recently used scene without a browser makes room; if every one has a browser,
-    :class:`SceneLimitError`. The robot model is loaded once and shared.
+    the least recently used scene that has had no browser for ``grace_s`` makes room (a
+    younger one belongs to a page whose view has not connected yet); if there is none,
+    :class:`SceneLimitError` (the page then works without a 3D view). A session keeps its key
+    when its scene is closed this way, so a page whose scene is made again gets its view back.
+    The robot model is loaded once and shared.
     """
 
     def __init__(
         self,
         robot: RobotModel | None = None,
         *,
-        max_scenes: int = 16,
+        max_scenes: int = 24,
         idle_minutes: float = 30.0,
         factory: Callable[[], RobotScene] | None = None,
         janitor_s: float | None = 60.0,
+        grace_s: float = 60.0,
     ) -> None:
         if max_scenes < 1:
             raise SceneError(f"max_scenes must be >= 1, not {max_scenes}")
@@ -1208,6 +1264,7 @@ class SceneManager:
         self._factory = factory
         self.max_scenes = int(max_scenes)
         self.idle_s = float(idle_minutes) * 60.0
+        self.grace_s = float(grace_s)
         self._scenes: dict[str, RobotScene] = {}
         self._touched: dict[str, float] = {}
         self._keys: dict[str, str] = {}  # session id -> key
@@ -1280,21 +1337,37 @@ class SceneManager:
             if scene is not None and not scene.closed:
                 self._touched[session_id] = time.monotonic()
                 return scene
+            now = time.monotonic()
             while len(self._scenes) >= self.max_scenes:
-                free = [s for s in self._scenes if self._scenes[s].n_clients == 0]
+                # a scene without a browser for a while is a closed tab's; a young one is a
+                # tab whose 3D view has not connected yet, and is never taken from it
+                free = [s for s in self._scenes if self._scenes[s].n_clients == 0
+                        and now - self._last_used(s) >= self.grace_s]  # fmt: skip
                 if not free:
                     raise SceneLimitError(
-                        f"{len(self._scenes)} 3D scenes are open, each with a browser "
-                        f"connected (max_scenes={self.max_scenes}); close a tab"
+                        f"all {len(self._scenes)} 3D views of this server are in use "
+                        f"(max_scenes={self.max_scenes}); this page works without one"
                     )
-                self.close(min(free, key=lambda s: self._last_used(s)))
+                self.close(min(free, key=lambda s: self._last_used(s)), keep_key=True)
             scene = self._new_scene()
             self._scenes[session_id] = scene
-            self._touched[session_id] = time.monotonic()
-            self._sessions.pop(self._keys.pop(session_id, ""), None)  # a closed scene's key
-            key = secrets.token_urlsafe(16)
+            self._touched[session_id] = now
+            # a session keeps its key: a page whose scene was closed gets its view back
+            key = self._keys.get(session_id) or secrets.token_urlsafe(16)
             self._keys[session_id], self._sessions[key] = key, session_id
+            while len(self._keys) > 4 * self.max_scenes + len(self._scenes):  # bounded memory
+                old = next(s for s in self._keys if s not in self._scenes)
+                self._sessions.pop(self._keys.pop(old), None)
             return scene
+
+    def view_of(self, session_id: str):
+        """:meth:`get`, or :data:`NO_SCENE` when every 3D view is in use (the page goes on
+        without one)."""
+        try:
+            return self.get(session_id)
+        except SceneLimitError as e:
+            log.warning("session %s: no 3D view (%s)", session_id[:8], e)
+            return NO_SCENE
 
     def key(self, session_id: str) -> str:
         """The key of the session's open scene (:class:`SceneError` if it has none)."""
@@ -1347,15 +1420,17 @@ class SceneManager:
                 or (now - self._last_used(s) >= self.idle_s and scene.n_clients == 0)
             ]
             for s in idle:
-                self.close(s)
+                self.close(s, keep_key=True)
             return idle
 
-    def close(self, session_id: str) -> bool:
-        """Close a session's scene; False if it had none."""
+    def close(self, session_id: str, *, keep_key: bool = False) -> bool:
+        """Close a session's scene; False if it had none. ``keep_key``: the session's next
+        scene gets the same key (its page's 3D view reconnects to it)."""
         with self._lock:
             scene = self._scenes.pop(session_id, None)
             self._touched.pop(session_id, None)
-            self._sessions.pop(self._keys.pop(session_id, ""), None)
+            if not keep_key:
+                self._sessions.pop(self._keys.pop(session_id, ""), None)
         if scene is None:
             return False
         scene.close()

@@ -30,7 +30,7 @@ class FakeRequest:
 def page(eval_root, tmp_path_factory):
     root = tmp_path_factory.mktemp("blocks") / "data"
     shutil.copytree(eval_root, root)
-    data, scenes = DataRoot(root), SceneManager(max_scenes=4)
+    data, scenes = DataRoot(root), SceneManager(max_scenes=4, grace_s=0)  # evicts at once
     demo = build_blocks(data, scenes)
     handlers = {}
     for f in demo.fns.values():
@@ -115,8 +115,9 @@ def test_the_cursor_poses_only_this_tabs_scene(page):
     s2, t2, _ = _open(handlers, data, demo, "tab-e", "ben")
     handlers["on_timeline"](_event(type="cursor", seq=3, t_s=12.0), s1, t1, FakeRequest("tab-d"))
     assert scenes.get("tab-d").frame == 120 and scenes.get("tab-e").frame == 0
-    tick = handlers["on_tick"](t2, FakeRequest("tab-e"))
-    assert "frame 0 " in tick[2]
+    from app.scene import scene_state
+
+    assert "frame 0 " in scene_state(scenes.get("tab-e"))["line"]  # what tab e's page shows
 
 
 def test_compare_returns_both_sides_mf1_and_ghosts_in_the_scene(page):
@@ -144,18 +145,18 @@ def test_each_tab_loads_its_scene_by_key_from_the_other_loopback_name(page):
 
 
 def test_a_cursor_dragged_on_the_timeline_is_not_sent_back_to_it(page):
-    import gradio as gr
+    from app.scene import scene_state
 
     handlers, data, scenes, demo = page
-    _, tab, _ = _open(handlers, data, demo, "tab-h", "ana")
+    _open(handlers, data, demo, "tab-h", "ana")
     scene = scenes.get("tab-h")
     scene.set_time(5.0, source="timeline")  # the drag, through the cursor endpoint
-    tick = handlers["on_tick"](tab, FakeRequest("tab-h"))
-    assert tick[1] == gr.skip() and "frame 50 " in tick[2]
-    scene.set_frame(70)  # the player, or viser's own slider
-    tick = handlers["on_tick"](tab, FakeRequest("tab-h"))
-    assert tick[1] != gr.skip() and "frame 70 " in tick[2]
-    assert f"{scene.robot.name} ({scene.robot.source} description)" in tick[2]  # what is drawn
+    state = scene_state(scene)  # what the page polls: it leaves its cursor where it is
+    assert state["source"] == "timeline" and "frame 50 " in state["line"]
+    scene.set_frame(70)  # the player, or a step
+    state = scene_state(scene)
+    assert state["source"] != "timeline" and state["frame"] == 70 and state["t_s"] == 7.0
+    assert f"{scene.robot.name} ({scene.robot.source} description)" in state["line"]
 
 
 def test_the_apps_shutdown_closes_every_tabs_scene(eval_root, tmp_path):

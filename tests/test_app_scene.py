@@ -304,7 +304,8 @@ def test_scene_manager_creates_evicts_and_closes(robot):
         made.append(RobotScene(robot, gui=False))
         return made[-1]
 
-    scenes = SceneManager(robot, max_scenes=2, idle_minutes=10, factory=factory, janitor_s=None)
+    scenes = SceneManager(robot, max_scenes=2, idle_minutes=10, factory=factory, janitor_s=None,
+                          grace_s=0)  # fmt: skip
     try:
         a = scenes.get("tab-a")
         assert scenes.get("tab-a") is a and scenes.find("tab-a") is a
@@ -322,6 +323,36 @@ def test_scene_manager_creates_evicts_and_closes(robot):
     finally:
         scenes.close_all()
     assert all(s.closed for s in made) and len(scenes) == 0
+
+
+def test_a_young_view_is_never_taken_and_a_page_keeps_its_key(robot):
+    from app.scene import NO_SCENE, SceneLimitError
+
+    def factory() -> RobotScene:
+        return RobotScene(robot, gui=False)
+
+    young = SceneManager(robot, max_scenes=2, factory=factory, janitor_s=None, grace_s=60)
+    try:
+        young.get("tab-a"), young.get("tab-b")  # their pages have not connected yet
+        with pytest.raises(SceneLimitError, match="this page works without one"):
+            young.get("tab-c")
+        assert young.view_of("tab-c") is NO_SCENE and NO_SCENE.set_time(3.0) == -1
+        assert set(young.sessions) == {"tab-a", "tab-b"}  # nobody lost their view
+    finally:
+        young.close_all()
+    scenes = SceneManager(robot, max_scenes=2, factory=factory, janitor_s=None, grace_s=0)
+    try:
+        scenes.get("tab-a"), scenes.get("tab-b")
+        key_a = scenes.key("tab-a")
+        scenes.get("tab-b")
+        scenes.get("tab-c")  # takes tab a's view (the least recently used, no browser)
+        assert "tab-a" not in scenes and scenes.session_of(key_a) == "tab-a"
+        scenes.get("tab-a")  # made again: the page's iframe key still leads to it
+        assert scenes.key("tab-a") == key_a
+        scenes.close("tab-a")  # a plain close forgets it
+        assert scenes.session_of(key_a) is None
+    finally:
+        scenes.close_all()
 
 
 def test_real_meshes_load_for_sn002(shared_robots, recording):

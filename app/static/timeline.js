@@ -596,6 +596,40 @@
       }
       schedule(false);
     }
+    // The page follows its 3D scene by asking it, not through Gradio: the main timeline polls
+    // /scene-state/<key> (4 times a second while it plays, twice otherwise), moves its cursor
+    // when the scene moved by itself (playing, stepping) on its recording, and writes the line
+    // under the view (whatever tab is shown).
+    var follow = { last: null, busy: false, playing: false };
+    function pollScene() {
+      setTimeout(pollScene, follow.playing ? 250 : 500);
+      // the page's main timeline follows (the replay's follows through its own tab)
+      if (document.hidden || follow.busy || cfg.readonly || !window.fetch) return;
+      var host = document.querySelector("[data-neme-cursor-endpoint]");
+      if (!host) return;
+      var url = host.getAttribute("data-neme-cursor-endpoint").replace("/scene-cursor/", "/scene-state/");
+      follow.busy = true;
+      fetch(url, { credentials: "same-origin" })
+        .then(function (r) { return r.ok ? r.json() : null; })
+        .then(function (st) {
+          follow.busy = false;
+          if (!st) return;
+          follow.playing = !!st.playing;
+          var line = document.querySelector("#neme-frame");
+          if (line) {
+            var box = line.querySelector(".prose") || line;
+            if (box.textContent !== st.line) box.textContent = st.line;
+          }
+          var seen = st.recording_id + "|" + st.frame + "|" + st.n_frames;
+          if (seen === follow.last) return;
+          follow.last = seen;
+          if (st.source === "timeline" || !st.n_frames) return;  // the timeline moved it there
+          if (S.ov && S.ov.id && st.recording_id && st.recording_id !== S.ov.id) return;
+          onCursor({ t_s: st.t_s, follow: true });
+        })
+        .catch(function () { follow.busy = false; });
+    }
+    setTimeout(pollScene, 500);
     var handlers = { overview: onOverview, view: onView, segments: onSegments, cursor: onCursor };
     names.forEach(function (k) {
       watch(k, function () {
