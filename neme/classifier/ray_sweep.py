@@ -80,33 +80,48 @@ def run_trials(
                 on_done()
 
     cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
-    space = [{"config": c.to_dict(), "dir": str(d)} for c, d in configs]
-    tuner = tune.Tuner(
-        tune.with_resources(tune.with_parameters(_trainable, data=data), {"cpu": 1}),
-        param_space={"run": tune.grid_search(space)},
-        tune_config=tune.TuneConfig(
-            reuse_actors=True,
-            max_concurrent_trials=min(cpus, len(configs)),
-            trial_name_creator=name,
-            trial_dirname_creator=name,
-        ),
-        run_config=tune.RunConfig(
-            name=phase,
-            storage_path=str((out / TUNE_DIR).resolve()),
-            failure_config=tune.FailureConfig(max_failures=retries),
-            callbacks=[_Progress(), JsonLoggerCallback()],  # no CSV, no TensorBoard files
-            verbose=0,
-            log_to_file=False,
-        ),
-    )
-    results = tuner.fit()
-    failed = [(r.path, r.error) for r in results if r.error is not None]
-    if failed:
-        path, error = failed[0]
-        raise EngineError(
-            f"{len(failed)} of {len(configs)} runs failed after {retries} retries; the first "
-            f"({Path(path).name}): {error}"
-        ) from error
+
+    def fit(todo, label: str):
+        space = [{"config": c.to_dict(), "dir": str(d)} for c, d in todo]
+        tuner = tune.Tuner(
+            tune.with_resources(tune.with_parameters(_trainable, data=data), {"cpu": 1}),
+            param_space={"run": tune.grid_search(space)},
+            tune_config=tune.TuneConfig(
+                reuse_actors=True,
+                max_concurrent_trials=min(cpus, len(todo)),
+                trial_name_creator=name,
+                trial_dirname_creator=name,
+            ),
+            run_config=tune.RunConfig(
+                name=label,
+                storage_path=str((out / TUNE_DIR).resolve()),
+                failure_config=tune.FailureConfig(max_failures=retries),
+                callbacks=[_Progress(), JsonLoggerCallback()],  # no CSV, no TensorBoard files
+                verbose=0,
+                log_to_file=False,
+            ),
+        )
+        return [(r.path, r.error) for r in tuner.fit() if r.error is not None]
+
+    # Tune restarts a trial whose worker died; when it gives up (a death while the trial
+    # starts is not always restarted), the unfinished runs go again as a grid of their own
+    todo, attempt = list(configs), 0
+    while True:
+        failed = fit(todo, phase if attempt == 0 else f"{phase}-again{attempt}")
+        if not failed:
+            break
+        todo = [(c, d) for c, d in todo if not is_finished(d)]
+        if not todo:  # every run finished (a trial failed after writing its results)
+            break
+        if attempt >= retries:
+            path, error = failed[0]
+            raise EngineError(
+                f"{len(failed)} of {len(configs)} runs failed after {retries} retries; the "
+                f"first ({Path(path).name}): {error}"
+            ) from error
+        attempt += 1
+        log.warning("%d run(s) failed (%s); running them again (%d of %d)", len(todo),
+                    failed[0][1].__class__.__name__, attempt, retries)  # fmt: skip
     rows = []
     for d in folders:
         if not is_finished(d):
