@@ -173,6 +173,23 @@ def eval_root(tmp_path_factory) -> Path:
     return root
 
 
+@pytest.fixture(scope="session")
+def benched_root(small_dataset, tmp_path_factory) -> Path:
+    """A data root whose policy ``tiny`` (2 checkpoints, rolled out, scored by an untrained
+    NeME) is benched on a hand-over and a standstill, 2 trials of each. Shared: tests that
+    change it work on a copy."""
+    from neme.bench.deploy import BenchPlan, bench_policy
+    from neme.evaluation.policies import rollout_policy
+    from neme.workspace import Workspace
+
+    root = with_tiny_policy(small_dataset, tmp_path_factory.mktemp("benched"), epochs=2)
+    rollout_policy(root / "policies" / "tiny", root, progress=False)
+    ws = Workspace(root)
+    write_untrained_neme(root, ws.read_split("test"), hidden=8)
+    bench_policy(ws, "tiny", None, BenchPlan(("pick", "still"), 2), progress=False)
+    return root
+
+
 def figures_in_html(path) -> list:
     """The plotly figures an HTML file draws, decoded from its ``Plotly.newPlot`` calls.
 

@@ -36,24 +36,6 @@ def _wait(cond, what: str, timeout: float = 30.0):
 
 
 @pytest.fixture(scope="module")
-def benched_root(small_dataset, tmp_path_factory):
-    """A data root whose policy ``tiny`` (2 checkpoints, rolled out, scored by an untrained
-    NeME) is benched on a hand-over and a standstill, 2 trials of each."""
-    from conftest import with_tiny_policy, write_untrained_neme
-
-    from neme.bench.deploy import BenchPlan, bench_policy
-    from neme.evaluation.policies import rollout_policy
-    from neme.workspace import Workspace
-
-    root = with_tiny_policy(small_dataset, tmp_path_factory.mktemp("bench-app"), epochs=2)
-    rollout_policy(root / "policies" / "tiny", root, progress=False)
-    ws = Workspace(root)
-    write_untrained_neme(root, ws.read_split("test"), hidden=8)
-    bench_policy(ws, "tiny", None, BenchPlan(("pick", "still"), 2), progress=False)
-    return root
-
-
-@pytest.fixture(scope="module")
 def app_server(benched_root):
     import uvicorn
 

@@ -6,8 +6,7 @@ import re
 
 import numpy as np
 import pandas as pd
-import pytest
-from conftest import figures_in_html, with_tiny_policy, write_untrained_neme
+from conftest import figures_in_html
 
 from neme.cli import main
 from neme.evaluation.stakeholder import decide_winner
@@ -42,24 +41,9 @@ def test_the_page_says_when_another_criterion_agrees_better_with_success():
     assert honest.checkpoint == "3" and "val_loss has the lowest regret" in " ".join(honest.reasons)
 
 
-@pytest.fixture(scope="module")
-def benched(small_dataset, tmp_path_factory):
-    """A trained tiny policy (2 checkpoints) rolled out, an untrained NeME, a bench of both."""
-    from neme.bench.deploy import BenchPlan, bench_policy
-    from neme.evaluation.policies import rollout_policy
-    from neme.workspace import Workspace
-
-    root = with_tiny_policy(small_dataset, tmp_path_factory.mktemp("stake"), epochs=2)
-    rollout_policy(root / "policies" / "tiny", root, progress=False)
-    ws = Workspace(root)
-    write_untrained_neme(root, ws.read_split("test"), hidden=8)
-    bench_policy(ws, "tiny", None, BenchPlan(("pick", "still"), 2), progress=False)
-    return root
-
-
-def test_neme_report_writes_a_self_contained_page_of_the_winner(benched, tmp_path, capsys):
+def test_neme_report_writes_a_self_contained_page_of_the_winner(benched_root, tmp_path, capsys):
     out = tmp_path / "report"
-    argv = ["report", "--data", str(benched), "--out", str(out), "--quiet", "--n-boot", "200"]
+    argv = ["report", "--data", str(benched_root), "--out", str(out), "--quiet", "--n-boot", "200"]
     assert main(argv) == 0
     page = (out / "stakeholder.html").read_text(encoding="utf-8")
     # it needs nothing but itself: no script, style or image from elsewhere
@@ -70,7 +54,7 @@ def test_neme_report_writes_a_self_contained_page_of_the_winner(benched, tmp_pat
     # the winner is mF1's pick and its SR is the bench log's
     scores = pd.read_csv(out / "scores.csv")
     avg = scores[scores["class"] == "average"] if "class" in scores else scores
-    log = pd.read_csv(benched / "policies" / "tiny" / "bench" / "trials.csv")
+    log = pd.read_csv(benched_root / "policies" / "tiny" / "bench" / "trials.csv")
     picked = re.match(r"tiny at (\w+) wins: picked by mF1", headline).group(1)
     per = avg.groupby("checkpoint")["mF1"].mean()
     assert picked == per.idxmax()
@@ -90,11 +74,11 @@ def test_neme_report_writes_a_self_contained_page_of_the_winner(benched, tmp_pat
     assert sorted(marks) == sorted({True: "✔", False: "✖"}[o] for o in outcomes)
 
 
-def test_without_trials_the_pick_is_said_to_be_the_criterions_alone(benched, tmp_path):
+def test_without_trials_the_pick_is_said_to_be_the_criterions_alone(benched_root, tmp_path):
     import shutil
 
     root = tmp_path / "data"
-    shutil.copytree(benched, root)
+    shutil.copytree(benched_root, root)
     (root / "policies" / "tiny" / "bench" / "trials.csv").unlink()
     out = tmp_path / "report"
     assert main(["report", "--data", str(root), "--out", str(out), "--quiet"]) == 0
