@@ -84,6 +84,7 @@ class Accounts:
 
     def __init__(self, accounts: Iterable[Account]) -> None:
         self._by_user = {a.user: a for a in accounts}
+        self._dummy: str | None = None  # a hash to check unknown users against
 
     @classmethod
     def parse(
@@ -126,7 +127,9 @@ class Accounts:
         """Whether ``password`` is ``user``'s (time does not tell unknown users apart)."""
         account = self._by_user.get(user)
         if account is None:
-            _verify(hash_password("x", n=2**10), password)  # as slow as a real check
+            if self._dummy is None:
+                self._dummy = hash_password(secrets.token_hex(8))
+            _verify(self._dummy, password)  # as slow as a hashed user's check
             return False
         return _verify(account.secret, password)
 
