@@ -595,7 +595,68 @@ def _cmd_import(args: argparse.Namespace) -> int:
         f"wrote {out}: {len(rec)} frames at {rec.rate_hz:g} Hz ({rec.duration_s:.1f} s) in "
         f"{time.perf_counter() - t0:.1f} s; robot {rec.meta.robot or '?'}: {choice.reason}"
     )
+    if not args.no_camera:
+        _import_cameras(args.file, out, args, sources=None, fresh=True)
     return 0
+
+
+def _import_cameras(
+    log: str, recording: Path, args: argparse.Namespace, sources, *, fresh: bool = False
+) -> None:
+    """Import the log's camera streams into ``recording`` and print each stream's report."""
+    from neme.camera.importer import CameraSource, import_log_cameras
+
+    if sources is not None:
+        sources = [CameraSource(c, k, Path(p)) for c, k, p in sources]
+    try:
+        reports = import_log_cameras(
+            log, recording, sources=sources, mapping=args.camera_frames,
+            overwrite=args.overwrite, progress=not args.quiet,
+        )  # fmt: skip
+    except NemeError as e:
+        from neme.camera.sidecar import CameraError
+
+        if not fresh:  # neme camera --import: nothing else was written
+            raise
+        raise CameraError(
+            f"{e} (the recording {recording.name} was written; its camera was not: "
+            "neme camera --import imports it again)"
+        ) from e
+    if not reports:
+        print(f"  no camera video or frame folder beside {Path(log).name} (data/README.md)")
+    for r in reports:
+        print("  camera " + r.summary())
+        for line in r.problems():
+            print("    " + line)
+
+
+def _cmd_camera(args: argparse.Namespace) -> int:
+    from neme.camera.sidecar import read_streams
+
+    rec = Path(args.recording)
+    if not rec.is_file():
+        raise FileNotFoundError(f"no recording {rec}")
+    if args.import_log:
+        sources = None
+        if args.source:
+            cam, kind = (args.stream or "camera_rgb").rsplit("_", 1)
+            sources = [(cam, kind, args.source)]
+        _import_cameras(args.import_log, rec, args, sources)
+        return 0
+    streams, bad = read_streams(rec)
+    if not streams and not bad:
+        print(f"{rec.name} has no camera stream")
+    for st in streams:
+        t = st.table.t_s
+        print(
+            f"{st.name} ({st.kind}, {st.size[0]} x {st.size[1]}): {len(st.table)} frames, "
+            f"{t[-1] - t[0]:.1f} s" + (f" at {st.rate_hz:.3g} Hz" if st.rate_hz else "")
+        )
+        for line in st.report.problems() if st.report else ():
+            print("  " + line)
+    for line in bad:
+        print(f"unreadable stream: {line}")
+    return 1 if bad else 0
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
@@ -1065,8 +1126,40 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument("--walking-channel", help="walking command channel (default walking::command)")
     s.add_argument("--camera-channel", help="camera frames channel (default camera::*::rgb)")
+    s.add_argument(
+        "--no-camera",
+        action="store_true",
+        help="do not import the camera videos or frame folders beside the log",
+    )
+    _camera_frames_option(s)
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_import)
+
+    s = sub.add_parser(
+        "camera",
+        help="a recording's camera streams (frames, rate, problems), or import them from its log",
+    )
+    s.add_argument("recording", help="the recording (.mcap)")
+    s.add_argument(
+        "--import",
+        dest="import_log",
+        metavar="LOG",
+        help="import the camera streams beside this robot log (.mat) into the recording",
+    )
+    s.add_argument(
+        "--source",
+        metavar="PATH",
+        help="with --import: this video or frame folder instead of the ones found beside the log",
+    )
+    s.add_argument(
+        "--stream",
+        metavar="CAMERA_KIND",
+        help="with --source: its stream, e.g. realsense_rgb (the log's camera and rgb/depth)",
+    )
+    _camera_frames_option(s)
+    s.add_argument("--overwrite", action="store_true", help="replace existing streams")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(func=_cmd_camera)
 
     s = sub.add_parser(
         "export",
@@ -1418,6 +1511,17 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
     s.set_defaults(func=_cmd_study)
     return p
+
+
+def _camera_frames_option(s) -> None:
+    s.add_argument(
+        "--camera-frames",
+        choices=("index", "rank"),
+        default="index",
+        help="which video frame a logged frame number is: index = the video's k-th frame is "
+        "frame k (the logger's numbering, default); rank = the video holds only the logged "
+        "frames, in order",
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:

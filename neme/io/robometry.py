@@ -536,6 +536,53 @@ def _pick_camera(lg: _Log, pattern: str | None) -> tuple[_Leaf | None, str]:
     return lg.leaves[full[0]], ""
 
 
+@dataclass(frozen=True)
+class LoggedFrames:
+    """The rows of one ``camera::<camera>::<kind>`` channel: each frame's number and time."""
+
+    camera: str
+    kind: str  # "rgb" or "depth"
+    channel: str
+    frame_index: np.ndarray  # (N,) the frame's number in the logger's video
+    t_s: np.ndarray  # (N,) seconds, the log's clock
+
+
+def camera_frames(path: str | os.PathLike, root: str | None = None) -> list[LoggedFrames]:
+    """Every camera stream a robot log times: ``camera::<camera>::rgb`` and ``::depth`` rows.
+
+    The times are as logged (not checked for order: :func:`neme.camera.frames.match_frames`
+    reports rows out of order); the frame number is the first element of each row.
+
+    >>> # [(f.camera, f.kind, len(f.t_s)) for f in camera_frames("robot_logger_device.mat")]
+    >>> # [('realsense', 'rgb', 54012)]
+
+    Raises:
+        RobometryFormatError: not a robot log, or a camera channel that is not numeric.
+    """
+    path = Path(path)
+    lg = _open_log(path, root)
+    try:
+        out = []
+        for key in sorted(lg.leaves):
+            parts = key.split(SEP)
+            if len(parts) != 3 or parts[0] != "camera" or parts[2] not in ("rgb", "depth"):
+                continue
+            leaf = lg.leaves[key]
+            if not leaf.samples:
+                continue
+            t = np.asarray(leaf.group["timestamps"][()], dtype=np.float64).ravel()
+            width = _width(lg, leaf, len(t))
+            index = _gather(
+                leaf.data, width, np.arange(len(t)), np.array([0]), 1 << 16, lambda n: None
+            )
+            out.append(LoggedFrames(parts[1], parts[2], key, index[:, 0], t))
+        return out
+    except (KeyError, OSError, RuntimeError, TypeError, IndexError, struct.error) as e:
+        raise RobometryFormatError(f"{path}: the HDF5 data are damaged ({e})") from e
+    finally:
+        lg.f.close()
+
+
 def _lowpass(cfg: ImportConfig, fs: float, path: Path, key: str):
     if cfg.current_lowpass_hz is None:
         return None
