@@ -65,6 +65,7 @@ def make_log(
     drop: tuple[str, ...] = (),
     joints_order: list[str] | None = None,
     walking_start: float = 2.0,
+    camera_rows: tuple[np.ndarray, np.ndarray] | None = None,
     **kw,
 ) -> dict:
     """A robot log with joints, velocities, currents at 100 Hz, walking at 50 Hz, camera at 30 Hz."""
@@ -91,8 +92,11 @@ def make_log(
         ),
     }
     if camera:
+        index = np.arange(len(tc))
+        if camera_rows is not None:  # (frame numbers, times) as a test wants them logged
+            index, tc = camera_rows
         chans["camera::realsense::rgb"] = LogChannel(
-            "camera::realsense::rgb", tc, np.arange(len(tc)), ("frame_index",), mclass="uint32"
+            "camera::realsense::rgb", tc, index, ("frame_index",), mclass="uint32"
         )
     for d in drop:
         chans.pop(d)

@@ -357,7 +357,8 @@ def _choose_mapping(mapping: str, numbers: np.ndarray, n_images: int) -> tuple[s
     if not contiguous and n_images == len(numbers):
         reason += (
             f"; the video's {n_images} frames are as many as the logged numbers, which have gaps: "
-            "if it holds only the logged frames, import with the mapping 'rank'"
+            "if it holds only the logged frames, import with the mapping 'rank' "
+            "(neme import --camera-frames rank)"
         )
     return "index", reason
 
