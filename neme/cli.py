@@ -66,6 +66,7 @@ def _cmd_synth(args: argparse.Namespace) -> int:
         config=config,
         progress=not args.quiet,
         workers=args.workers,
+        camera=args.camera,
     )
     print(f"wrote {out} in {time.perf_counter() - t0:.1f} s")
     print(_dataset_summary(Path(args.out)))
@@ -1103,6 +1104,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_config_options(s, SynthConfig, ["difficulty"])
     s.add_argument("--workers", type=int, default=2, help="parallel processes")
+    s.add_argument(
+        "--camera",
+        action="store_true",
+        help="also render each recording's head camera (the stream head_rgb, 10 Hz)",
+    )
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_synth)
 

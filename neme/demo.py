@@ -9,7 +9,10 @@ Example:
 Each step is skipped when its output exists, so calling :func:`build_demo` on every launch is
 cheap once the data is built (about 4 minutes the first time on 2 CPU cores):
 
-1. ``neme synth``: 64 minutes, 8 subjects, seed 0 (``dataset.json``, ``recordings/``);
+1. ``neme synth --camera``: 64 minutes, 8 subjects, seed 0 (``dataset.json``,
+   ``recordings/``), each recording with what its head camera sees
+   (:mod:`neme.synth.head_camera`, ``<recording>.camera/head_rgb``; a demo built before the
+   camera existed gets it at the next launch, about a minute);
 2. NeME: the paper's best model, an LSTM with L = 32 (hidden 64, 1 layer, lr 1e-3, noise
    sigma 0.01: the point the table-1 sweep selects), trained with early stopping on training
    windows every 2 frames and validation windows every 4 (``neme/lstm_L32``);
@@ -54,6 +57,22 @@ class DemoData:
     built: dict[str, float] = field(default_factory=dict)
 
 
+def _add_head_cameras(ws, progress: bool) -> int:
+    """Render the head camera of every synthetic recording without one; returns how many."""
+    from tqdm.auto import tqdm
+
+    from neme.camera.sidecar import list_streams
+    from neme.io.mcap import read_recording
+    from neme.synth.head_camera import STREAM, write_head_camera
+
+    if ws.manifest().synthetic is None:
+        return 0
+    todo = [ws.path(e.id) for e in ws.recordings() if STREAM not in list_streams(ws.path(e.id))]
+    for path in tqdm(todo, desc="head cameras", unit="rec", disable=not progress or not todo):
+        write_head_camera(path, read_recording(path), overwrite=True)
+    return len(todo)
+
+
 def demo_train_config():
     """The NeME training run of the demo (see the module docstring)."""
     from neme.classifier.models import ModelConfig
@@ -95,8 +114,14 @@ def build_demo(
     t0 = time.perf_counter()
     if not ws.has_manifest():
         log.info("building the demo dataset in %s", root)
-        generate_dataset(root, minutes=minutes, subjects=subjects, seed=seed, progress=progress)
+        generate_dataset(
+            root, minutes=minutes, subjects=subjects, seed=seed, progress=progress, camera=True
+        )
         built["dataset"] = time.perf_counter() - t0
+    else:
+        t = time.perf_counter()
+        if _add_head_cameras(ws, progress):
+            built["camera"] = time.perf_counter() - t
     neme_dir = ws.classifier_dir(DEFAULT_CLASSIFIER)
     if not (neme_dir / CONFIG).is_file():
         t = time.perf_counter()

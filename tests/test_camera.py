@@ -239,3 +239,35 @@ def test_a_truncated_video_is_refused_naming_the_file_and_nothing_is_written(tmp
     with pytest.raises(CameraError, match=r"cut\.mp4: not a readable video"):
         import_source(rec, CameraSource("cam", "rgb", cut), np.arange(n), np.arange(n) / 30.0)
     assert list_streams(rec) == []
+
+
+def test_the_synthetic_head_camera_shows_the_human_where_the_policies_camera_sees_it(tmp_path):
+    from neme.evaluation.policies.observations import ObservationSpec, project_keypoints
+    from neme.io.mcap import write_recording
+    from neme.synth.head_camera import SKIN, HeadCamera, write_head_camera
+    from neme.synth.human_motion import KEYPOINTS
+    from neme.synth.session import generate_session
+    from neme.synth.subjects import draw_subjects
+
+    rec = generate_session(draw_subjects(3, seed=0)[0], minutes=0.5, seed=1)
+    path = write_recording(tmp_path / "s.mcap", rec)
+    stream = write_head_camera(path, rec)
+    # 10 Hz at the recording's own times
+    assert np.allclose(np.diff(stream.table.t_s), 0.1) and stream.table.t_s[0] == rec.timestamps[0]
+    spec, cam = ObservationSpec("image2d"), HeadCamera()
+    head = rec.channels["human"].data.reshape(len(rec), len(KEYPOINTS), 3)[:, KEYPOINTS.index("head")]
+    u_max, v_max = spec.image_bounds
+    checked = 0
+    with stream.open() as video:
+        for row in range(0, len(stream.table), 25):
+            k = int(np.searchsorted(rec.timestamps, stream.table.t_s[row]))
+            u, v = project_keypoints(head[k], spec)  # the policy's image plane
+            if abs(u) >= 0.9 * u_max or abs(v) >= 0.9 * v_max:
+                continue  # clipped at the border by the policy's model: not comparable
+            x = cam.size[0] / 2 * (1 + u / u_max)
+            y = cam.size[1] / 2 * (1 - v / v_max)
+            img = video.frame(row).astype(int)
+            patch = img[int(y) - 2 : int(y) + 3, int(x) - 2 : int(x) + 3]
+            assert np.abs(patch - np.array(SKIN)).sum(axis=2).min() < 60, (row, x, y)
+            checked += 1
+    assert checked >= 5

@@ -45,7 +45,7 @@ def _session_seed(seed: int, subject: Subject, session: int) -> int:
 
 
 def _job(args: tuple) -> dict:
-    subject_d, session, minutes, seed, config_d, split, out = args
+    subject_d, session, minutes, seed, config_d, split, out, camera = args
     subject = Subject.from_dict(subject_d)
     config = SynthConfig.from_dict(config_d)
     rec = generate_session(
@@ -55,6 +55,10 @@ def _job(args: tuple) -> dict:
     from neme.io.mcap import write_recording
 
     write_recording(path, rec)  # atomic; refuses to replace an existing recording
+    if camera:
+        from neme.synth.head_camera import write_head_camera
+
+        write_head_camera(path, rec)
     behaviours = {}
     for name in NAMES:
         mine = [s for s in rec.segments if s.behaviour == name]
@@ -83,8 +87,12 @@ def generate_dataset(
     config: SynthConfig = SynthConfig(),
     progress: bool = True,
     workers: int = 2,
+    camera: bool = False,
 ) -> Path:
     """Write the synthetic dataset to ``out_dir``; returns ``out_dir``.
+
+    ``camera``: also render each recording's head camera (:mod:`neme.synth.head_camera`,
+    the stream ``head_rgb`` at 10 Hz, about 2 MB and 10 s of work per 10 minutes).
 
     ``minutes`` is the total over all subjects, split evenly over ``subjects`` x
     ``config.sessions_per_subject`` recordings; subjects are split by person into train /
@@ -108,7 +116,8 @@ def generate_dataset(
     split_of = {sid: name for name, ids in splits.items() for sid in ids}
     per = minutes / (subjects * config.sessions_per_subject)
     jobs = [
-        (s.to_dict(), k, per, _session_seed(seed, s, k), config.to_dict(), split_of[s.id], str(out))
+        (s.to_dict(), k, per, _session_seed(seed, s, k), config.to_dict(), split_of[s.id], str(out),
+         camera)  # fmt: skip
         for s in people
         for k in range(1, config.sessions_per_subject + 1)
     ]
