@@ -13,8 +13,10 @@ and which criterion predicts SR: a criterion's pick on policy A's figure 1, the 
 file (:mod:`app.summary`); **Review**: blind passes compared and reviewed into the labels
 (:mod:`app.review`); **Bench replays**: any benched trial in 3D with the referee's verdict,
 :mod:`app.bench`)
-and, on the right, the 3D view of this tab's own scene with the page's transport controls (the
-only ones: the scene has no panel of its own). The time cursor is shared: moving it on the
+and, on the right, the 3D view of this tab's own scene, the camera panel (the recording's
+camera frame at the cursor, :mod:`app.camera`, hidden without a camera; scrubbing it moves the
+cursor and the robot) and the page's transport controls (the only ones: the scene has no panel
+of its own). The time cursor is shared: moving it on the
 timeline poses the robot; playing or stepping moves the timeline's cursor (the page polls its
 scene's ``/scene-state/<key>``, four times a second while it plays, twice otherwise: no Gradio
 event per tick). The page's address names the recording open (``?recording=ID``,
@@ -75,6 +77,19 @@ CSS = """
 .gradio-container {overflow: clip !important}  /* hidden made it a scroll box: no sticky */
 #neme-view-col {position: sticky; top: 4px; align-self: flex-start; max-height: 100vh; overflow-y: auto}
 #timeline {position: sticky; top: 0; z-index: 20; background: var(--background-fill-primary)}
+/* the camera panel (app/static/camera.js); with a camera the 3D view gives it room */
+#neme-camera[hidden] {display: none !important}
+#neme-camera .nc-head {display: flex; gap: 8px; align-items: center; font-size: 12px; margin: 2px 0}
+#neme-camera .nc-title {font-weight: 600}
+#neme-camera .nc-caption {margin-left: auto; font-variant-numeric: tabular-nums; opacity: 0.8}
+#neme-camera .nc-image {display: block; width: 100%; height: min(280px, calc(34vh - 40px));
+                        object-fit: contain; background: #111; border-radius: 4px}
+#neme-camera .nc-controls {display: flex; gap: 6px; align-items: center}
+#neme-camera .nc-controls button {border: 1px solid var(--border-color-primary); border-radius: 4px;
+                                  padding: 0 8px; background: var(--background-fill-secondary)}
+#neme-camera .nc-scrub {flex: 1}
+#neme-camera .nc-notes {font-size: 11px; color: #b45309}
+#neme-view-col:has(#neme-camera:not([hidden])) #neme-scene iframe {height: min(340px, calc(50vh - 150px))}
 """
 
 
@@ -260,7 +275,7 @@ def build_blocks(
                                 elem_id="neme-blind",
                             )
                         status = gr.Markdown("", elem_id="neme-status")
-                        timeline = make_timeline("timeline", static_base=static_prefix)
+                        timeline = make_timeline("timeline", static_base=static_prefix, camera=True)
                         with gr.Row():
                             undo = gr.Button("Undo", size="sm")
                             redo = gr.Button("Redo", size="sm")
@@ -410,6 +425,8 @@ def build_blocks(
             with gr.Column(scale=2, elem_id="neme-view-col"):
                 scene_html = gr.HTML("<p>starting the 3D view…</p>", elem_id="neme-scene")
                 scene_legend = gr.HTML(scene_legend_html(), elem_id="neme-scene-legend")
+                # the camera panel: drawn by camera.js, hidden when the recording has no camera
+                gr.HTML('<div id="neme-camera" hidden></div>', elem_id="neme-camera-box")
                 with gr.Row():
                     play = gr.Button("▶ Play", size="sm", elem_id="neme-play")
                     pause = gr.Button("❚❚ Pause", size="sm", elem_id="neme-pause")

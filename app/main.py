@@ -19,6 +19,9 @@ The FastAPI application serves, on the same port:
   directly on the tab's scene (no Gradio event per mouse move);
 - ``/scene-state/<key>`` (GET): where the tab's scene is (:func:`app.scene.scene_state`): the
   page polls it to follow playback and steps (no Gradio event per tick either);
+- ``/camera/<recording>`` (GET): its camera streams; ``/camera/<recording>/<stream>?t=...``
+  (or ``?frame=k``): the JPEG of the frame shown at ``t`` seconds from the recording's first
+  frame, the latest at or before it (:mod:`app.camera`), for the camera panel;
 - ``/neme-static/...``: the timeline's scripts and plotly.js, served from the package (nothing
   is fetched from the internet).
 
@@ -213,6 +216,7 @@ def create_app(
             bench.start()
         yield
         scenes.close_all()  # the viser servers of the tabs still open
+        camera.close()
         if bench:
             bench.stop()
 
@@ -254,6 +258,54 @@ def create_app(
         if scene is None:
             raise HTTPException(status_code=404, detail="no such scene")
         return scene_state(scene)
+
+    from app.camera import ERRORS as CAMERA_ERRORS
+    from app.camera import CameraFrames
+    from app.catalog import DataRootError, UnknownRecordingError
+
+    camera = CameraFrames(data)
+
+    def camera_call(fn, *args, **kw):
+        try:
+            return fn(*args, **kw)
+        except UnknownRecordingError:
+            raise HTTPException(status_code=404, detail="no such recording") from None
+        except DataRootError as e:
+            raise HTTPException(status_code=403, detail=str(e)) from None
+        except CAMERA_ERRORS as e:
+            raise HTTPException(status_code=404, detail=str(e)) from None
+
+    @api.get("/camera/{recording_id}", dependencies=deps, include_in_schema=False)
+    def camera_streams(recording_id: str):
+        """A recording's camera streams (an empty list: the page hides its camera panel)."""
+        return {"recording": recording_id, "streams": camera_call(camera.streams, recording_id)}
+
+    @api.get("/camera/{recording_id}/{stream}", dependencies=deps, include_in_schema=False)
+    def camera_frame(
+        recording_id: str,
+        stream: str,
+        t: float | None = None,
+        frame: int | None = None,
+        have: int | None = None,
+    ):
+        """The JPEG of the frame shown at ``t`` (seconds from the recording's first frame), or
+        of the stream's frame ``frame``; its number, frames, time and log number in headers.
+        ``have``: the frame the page shows; when it is still the one, 204 and no image."""
+        from fastapi import Response
+
+        shot = camera_call(camera.frame, recording_id, stream, t_s=t, frame=frame, have=have)
+        return Response(
+            shot.jpeg or None,
+            status_code=200 if shot.jpeg else 204,
+            media_type="image/jpeg" if shot.jpeg else None,
+            headers={
+                "X-Neme-Frame": str(shot.frame),
+                "X-Neme-Frames": str(shot.n_frames),
+                "X-Neme-Frame-Time": repr(shot.t_s),
+                "X-Neme-Source-Index": str(shot.source_index),
+                "Cache-Control": "no-store",
+            },
+        )
 
     blocks = build_blocks(
         data,

@@ -1188,6 +1188,7 @@ def scene_state(scene) -> dict:
     )
     return {"recording_id": scene.recording_id, "frame": int(frame), "n_frames": int(scene.n_frames),
             "t_s": round(float(scene.time_s), 6), "playing": bool(scene.playing),
+            "speed": float(getattr(scene, "speed", 1.0)),
             "source": scene.frame_source, "line": line}  # fmt: skip
 
 

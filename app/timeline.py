@@ -753,7 +753,7 @@ def static_files() -> dict[str, Path]:
     """The files the timeline's page loads, by URL name (served offline, never from a CDN).
 
     >>> sorted(static_files())
-    ['plotly.min.js', 'timeline.css', 'timeline.js']
+    ['camera.js', 'plotly.min.js', 'timeline.css', 'timeline.js']
     """
     import plotly
 
@@ -762,6 +762,7 @@ def static_files() -> dict[str, Path]:
         "plotly.min.js": plotly_js,
         "timeline.js": STATIC_DIR / "timeline.js",
         "timeline.css": STATIC_DIR / "timeline.css",
+        "camera.js": STATIC_DIR / "camera.js",
     }
     missing = [str(p) for p in files.values() if not p.is_file()]
     if missing:
@@ -773,7 +774,7 @@ def allow_static_files() -> dict[str, Path]:
     """Let Gradio serve :func:`static_files` on its own (logged-in) file route; returns them.
 
     >>> sorted(allow_static_files())
-    ['plotly.min.js', 'timeline.css', 'timeline.js']
+    ['camera.js', 'plotly.min.js', 'timeline.css', 'timeline.js']
 
     This is what :func:`make_timeline` uses when no ``static_base`` is given: the files are
     then fetched from ``<gradio root>/gradio_api/file=<path>``, behind Gradio's ``auth``.
@@ -800,7 +801,8 @@ def _js_on_load(config: dict) -> str:
         " n.href = u; } else { n.src = u; } n.onload = function(){ ok(); }; n.onerror = function(){"
         " fail(new Error('cannot load ' + u)); }; document.head.appendChild(n); }); } return W.scripts[u]; }\n"
         "Promise.all([load('timeline.css', 'link'), window.Plotly ? null : load('plotly.min.js', 'script')])"
-        ".then(function(){ return window.NemeTimeline ? null : load('timeline.js', 'script'); })"
+        ".then(function(){ return Promise.all([window.NemeTimeline ? null : load('timeline.js', "
+        "'script'), !cfg.camera || window.NemeCamera ? null : load('camera.js', 'script')]); })"
         ".then(function(){ window.NemeTimeline.mount(element, props, watch, cfg); })"
         ".catch(function(e){ console.error(e); element.textContent = 'The timeline could not load: '"
         " + e.message; });\n"
@@ -814,6 +816,7 @@ def make_timeline(
     static_base: str | None = None,
     initial: Mapping[str, Any] | None = None,
     readonly: bool = False,
+    camera: bool = False,
     **kwargs: Any,
 ):
     """The timeline component: a ``gr.HTML`` whose JavaScript draws the props with plotly.js.
@@ -829,6 +832,8 @@ def make_timeline(
             from a load or selection handler instead.
         readonly: a replay: no label track or behaviour buttons; clicking or dragging on the
             lanes moves the cursor (only ``cursor`` and ``view`` events are sent).
+        camera: attach the camera panel (``#neme-camera``, ``camera.js``) to this timeline:
+            it shows the frame at the cursor, and scrubbing it moves the cursor.
         kwargs: passed to ``gr.HTML`` (``visible``, ``elem_classes``...).
 
     Wiring (a handler answering every event; ``timeline`` is also an output)::
@@ -859,6 +864,7 @@ def make_timeline(
         ],
         "lane_keys": list(LANE_KEYS),
         "readonly": bool(readonly),
+        "camera": bool(camera),
     }
     props: dict[str, str | None] = dict.fromkeys(PROPS)
     props.update(encode_props(initial or {}))

@@ -255,7 +255,9 @@ def test_the_synthetic_head_camera_shows_the_human_where_the_policies_camera_see
     # 10 Hz at the recording's own times
     assert np.allclose(np.diff(stream.table.t_s), 0.1) and stream.table.t_s[0] == rec.timestamps[0]
     spec, cam = ObservationSpec("image2d"), HeadCamera()
-    head = rec.channels["human"].data.reshape(len(rec), len(KEYPOINTS), 3)[:, KEYPOINTS.index("head")]
+    head = rec.channels["human"].data.reshape(len(rec), len(KEYPOINTS), 3)[
+        :, KEYPOINTS.index("head")
+    ]
     u_max, v_max = spec.image_bounds
     checked = 0
     with stream.open() as video:

@@ -440,7 +440,13 @@
       }
     }
 
+    // who follows the cursor besides the timeline (the camera panel): told when it moves
+    keep.listeners = keep.listeners || { cursor: [], scene: [] };
+    function tell(kind, v) {
+      keep.listeners[kind].forEach(function (fn) { try { fn(v); } catch (err) { console.error(err); } });
+    }
     function drawOverlays() {
+      if (S.cursor !== S.told) { S.told = S.cursor; tell("cursor", S.cursor); }
       var top = MARGIN.t, bottom = MARGIN.t + S.plotH;
       // cursor
       if (S.cursor !== null && S.cursor >= S.range[0] && S.cursor <= S.range[1]) {
@@ -615,6 +621,7 @@
           follow.busy = false;
           if (!st) return;
           follow.playing = !!st.playing;
+          tell("scene", st);
           var line = document.querySelector("#neme-frame");
           if (line) {
             var box = line.querySelector(".prose") || line;
@@ -910,8 +917,23 @@
                  ms: { plot: S.msPlot, range: S.msRange, draw: S.msDraw } };
       },
       setRange: function (a, b) { setRange(a, b); },
-      x2px: function (t) { return x2px(t); }
+      x2px: function (t) { return x2px(t); },
+      // for the panels that follow the cursor and move it (the camera panel)
+      recording: function () { return S.ov ? S.ov.id : null; },
+      cursor: function () { return S.cursor; },
+      duration: function () { return duration(); },
+      // move the cursor as the timeline would: while dragging (final false) straight to the
+      // scene, at the end (final true) as a cursor event; the view pages along
+      setCursor: function (t, final) {
+        if (!S.ov) return;
+        t = clamp(t, 0, duration());
+        onCursor({ t_s: t, follow: true });
+        if (final || !fastCursor(round(t))) sendCursor(true);
+        schedule(false);
+      },
+      on: function (kind, fn) { keep.listeners[kind].push(fn); }
     };
+    if (cfg.camera && window.NemeCamera) window.NemeCamera.attach(keep.api);
 
     // start from what the page already has (a re-mounted component keeps its state)
     if (keep.props.overview) onOverview(keep.props.overview);

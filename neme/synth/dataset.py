@@ -116,8 +116,16 @@ def generate_dataset(
     split_of = {sid: name for name, ids in splits.items() for sid in ids}
     per = minutes / (subjects * config.sessions_per_subject)
     jobs = [
-        (s.to_dict(), k, per, _session_seed(seed, s, k), config.to_dict(), split_of[s.id], str(out),
-         camera)  # fmt: skip
+        (
+            s.to_dict(),
+            k,
+            per,
+            _session_seed(seed, s, k),
+            config.to_dict(),
+            split_of[s.id],
+            str(out),
+            camera,
+        )  # fmt: skip
         for s in people
         for k in range(1, config.sessions_per_subject + 1)
     ]

@@ -138,6 +138,10 @@ def write_head_camera(
         STREAM,
         enumerate(render_frames(rec, camera, rows)),
         table,
-        source={"type": "synthetic", "renderer": "neme.synth.head_camera", "size": list(camera.size)},
+        source={
+            "type": "synthetic",
+            "renderer": "neme.synth.head_camera",
+            "size": list(camera.size),
+        },
         overwrite=overwrite,
     )
