@@ -678,7 +678,9 @@ def build_blocks(
             kind = evt.type
             if kind == "cursor":
                 scene = scene_for(request)
-                t.last_frame = scene.set_time(evt.t_s)
+                t.last_frame = scene.set_time(
+                    evt.t_s, source="timeline"
+                )  # no echo: the cursor stays put
                 return (s, t, *[gr.skip()] * len(ann_outputs))
             if kind == "view":
                 t.view, t.width_px, t.lanes = (
