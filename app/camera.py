@@ -24,7 +24,6 @@ same frames costs nothing.
 
 from __future__ import annotations
 
-import io
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -40,9 +39,8 @@ from neme.camera.sidecar import (
     list_streams,
     read_stream,
 )
-from neme.camera.video import VideoError, VideoReader
+from neme.camera.video import VideoError, VideoReader, encode_jpeg
 
-JPEG_QUALITY = 85
 OPEN_READERS = 6
 JPEG_CACHE = 512
 
@@ -215,15 +213,6 @@ class CameraFrames:
                     reader.close()
             self._streams.clear()
             self._jpegs.clear()
-
-
-def encode_jpeg(img: np.ndarray, quality: int = JPEG_QUALITY) -> bytes:
-    """An (H, W, 3) uint8 RGB image as JPEG bytes (Pillow)."""
-    from PIL import Image
-
-    buf = io.BytesIO()
-    Image.fromarray(img).save(buf, format="JPEG", quality=quality)
-    return buf.getvalue()
 
 
 ERRORS = (CameraError, VideoError, FileNotFoundError, IndexError, ValueError)

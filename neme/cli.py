@@ -669,7 +669,13 @@ def _cmd_export(args: argparse.Namespace) -> int:
     written = []
     if not args.labels_only:
         written.append(
-            export_recording(rec, out / f"{rec.stem}.labelled.mcap", overwrite=args.overwrite)
+            export_recording(
+                rec,
+                out / f"{rec.stem}.labelled.mcap",
+                overwrite=args.overwrite,
+                camera=None if args.camera == "none" else args.camera,
+                progress=not args.quiet,
+            )
         )
     written += export_labels(
         rec,
@@ -1181,6 +1187,15 @@ def build_parser() -> argparse.ArgumentParser:
         choices=LABEL_FORMATS,
     )
     s.add_argument("--labels-only", action="store_true", help="only the label files, no MCAP")
+    s.add_argument(
+        "--camera",
+        choices=("native", "10hz", "none"),
+        default="native",
+        help="the recording's camera streams in the MCAP as sensor_msgs/msg/CompressedImage "
+        "(JPEG; Foxglove's Image panel): every frame (native, default), the frame shown at "
+        "each 10 Hz frame of the recording (10hz), or none",
+    )
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.add_argument("--overwrite", action="store_true", help="replace existing output files")
     s.add_argument(
         "--labelstudio-url",

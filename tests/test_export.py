@@ -27,7 +27,7 @@ from neme.io.export import (
 )
 from neme.io.interchange import read_labels
 from neme.io.labels import LabelStore
-from neme.io.mcap import read_recording, write_recording
+from neme.io.mcap import _to_ns, read_recording, write_recording
 from neme.recording import JOINT_NAMES, LEG_JOINT_NAMES, Channel, Recording, Segment
 
 T0 = 1_700_000_000.0
@@ -278,3 +278,62 @@ def test_export_labels_writes_every_format(source, tmp_path) -> None:
     assert export_labels(source, tmp_path / "labels", formats=("eaf",), overwrite=True) == {
         "eaf": paths["eaf"]
     }
+
+
+def _with_camera(source: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Give ``source`` a 30 Hz camera stream whose frames show their log number; returns the
+    stream's numbers and times."""
+    from camera_frames import index_image
+
+    from neme.camera.frames import FrameTable
+    from neme.camera.sidecar import write_stream
+
+    numbers = np.arange(170)
+    times = T0 + 0.01 + numbers / 30.0 + np.random.default_rng(1).uniform(-3e-3, 3e-3, 170)
+    frames = ((k, index_image(int(k))) for k in numbers)
+    write_stream(source, "realsense_rgb", frames, FrameTable(times, numbers))
+    return numbers, times
+
+
+def _images(path: Path) -> list[tuple[int, int, str, int]]:
+    """(log time, header stamp in ns, format, the number the JPEG shows) of every image."""
+    from io import BytesIO
+
+    from camera_frames import read_index
+    from PIL import Image
+
+    out = []
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, ch, m, msg in reader.iter_decoded_messages(
+            topics=["/camera/realsense_rgb/image/compressed"]
+        ):
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            img = np.asarray(Image.open(BytesIO(bytes(msg.data))).convert("RGB"))
+            out.append((m.log_time, stamp, msg.format, read_index(img)))
+    return out
+
+
+def test_the_export_holds_the_camera_for_foxglove_at_the_native_rate_or_10_hz(source, tmp_path):
+    numbers, times = _with_camera(source)
+    native = export_recording(source, tmp_path / "native.mcap")
+    chans = channels(native)
+    enc, meta, schema, schema_enc, _ = chans["/camera/realsense_rgb/image/compressed"]
+    assert (enc, schema, schema_enc) == ("cdr", "sensor_msgs/msg/CompressedImage", "ros2msg")
+    got = _images(native)
+    ns = _to_ns(times).tolist()
+    assert [g[3] for g in got] == numbers.tolist()  # every frame, in order, the right image
+    assert all(g[0] == n and g[1] == g[0] and g[2] == "jpeg" for g, n in zip(got, ns))
+    # 10 Hz: the frame shown at each of the recording's frames (100 Hz here), each once
+    ten = export_recording(source, tmp_path / "ten.mcap", camera="10hz")
+    rec_t = read_recording(source).timestamps
+    want = sorted({int(numbers[times <= t + 1e-4][-1]) for t in rec_t if t >= times[0] - 1e-4})
+    assert [g[3] for g in _images(ten)] == want
+    # the recording reads as before, and an export without the camera has no image topic
+    assert np.array_equal(read_recording(native).channels["joints"].data,
+                          read_recording(source).channels["joints"].data)  # fmt: skip
+    bare = export_recording(source, tmp_path / "bare.mcap", camera=None)
+    assert "/camera/realsense_rgb/image/compressed" not in channels(bare)
+    # an export of the export keeps its images as they are (copied like every message)
+    again = export_recording(native, tmp_path / "again.mcap")
+    assert [g[3] for g in _images(again)] == numbers.tolist()

@@ -202,6 +202,18 @@ def iter_frames(path: str | os.PathLike) -> Iterator[np.ndarray]:
         raise VideoError(f"{path}: cannot decode the video after frame {n} ({e})") from e
 
 
+def encode_jpeg(img: np.ndarray, quality: int = 85) -> bytes:
+    """An (H, W, 3) uint8 RGB image as JPEG bytes (Pillow): what the app serves and the
+    exported MCAP holds."""
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(img).save(buf, format="JPEG", quality=quality)
+    return buf.getvalue()
+
+
 class VideoReader:
     """Frame-accurate random access to a video by frame number (module docstring).
 

@@ -72,6 +72,9 @@ MSGDEFS: dict[str, str] = {
         _QUAT,
     ),
     "std_msgs/msg/String": "string data\n",
+    "sensor_msgs/msg/CompressedImage": _concat(
+        "std_msgs/Header header\nstring format\nuint8[] data\n", _HEADER, _TIME
+    ),
     "std_msgs/msg/Float64MultiArray": _concat(
         "MultiArrayLayout layout\nfloat64[] data\n", _MA_LAYOUT, _MA_DIM
     ),
@@ -231,6 +234,29 @@ def encode_string(s: str) -> bytes:
     """std_msgs/msg/String."""
     b = s.encode("utf-8") + b"\x00"
     return b"\x00\x01\x00\x00" + _U32.pack(len(b)) + b
+
+
+def _cdr_string(s: str, at: int) -> bytes:
+    """A CDR string starting at offset ``at`` (relative to the end of the header): padding to 4,
+    the length with its NUL, the bytes, the NUL."""
+    b = s.encode("utf-8") + b"\x00"
+    return b"\x00" * (-at % 4) + _U32.pack(len(b)) + b
+
+
+def encode_compressed_image(stamp_ns: int, frame_id: str, fmt: str, data: bytes) -> bytes:
+    """sensor_msgs/msg/CompressedImage: the header (stamp, frame_id), ``format`` (``"jpeg"``,
+    ``"png"``) and the image file's bytes.
+
+    >>> msg = encode_compressed_image(1_500_000_001, "cam", "jpeg", b"JPEG")
+    >>> len(msg), msg[-4:]
+    (40, b'JPEG')
+    """
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    body = struct.pack("<iI", sec, nsec)
+    body += _cdr_string(frame_id, len(body))
+    body += _cdr_string(fmt, len(body))
+    body += b"\x00" * (-len(body) % 4) + _U32.pack(len(data))
+    return b"\x00\x01\x00\x00" + body + bytes(data)
 
 
 def decode_string(data: bytes) -> str:

@@ -40,6 +40,7 @@ from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader
 from mcap.writer import CompressionType, Writer
@@ -148,8 +149,11 @@ def export_recording(
     overwrite: bool = False,
     compression: str = "zstd",
     chunk_size: int = 4 * 1024 * 1024,
+    camera: str | None = "native",
+    progress: bool = False,
 ) -> Path:
-    """Write a new MCAP file: the source recording's records as they are, plus its labels.
+    """Write a new MCAP file: the source recording's records as they are, plus its labels
+    and its camera streams.
 
     Example:
         >>> # export_recording("s01.mcap", "export/s01_labelled.mcap")   # the sidecar's labels
@@ -163,6 +167,12 @@ def export_recording(
         overwrite: replace an existing ``out_path`` (never the source).
         compression: ``"zstd"``, ``"lz4"`` or ``"none"`` for the new file's chunks.
         chunk_size: uncompressed chunk size in bytes.
+        camera: the recording's camera streams (:mod:`neme.camera.sidecar`) as
+            ``/camera/<stream>/image/compressed`` (``sensor_msgs/msg/CompressedImage``, JPEG,
+            stamped with each frame's time: Foxglove's Image panel shows them): ``"native"``
+            every frame, ``"10hz"`` the frame shown at each of the recording's 10 Hz frames
+            (each once), None none.
+        progress: a progress bar over the camera frames.
 
     A source that already has a ``/behaviour/labels`` topic or a ``neme.labels`` metadata
     record (an earlier export) has them replaced by the new labels.
@@ -197,7 +207,13 @@ def export_recording(
             f"{src}: labels start before the epoch (t < 0 s); MCAP log times are "
             "unsigned: are the segments on the recording's clock?"
         )
+    if camera not in CAMERA_RATES:
+        raise ConfigError(
+            f"camera must be one of {', '.join(map(str, CAMERA_RATES))}, not {camera!r}"
+        )
+    streams = camera_exports(src, camera) if camera else []
     drop = {TOPIC_LABELS} | (set() if include_ground_truth else {TOPIC_GROUND_TRUTH})
+    drop |= {c.topic for c in streams}  # an earlier export's camera topics are replaced
 
     with open(src, "rb") as fin:
         seeking = _open_reader(src, fin)
@@ -267,19 +283,37 @@ def export_recording(
                         "neme.labels_author": state.author,
                     },
                 )
+                image_schema = schema_id(
+                    IMAGE, "ros2msg", cdr.MSGDEFS[IMAGE].encode()
+                ) if streams else 0  # fmt: skip
+                extra = {-1: label_chan}
+                for k, c in enumerate(streams):
+                    extra[-2 - k] = w.register_channel(
+                        c.topic, "cdr", image_schema, {"neme.camera": c.name, "rate": camera}
+                    )
                 copied = _source_messages(src, reader(), channel_id)
                 labels = (
                     _Msg(t, -1, i, t, cdr.encode_string(b))
                     for i, (t, (_, b)) in enumerate(zip(label_ns, events))
                 )
-                for m in heapq.merge(copied, labels, key=lambda m: m.log_time):
-                    w.add_message(
-                        label_chan if m.channel < 0 else m.channel,
-                        m.log_time,
-                        m.data,
-                        m.publish_time,
-                        m.sequence,
-                    )
+                images = [c.messages(-2 - k) for k, c in enumerate(streams)]
+                from tqdm.auto import tqdm
+
+                bar = tqdm(total=sum(len(c) for c in streams), unit="frames",
+                           desc=f"camera {src.name}", disable=not (progress and streams))  # fmt: skip
+                try:
+                    for m in heapq.merge(copied, labels, *images, key=lambda m: m.log_time):
+                        if m.channel < -1:
+                            bar.update()
+                        w.add_message(
+                            extra.get(m.channel, m.channel),
+                            m.log_time,
+                            m.data,
+                            m.publish_time,
+                            m.sequence,
+                        )
+                finally:
+                    bar.close()
                 for a in _records(src, reader().iter_attachments):
                     w.add_attachment(a.create_time, a.log_time, a.name, a.media_type, a.data)
                 for md in metadata:
@@ -291,6 +325,61 @@ def export_recording(
             raise RecordingExistsError(
                 f"{e} (--overwrite (overwrite=True in Python) replaces it)"
             ) from None
+    return out
+
+
+IMAGE = "sensor_msgs/msg/CompressedImage"
+CAMERA_RATES = ("native", "10hz", None)
+
+
+@dataclass(frozen=True)
+class _CameraExport:
+    """One camera stream to export: its topic and the rows of its table to write."""
+
+    name: str
+    topic: str
+    stream: object  # neme.camera.sidecar.CameraStream
+    rows: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def messages(self, channel: int) -> Iterator[_Msg]:
+        from neme.camera.video import VideoError, encode_jpeg
+
+        with self.stream.open() as video:
+            for seq, row in enumerate(self.rows.tolist()):
+                try:
+                    jpeg = encode_jpeg(video.frame(row))
+                except VideoError as e:
+                    raise ExportError(f"cannot export the camera {self.name}: {e}") from e
+                ns = int(_to_ns(np.array([self.stream.table.t_s[row]]))[0])
+                data = cdr.encode_compressed_image(ns, self.name, "jpeg", jpeg)
+                yield _Msg(ns, channel, seq, ns, data)
+
+
+def camera_exports(recording_path: Path, camera: str) -> list[_CameraExport]:
+    """The camera streams of a recording as they are exported (``camera``: ``"native"`` or
+    ``"10hz"``, see :func:`export_recording`)."""
+    from neme.camera.sidecar import CameraError, list_streams, read_stream
+
+    out = []
+    times = None
+    for name in list_streams(recording_path):
+        try:
+            st = read_stream(recording_path, name)
+        except CameraError as e:
+            raise ExportError(f"cannot export the camera of {recording_path.name}: {e}") from e
+        if camera == "10hz":
+            if times is None:
+                from neme.io.mcap import read_recording
+
+                times = read_recording(recording_path).timestamps
+            shown = st.table.frame_at(times)
+            rows = np.unique(shown[shown >= 0])
+        else:
+            rows = np.arange(len(st.table))
+        out.append(_CameraExport(name, f"/camera/{name}/image/compressed", st, rows))
     return out
 
 
