@@ -108,6 +108,17 @@ def _recording_summary(path: Path, on_bad: str = "refuse") -> str:
     lines.append("  topics:")
     for topic, t in info["topics"].items():
         lines.append(f"    {topic:<26} {t['schema']:<32} {t['messages']:>8} messages")
+    from neme.camera.sidecar import read_streams
+
+    streams, broken = read_streams(path)
+    for st in streams:
+        problems = len(st.report.problems()) if st.report else 0
+        lines.append(
+            f"  camera {st.name}: {st.size[0]} x {st.size[1]}, {len(st.table)} frames"
+            + (f" at {st.rate_hz:.3g} Hz" if st.rate_hz else "")
+            + (f", {problems} import problem(s): neme camera {path}" if problems else "")
+        )
+    lines += [f"  camera: {b}" for b in broken]
     lines.append(f"  segments ({len(rec.segments)}):")
     lines += _segments_table(rec.segments, len(rec) / rec.rate_hz)
     return "\n".join(lines)

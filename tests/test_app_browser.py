@@ -765,6 +765,9 @@ def test_every_route_is_behind_the_login_when_auth_is_set(eval_root, context):
             assert c.get("/neme-static/timeline.js").status_code == 401
             assert c.get("/config").status_code == 401
             assert c.get("/scene/abc/").status_code == 404  # a scene is reached by its key only
+            rid = _first_id(eval_root)
+            assert c.get(f"/camera/{rid}").status_code == 401
+            assert c.get(f"/camera/{rid}/head_rgb", params={"t": 0}).status_code == 401
             r = c.post("/login", data={"username": "ana", "password": "wrong"})
             assert r.status_code >= 400
             r = c.post("/login", data={"username": "ana", "password": "pw"})
@@ -772,6 +775,8 @@ def test_every_route_is_behind_the_login_when_auth_is_set(eval_root, context):
             assert c.get("/neme-static/timeline.js").status_code == 200
             assert c.get("/scene/abc/").status_code == 404
             assert c.post("/scene-cursor/abc", params={"t": 1.0}).status_code == 404
+            assert c.get(f"/camera/{rid}").json()["streams"] == []  # no camera: no panel
+            assert c.get("/camera/not-a-recording").status_code == 404
             assert json.loads(c.get("/config").text)
 
         # In the browser: log in, and the 3D view (from the other loopback name, where the

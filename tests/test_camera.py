@@ -273,3 +273,44 @@ def test_the_synthetic_head_camera_shows_the_human_where_the_policies_camera_see
             assert np.abs(patch - np.array(SKIN)).sum(axis=2).min() < 60, (row, x, y)
             checked += 1
     assert checked >= 5
+
+
+_JSON = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=8),
+    lambda inner: (
+        st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=6), inner, max_size=4)
+    ),
+    max_leaves=12,
+)
+
+
+@pytest.fixture(scope="module")
+def stream_doc(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("fuzz_stream")
+    rec = folder / "f.mcap"
+    rec.write_bytes(b"f")
+    table = FrameTable(np.arange(4) / 30.0, np.arange(4))
+    write_stream(rec, "cam", ((k, index_image(k)) for k in range(4)), table)
+    path = camera_folder(rec) / "cam.json"
+    return rec, path, json.loads(path.read_text())
+
+
+@settings(max_examples=150, deadline=None)
+@given(key=st.sampled_from(["format", "format_version", "stream", "kind", "video", "width",
+                            "t_s", "source_index", "recording", "report", "rate_hz"]),
+       value=_JSON)  # fmt: skip
+def test_a_damaged_stream_document_is_refused_with_a_clear_error_never_a_traceback(
+    stream_doc, key, value
+):
+    rec, path, good = stream_doc
+    doc = dict(good)
+    doc[key] = value
+    path.write_text(json.dumps(doc))
+    try:
+        stream = read_stream(rec, "cam")
+    except CameraError as e:
+        assert str(e).startswith(str(path)) or "written for another" in str(e)
+    else:  # accepted: then it is a stream that reads as one
+        assert len(stream.table) == len(doc["t_s"])
+    finally:
+        path.write_text(json.dumps(good))

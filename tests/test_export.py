@@ -305,7 +305,7 @@ def _images(path: Path) -> list[tuple[int, int, str, int]]:
     out = []
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        for _, ch, m, msg in reader.iter_decoded_messages(
+        for _, _ch, m, msg in reader.iter_decoded_messages(
             topics=["/camera/realsense_rgb/image/compressed"]
         ):
             stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
