@@ -364,9 +364,9 @@ def test_static_files_are_served_from_the_package_never_a_cdn():
     from gradio.data_classes import _StaticFiles
 
     files = static_files()
-    assert sorted(files) == ["plotly.min.js", "timeline.css", "timeline.js"]
+    assert sorted(files) == ["camera.js", "plotly.min.js", "timeline.css", "timeline.js"]
     assert files["plotly.min.js"].read_bytes()[-4096:].find(b"window.Plotly = Plotly") >= 0
-    for name in ("timeline.js", "timeline.css"):
+    for name in ("timeline.js", "timeline.css", "camera.js"):
         text = files[name].read_text()
         assert "http://" not in text and "https://" not in text
     timeline = make_timeline("tl_files")  # default: Gradio's own (logged-in) file route
