@@ -65,7 +65,7 @@ def _add_head_cameras(ws, progress: bool) -> int:
     from neme.io.mcap import read_recording
     from neme.synth.head_camera import STREAM, write_head_camera
 
-    if ws.manifest().synthetic is None:
+    if ws.manifest.synthetic is None:
         return 0
     todo = [ws.path(e.id) for e in ws.recordings() if STREAM not in list_streams(ws.path(e.id))]
     for path in tqdm(todo, desc="head cameras", unit="rec", disable=not progress or not todo):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 
 import numpy as np
 import pytest
@@ -314,3 +315,19 @@ def test_a_damaged_stream_document_is_refused_with_a_clear_error_never_a_traceba
         assert len(stream.table) == len(doc["t_s"])
     finally:
         path.write_text(json.dumps(good))
+
+
+def test_a_synthetic_dataset_with_its_camera_and_a_demo_built_before_the_camera(tmp_path):
+    from neme.demo import _add_head_cameras
+    from neme.synth import generate_dataset
+    from neme.workspace import Workspace
+
+    root = generate_dataset(
+        tmp_path / "d", minutes=1.0, subjects=3, seed=2, progress=False, workers=1, camera=True
+    )
+    ws = Workspace(root)
+    paths = [ws.path(e.id) for e in ws.recordings()]
+    assert all(list_streams(p) == ["head_rgb"] for p in paths)
+    shutil.rmtree(camera_folder(paths[1]))  # as a demo built before the camera was
+    assert _add_head_cameras(ws, progress=False) == 1
+    assert list_streams(paths[1]) == ["head_rgb"] and _add_head_cameras(ws, False) == 0
