@@ -44,3 +44,17 @@ def read_index(img: np.ndarray) -> int | None:
             return None
         k = (k << 1) | int(top > low)
     return k
+
+
+def write_index_stream(recording_path, name: str, numbers, times, n_images: int | None = None):
+    """Give a recording the camera stream ``name``: the log's rows ``numbers`` at ``times``,
+    matched as the import matches them to a video of ``n_images`` frames (default: one past the
+    last number), each image showing its log frame number. Returns (stream, report)."""
+    from neme.camera.frames import match_frames
+    from neme.camera.sidecar import write_stream
+
+    numbers = np.asarray(numbers)
+    n = int(numbers.max()) + 1 if n_images is None else n_images
+    table, report = match_frames(numbers, times, n_images=n, camera=name)
+    frames = ((row, index_image(int(k))) for row, k in enumerate(table.source_index))
+    return write_stream(recording_path, name, frames, table, report=report), report

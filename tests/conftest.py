@@ -53,6 +53,34 @@ def chromium(playwright, prefix: str, width: int, height: int):
             ctx.close()
 
 
+@contextlib.contextmanager
+def serving(api, timeout_s: float = 60.0):
+    """Serve the ASGI app ``api`` with uvicorn on a free loopback port, in a thread; yields its
+    base URL (``http://127.0.0.1:<port>``) and stops the server afterwards."""
+    import socket
+    import threading
+    import time
+
+    import uvicorn
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    srv = uvicorn.Server(uvicorn.Config(api, host="127.0.0.1", port=port, log_level="warning"))
+    thread = threading.Thread(target=srv.run, daemon=True)
+    thread.start()
+    end = time.monotonic() + timeout_s
+    while not srv.started:
+        if time.monotonic() > end or not thread.is_alive():
+            raise AssertionError("timed out waiting for the app to start")
+        time.sleep(0.1)
+    try:
+        yield f"http://127.0.0.1:{port}"
+    finally:
+        srv.should_exit = True
+        thread.join(20)
+
+
 @pytest.fixture(scope="session")
 def small_dataset(tmp_path_factory) -> Path:
     """A 3-subject, 3-minute synthetic dataset (100 Hz MCAP recordings + dataset.json)."""

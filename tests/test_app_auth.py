@@ -5,22 +5,14 @@ from __future__ import annotations
 
 import logging
 import shutil
-import socket
-import threading
 import time
 
 import httpx
 import pytest
-from conftest import CHROMIUM, chromium
+from conftest import CHROMIUM, chromium, serving
 
 from app.accounts import Accounts, LoginThrottle, hash_password
 from app.main import AppConfigError, parse_auth
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _wait(cond, what: str, timeout: float = 30.0):
@@ -97,7 +89,6 @@ def test_files_outside_the_data_root_are_never_opened(eval_root, tmp_path):
 
 @pytest.fixture(scope="module")
 def server(eval_root, tmp_path_factory):
-    import uvicorn
 
     from app.main import create_app
 
@@ -108,14 +99,8 @@ def server(eval_root, tmp_path_factory):
         f"ana:{hash_password('ana-secret')}\nvic:{hash_password('vic-secret')}:viewer\n"
     )
     api = create_app(root, auth=Accounts.parse(file=users))
-    port = _free_port()
-    srv = uvicorn.Server(uvicorn.Config(api, host="127.0.0.1", port=port, log_level="warning"))
-    thread = threading.Thread(target=srv.run, daemon=True)
-    thread.start()
-    _wait(lambda: srv.started, "the app to start", 60)
-    yield api, f"http://127.0.0.1:{port}", root
-    srv.should_exit = True
-    thread.join(20)
+    with serving(api) as base:
+        yield api, base, root
 
 
 def test_nothing_of_the_data_reaches_a_client_before_the_login(server):

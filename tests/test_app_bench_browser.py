@@ -3,13 +3,11 @@ timeline, the robot, the human and the payload in the 3D scene, the cursor scrub
 
 from __future__ import annotations
 
-import socket
-import threading
 import time
 
 import numpy as np
 import pytest
-from conftest import CHROMIUM, chromium
+from conftest import CHROMIUM, chromium, serving
 
 pytestmark = pytest.mark.browser
 
@@ -17,12 +15,6 @@ pytest.importorskip("mujoco")
 sync_api = pytest.importorskip("playwright.sync_api")
 if not CHROMIUM:
     pytest.skip("chromium is not installed", allow_module_level=True)
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _wait(cond, what: str, timeout: float = 30.0):
@@ -37,19 +29,12 @@ def _wait(cond, what: str, timeout: float = 30.0):
 
 @pytest.fixture(scope="module")
 def app_server(benched_root):
-    import uvicorn
 
     from app.main import create_app
 
     api = create_app(benched_root)
-    port = _free_port()
-    srv = uvicorn.Server(uvicorn.Config(api, host="127.0.0.1", port=port, log_level="warning"))
-    thread = threading.Thread(target=srv.run, daemon=True)
-    thread.start()
-    _wait(lambda: srv.started, "the app to start", 60)
-    yield api, f"http://127.0.0.1:{port}/"
-    srv.should_exit = True
-    thread.join(20)
+    with serving(api) as base:
+        yield api, base + "/"
 
 
 def test_a_benched_trial_replays_in_3d_with_its_verdict_on_the_timeline(app_server, benched_root):

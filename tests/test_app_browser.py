@@ -12,14 +12,12 @@ import json
 import os
 import re
 import shutil
-import socket
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import CHROMIUM, chromium
+from conftest import CHROMIUM, chromium, serving
 
 pytestmark = pytest.mark.browser
 
@@ -28,12 +26,6 @@ if not CHROMIUM:
     pytest.skip("chromium is not installed", allow_module_level=True)
 
 SHOTS = os.environ.get("NEME_SCREENSHOTS")
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _wait(cond, what: str, timeout: float = 20.0):
@@ -56,20 +48,11 @@ def data_root(eval_root, tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def server(data_root):
-    import uvicorn
 
     from app.main import create_app
 
-    port = _free_port()
-    srv = uvicorn.Server(
-        uvicorn.Config(create_app(data_root), host="127.0.0.1", port=port, log_level="warning")
-    )
-    thread = threading.Thread(target=srv.run, daemon=True)
-    thread.start()
-    _wait(lambda: srv.started, "the app to start", 60)
-    yield f"http://127.0.0.1:{port}/"
-    srv.should_exit = True
-    thread.join(20)
+    with serving(create_app(data_root)) as base:
+        yield base + "/"
 
 
 @pytest.fixture(scope="module")
@@ -742,24 +725,11 @@ def test_the_comparison_says_which_criterion_predicts_sr_and_marks_its_pick(
 
 def test_every_route_is_behind_the_login_when_auth_is_set(eval_root, context):
     import httpx
-    import uvicorn
 
     from app.main import create_app
 
-    port = _free_port()
-    srv = uvicorn.Server(
-        uvicorn.Config(
-            create_app(eval_root, auth=[("ana", "pw")]),
-            host="127.0.0.1",
-            port=port,
-            log_level="warning",
-        )
-    )
-    thread = threading.Thread(target=srv.run, daemon=True)
-    thread.start()
-    try:
-        _wait(lambda: srv.started, "the app to start", 60)
-        base = f"http://127.0.0.1:{port}"
+    with serving(create_app(eval_root, auth=[("ana", "pw")])) as base:
+        port = base.rsplit(":", 1)[1]
         with httpx.Client(base_url=base) as c:
             assert c.post("/scene-cursor/abc", params={"t": 1.0}).status_code == 401
             assert c.get("/neme-static/timeline.js").status_code == 401
@@ -797,6 +767,3 @@ def test_every_route_is_behind_the_login_when_auth_is_set(eval_root, context):
             assert c.get(f"/scene/{key}/").status_code == 200  # the key is the authorisation
             assert c.post(f"/scene-cursor/{key}", params={"t": 1.0}).status_code == 401
         page.close()
-    finally:
-        srv.should_exit = True
-        thread.join(20)

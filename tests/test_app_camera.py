@@ -9,14 +9,12 @@ import shutil
 
 import numpy as np
 import pytest
-from camera_frames import index_image, read_index
+from camera_frames import read_index, write_index_stream
 
 
 @pytest.fixture(scope="module")
 def root(eval_root, tmp_path_factory):
     from app.catalog import DataRoot
-    from neme.camera.frames import match_frames
-    from neme.camera.sidecar import write_stream
 
     root = tmp_path_factory.mktemp("camera_routes") / "data"
     shutil.copytree(eval_root, root)
@@ -24,9 +22,7 @@ def root(eval_root, tmp_path_factory):
     rid = data.ids()[0]
     t0 = float(data.read(rid).timestamps[0])
     numbers = np.setdiff1d(np.arange(90), [30])  # the log lost the row of frame 30
-    table, report = match_frames(numbers, t0 + 1.0 + numbers / 30.0, n_images=90, camera="cam")
-    frames = ((row, index_image(int(k))) for row, k in enumerate(table.source_index))
-    write_stream(data.path_of(rid), "cam", frames, table, report=report)
+    write_index_stream(data.path_of(rid), "cam", numbers, t0 + 1.0 + numbers / 30.0)
     return root, rid
 
 

@@ -11,14 +11,13 @@ from __future__ import annotations
 import base64
 import io
 import shutil
-import threading
 import time
 
 import numpy as np
 import pytest
-from camera_frames import index_image, read_index
-from conftest import CHROMIUM, chromium
-from test_app_browser import _free_port, _image, _open, _stable_box, _wait, _x
+from camera_frames import read_index, write_index_stream
+from conftest import CHROMIUM, chromium, serving
+from test_app_browser import _image, _open, _stable_box, _wait, _x
 
 pytestmark = pytest.mark.browser
 
@@ -31,8 +30,6 @@ if not CHROMIUM:
 def camera_root(eval_root, tmp_path_factory):
     """(data root, recording id, the camera's log numbers and times, seconds from the start)."""
     from app.catalog import DataRoot
-    from neme.camera.frames import match_frames
-    from neme.camera.sidecar import write_stream
 
     root = tmp_path_factory.mktemp("camera") / "data"
     shutil.copytree(eval_root, root)
@@ -44,28 +41,17 @@ def camera_root(eval_root, tmp_path_factory):
     n = int((rec.duration_s - 0.5) * 30)
     numbers = np.setdiff1d(np.arange(n), [100, 101, 250])  # rows the log lost
     times = t0 + 0.05 + numbers / 30.0 + rng.uniform(-4e-3, 4e-3, len(numbers))
-    table, _ = match_frames(numbers, times, n_images=n)
-    frames = ((row, index_image(int(k))) for row, k in enumerate(table.source_index))
-    write_stream(data.path_of(rid), "realsense_rgb", frames, table)
+    write_index_stream(data.path_of(rid), "realsense_rgb", numbers, times, n_images=n)
     return root, rid, numbers, times - t0
 
 
 @pytest.fixture(scope="module")
 def server(camera_root):
-    import uvicorn
 
     from app.main import create_app
 
-    port = _free_port()
-    srv = uvicorn.Server(
-        uvicorn.Config(create_app(camera_root[0]), host="127.0.0.1", port=port, log_level="warning")
-    )
-    thread = threading.Thread(target=srv.run, daemon=True)
-    thread.start()
-    _wait(lambda: srv.started, "the app to start", 60)
-    yield f"http://127.0.0.1:{port}/"
-    srv.should_exit = True
-    thread.join(20)
+    with serving(create_app(camera_root[0])) as base:
+        yield base + "/"
 
 
 @pytest.fixture(scope="module")
@@ -130,7 +116,8 @@ def test_the_panel_shows_the_frame_at_or_before_the_cursor(server, context, came
         assert _settled(page, want) == want, t
         caption = page.inner_text("#neme-camera .nc-caption")
         assert f"log frame {want}" in caption
-    assert "frame 99" not in page.inner_text("#neme-camera .nc-notes")  # no import report
+    # the import's report is under the panel: which frames are never shown
+    assert "no log row times: frame(s) 100-101, 250" in page.inner_text("#neme-camera .nc-notes")
     assert not page.errors, page.errors
     page.close()
 
