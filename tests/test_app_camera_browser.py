@@ -163,6 +163,27 @@ def test_scrubbing_the_camera_moves_the_cursor_and_the_robot(server, context, ca
     page.close()
 
 
+def test_the_panel_plays_at_1x_with_the_scene_and_never_steps_back(server, context, camera_root):
+    _, rid, _, _ = camera_root
+    page = _open(context, server + f"?recording={rid}")
+    page.wait_for_selector("#neme-camera:not([hidden]) .nc-image[src]", timeout=30_000)
+    page.frame_locator("#neme-scene iframe").locator("canvas").first.wait_for(timeout=60_000)
+    page.locator("#neme-play").click()
+    _wait(lambda: page.evaluate("window.NemeCamera.stats().playing"), "the panel to play")
+    seen = []
+    start = time.monotonic()
+    while time.monotonic() - start < 4.0:
+        seen.append((time.monotonic(), float(page.evaluate("window.NemeCamera.stats().shown.t"))))
+        time.sleep(0.05)
+    page.locator("#neme-pause").click()
+    times = np.array([t for _, t in seen])
+    assert np.all(np.diff(times) >= 0), "the video stepped back while playing"
+    rate = (times[-1] - times[0]) / (seen[-1][0] - seen[0][0])
+    assert 0.6 < rate < 1.5, rate  # 1x, give or take a loaded machine
+    assert len(np.unique(times)) > 30  # many frames shown, not a few jumps (30 Hz video)
+    page.close()
+
+
 def test_a_recording_without_a_camera_hides_the_panel(server, context, camera_root):
     from app.catalog import DataRoot
 

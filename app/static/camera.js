@@ -166,8 +166,11 @@
     var rec = C.api && C.api.recording();
     if (rec !== C.rec) load(rec);
     if (st.playing && st.recording_id === C.rec) {
-      var first = !C.play;
-      C.play = { t: st.t_s, at: performance.now(), speed: st.speed || 1 };
+      var first = !C.play, now = performance.now(), speed = st.speed || 1;
+      // the scene reports the time of its frame (a tenth of a second apart): keep the panel's
+      // own clock unless it drifted, so the video never steps back between two reports
+      var drift = first ? Infinity : Math.abs(C.play.t + (now - C.play.at) / 1000 * C.play.speed - st.t_s);
+      if (drift > 0.25 || speed !== C.play.speed) C.play = { t: st.t_s, at: now, speed: speed };
       if (first) requestAnimationFrame(tick);
     } else C.play = null;
   }
