@@ -22,9 +22,21 @@ The videos are built once per ``--work`` folder (about 10 minutes for 30 minutes
 2 cores) and reused. Every frame served is checked to be the one asked for (the block's
 position encodes the frame number).
 
-Example output (2 CPUs, AVX2)::
+Example output (2 CPUs, AVX2; a run of about 12 minutes, most of it building the videos)::
 
-    (filled in from a run)
+    CPU: avx2 · 30 min of 640x480 at 30 Hz (54000 frames; the logger's video 102 MB, imported 335 MB, imported at 173 frames/s)
+    seek (100 random frames)       p50       p95   x PyAV
+      panel (frame + JPEG)           9.7 ms   12.4 ms   1.48x
+      PyAV, the imported video       6.6 ms    9.4 ms   1.00x
+      PyAV, the logger's video      40.7 ms   83.5 ms   6.20x
+    scrub (20 updates/s, 10 s)     frames shown/s   x PyAV
+      panel                        20.1             1.00x
+      PyAV, the imported video     20.1             1.00x
+      PyAV, the logger's video     17.7             0.88x
+
+The panel costs the JPEG it sends (about 3 ms a frame) over decoding the imported video
+directly; the import's short key-frame interval is what makes seeking 4-6 times faster than on
+the logger's own video, for a file about 3 times larger.
 """
 
 from __future__ import annotations
