@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from camera_frames import read_index, write_index_stream
 from conftest import CHROMIUM, chromium, serving
-from test_app_browser import _image, _open, _stable_box, _wait, _x
+from test_app_browser import _image, _open, _shot, _stable_box, _wait, _x
 
 pytestmark = pytest.mark.browser
 
@@ -184,13 +184,26 @@ def test_the_panel_plays_at_1x_with_the_scene_and_never_steps_back(server, conte
     page.close()
 
 
-def test_a_recording_without_a_camera_hides_the_panel(server, context, camera_root):
+def test_a_recording_without_a_camera_hides_the_panel_and_one_with_its_head_camera_shows_it(
+    server, context, camera_root
+):
     from app.catalog import DataRoot
+    from neme.synth.head_camera import write_head_camera
 
     root, rid, _, _ = camera_root
-    other = next(i for i in DataRoot(root).ids() if i != rid)
-    page = _open(context, server + f"?recording={other}")
+    data = DataRoot(root)
+    bare, synthetic = [i for i in data.ids() if i != rid][:2]
+    page = _open(context, server + f"?recording={bare}")
     time.sleep(2.0)  # the panel asks for the recording's streams
     assert page.locator("#neme-camera").get_attribute("hidden") is not None
     assert page.locator("#neme-camera").is_hidden()
+    # the synthetic world's head camera (as the demo has it): the panel comes back
+    write_head_camera(data.path_of(synthetic), data.read(synthetic))
+    page.goto(server + f"?recording={synthetic}")
+    page.wait_for_selector("#neme-camera:not([hidden]) .nc-image[src]", timeout=30_000)
+    assert page.inner_text("#neme-camera .nc-caption").startswith("frame 0 / ")
+    axis = _stable_box(page, ".nt-main")
+    page.mouse.click(_x(page, 20.0), axis["y"] + axis["height"] - 10)
+    _wait(lambda: page.get_attribute("#neme-camera", "data-frame") not in (None, "0"), "a frame")
+    _shot(page, "camera.png")
     page.close()
