@@ -171,16 +171,19 @@ def test_a_sweep_on_two_nodes_equals_the_local_one_and_survives_a_killed_worker(
                             stderr=subprocess.STDOUT, text=True)  # fmt: skip
     killed = None
     deadline = time.monotonic() + 600
+    total = len(list((local / "runs").glob("*/done.json")))
     while proc.poll() is None and time.monotonic() < deadline:
-        running = [d for d in (out / "runs").glob("*") if not (d / "done.json").exists()]
-        workers = ray_cluster.trial_workers()
-        if killed is None and running and workers:
+        # a trial's worker while runs are left: it prepares or trains one (a run's folder
+        # appears only once it trains: on a loaded machine, too late to be seen in time)
+        unfinished = len(list((out / "runs").glob("*/done.json"))) < total
+        workers = ray_cluster.trial_workers() if killed is None else []
+        if killed is None and unfinished and workers:
             os.kill(workers[0], signal.SIGKILL)  # a worker process dies mid-run
             killed = workers[0]
         time.sleep(0.02)
     output = proc.communicate(timeout=60)[0]
     assert proc.returncode == 0, output
-    assert killed is not None, "no trial was caught running: nothing was killed"
+    assert killed is not None, "no trial was caught running: nothing was killed\n" + output
     assert "4 finished runs (4 trained now)" in output  # Ray retried the killed run
 
     # same seeds, same metrics: the run folders, runs.csv and table 1 are the local engine's
