@@ -92,7 +92,7 @@ def folder_images(folder: Path) -> dict[int, Path]:
     return out
 
 
-def _rgb(img, path: Path, kind: str) -> np.ndarray:
+def _rgb(img, kind: str) -> np.ndarray:
     """An image file's pixels as (H, W, 3) uint8 RGB (depth: grey levels, module docstring)."""
     a = np.asarray(img)
     if kind == "depth" or a.dtype in (np.uint16, np.int32):
@@ -113,7 +113,7 @@ def _folder_frames(
         try:
             with Image.open(images[k]) as img:
                 img.load()
-                yield row, _rgb(img, images[k], kind)
+                yield row, _rgb(img, kind)
         except (OSError, UnidentifiedImageError, ValueError, SyntaxError):
             continue  # reported as unreadable (the row is left out of the table)
 
