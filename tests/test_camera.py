@@ -207,6 +207,13 @@ def test_a_stream_of_another_file_or_a_malformed_table_is_refused_naming_the_fie
     assert list_streams(rec) == ["head_rgb"]
     with pytest.raises(StreamExistsError, match="pass overwrite=True"):
         write_stream(rec, "head_rgb", iter(()), table)
+    # what a killed write leaves behind is gone at the next write of the stream
+    leftovers = [camera_folder(rec) / ".head_rgb.mp4.123.456.tmp.mp4",
+                 camera_folder(rec) / ".head_rgb.json.abc.tmp"]  # fmt: skip
+    for p in leftovers:
+        p.write_bytes(b"half")
+    write_stream(rec, "head_rgb", ((k, index_image(k)) for k in range(20)), table, overwrite=True)
+    assert not any(p.exists() for p in leftovers) and list_streams(rec) == ["head_rgb"]
     doc_path = camera_folder(rec) / "head_rgb.json"
     good = doc_path.read_text()
     for change, field in (

@@ -259,6 +259,8 @@ def write_stream(
     doc_path = folder / f"{check_name(name)}.json"
     if doc_path.exists() and not overwrite:
         raise StreamExistsError(f"{doc_path} exists; pass overwrite=True to replace the stream")
+    for left in (*folder.glob(f".{name}.mp4.*.tmp.mp4"), *folder.glob(f".{name}.json.*.tmp")):
+        left.unlink(missing_ok=True)  # what a write that was killed left behind
     rows: list[int] = []
 
     def images():
