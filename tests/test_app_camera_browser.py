@@ -62,6 +62,7 @@ def context():
 
 _PIXELS = """() => {
   const img = document.querySelector('#neme-camera .nc-image');
+  if (!img || !img.complete || !img.naturalWidth) return null;  // a new frame still loading
   const c = document.createElement('canvas');
   c.width = img.naturalWidth; c.height = img.naturalHeight;
   c.getContext('2d').drawImage(img, 0, 0);
@@ -70,10 +71,13 @@ _PIXELS = """() => {
 
 
 def _shown_number(page) -> int | None:
-    """The frame number the panel's image shows, read from its pixels."""
+    """The frame number the panel's image shows, read from its pixels (None while the next
+    frame is still loading)."""
     from PIL import Image
 
     url = page.evaluate(_PIXELS)
+    if url is None:
+        return None
     img = Image.open(io.BytesIO(base64.b64decode(url.split(",", 1)[1]))).convert("RGB")
     return read_index(np.asarray(img))
 
