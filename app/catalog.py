@@ -146,6 +146,9 @@ class DataRoot:
         self._broken: dict[Path, tuple[_StatKey | None, str]] = {}  # files that failed to read
         self._reads: OrderedDict[str, tuple[_StatKey, Recording]] = OrderedDict()
         self._preds: OrderedDict[tuple, object] = OrderedDict()
+        self._places: tuple[_StatKey | None, dict] | None = None  # the manifest's, by its key
+        # the last listing: the recordings folder's key, and id -> (file, its key)
+        self._index: tuple[_StatKey | None, dict[str, tuple[Path, _StatKey]]] = (None, {})
 
     def __deepcopy__(self, memo: dict) -> DataRoot:
         return self  # one catalog shared by every tab (its caches are guarded by a lock)
@@ -179,17 +182,29 @@ class DataRoot:
         self._infos[path] = (key, out)
         return out
 
+    def _real(self, path: Path) -> Path | None:
+        """``path`` with its links followed (None for a loop of links)."""
+        try:
+            return path.resolve()
+        except (OSError, RuntimeError):
+            return None
+
     def _inside(self, path: Path) -> bool:
         """Whether ``path``, links followed, is a file under the data root."""
-        try:
-            return path.resolve().is_relative_to(self._real_root)
-        except (OSError, RuntimeError):  # a loop of links
-            return False
+        real = self._real(path)
+        return real is not None and real.is_relative_to(self._real_root)
+
+    def _side_inside(self, path: Path) -> bool:
+        """Whether the labels sidecar of ``path`` (a recording inside the root) is inside too:
+        it shares the recording's folder, so only a link of its own can lead out."""
+        side = sidecar_path(path)
+        return not side.is_symlink() or self._inside(side)
 
     def _label_state(self, path: Path) -> tuple[LabelState | None, str]:
+        """The labels of ``path``, a recording inside the data root."""
         side = sidecar_path(path)
-        if not self._inside(path) or (side.exists() and not self._inside(side)):
-            return None, "" if not self._inside(path) else f"labels sidecar {side.name}: {OUTSIDE}"
+        if not self._side_inside(path):
+            return None, f"labels sidecar {side.name}: {OUTSIDE}"
         key = _stat_key(side)
         hit = self._labels.get(path)
         if hit is not None and hit[0] == key:
@@ -208,18 +223,23 @@ class DataRoot:
 
     def _manifest_places(self) -> dict[Path, tuple[str, str]]:
         """File -> (subject, split) of the recordings the manifest lists (by the workspace's
-        split rule); empty without a manifest, or with one that is not valid (logged)."""
+        split rule); empty without a manifest, or with one that is not valid (logged once per
+        version of the manifest). Read again only when the manifest changes."""
         ws = self.workspace
-        if not ws.has_manifest():
-            return {}
-        try:
-            return {
-                (self.root / e.path).resolve(): (e.subject, ws.split_of(e) or "")
-                for e in ws.recordings()
-            }
-        except (ManifestError, NemeIOError, OSError) as e:
-            log.warning("%s: subjects and splits not shown (%s)", ws.manifest_path, e)
-            return {}
+        key = _stat_key(ws.manifest_path) if ws.has_manifest() else None
+        if self._places is not None and self._places[0] == key:
+            return self._places[1]
+        places: dict[Path, tuple[str, str]] = {}
+        if key is not None:
+            try:
+                places = {
+                    (self.root / e.path).resolve(): (e.subject, ws.split_of(e) or "")
+                    for e in ws.recordings()
+                }
+            except (ManifestError, NemeIOError, OSError) as e:
+                log.warning("%s: subjects and splits not shown (%s)", ws.manifest_path, e)
+        self._places = (key, places)
+        return places
 
     def recordings(self) -> list[RecordingEntry]:
         """Every ``recordings/*.mcap`` of the root, sorted by id (see :class:`RecordingEntry`).
@@ -235,15 +255,17 @@ class DataRoot:
                 key = _stat_key(p)
                 if key is None:
                     continue
-                if not self._inside(p):  # a link out of the root: never opened, never named
-                    infos.append((p, key, _Info(p.stem, None, None, "", OUTSIDE)))
+                real = self._real(p)
+                if real is None or not real.is_relative_to(self._real_root):
+                    # a link out of the root: never opened, never named
+                    infos.append((p, key, real, _Info(p.stem, None, None, "", OUTSIDE)))
                     continue
-                infos.append((p, key, self._info(p, key)))
+                infos.append((p, key, real, self._info(p, key)))
             counts: dict[str, int] = {}
-            for _, _, info in infos:
+            for *_, info in infos:
                 counts[info.id] = counts.get(info.id, 0) + 1
-            entries, used = [], set()
-            for p, key, info in infos:
+            entries, used, index = [], set(), {}
+            for p, key, real, info in infos:
                 rid = info.id if counts[info.id] == 1 else p.stem
                 while rid in used:
                     rid = f"{rid}~"
@@ -253,7 +275,7 @@ class DataRoot:
                     log.warning(
                         "%s: id %r is used by several recordings; listed as %r", p, info.id, rid
                     )
-                state, problem = self._label_state(p)
+                state, problem = self._label_state(p) if info.problem != OUTSIDE else (None, "")
                 broken = self._broken.get(p)
                 if broken is not None and broken[0] == key:
                     problem = "; ".join(x for x in (f"cannot be read: {broken[1]}", problem) if x)
@@ -263,7 +285,8 @@ class DataRoot:
                     grid = info.start_s + np.arange(frames) / CANONICAL_RATE_HZ
                     progress = coverage(state.segments, grid)
                 state = state or LabelState()
-                subject, split = places.get(p.resolve(), (info.subject, ""))
+                subject, split = places.get(real, (info.subject, ""))
+                index[rid] = (p, key)
                 entries.append(
                     RecordingEntry(
                         rid,
@@ -279,6 +302,7 @@ class DataRoot:
                         "; ".join(x for x in (info.problem, problem) if x),
                     )
                 )
+            self._index = (_stat_key(self.workspace.recordings_dir), index)
         return sorted(entries, key=lambda e: e.id)
 
     def ids(self) -> list[str]:
@@ -312,7 +336,20 @@ class DataRoot:
 
         Raises:
             UnknownRecordingError: naming the known ids.
+
+        The last listing answers as long as the recordings folder and the file are unchanged
+        (no file added, removed, renamed or rewritten since); else the folder is listed again.
         """
+        with self._lock:
+            folder_key, index = self._index
+            hit = index.get(recording_id) if isinstance(recording_id, str) else None
+        if (
+            hit is not None
+            and folder_key is not None
+            and folder_key == _stat_key(self.workspace.recordings_dir)
+            and hit[1] == _stat_key(hit[0])
+        ):
+            return hit[0]
         return self.entry(recording_id).path
 
     def read(self, recording_id: str) -> Recording:
@@ -322,7 +359,7 @@ class DataRoot:
             DataRootError: the file is a link to a file outside the data root (never opened).
         """
         path = self.path_of(recording_id)
-        if not self._inside(path) or not self._inside(sidecar_path(path)):
+        if not self._inside(path) or not self._side_inside(path):
             raise DataRootError(f"recording {recording_id}: {OUTSIDE}")
         from neme.io.mcap import read_recording
 

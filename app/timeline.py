@@ -74,6 +74,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from orjson import OPT_SERIALIZE_NUMPY
+from orjson import dumps as _dumps
 
 from neme.behaviours import BEHAVIOURS, NAMES, UnknownBehaviourError, behaviour, behaviour_id
 from neme.errors import NemeError
@@ -726,13 +728,16 @@ def encode_props(payload: Mapping[str, Any]) -> dict[str, str | None]:
 
     Gradio's page deep-copies a component's props whenever an event reads the component; a
     megabyte of nested lists costs about a second there, one string almost nothing. The
-    JavaScript parses the text once.
+    JavaScript parses the text once. Encoded with orjson (a recording's lanes, 155 kB, in
+    2 ms instead of 15 ms): NumPy arrays and numbers go in as they are, and a NaN or an
+    infinity becomes ``null``, a gap in a line (the payload builders refuse them where a
+    value is required, as :func:`cursor_payload` does).
 
     >>> encode_props({"cursor": {"t_s": 1.5, "follow": True}})
     {'cursor': '{"t_s":1.5,"follow":true}'}
 
     Raises:
-        TimelineError: an unknown prop, or a payload that is not JSON-ready (NaN included).
+        TimelineError: an unknown prop, or a payload that is not JSON-ready.
     """
     unknown = set(payload) - set(PROPS)
     if unknown:
@@ -742,8 +747,8 @@ def encode_props(payload: Mapping[str, Any]) -> dict[str, str | None]:
     out: dict[str, str | None] = {}
     for k, v in payload.items():
         try:
-            out[k] = None if v is None else json.dumps(v, separators=(",", ":"), allow_nan=False)
-        except (TypeError, ValueError) as e:
+            out[k] = None if v is None else _dumps(v, option=OPT_SERIALIZE_NUMPY).decode()
+        except TypeError as e:  # orjson's JSONEncodeError too
             raise TimelineError(f"timeline prop {k!r} is not JSON-ready: {e}") from None
     return out
 

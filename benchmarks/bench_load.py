@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import os
 import platform
 import random
@@ -186,6 +187,43 @@ def run(base: str, fns: dict, ids: list[str], clients: int, switches: int, seed:
             "errors": errors}  # fmt: skip
 
 
+def _serve(root: str, max_scenes: int, conn) -> None:
+    """The server's process: the app on a free loopback port; answers the benchmark's requests
+    on ``conn`` (its port, handlers and recordings first; then ``reset``, ``stats``, ``stop``)."""
+    import uvicorn
+
+    from app.main import _gradio_app, create_app
+
+    api = create_app(root, max_scenes=max_scenes)
+    port = _free_port()
+    srv = uvicorn.Server(uvicorn.Config(api, host="127.0.0.1", port=port, log_level="warning"))
+    threading.Thread(target=srv.run, daemon=True).start()
+    while not srv.started:
+        time.sleep(0.1)
+    fns: dict[str, int] = {}
+    for k, f in _gradio_app(api).get_blocks().fns.items():
+        if f.fn is not None:
+            fns.setdefault(f.fn.__name__, k)
+    scenes = api.state.scenes
+    made = [0]
+    original = scenes._new_scene
+
+    def counted():
+        made[0] += 1
+        return original()
+
+    scenes._new_scene = counted
+    conn.send((port, fns, api.state.data.ids(), scenes.max_scenes))
+    while (request := conn.recv()) != "stop":
+        if request == "reset":
+            made[0] = 0
+            conn.send(None)
+        elif request == "stats":
+            conn.send((made[0], len(scenes)))
+            scenes.close_all()
+    srv.should_exit = True
+
+
 def pct(values: list[float], q: float) -> float:
     if not values:
         return float("nan")
@@ -209,10 +247,6 @@ def main() -> None:
     )
     args = parser.parse_args()
 
-    import uvicorn
-
-    from app.main import _gradio_app, create_app
-
     if args.data:
         root = Path(args.data)
     else:
@@ -220,41 +254,26 @@ def main() -> None:
 
         root = Path(tempfile.mkdtemp(prefix="neme-load-")) / "data"
         generate_dataset(root, minutes=3, subjects=3, seed=0, progress=False, workers=1)
-    api = create_app(root, max_scenes=args.max_scenes)
-    port = _free_port()
-    srv = uvicorn.Server(uvicorn.Config(api, host="127.0.0.1", port=port, log_level="warning"))
-    threading.Thread(target=srv.run, daemon=True).start()
-    while not srv.started:
-        time.sleep(0.1)
+    ctx = multiprocessing.get_context("spawn")
+    conn, child_conn = ctx.Pipe()
+    server = ctx.Process(target=_serve, args=(str(root), args.max_scenes, child_conn))
+    server.start()
+    port, fns, ids, max_scenes = conn.recv()
     base = f"http://127.0.0.1:{port}"
-    blocks = _gradio_app(api).get_blocks()
-    fns = {}
-    for k, f in blocks.fns.items():
-        if f.fn is not None:
-            fns.setdefault(f.fn.__name__, k)
-    ids = api.state.data.ids()
-    scenes = api.state.scenes
     print(f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs; "
-          f"{len(ids)} recordings; max 3D scenes {scenes.max_scenes}")  # fmt: skip
-    made = [0]
-    original = scenes._new_scene
-
-    def counted():
-        made[0] += 1
-        return original()
-
-    scenes._new_scene = counted
+          f"{len(ids)} recordings; max 3D scenes {max_scenes}; the server in its own process")  # fmt: skip
     results = {}
     try:
         for n in (1, args.clients):
-            made[0] = 0
+            conn.send("reset")
+            conn.recv()
             playing = n if args.playing is None else min(args.playing, n)
             results[n] = run(base, fns, ids, n, args.switches, args.seed, playing)
-            results[n]["made"] = made[0]
-            results[n]["open"] = len(scenes)
-            scenes.close_all()
+            conn.send("stats")
+            results[n]["made"], results[n]["open"] = conn.recv()
     finally:
-        srv.should_exit = True
+        conn.send("stop")
+        server.join(30)
     one = results[1]
     print(f"{'clients':>7} {'switch p50':>11} {'p95':>7} {'x one':>6} {'poll p50':>9} {'p95':>7} "
           f"{'load p95':>9} {'scenes made':>12} {'no view':>8} {'errors':>7}")  # fmt: skip

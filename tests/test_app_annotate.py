@@ -93,6 +93,27 @@ def test_recordings_are_chosen_by_id_never_by_path(data: DataRoot, root: Path) -
         DataRoot(root / "nowhere")
 
 
+
+def test_an_id_follows_its_file_when_files_are_added_renamed_or_rewritten(
+    data: DataRoot, root: Path
+) -> None:
+    folder = root / "recordings"
+    assert data.path_of("s01_session1") == folder / "a.mcap"
+    (folder / "a.mcap").rename(folder / "c.mcap")  # renamed: the id follows
+    assert data.path_of("s01_session1") == folder / "c.mcap"
+    assert data.read("s01_session1").meta.id == "s01_session1"
+    write_recording(folder / "d.mcap", _recording("s01_session1"))  # a second file, same id
+    with pytest.raises(UnknownRecordingError):
+        data.path_of("s01_session1")  # listed by file names now
+    assert data.path_of("d") == folder / "d.mcap"
+    (folder / "d.mcap").unlink()
+    tmp = folder / ".c.tmp"  # rewritten in place (atomically) with another id
+    write_recording(tmp, _recording("s09_session1"))
+    tmp.replace(folder / "c.mcap")
+    with pytest.raises(UnknownRecordingError):
+        data.path_of("s01_session1")
+    assert data.read("s09_session1").meta.id == "s09_session1"
+
 def test_data_root_is_shared_when_state_is_copied(data: DataRoot) -> None:
     assert copy.deepcopy(data) is data
     fresh = copy.deepcopy(AnnotationSession())  # a Gradio state's initial value is deep-copied

@@ -345,8 +345,11 @@ def test_updates_are_props_only_and_travel_as_json_text():
     json.dumps(sent)  # what gradio sends must be JSON
     with pytest.raises(TimelineError, match="unknown timeline prop"):
         timeline_update({"colour": "red"})
-    with pytest.raises(TimelineError, match="not JSON-ready"):
-        encode_props({"cursor": {"t_s": float("nan")}})
+    with pytest.raises(TimelineError, match="prop 'view' is not JSON-ready"):
+        encode_props({"view": {"hidden": {"head"}}})
+    # numbers as NumPy makes them; a missing value is a gap (null), as the page draws it
+    line = encode_props({"view": {"y": np.array([0.5, np.nan]), "t": np.float64(2.0)}})
+    assert json.loads(line["view"]) == {"y": [0.5, None], "t": 2.0}
 
 
 def test_no_prop_name_is_taken_for_a_custom_event():
