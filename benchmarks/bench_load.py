@@ -14,13 +14,14 @@ to the completion message. First one client alone, then ``--clients`` at once; p
 p95 of the switches and of the ticks in each case, the ratio to one user, how many 3D scenes
 the server created and holds, and how many pages were left without a 3D view or with an error.
 
-Bounded and on loopback only: one server process, ``--clients`` x 2 connections.
+Bounded and on loopback only: one server process (the app, as ``neme app`` serves it; the
+clients run in this one), ``--clients`` x 2 connections.
 
-Example output (2 CPUs, AVX2)::
+Example output (2 CPUs, AMD EPYC, AVX2)::
 
     clients  switch p50     p95  x one  poll p50     p95  load p95  scenes made  no view  errors
-          1       0.09s   0.17s   1.0x    0.004s  0.005s     1.11s            1        0       0
-         20       0.48s   0.82s   4.7x    0.026s  0.047s     6.32s           20        0       0
+          1       0.09s   0.19s   1.0x    0.005s  0.006s     1.03s            1        0       0
+         20       0.28s   0.53s   2.7x    0.013s  0.035s     6.86s           20        0       0
 """
 
 from __future__ import annotations
