@@ -93,7 +93,6 @@ def test_recordings_are_chosen_by_id_never_by_path(data: DataRoot, root: Path) -
         DataRoot(root / "nowhere")
 
 
-
 def test_an_id_follows_its_file_when_files_are_added_renamed_or_rewritten(
     data: DataRoot, root: Path
 ) -> None:
@@ -113,6 +112,7 @@ def test_an_id_follows_its_file_when_files_are_added_renamed_or_rewritten(
     with pytest.raises(UnknownRecordingError):
         data.path_of("s01_session1")
     assert data.read("s09_session1").meta.id == "s09_session1"
+
 
 def test_data_root_is_shared_when_state_is_copied(data: DataRoot) -> None:
     assert copy.deepcopy(data) is data

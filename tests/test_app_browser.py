@@ -541,8 +541,12 @@ def test_where_to_look_next_ranks_what_neme_doubts_and_goes_there(server, contex
     stats = "window.__nemeTimeline.state.timeline.api.stats()"
     a, b = expected[1].start_s - t0, expected[1].end_s - t0
     _wait(lambda: abs((page.evaluate(stats)["cursor"] or -1) - a) < 0.06, "the cursor to go there")
-    lo, hi = page.evaluate(stats)["range"]
-    assert lo <= a < b <= hi + 0.11 and hi - lo < 3 * (b - a)
+
+    def framed():  # the view zooms to the region (after the cursor, on a loaded machine)
+        lo, hi = page.evaluate(stats)["range"]
+        return lo <= a < b <= hi + 0.11 and hi - lo < 3 * (b - a)
+
+    _wait(framed, "the view to frame the region")
     _wait(lambda: f"t = {a:.1f} s" in page.inner_text("#neme-frame"), "the robot to follow")
     # a recording: it opens
     other = next(r for r in best if r != rid)

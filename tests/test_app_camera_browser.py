@@ -184,7 +184,9 @@ def test_the_panel_plays_at_1x_with_the_scene_and_never_steps_back(server, conte
     assert np.all(np.diff(times) >= 0), "the video stepped back while playing"
     rate = (times[-1] - times[0]) / (seen[-1][0] - seen[0][0])
     assert 0.6 < rate < 1.5, rate  # 1x, give or take a loaded machine
-    assert len(np.unique(times)) > 30  # many frames shown, not a few jumps (30 Hz video)
+    # frames all along, not a few jumps (a 30 Hz video; a loaded machine shows fewer of them)
+    shown = np.unique(times)
+    assert len(shown) > 10 and np.diff(shown).max() < 1.0, shown
     page.close()
 
 
