@@ -9,11 +9,11 @@ import shutil
 import numpy as np
 import pytest
 from camera_frames import SIZE, index_image, read_index
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from test_robometry import T0, make_log
 
-from neme.camera.frames import FrameTable, match_frames
+from neme.camera.frames import CURSOR_TOLERANCE_S, FrameTable, match_frames
 from neme.camera.importer import CameraSource, import_log_cameras, import_source
 from neme.camera.sidecar import (
     CameraError,
@@ -29,8 +29,9 @@ from neme.cli import main
 
 
 def _shown(numbers: np.ndarray, times: np.ndarray, t: float) -> int | None:
-    """The reference: the frame number with the latest time at or before ``t``."""
-    ok = times <= t + 1e-9
+    """The reference: the frame number with the latest time at or before ``t`` (a frame less
+    than the cursor's tolerance after it counts as at it, as documented)."""
+    ok = times <= t + CURSOR_TOLERANCE_S
     return int(numbers[ok][np.argmax(times[ok])]) if ok.any() else None
 
 
@@ -62,6 +63,7 @@ def test_repeated_and_backward_rows_are_reported_and_never_shown_out_of_order():
     st.lists(st.floats(0.001, 0.2), min_size=1, max_size=60),
     st.lists(st.floats(-0.1, 7.0), min_size=1, max_size=20),
 )
+@example(periods=[0.16764509956473655, 0.00247], cursors=[0.17009600899502683])  # 19 us early
 def test_the_frame_shown_is_the_latest_at_or_before_the_cursor(periods, cursors):
     t = 100.0 + np.cumsum(periods)
     table = FrameTable(t, np.arange(len(t)))
