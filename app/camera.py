@@ -84,7 +84,7 @@ class CameraFrames:
         out = []
         for name in list_streams(path):
             try:
-                st = self._stream(recording_id, path, name)[0]
+                st = self._stream(recording_id, path, name)
             except (CameraError, OSError) as e:
                 out.append({"name": name, "error": str(e)})
                 continue
@@ -104,7 +104,7 @@ class CameraFrames:
             )
         return out
 
-    def _stream(self, recording_id: str, path: Path, name: str):
+    def _stream(self, recording_id: str, path: Path, name: str) -> CameraStream:
         key_file = camera_folder(path) / f"{name}.json"
         try:
             stat = key_file.stat()
@@ -115,7 +115,7 @@ class CameraFrames:
             hit = self._streams.get(key)
             if hit is not None and hit[2] == (stat and (stat.st_mtime_ns, stat.st_size)):
                 self._streams.move_to_end(key)
-                return hit[0], hit[1]
+                return hit[0]
         st = read_stream(path, name)
         if not self.data._inside(st.video_path):
             raise DataRootError(f"recording {recording_id}: its camera video {OUTSIDE}")
@@ -128,7 +128,7 @@ class CameraFrames:
                 _, (_, reader, _) = self._streams.popitem(last=False)
                 if reader is not None:
                     reader.close()
-        return st, None
+        return st
 
     def _reader(self, path: Path, st: CameraStream) -> VideoReader:
         key = (str(path), st.name)
@@ -152,7 +152,7 @@ class CameraFrames:
         """(the stream, the frame shown at ``t_s`` or the frame ``frame``, the recording's
         first time): which frame, without decoding it (see :meth:`frame`)."""
         path = self._path(recording_id)
-        st = self._stream(recording_id, path, name)[0]
+        st = self._stream(recording_id, path, name)
         t0 = self._t0(recording_id)
         n = len(st.table)
         if frame is None:
